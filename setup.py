@@ -1,0 +1,39 @@
+from glob import glob
+import os
+from xml.etree import ElementTree
+
+from setuptools import find_packages, setup
+
+package_name = 'dpend_ros'
+here = os.path.dirname(os.path.abspath(__file__))
+# package.xml holds the one version; setup.py reads it so the two cannot disagree.
+version = ElementTree.parse(os.path.join(here, 'package.xml')).getroot().findtext('version')
+
+setup(
+    name=package_name,
+    version=version,
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools', 'numpy'],
+    extras_require={
+        'plot': ['matplotlib'],
+        'test': ['pytest', 'scipy', 'hypothesis'],
+    },
+    zip_safe=True,
+    maintainer='dpend_ros maintainers',
+    maintainer_email='maintainers@dpend-ros.example.com',
+    description='Double-pendulum simulation for ROS 2 with a phase-space recorder and plots.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim = dpend_ros.sim_node:main',
+            'recorder = dpend_ros.recorder_node:main',
+            'plot = dpend_ros.plot:main',
+        ],
+    },
+)
