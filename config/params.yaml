@@ -1,0 +1,28 @@
+# dpend_ros parameters: ros2 run dpend_ros sim --ros-args --params-file params.yaml
+# SI units and radians throughout. Every value here is also the built-in default.
+dpend_sim:
+  ros__parameters:
+    m1: 1.0                # mass of the upper bob, kg (> 0)
+    m2: 1.0                # mass of the lower bob, kg (> 0)
+    l1: 1.0                # length of the upper rod, m (> 0)
+    l2: 1.0                # length of the lower rod, m (> 0)
+    g: 9.80665             # gravitational acceleration, m/s^2 (>= 0)
+    initial_phi1: 2.0      # initial upper angle from the downward vertical, rad, CCW positive
+    initial_phi2: 2.5      # initial lower angle, rad (these four apply at start and at reset)
+    initial_omega1: 0.0    # initial upper angular velocity, rad/s
+    initial_omega2: 0.0    # initial lower angular velocity, rad/s
+    dt: 0.001              # integration step, s (> 0, at most 0.1)
+    publish_rate: 100.0    # samples per simulated second, Hz (at most 1/dt)
+    real_time_factor: 1.0  # simulated s per wall-clock s; 0 = as fast as possible
+    integrator: rk4        # rk4 (classical Runge-Kutta) or gl4 (symplectic Gauss-Legendre)
+    publish_clock: true    # publish simulated time on /clock for use_sim_time nodes
+    joint_names: [joint1, joint2]  # names in joint_states, upper then lower
+    frame_id: ""           # header.frame_id of joint_states
+
+dpend_recorder:
+  ros__parameters:
+    output_path: ""        # CSV file; "" = dpend_YYYY_MM_DD-HH_MM_SS.csv in the working dir
+    if_exists: error       # when output_path exists: error, overwrite or append
+    topic: phase_state     # the sim's full-state topic (relative, follows the namespace)
+    flush_period: 0.5      # s between flushes to the OS; a hard kill loses at most this
+    queue_depth: 10000     # reliable subscription depth, samples

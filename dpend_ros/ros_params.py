@@ -1,0 +1,60 @@
+"""Parameter declaration helpers shared by the dpend_ros nodes."""
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.parameter import Parameter
+
+
+class StartupError(Exception):
+    """A user's mistake found at start-up: printed as one line, then a non-zero exit."""
+
+
+def descriptor(description, low=None, high=None, read_only=False, additional=''):
+    """A ParameterDescriptor, with a closed FloatingPointRange when ``low`` is given."""
+    desc = ParameterDescriptor(description=description, read_only=read_only,
+                               additional_constraints=additional)
+    if low is not None:
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return desc
+
+
+def _as_double(parameter):
+    if parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    return parameter
+
+
+def accept_integers_for(node, float_names):
+    """Let integers stand for the float parameters ``float_names``.
+
+    People type ``ros2 param set /dpend_sim m2 2`` and ``-p m2:=2``; ROS would refuse
+    both as the wrong type. Converting in the pre-set callback keeps the parameters
+    statically typed as doubles. Call this before declaring the parameters.
+    """
+    float_names = frozenset(float_names)
+
+    def convert(parameters):
+        return [_as_double(p) if p.name in float_names else p for p in parameters]
+
+    node.add_pre_set_parameters_callback(convert)
+    # Overrides from the command line and params files bypass the pre-set callback at
+    # declaration; rclpy keeps them in this dict (rclpy 7.x, Jazzy).
+    overrides = getattr(node, '_parameter_overrides', None)
+    if isinstance(overrides, dict):
+        for name in float_names & overrides.keys():
+            overrides[name] = _as_double(overrides[name])
+
+
+def declare_all(node, specs):
+    """Declare ``{name: (default, descriptor)}`` and return ``{name: value}``.
+
+    :raises StartupError: when an override has the wrong type or is out of range
+    """
+    values = {}
+    for name, (default, desc) in specs.items():
+        try:
+            values[name] = node.declare_parameter(name, default, desc).value
+        except ParameterException as error:
+            raise StartupError(f'parameter {name}: {error.args[0]}') from None
+    return values

@@ -1,0 +1,53 @@
+"""The package as colcon builds it and as ros2 run finds it."""
+
+import ast
+import os
+import subprocess
+from xml.etree import ElementTree
+
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+import yaml
+
+SOURCE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_colcon_identifies_ament_python():
+    out = subprocess.run(['colcon', 'list', '--base-paths', SOURCE], capture_output=True,
+                         text=True, check=True).stdout
+    assert 'dpend_ros' in out and '(ros.ament_python)' in out
+
+
+def test_installed_layout():
+    prefix = get_package_prefix('dpend_ros')
+    for exe in ('sim', 'recorder', 'plot'):
+        assert os.access(os.path.join(prefix, 'lib', 'dpend_ros', exe), os.X_OK), exe
+    marker = os.path.join(prefix, 'share', 'ament_index', 'resource_index', 'packages',
+                          'dpend_ros')
+    assert os.path.isfile(marker)
+    share = get_package_share_directory('dpend_ros')
+    for path in ('package.xml', 'config/params.yaml', 'launch/dpend.launch.py'):
+        assert os.path.isfile(os.path.join(share, path)), path
+
+
+def test_one_version():
+    xml_version = ElementTree.parse(os.path.join(SOURCE, 'package.xml')).findtext('version')
+    from importlib.metadata import version
+    assert version('dpend_ros') == xml_version
+
+
+def test_params_yaml_lists_every_sim_parameter_with_its_default():
+    from dpend_ros.sim_node import PARAMETERS
+    with open(os.path.join(get_package_share_directory('dpend_ros'),
+                           'config', 'params.yaml')) as f:
+        shipped = yaml.safe_load(f)['dpend_sim']['ros__parameters']
+    assert set(shipped) == set(PARAMETERS)
+    for name, (default, _desc) in PARAMETERS.items():
+        assert shipped[name] == default and type(shipped[name]) is type(default), name
+
+
+def test_launch_file_parses():
+    with open(os.path.join(get_package_share_directory('dpend_ros'),
+                           'launch', 'dpend.launch.py')) as f:
+        tree = ast.parse(f.read())
+    names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert 'generate_launch_description' in names
