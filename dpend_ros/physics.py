@@ -1,4 +1,5 @@
-"""Planar double pendulum: Hamiltonian, Hamilton's equations and fixed-step integrators.
+"""
+Planar double pendulum: Hamiltonian, Hamilton's equations and fixed-step integrators.
 
 This module is the single source of truth for the physics of dpend_ros. It imports
 nothing from ROS, so it can be tested and benchmarked alone.
@@ -78,7 +79,8 @@ def _check_finite(name, value):
 
 @dataclass(frozen=True)
 class Params:
-    """Physical parameters, validated when built.
+    """
+    Physical parameters, validated when built.
 
     :param m1: mass of the upper bob (kg), > 0
     :param m2: mass of the lower bob (kg), > 0
@@ -172,14 +174,15 @@ def hamiltonian(state, params):
 
 
 def positions(phi1, phi2, params):
-    """Cartesian bob positions (m) ``(x1, y1, x2, y2)``, pivot at the origin, y up."""
+    """Return the bob coordinates ``(x1, y1, x2, y2)`` in m, pivot at the origin, y up."""
     x1 = params.l1 * math.sin(phi1)
     y1 = -params.l1 * math.cos(phi1)
     return x1, y1, x1 + params.l2 * math.sin(phi2), y1 - params.l2 * math.cos(phi2)
 
 
 def make_vector_field(params):
-    """Return ``f(phi1, phi2, p1, p2) -> (dphi1, dphi2, dp1, dp2)`` for ``params``.
+    """
+    Return ``f(phi1, phi2, p1, p2) -> (dphi1, dphi2, dp1, dp2)`` for ``params``.
 
     The constants are bound once, because the integrators call f millions of times.
     """
@@ -214,7 +217,8 @@ def vector_field(state, params):
 
 
 def make_rk4_step(params, dt):
-    """Return ``step(state) -> state`` advancing by dt (s) with classical RK4.
+    """
+    Return ``step(state) -> state`` advancing by dt (s) with classical RK4.
 
     This is the seed's Y1..Y4 scheme, eqs. (19)-(23).
     """
@@ -238,7 +242,8 @@ def make_rk4_step(params, dt):
 
 
 def make_gl4_step(params, dt):
-    """Return ``step(state) -> state`` advancing by dt (s) with 2-stage Gauss-Legendre.
+    """
+    Return ``step(state) -> state`` advancing by dt (s) with 2-stage Gauss-Legendre.
 
     The method is implicit, symplectic, symmetric and of order 4. Its stage equations are
     solved by fixed-point iteration to round-off at every step.
@@ -284,7 +289,8 @@ INTEGRATORS = {
 
 
 def make_stepper(name, params, dt):
-    """Return the step function of integrator ``name`` for ``params`` and dt (s).
+    """
+    Return the step function of integrator ``name`` for ``params`` and dt (s).
 
     :raises ValueError: for an unknown name or an invalid dt
     """

@@ -10,7 +10,7 @@ class StartupError(Exception):
 
 
 def descriptor(description, low=None, high=None, read_only=False, additional=''):
-    """A ParameterDescriptor, with a closed FloatingPointRange when ``low`` is given."""
+    """Build a ParameterDescriptor, with a closed FloatingPointRange when ``low`` is given."""
     desc = ParameterDescriptor(description=description, read_only=read_only,
                                additional_constraints=additional)
     if low is not None:
@@ -26,7 +26,8 @@ def _as_double(parameter):
 
 
 def accept_integers_for(node, float_names):
-    """Let integers stand for the float parameters ``float_names``.
+    """
+    Let integers stand for the float parameters ``float_names``.
 
     People type ``ros2 param set /dpend_sim m2 2`` and ``-p m2:=2``; ROS would refuse
     both as the wrong type. Converting in the pre-set callback keeps the parameters
@@ -47,7 +48,8 @@ def accept_integers_for(node, float_names):
 
 
 def declare_all(node, specs):
-    """Declare ``{name: (default, descriptor)}`` and return ``{name: value}``.
+    """
+    Declare ``{name: (default, descriptor)}`` and return ``{name: value}``.
 
     :raises StartupError: when an override has the wrong type or is out of range
     """

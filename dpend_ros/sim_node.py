@@ -1,6 +1,7 @@
 """The dpend_sim node: a double pendulum stepped in real time and published over ROS."""
 
 import math
+import signal
 import sys
 import time
 
@@ -10,12 +11,13 @@ from dpend_ros.ros_params import accept_integers_for, declare_all, descriptor, S
 from dpend_ros.simulation import (
     check_publish_rate, check_real_time_factor, InitialConditions, Pacer, SAMPLE_FIELDS,
     Simulation)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import SetParametersResult
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -87,7 +89,8 @@ FLOATS = PHYSICAL + INITIAL + TIMING
 
 
 def check_config(values):
-    """Validate a full set of parameter values; raise ValueError naming the problem.
+    """
+    Validate a full set of parameter values; raise ValueError naming the problem.
 
     Returns the physics.Params, InitialConditions and real_time_factor they describe.
     """
@@ -292,13 +295,19 @@ class SimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # rclpy's own handlers shut the context down from another thread, racing the executor
+    # into an RCLError traceback ("failed to initialize wait set"). A KeyboardInterrupt in
+    # the main thread ends spin() cleanly instead, for SIGTERM as for SIGINT; setting SIGINT
+    # too undoes the SIG_IGN a shell gives to background jobs.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.default_int_handler)
     try:
         node = SimNode()
     except StartupError as error:
         print(f'{NODE_NAME}: {error}', file=sys.stderr)
         rclpy.try_shutdown()
-        sys.exit(2)
+        sys.exit(1)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

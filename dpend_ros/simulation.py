@@ -1,4 +1,5 @@
-"""Simulated time, sampling and real-time pacing of the double pendulum, free of ROS.
+"""
+Simulated time, sampling and real-time pacing of the double pendulum, free of ROS.
 
 The sim node is a thin adapter around :class:`Simulation` (what the state is at which
 simulated time, and which steps are published samples) and :class:`Pacer` (how many
@@ -32,7 +33,8 @@ class InitialConditions:
 
 @dataclass(frozen=True)
 class Sample:
-    """One published state: all of it belongs to the same integration step.
+    """
+    One published state: all of it belongs to the same integration step.
 
     :param t: simulated time (s)
     :param state: canonical state (phi1, phi2, p1, p2) in rad and kg m^2/s
@@ -60,7 +62,8 @@ class Sample:
 
 
 class Simulation:
-    """The state of one double pendulum and its schedule of published samples.
+    """
+    The state of one double pendulum and its schedule of published samples.
 
     Simulated time is ``epoch_time + steps * dt``: counting whole steps from the last
     change of dt (an epoch) keeps the stamps free of accumulated round-off, and makes them
@@ -84,7 +87,7 @@ class Simulation:
 
     @property
     def time(self):
-        """Simulated time (s) of the current state."""
+        """Return the simulated time, in s, of the current state."""
         return self._epoch_time + self._steps * self.dt
 
     def _start_epoch(self, t):
@@ -98,7 +101,7 @@ class Simulation:
         return math.ceil(k * self._steps_per_sample - _SCHEDULE_SLACK)
 
     def sample(self):
-        """The current state as a :class:`Sample`, counted as published."""
+        """Return the current state as a :class:`Sample`, counted as published."""
         omega = physics.momentum_to_omega(self.state, self.params)
         sample = Sample(self.time, self.state, omega,
                         physics.hamiltonian(self.state, self.params),
@@ -107,7 +110,8 @@ class Simulation:
         return sample
 
     def advance(self, until_time, max_steps):
-        """Step while the next step ends at or before ``until_time`` (s).
+        """
+        Step while the next step ends at or before ``until_time`` (s).
 
         Stops early after ``max_steps`` steps, so that a caller can keep its executor
         responsive. Returns the samples due on the way, oldest first.
@@ -127,12 +131,9 @@ class Simulation:
                 samples.append(self.sample())
         return samples
 
-    def steps_until_next_sample(self):
-        """Steps from the current state to the next published sample (>= 1)."""
-        return self._next_sample_step - self._steps
-
     def set_params(self, params):
-        """Change the physical parameters from the next step on.
+        """
+        Change the physical parameters from the next step on.
 
         The angles and angular velocities stay continuous: the momenta are recomputed for
         the new parameters, and the energy baseline H0 restarts at the new H.
@@ -159,7 +160,8 @@ class Simulation:
         self._start_epoch(t)
 
     def reset(self, initial=None):
-        """Restart from ``initial`` (default: the stored one), keeping simulated time.
+        """
+        Restart from ``initial`` (default: the stored one), keeping simulated time.
 
         Starts a new episode and returns its first sample, which the caller publishes.
         """
@@ -186,7 +188,8 @@ def check_publish_rate(publish_rate, dt):
 
 
 class Pacer:
-    """Maps wall-clock time to the simulated time that real_time_factor asks for.
+    """
+    Maps wall-clock time to the simulated time that real_time_factor asks for.
 
     Anchored at a (wall, sim) pair, the target is ``sim0 + (wall - wall0) * factor``: it is
     computed from the anchor, not accumulated per tick, so timer jitter cannot make the
@@ -203,7 +206,7 @@ class Pacer:
         self._sim0 = sim_time
 
     def target(self, wall):
-        """Simulated time (s) due at wall time ``wall`` (s); inf when unpaced."""
+        """Return the simulated time (s) due at wall time ``wall`` (s); inf when unpaced."""
         if self.real_time_factor == 0.0:
             return math.inf
         return self._sim0 + (wall - self._wall0) * self.real_time_factor

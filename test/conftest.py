@@ -106,7 +106,7 @@ def launch():
 
 @pytest.fixture
 def namespace():
-    """A namespace of this test's own, so a late message of another test can't leak in."""
+    """Give each test a namespace, so a late message of another test cannot leak in."""
     return f'/t{os.getpid()}_{next(_names)}'
 
 
@@ -146,11 +146,19 @@ class TestNode:
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
+        self._subscriptions = []
 
     def subscribe(self, msg_type, topic, qos=1000):
         collector = Collector()
-        self.node.create_subscription(msg_type, topic, collector, qos)
+        self._subscriptions.append(
+            self.node.create_subscription(msg_type, topic, collector, qos))
         return collector
+
+    def unsubscribe_all(self):
+        # Left over, they would keep this process busy with topics of tests long done.
+        for subscription in self._subscriptions:
+            self.node.destroy_subscription(subscription)
+        self._subscriptions.clear()
 
     def call(self, srv_type, name, request, timeout=20.0):
         client = self.node.create_client(srv_type, name)
@@ -171,7 +179,14 @@ class TestNode:
 
 
 @pytest.fixture(scope='session')
-def ros():
+def ros_session():
     node = TestNode()
     yield node
     node.close()
+
+
+@pytest.fixture
+def ros(ros_session):
+    """The test process's node; what a test subscribes to ends with the test."""
+    yield ros_session
+    ros_session.unsubscribe_all()

@@ -1,4 +1,5 @@
-"""An independent reference: the Newton/Lagrange form in (phi, omega), solved by DOP853.
+"""
+An independent reference: the Newton/Lagrange form in (phi, omega), solved by DOP853.
 
 It shares no code with dpend_ros.physics: the mass-matrix equations are written out here
 from the Lagrangian L = T - U and solved with numpy, so an error in the Hamiltonian

@@ -26,7 +26,7 @@ def sim_args(namespace, **params):
 
 
 def set_parameters(ros, node, **values):
-    """SetParameters as `ros2 param set` sends it: types as the values are typed."""
+    """Call SetParameters as `ros2 param set` does: types as the values are typed."""
     request = SetParameters.Request(
         parameters=[Parameter(name, value=value).to_parameter_msg()
                     for name, value in values.items()])
@@ -43,7 +43,7 @@ def set_parameters_atomically(ros, node, **values):
 
 
 def get_parameters(ros, node, *names):
-    """ParameterValue messages by name, as `ros2 param get` reads them."""
+    """Return ParameterValue messages by name, as `ros2 param get` reads them."""
     response = ros.call(GetParameters, f'{node}/get_parameters',
                         GetParameters.Request(names=list(names)))
     return dict(zip(names, response.values))
@@ -101,6 +101,23 @@ def check_consecutive(a, b, dt, integrator='rk4', tol=1e-9):
                                   integrator)
     got = row_state(b)
     assert max(abs(x - y) for x, y in zip(predicted, got)) <= tol, (a, b)
+
+
+def find_change(before, after, old, new, dt):
+    """Return the step at which the parameters changed, given the samples either side."""
+    n = steps_between(before, after, dt)
+    old_step = physics.make_rk4_step(old, dt)
+    new_step = physics.make_rk4_step(new, dt)
+    state = row_state(before)
+    for j in range(n + 1):
+        omega = physics.momentum_to_omega(state, old)
+        trial = physics.state_from_omega(*state[:2], *omega, new)
+        for _ in range(n - j):
+            trial = new_step(trial)
+        if max(abs(a - b) for a, b in zip(trial, row_state(after))) <= 1e-9:
+            return j
+        state = old_step(state)
+    raise AssertionError('no step at which a change of parameters explains the samples')
 
 
 def wait_until(predicate, timeout=20.0, what='condition'):

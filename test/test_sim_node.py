@@ -8,10 +8,10 @@ from dpend_ros import physics
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_helpers import (
-    check_consecutive, check_row_consistent, describe, DOUBLE, get_parameter_values,
+    check_consecutive, check_row_consistent, describe, DOUBLE, find_change,
+    get_parameter_values,
     get_parameters, phase_rows, row_params, row_state, set_parameters,
-    set_parameters_atomically, sim_args,
-    steps_between, wait_until)
+    set_parameters_atomically, sim_args, wait_until)
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -79,9 +79,8 @@ def test_positions_are_absolute_and_not_wrapped(ros, launch, namespace):
     joints = ros.subscribe(JointState, f'{namespace}/joint_states')
     start_sim(launch, namespace, initial_phi1=0.0, initial_phi2=0.0, initial_omega1=0.0,
               initial_omega2=12.0, publish_rate=1000.0)
-    msgs = joints.wait_for(400)
-    phi2 = [m.position[1] for m in msgs]
-    assert max(phi2) > math.pi + 0.5, 'a spinning rod keeps counting past pi'
+    wait_until(lambda: max(m.position[1] for m in joints.wait_for(1)) > math.pi + 0.5,
+               what='a spinning rod to keep counting past pi')
 
 
 def test_parameter_sets_as_ros2_param_does(ros, launch, namespace):
@@ -129,23 +128,6 @@ def test_parameter_sets_as_ros2_param_does(ros, launch, namespace):
     assert ', s' in descriptors['dt'].description
     assert 'rad' in descriptors['initial_phi1'].description
     assert descriptors['dt'].type == DOUBLE
-
-
-def find_change(before, after, old, new, dt):
-    """The step at which the parameters changed, given the samples either side."""
-    n = steps_between(before, after, dt)
-    old_step = physics.make_rk4_step(old, dt)
-    new_step = physics.make_rk4_step(new, dt)
-    state = row_state(before)
-    for j in range(n + 1):
-        omega = physics.momentum_to_omega(state, old)
-        trial = physics.state_from_omega(*state[:2], *omega, new)
-        for _ in range(n - j):
-            trial = new_step(trial)
-        if max(abs(a - b) for a, b in zip(trial, row_state(after))) <= 1e-9:
-            return j
-        state = old_step(state)
-    raise AssertionError('no step at which a change of parameters explains the samples')
 
 
 def test_mass_change_keeps_angles_and_velocities_continuous(ros, launch, namespace):
@@ -214,16 +196,17 @@ def test_no_clock_when_switched_off(ros, launch, namespace):
 
 def test_real_time_factor_within_two_percent(ros, launch, namespace):
     joints = ros.subscribe(JointState, f'{namespace}/joint_states')
-    start_sim(launch, namespace)
+    sim = start_sim(launch, namespace)
     joints.wait_for(100)
     time.sleep(10.0)
     msgs = joints.snapshot()
     arrivals = joints.arrivals[:len(msgs)]
     first, last = 100, len(msgs) - 1
+    out = sim
     sim = stamp_seconds(msgs[last]) - stamp_seconds(msgs[first])
     wall = arrivals[last] - arrivals[first]
     assert wall > 9.0
-    assert abs(sim / wall - 1.0) < 0.02
+    assert abs(sim / wall - 1.0) < 0.02, f'real-time factor {sim / wall}: {out.output()}'
 
 
 def test_as_fast_as_possible_stays_responsive(ros, launch, namespace):

@@ -1,0 +1,233 @@
+"""The dpend_recorder node: the sim's phase-space samples, one CSV row each, none lost."""
+
+import csv
+from datetime import datetime
+import io
+import os
+import signal
+import sys
+import time
+
+from dpend_ros.ros_params import declare_all, descriptor, StartupError
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64MultiArray
+
+NODE_NAME = 'dpend_recorder'
+
+#: The CSV header. The first eight are the public contract; the rest come after them.
+COLUMNS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
+           'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g')
+#: Columns written as integers (the sim sends every field as a float64).
+INTEGER_COLUMNS = frozenset(('episode', 'sample'))
+#: Buffered rows are written in one os.write once they pass this size (bytes), so that
+#: even a hard kill leaves the file ending on a complete line.
+WRITE_CHUNK = 1 << 16
+#: After SIGINT or SIGTERM, keep taking samples this long (s) so that those already on
+#: their way from the sim reach the file too.
+DRAIN_TIME = 0.2
+
+IF_EXISTS = ('error', 'overwrite', 'append')
+
+PARAMETERS = {
+    'output_path': ('', descriptor(
+        'CSV file to write; empty for dpend_YYYY_MM_DD-HH_MM_SS.csv in the working directory',
+        read_only=True)),
+    'if_exists': ('error', descriptor(
+        'What to do when output_path exists: error (never truncate), overwrite or append',
+        read_only=True, additional='one of: ' + ', '.join(IF_EXISTS))),
+    'topic': ('phase_state', descriptor(
+        'Full-state topic of dpend_sim (std_msgs/Float64MultiArray)', read_only=True)),
+    'flush_period': (0.5, descriptor(
+        'Wall time between writes to the OS, s; a hard kill loses at most this much',
+        0.01, 10.0, read_only=True)),
+    'queue_depth': (10000, descriptor(
+        'Depth of the reliable subscription, samples (10 s at 1 kHz)', read_only=True)),
+}
+
+
+def default_path(now=None):
+    """Return a rosbag2-style timestamped file name in the working directory."""
+    stamp = (now or datetime.now()).strftime('%Y_%m_%d-%H_%M_%S')
+    return os.path.abspath(f'dpend_{stamp}.csv')
+
+
+def header_line():
+    return ','.join(COLUMNS) + '\n'
+
+
+def open_output(path, if_exists):
+    """
+    Open ``path`` for appending rows, following ``if_exists``; return (fd, wrote_header).
+
+    :raises StartupError: naming the path, for an existing file under 'error', a foreign
+        or damaged file under 'append', or any OS error (missing directory, permission,
+        full disk).
+    """
+    if if_exists not in IF_EXISTS:
+        raise StartupError(f"if_exists must be one of {', '.join(IF_EXISTS)}, "
+                           f'got {if_exists!r}')
+    exists = os.path.exists(path)
+    if exists and os.path.isdir(path):
+        raise StartupError(f'output_path {path} is a directory')
+    if exists and if_exists == 'error':
+        raise StartupError(f'output_path {path} exists; refusing to overwrite it '
+                           '(set if_exists to overwrite or append)')
+    try:
+        if exists and if_exists == 'append' and os.path.getsize(path) > 0:
+            check_appendable(path)
+            fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+            return fd, False
+        flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if if_exists == 'overwrite' else 0)
+        fd = os.open(path, flags | (0 if exists else os.O_EXCL), 0o644)
+        write_all(fd, header_line().encode())
+        return fd, True
+    except OSError as error:
+        raise StartupError(f'cannot write {path}: {error.strerror}') from None
+
+
+def check_appendable(path):
+    with open(path, newline='') as f:
+        first = f.readline()
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+    if first != header_line():
+        raise StartupError(f'cannot append to {path}: its header is not {header_line()!r}')
+    with open(path, 'rb') as f:
+        f.seek(size - 1)
+        if f.read(1) != b'\n':
+            raise StartupError(f'cannot append to {path}: its last line is incomplete')
+
+
+def write_all(fd, data):
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view)
+        view = view[written:]
+
+
+class RecorderNode(Node):
+    """Subscribes to the sim's phase_state and appends each sample to the CSV file."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare_all(self, PARAMETERS)
+        depth = values['queue_depth']
+        if depth < 1:
+            raise StartupError(f'queue_depth must be >= 1, got {depth}')
+        self.path = os.path.abspath(values['output_path'] or default_path())
+        self._fd, _ = open_output(self.path, values['if_exists'])
+        self._buffer = io.StringIO()
+        self._writer = csv.writer(self._buffer, lineterminator='\n')
+        self._index = None
+        self._received = 0
+        self._missing = 0
+        self._rejected = 0
+        self.failure = None
+        self.stop_requested = False
+        self._subscription = self.create_subscription(
+            Float64MultiArray, values['topic'], self._on_sample,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                       reliability=ReliabilityPolicy.RELIABLE))
+        self.create_timer(values['flush_period'], self.flush)
+        self.get_logger().info(
+            f'recording {self._subscription.topic_name} to {self.path}')
+
+    def _on_sample(self, msg):
+        if self.failure is not None:
+            return
+        fields = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+        if len(fields) != len(msg.data) or not set(COLUMNS) <= set(fields):
+            self._rejected += 1
+            self.get_logger().error(
+                f'dropping a message whose layout {fields!r} lacks the columns {COLUMNS}',
+                throttle_duration_sec=5.0)
+            return
+        sample = dict(zip(fields, msg.data))
+        self._writer.writerow(
+            int(sample[c]) if c in INTEGER_COLUMNS else sample[c] for c in COLUMNS)
+        self._received += 1
+        self._check_gap(int(sample['sample']))
+        if self._buffer.tell() >= WRITE_CHUNK:
+            self.flush()
+
+    def _check_gap(self, index):
+        if self._index is not None and index != self._index + 1:
+            if index > self._index + 1:
+                missed = index - self._index - 1
+                self._missing += missed
+                self.get_logger().warning(
+                    f'missed {missed} sample(s) between sample {self._index} and {index}')
+            else:
+                self.get_logger().warning(
+                    f'sample index went from {self._index} to {index}: the sim restarted')
+        self._index = index
+
+    def flush(self):
+        """Write the buffered rows to the OS in one write, so only whole lines land."""
+        data = self._buffer.getvalue()
+        if not data or self.failure is not None:
+            return
+        self._buffer.seek(0)
+        self._buffer.truncate()
+        try:
+            write_all(self._fd, data.encode())
+        except OSError as error:
+            self.failure = f'cannot write {self.path}: {error.strerror}'
+            self.get_logger().error(self.failure)
+            self.request_stop()
+
+    def request_stop(self, *_signal_args):
+        """Ask main() to drain and stop; safe to call from a signal handler."""
+        self.stop_requested = True
+
+    def drain(self):
+        """Take the samples still arriving for DRAIN_TIME seconds."""
+        deadline = time.monotonic() + DRAIN_TIME
+        while self.failure is None and time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=max(0.0, deadline - time.monotonic()))
+
+    def destroy_node(self):
+        self.flush()
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        gaps = f', {self._missing} missing' if self._missing else ', no gaps'
+        rejected = f', {self._rejected} malformed dropped' if self._rejected else ''
+        self.get_logger().info(
+            f'recorded {self._received} samples to {self.path}{gaps}{rejected}')
+        super().destroy_node()
+
+
+def main(args=None):
+    # rclpy's own handlers would shut the context down at once, losing the samples still
+    # queued; ours ask for a drain first.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = RecorderNode()
+    except StartupError as error:
+        print(f'{NODE_NAME}: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, node.request_stop)
+    try:
+        # A short timeout, because a Python signal handler runs only once rcl_wait returns.
+        while not node.stop_requested:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.drain()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        failure = node.failure
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if failure:
+        sys.exit(1)
+
+
+if __name__ == '__main__':
+    main()
