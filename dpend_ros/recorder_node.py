@@ -4,11 +4,10 @@ import csv
 from datetime import datetime
 import io
 import os
-import signal
 import sys
 import time
 
-from dpend_ros.ros_params import declare_all, descriptor, StartupError
+from dpend_ros.ros_common import declare_all, descriptor, handle_signals, StartupError
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -204,7 +203,7 @@ class RecorderNode(Node):
 
 def main(args=None):
     # rclpy's own handlers would shut the context down at once, losing the samples still
-    # queued; ours ask for a drain first.
+    # queued; ours ask for a drain first (see handle_signals).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = RecorderNode()
@@ -212,12 +211,12 @@ def main(args=None):
         print(f'{NODE_NAME}: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, node.request_stop)
+    # Not KeyboardInterrupt: raised inside the sample callback, it could lose the sample
+    # in hand. The handler only asks for a stop, which the loop sees between callbacks.
+    handle_signals(node, node.request_stop)
     try:
-        # A short timeout, because a Python signal handler runs only once rcl_wait returns.
         while not node.stop_requested:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            rclpy.spin_once(node)
         node.drain()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,24 +1,25 @@
 """The dpend_sim node: a double pendulum stepped in real time and published over ROS."""
 
+import functools
+import logging
 import math
 import signal
 import sys
 import time
 
-from builtin_interfaces.msg import Time
 from dpend_ros import physics
-from dpend_ros.ros_params import accept_integers_for, declare_all, descriptor, StartupError
+from dpend_ros.ros_common import (
+    accept_integers_for, declare_all, descriptor, handle_signals, StartupError)
 from dpend_ros.simulation import (
-    check_publish_rate, check_real_time_factor, InitialConditions, Pacer, SAMPLE_FIELDS,
-    Simulation)
+    check_publish_rate, InitialConditions, SAMPLE_FIELDS, Simulation)
+from dpend_ros.stepper import check_real_time_factor, Stepper
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock as ClockMsg
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -30,24 +31,14 @@ PHASE_STATE_TOPIC = 'phase_state'
 #: The phase_state layout's single dimension carries the field names, so that a reader can
 #: check what it reads instead of trusting an index.
 PHASE_STATE_LABEL = ','.join(SAMPLE_FIELDS)
-
 #: Depth of the phase_state history: 2 s at 1 kHz, so a reliable reader that stalls
 #: briefly still gets every sample resent.
 PHASE_STATE_DEPTH = 2000
 
-#: Wall time (s) one timer callback may spend stepping before it yields to the executor,
-#: so that parameter sets and resets are answered promptly even at real_time_factor 0.
-TICK_BUDGET = 0.02
-#: Steps between two looks at the wall clock inside a callback.
-CHUNK_STEPS = 100
-#: A backlog longer than this (s of wall time) means the machine is not keeping up.
-LAG_WARNING = 0.1
-#: A backlog longer than this (s of wall time) is dropped rather than caught up in a burst.
-MAX_LAG = 0.5
-#: Period (s) of the INFO status line and of the can't-keep-up warning.
-STATUS_PERIOD = 5.0
-#: Shortest timer period (s): faster sample rates publish several samples per tick.
-MIN_TICK = 1e-3
+#: How long (s) a reset waits for the stepping thread.
+CALL_TIMEOUT = 5.0
+#: How often (s) the publishers are asked whether anyone subscribes.
+AUDIENCE_PERIOD = 0.01
 
 PHYSICAL = ('m1', 'm2', 'l1', 'l2', 'g')
 INITIAL = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
@@ -109,14 +100,13 @@ def check_config(values):
     return params, initial, rtf
 
 
-def to_stamp(t):
-    """builtin_interfaces/Time for a simulated time t (s) >= 0."""
-    ns = round(t * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+def stamp_parts(t):
+    """Return (sec, nanosec) of builtin_interfaces/Time for a simulated time t (s) >= 0."""
+    return divmod(round(t * 1e9), 1_000_000_000)
 
 
 class SimNode(Node):
-    """Adapter between ROS and :class:`dpend_ros.simulation.Simulation`."""
+    """Adapter between ROS and :class:`dpend_ros.stepper.Stepper`."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
@@ -127,7 +117,7 @@ class SimNode(Node):
         except ValueError as error:
             raise StartupError(f'invalid parameter: {error}') from None
         v = self._values
-        self._sim = Simulation(params, initial, v['dt'], v['publish_rate'], v['integrator'])
+        sim = Simulation(params, initial, v['dt'], v['publish_rate'], v['integrator'])
 
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._energy_pub = self.create_publisher(Float64, 'hamiltonian', 10)
@@ -135,115 +125,87 @@ class SimNode(Node):
             Float64MultiArray, PHASE_STATE_TOPIC,
             QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PHASE_STATE_DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE))
-        self._clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+        self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        # The messages are reused, and only the stepping thread touches them.
         self._joint_msg = JointState()
+        self._energy_msg = Float64()
+        self._clock_msg = Clock()
         self._phase_msg = Float64MultiArray()
         self._phase_msg.layout.dim = [MultiArrayDimension(
             label=PHASE_STATE_LABEL, size=len(SAMPLE_FIELDS), stride=len(SAMPLE_FIELDS))]
-        self.create_service(Trigger, 'reset', self._on_reset)
+        self._label(v)
+        self._audience_checked = -1.0
 
+        self._stepper = Stepper(sim, rtf, self._publish, self._log)
+        self._publish(sim.sample())
+        self.create_service(Trigger, 'reset', self._on_reset)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        now = time.monotonic()
-        self._pacer = Pacer(rtf, now, self._sim.time)
-        self._window = (now, self._sim.time)
-        self._last_warning = -math.inf
-        self._publish(self._sim.sample())
-        self._timer = self.create_timer(self._tick_period(), self._tick, clock=self._steady)
-        self.create_timer(STATUS_PERIOD, self._log_status, clock=self._steady)
+        self._crash = self.create_guard_condition(self._raise_crash)
+        self._stepper.start(on_crash=lambda _error: self._crash.trigger())
         self.get_logger().info(
             f'simulating m1={params.m1} kg, m2={params.m2} kg, l1={params.l1} m, '
             f'l2={params.l2} m, g={params.g} m/s^2 with {v["integrator"]} at dt={v["dt"]} s, '
             f'{v["publish_rate"]} samples/s, real_time_factor {rtf}')
 
-    # Stepping -----------------------------------------------------------------------
+    def destroy_node(self):
+        self._stepper.stop()
+        super().destroy_node()
 
-    def _tick_period(self):
-        rtf = self._pacer.real_time_factor
-        if rtf == 0.0:
-            return 0.0
-        return max(MIN_TICK, 1.0 / (self._sim.publish_rate * rtf))
+    def _raise_crash(self):
+        raise RuntimeError('the stepping thread failed') from self._stepper.error
 
-    def _tick(self):
-        self._advance_to_now()
+    def _log(self, level, text):
+        # One call site per severity: rclpy refuses a call site whose severity changes.
+        logger = self.get_logger()
+        if level >= logging.ERROR:
+            logger.error(text)
+        elif level >= logging.WARNING:
+            logger.warning(text)
+        else:
+            logger.info(text)
 
-    def _advance_to_now(self):
-        try:
-            self._run_until(time.monotonic())
-        except physics.ConvergenceError as error:
-            # Keep the last good state and stay responsive, so the user can lower dt.
-            self.get_logger().error(f'{error}; the simulation is paused',
-                                    throttle_duration_sec=STATUS_PERIOD)
+    # Publishing, on the stepping thread ---------------------------------------------
 
-    def _run_until(self, wall):
-        """Step to the simulated time due at wall time ``wall``, within one budget."""
-        target = self._pacer.target(wall)
-        deadline = time.monotonic() + TICK_BUDGET
-        while True:
-            for sample in self._sim.advance(target, CHUNK_STEPS):
-                self._publish(sample)
-            if self._sim.time + self._sim.dt > target or time.monotonic() > deadline:
-                break
-        if math.isfinite(target):
-            self._check_lag(target, wall)
+    def _label(self, values):
+        self._joint_msg.name = values['joint_names']
+        self._joint_msg.header.frame_id = values['frame_id']
+        self._publish_clock = values['publish_clock']
 
-    def _check_lag(self, target, wall):
-        rtf = self._pacer.real_time_factor
-        lag = (target - self._sim.time) / rtf
-        if lag <= max(LAG_WARNING, 2.0 * self._tick_period()):
-            return
-        if wall - self._last_warning >= STATUS_PERIOD:
-            self._last_warning = wall
-            self.get_logger().warning(
-                f'cannot keep up: achieved real-time factor {self._achieved(wall):.3f} of '
-                f'{rtf} requested')
-        if lag > MAX_LAG:
-            # Catching up a long stall in one burst would publish a flood of samples.
-            self._pacer.anchor(wall, self._sim.time)
-
-    def _catch_up(self):
-        """Bring the state up to now, so that a change applies from the next step."""
-        if self._pacer.real_time_factor > 0.0:
-            self._advance_to_now()
-
-    def _restart_pacing(self):
-        now = time.monotonic()
-        self._pacer.anchor(now, self._sim.time)
-        self._window = (now, self._sim.time)
-        self._timer.timer_period_ns = int(self._tick_period() * 1e9)
-        self._timer.reset()
-
-    def _achieved(self, wall):
-        wall0, sim0 = self._window
-        return (self._sim.time - sim0) / (wall - wall0) if wall > wall0 else 0.0
-
-    def _log_status(self):
-        wall = time.monotonic()
-        sim = self._sim
-        self.get_logger().info(
-            f'sim time {sim.time:.3f} s, real-time factor {self._achieved(wall):.3f}, '
-            f'H - H0 = {physics.hamiltonian(sim.state, sim.params) - sim.h0:.3e} J '
-            f'(episode {sim.episode})')
-        self._window = (wall, sim.time)
-
-    # Publishing ---------------------------------------------------------------------
+    def _refresh_audience(self):
+        # Building and sending messages that no one subscribes to is most of the cost of a
+        # sample at real_time_factor 0. A subscriber that has just matched is served within
+        # AUDIENCE_PERIOD; it could not have had the samples before its match anyway.
+        self._audience = (
+            self._joint_pub.get_subscription_count() > 0,
+            self._energy_pub.get_subscription_count() > 0,
+            self._phase_pub.get_subscription_count() > 0,
+            self._publish_clock and self._clock_pub.get_subscription_count() > 0)
 
     def _publish(self, sample):
-        stamp = to_stamp(sample.t)
-        msg = self._joint_msg
-        msg.header.stamp = stamp
-        msg.header.frame_id = self._values['frame_id']
-        msg.name = self._values['joint_names']
-        msg.position = sample.state[:2]
-        msg.velocity = sample.omega
-        self._joint_pub.publish(msg)
-        self._energy_pub.publish(Float64(data=sample.hamiltonian))
-        self._phase_msg.data = sample.as_row()
-        self._phase_pub.publish(self._phase_msg)
-        if self._values['publish_clock']:
-            self._clock_pub.publish(ClockMsg(clock=stamp))
+        now = time.monotonic()
+        if now - self._audience_checked >= AUDIENCE_PERIOD:
+            self._audience_checked = now
+            self._refresh_audience()
+        sec, nanosec = stamp_parts(sample.t)
+        joints, energy, phase, clock = self._audience
+        if joints:
+            msg = self._joint_msg
+            msg.header.stamp.sec = sec
+            msg.header.stamp.nanosec = nanosec
+            msg.position = sample.state[:2]
+            msg.velocity = sample.omega
+            self._joint_pub.publish(msg)
+        if energy:
+            self._energy_msg.data = sample.hamiltonian
+            self._energy_pub.publish(self._energy_msg)
+        if phase:
+            self._phase_msg.data = sample.as_row()
+            self._phase_pub.publish(self._phase_msg)
+        if clock:
+            self._clock_msg.clock.sec = sec
+            self._clock_msg.clock.nanosec = nanosec
+            self._clock_pub.publish(self._clock_msg)
 
     # Parameters and services --------------------------------------------------------
 
@@ -260,29 +222,40 @@ class SimNode(Node):
         changed = {p.name for p in parameters if p.name in PARAMETERS}
         if not changed:
             return
-        self._catch_up()
         self._values.update((p.name, p.value) for p in parameters if p.name in PARAMETERS)
-        v = self._values
-        params, initial, rtf = check_config(v)
+        self._stepper.call(functools.partial(self._apply, changed, dict(self._values)))
+        self.get_logger().info('parameters set: ' + ', '.join(
+            f'{n}={self._values[n]!r}' for n in sorted(changed)))
+
+    def _apply(self, changed, values):
+        """Apply validated parameter values, on the stepping thread, from the next step."""
+        sim = self._stepper.sim
+        params, initial, rtf = check_config(values)
         if changed & set(PHYSICAL):
-            self._sim.set_params(params)
+            sim.set_params(params)
         if 'integrator' in changed:
-            self._sim.set_integrator(v['integrator'])
-        self._sim.initial = initial
+            sim.set_integrator(values['integrator'])
+        sim.initial = initial
+        self._label(values)
+        self._audience_checked = -1.0
+        if changed & {'dt', 'publish_rate'}:
+            sim.retime(values['dt'], values['publish_rate'])
         if changed & set(TIMING):
-            if changed & {'dt', 'publish_rate'}:
-                self._sim.retime(v['dt'], v['publish_rate'])
-            self._pacer.real_time_factor = rtf
-            self._restart_pacing()
-        self.get_logger().info(
-            'parameters set: ' + ', '.join(f'{n}={v[n]!r}' for n in sorted(changed)))
+            self._stepper.pacer.real_time_factor = rtf
+            self._stepper.restart_pacing()
+
+    def _reset(self):
+        sample = self._stepper.sim.reset()
+        self._publish(sample)
+        return sample, self._stepper.sim.initial
 
     def _on_reset(self, _request, response):
-        self._catch_up()
-        sample = self._sim.reset()
-        self._restart_pacing()
-        self._publish(sample)
-        i = self._sim.initial
+        try:
+            sample, i = self._stepper.call(self._reset).result(timeout=CALL_TIMEOUT)
+        except TimeoutError:
+            response.success = False
+            response.message = f'the simulation did not answer within {CALL_TIMEOUT} s'
+            return response
         p1, p2 = sample.state[2:]
         response.success = True
         response.message = (
@@ -295,19 +268,15 @@ class SimNode(Node):
 
 
 def main(args=None):
-    # rclpy's own handlers shut the context down from another thread, racing the executor
-    # into an RCLError traceback ("failed to initialize wait set"). A KeyboardInterrupt in
-    # the main thread ends spin() cleanly instead, for SIGTERM as for SIGINT; setting SIGINT
-    # too undoes the SIG_IGN a shell gives to background jobs.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.default_int_handler)
     try:
         node = SimNode()
     except StartupError as error:
         print(f'{NODE_NAME}: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    # KeyboardInterrupt in the main thread ends spin() cleanly, for SIGTERM as for SIGINT.
+    handle_signals(node, signal.default_int_handler)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

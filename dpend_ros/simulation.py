@@ -1,9 +1,8 @@
 """
-Simulated time, sampling and real-time pacing of the double pendulum, free of ROS.
+Simulated time and the schedule of published samples of the double pendulum, free of ROS.
 
-The sim node is a thin adapter around :class:`Simulation` (what the state is at which
-simulated time, and which steps are published samples) and :class:`Pacer` (how many
-steps wall-clock time asks for). Neither reads a clock: the node passes wall times in.
+:class:`Simulation` says what the state is at which simulated time, and which steps are
+published samples. It reads no clock: :mod:`dpend_ros.stepper` paces it to wall time.
 """
 
 from dataclasses import dataclass
@@ -131,6 +130,10 @@ class Simulation:
                 samples.append(self.sample())
         return samples
 
+    def next_sample_time(self):
+        """Return the simulated time (s) of the next sample to be published."""
+        return self._epoch_time + self._next_sample_step * self.dt
+
     def set_params(self, params):
         """
         Change the physical parameters from the next step on.
@@ -185,35 +188,3 @@ def check_publish_rate(publish_rate, dt):
             f'publish_rate {publish_rate!r} Hz exceeds one sample per step, '
             f'1/dt = {1.0 / dt!r} Hz')
     return float(publish_rate)
-
-
-class Pacer:
-    """
-    Maps wall-clock time to the simulated time that real_time_factor asks for.
-
-    Anchored at a (wall, sim) pair, the target is ``sim0 + (wall - wall0) * factor``: it is
-    computed from the anchor, not accumulated per tick, so timer jitter cannot make the
-    simulation drift.
-    """
-
-    def __init__(self, real_time_factor, wall, sim_time):
-        self.real_time_factor = check_real_time_factor(real_time_factor)
-        self.anchor(wall, sim_time)
-
-    def anchor(self, wall, sim_time):
-        """Start counting from wall time ``wall`` (s) at simulated time ``sim_time`` (s)."""
-        self._wall0 = wall
-        self._sim0 = sim_time
-
-    def target(self, wall):
-        """Return the simulated time (s) due at wall time ``wall`` (s); inf when unpaced."""
-        if self.real_time_factor == 0.0:
-            return math.inf
-        return self._sim0 + (wall - self._wall0) * self.real_time_factor
-
-
-def check_real_time_factor(value):
-    """Return real_time_factor as a float if finite and >= 0 (0 = as fast as possible)."""
-    if not (math.isfinite(value) and value >= 0.0):
-        raise ValueError(f'real_time_factor must be a finite number >= 0, got {value!r}')
-    return float(value)

@@ -39,7 +39,7 @@ os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
 os.environ['PYTHONUNBUFFERED'] = '1'
 
 import rclpy  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 _names = itertools.count()
 
@@ -115,13 +115,15 @@ class Collector:
 
     def __init__(self):
         self.messages = []
-        self.arrivals = []
+        self.sent = []
         self._lock = threading.Lock()
 
-    def __call__(self, msg):
+    def __call__(self, msg, info):
         with self._lock:
             self.messages.append(msg)
-            self.arrivals.append(time.monotonic())
+            # The publisher's wall time: unlike the arrival time, it does not depend on how
+            # fast this process takes messages.
+            self.sent.append(info['source_timestamp'] * 1e-9)
 
     def snapshot(self):
         with self._lock:
@@ -136,13 +138,18 @@ class Collector:
 
 
 class TestNode:
-    """The test's own rclpy node, spun in a background thread."""
+    """
+    The test's own rclpy node, spun in a background thread.
+
+    A SingleThreadedExecutor: rclpy's MultiThreadedExecutor took a whole core here and fell
+    a second behind a 100 Hz topic.
+    """
 
     def __init__(self):
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(f'dpend_test_{os.getpid()}', context=self.context)
-        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
@@ -174,6 +181,7 @@ class TestNode:
 
     def close(self):
         self.executor.shutdown()
+        self.thread.join(10.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
@@ -187,6 +195,6 @@ def ros_session():
 
 @pytest.fixture
 def ros(ros_session):
-    """The test process's node; what a test subscribes to ends with the test."""
+    """Yield the test process's node; what a test subscribes to ends with the test."""
     yield ros_session
     ros_session.unsubscribe_all()

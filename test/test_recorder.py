@@ -145,8 +145,11 @@ def test_refuses_to_overwrite_and_appends_on_request(ros, launch, namespace, tmp
         recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
                           '-p', f'output_path:={path}', '-p', f'if_exists:={mode}')
         recorder.wait_for_output('recording')
-        wait_for_rows(path, 50)
-        assert recorder.stop() == 0
+        try:
+            wait_for_rows(path, 50)
+        finally:
+            assert recorder.stop() == 0, recorder.output()
+        assert 'no gaps' in recorder.output(), recorder.output()
     text = path.read_text()
     assert 'precious' not in text
     assert text.count('t,phi1') == 1, 'append writes no second header'

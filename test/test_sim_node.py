@@ -200,12 +200,12 @@ def test_real_time_factor_within_two_percent(ros, launch, namespace):
     joints.wait_for(100)
     time.sleep(10.0)
     msgs = joints.snapshot()
-    arrivals = joints.arrivals[:len(msgs)]
+    sent = joints.sent[:len(msgs)]
     first, last = 100, len(msgs) - 1
     out = sim
     sim = stamp_seconds(msgs[last]) - stamp_seconds(msgs[first])
-    wall = arrivals[last] - arrivals[first]
-    assert wall > 9.0
+    wall = sent[last] - sent[first]
+    assert wall > 9.0, out.output()
     assert abs(sim / wall - 1.0) < 0.02, f'real-time factor {sim / wall}: {out.output()}'
 
 

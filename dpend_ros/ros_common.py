@@ -1,4 +1,8 @@
-"""Parameter declaration helpers shared by the dpend_ros nodes."""
+"""Helpers shared by the dpend_ros nodes: parameters, start-up errors and signals."""
+
+import os
+import signal
+import threading
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
@@ -60,3 +64,30 @@ def declare_all(node, specs):
         except ParameterException as error:
             raise StartupError(f'parameter {name}: {error.args[0]}') from None
     return values
+
+
+def handle_signals(node, handler):
+    """
+    Run ``handler`` on SIGINT and SIGTERM, and wake the node's executor at once.
+
+    A Python signal handler runs only when the main thread runs Python code again, and
+    rcl_wait does not return for a signal. The wakeup fd is written by the C-level handler
+    the moment the signal arrives; a small thread relays that to a guard condition, so the
+    executor wakes without polling. rclpy's own handlers are not used: they shut the
+    context down from another thread, racing the executor into an RCLError traceback.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    guard = node.create_guard_condition(lambda: None)
+
+    def relay():
+        try:
+            while os.read(read_fd, 1):
+                guard.trigger()
+        except Exception:  # the node is gone: there is nothing left to wake
+            pass
+
+    threading.Thread(target=relay, name='signal_relay', daemon=True).start()

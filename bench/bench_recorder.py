@@ -1,0 +1,87 @@
+"""
+Benchmark of dpend_recorder: the highest sample rate recorded without a drop, and CPU.
+
+Run with `make bench`, or in the built environment `python bench/bench_recorder.py`.
+Starts the installed `sim` and `recorder` on loopback, in a domain of its own.
+"""
+
+import csv
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
+from conftest import RosProcess  # noqa: E402, I100
+
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+SCAN_RATES = (1000.0, 2000.0, 5000.0, 10000.0)
+SCAN_SECONDS = 10.0
+SUSTAIN_SECONDS = 60.0
+
+
+def cpu_seconds(pid):
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+
+def rows_in(path):
+    if not os.path.exists(path):
+        return 0
+    with open(path) as f:
+        return sum(1 for _ in f) - 1
+
+
+def record(rate, seconds, workdir):
+    """Record ``seconds`` at ``rate`` Hz; return rows, gaps, recorder CPU share, sim warnings."""
+    dt = min(1e-3, 1.0 / rate)
+    namespace = f'/bench_rec_{int(rate)}_{int(seconds)}'
+    path = os.path.join(workdir, f'{int(rate)}_{int(seconds)}.csv')
+    sim = RosProcess('sim', '--ros-args', '-r', f'__ns:={namespace}', '-p', f'dt:={dt}',
+                     '-p', f'publish_rate:={rate}')
+    recorder = RosProcess('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                          '-p', f'output_path:={path}')
+    deadline = time.monotonic() + 30
+    while rows_in(path) < 1:
+        assert time.monotonic() < deadline, recorder.output()
+        time.sleep(0.05)
+    began_cpu, began = cpu_seconds(recorder.popen.pid), time.monotonic()
+    time.sleep(seconds)
+    share = (cpu_seconds(recorder.popen.pid) - began_cpu) / (time.monotonic() - began)
+    assert recorder.stop() == 0, recorder.output()
+    assert sim.stop() == 0
+    with open(path, newline='') as f:
+        samples = [int(row['sample']) for row in csv.DictReader(f)]
+    gaps = sum(b - a - 1 for a, b in zip(samples, samples[1:]))
+    behind = 'cannot keep up' in sim.output()
+    return len(samples), gaps, share, behind
+
+
+def main():
+    print('# bench_recorder (sim and recorder over DDS on loopback)')
+    print()
+    print('| sample rate (Hz) | seconds | rows | missing | recorder CPU (one core) | '
+          'sim kept up |')
+    print('|---|---|---|---|---|---|')
+    with tempfile.TemporaryDirectory() as workdir:
+        best = None
+        for rate in SCAN_RATES:
+            rows, gaps, share, behind = record(rate, SCAN_SECONDS, workdir)
+            print(f'| {rate:.0f} | {SCAN_SECONDS:.0f} | {rows} | {gaps} | {share * 100:.1f} % | '
+                  f'{"no" if behind else "yes"} |')
+            if gaps == 0 and not behind:
+                best = rate
+        if best is not None:
+            rows, gaps, share, behind = record(best, SUSTAIN_SECONDS, workdir)
+            print(f'| {best:.0f} | {SUSTAIN_SECONDS:.0f} | {rows} | {gaps} | '
+                  f'{share * 100:.1f} % | {"no" if behind else "yes"} |')
+            verdict = 'sustained' if gaps == 0 and not behind else 'NOT sustained'
+            print(f'\nHighest scanned rate with zero drops: {best:.0f} Hz, {verdict} for '
+                  f'{SUSTAIN_SECONDS:.0f} s.')
+        _, _, share, _ = record(100.0, 30.0, workdir)
+        print(f'Recorder CPU share of one core at 100 Hz: {share * 100:.1f} %')
+
+
+if __name__ == '__main__':
+    main()

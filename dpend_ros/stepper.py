@@ -1,0 +1,215 @@
+"""
+Real-time pacing of a :class:`~dpend_ros.simulation.Simulation` in a thread of its own.
+
+ROS-free: the node hands in a ``publish(sample)`` and a ``log(level, text)`` function.
+The stepping thread is the only one that touches the simulation. Anything else (a
+parameter change, a reset) is passed to it with :meth:`Stepper.call` and runs there,
+between two steps, so no lock is needed and nothing waits on an executor's timer.
+"""
+
+from concurrent.futures import Future
+import logging
+import math
+import queue
+import threading
+import time
+
+from dpend_ros import physics
+
+#: Wall time (s) the thread steps in one go before it looks for calls, so that parameter
+#: sets and resets are served promptly even at real_time_factor 0.
+BUDGET = 0.005
+#: Steps between two looks at the wall clock.
+CHUNK_STEPS = 50
+#: A backlog longer than this (s of wall time) means the machine is not keeping up.
+LAG_WARNING = 0.1
+#: A backlog longer than this (s of wall time) is dropped rather than caught up in a burst.
+MAX_LAG = 0.5
+#: Period (s) of the status line and of the can't-keep-up warning.
+STATUS_PERIOD = 5.0
+
+
+def check_real_time_factor(value):
+    """Return real_time_factor as a float if finite and >= 0 (0 = as fast as possible)."""
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f'real_time_factor must be a finite number >= 0, got {value!r}')
+    return float(value)
+
+
+class Pacer:
+    """
+    Map wall-clock time to the simulated time that real_time_factor asks for.
+
+    Anchored at a (wall, sim) pair, the target is ``sim0 + (wall - wall0) * factor``: it is
+    computed from the anchor, not accumulated per wake-up, so that sleep jitter cannot make
+    the simulation drift.
+    """
+
+    def __init__(self, real_time_factor, wall, sim_time):
+        self.real_time_factor = check_real_time_factor(real_time_factor)
+        self.anchor(wall, sim_time)
+
+    def anchor(self, wall, sim_time):
+        """Start counting from wall time ``wall`` (s) at simulated time ``sim_time`` (s)."""
+        self._wall0 = wall
+        self._sim0 = sim_time
+
+    def target(self, wall):
+        """Return the simulated time (s) due at wall time ``wall`` (s); inf when unpaced."""
+        if self.real_time_factor == 0.0:
+            return math.inf
+        return self._sim0 + (wall - self._wall0) * self.real_time_factor
+
+    def wall_at(self, sim_time):
+        """Return the wall time (s) at which simulated time ``sim_time`` (s) is due."""
+        if self.real_time_factor == 0.0:
+            return -math.inf
+        return self._wall0 + (sim_time - self._sim0) / self.real_time_factor
+
+
+class Stepper:
+    """Step ``sim`` in a thread, on time, publishing each sample as it falls due."""
+
+    def __init__(self, sim, real_time_factor, publish, log, clock=time.monotonic):
+        self.sim = sim
+        self._publish = publish
+        self._log = log
+        self._clock = clock
+        now = clock()
+        self.pacer = Pacer(real_time_factor, now, sim.time)
+        self._window = (now, sim.time)
+        self._next_status = now + STATUS_PERIOD
+        self._last_warning = -math.inf
+        self._paused = False
+        self._calls = queue.SimpleQueue()
+        # A plain lock as a binary semaphore: held while the thread sleeps on it, released
+        # to wake it. An Event costs twice the CPU per wake-up here, at 100 wake-ups a second.
+        self._wake = threading.Lock()
+        self._wake.acquire()
+        self._stopping = False
+        self.error = None
+        self._thread = threading.Thread(target=self._run, name='dpend_stepper', daemon=True)
+
+    def start(self, on_crash):
+        """Start the thread; ``on_crash(error)`` runs in it should it fail."""
+        self._on_crash = on_crash
+        self._thread.start()
+
+    def stop(self):
+        """Stop the thread and wait for it; calls not yet run are cancelled."""
+        self._stopping = True
+        self._wake_up()
+        if self._thread.is_alive():
+            self._thread.join()
+        while not self._calls.empty():
+            self._calls.get().cancel()
+
+    def call(self, function):
+        """Run ``function()`` on the stepping thread, after it has caught up with now."""
+        future = Future()
+        self._calls.put((function, future))
+        self._wake_up()
+        return future
+
+    def _wake_up(self):
+        try:
+            self._wake.release()
+        except RuntimeError:
+            pass  # already released: the thread will not sleep before it serves the call
+
+    def restart_pacing(self):
+        """Count real time afresh from now (after a reset or a change of timing)."""
+        now = self._clock()
+        self.pacer.anchor(now, self.sim.time)
+        self._window = (now, self.sim.time)
+        self._paused = False
+
+    def achieved(self, wall):
+        """Return the real-time factor achieved since the last status line."""
+        wall0, sim0 = self._window
+        return (self.sim.time - sim0) / (wall - wall0) if wall > wall0 else 0.0
+
+    # The thread ---------------------------------------------------------------------
+
+    def _run(self):
+        try:
+            while not self._stopping:
+                self._advance()
+                self._serve_calls()
+                self._report()
+                self._sleep()
+        except Exception as error:  # a bug: say so, and let the node shut down
+            self.error = error
+            self._on_crash(error)
+
+    def _serve_calls(self):
+        served = False
+        while not self._calls.empty():
+            function, future = self._calls.get()
+            served = True
+            if future.set_running_or_notify_cancel():
+                try:
+                    future.set_result(function())
+                except Exception as error:
+                    future.set_exception(error)
+        if served and self._paused:
+            # The call may have fixed what stopped the integrator (dt, the integrator).
+            self.restart_pacing()
+
+    def _advance(self):
+        if self._paused:
+            return
+        wall = self._clock()
+        target = self.pacer.target(wall)
+        if math.isfinite(target) and self._behind(target, wall):
+            target = self.sim.time
+        deadline = wall + BUDGET
+        try:
+            while True:
+                for sample in self.sim.advance(target, CHUNK_STEPS):
+                    self._publish(sample)
+                if self.sim.time + self.sim.dt > target or self._clock() > deadline:
+                    break
+        except physics.ConvergenceError as error:
+            # Keep the last good state and wait for the user to lower dt.
+            self._paused = True
+            self._log(logging.ERROR, f'{error}; the simulation is paused until a parameter '
+                      'changes')
+
+    def _behind(self, target, wall):
+        """Warn when past due; drop a backlog too long to catch up (return True then)."""
+        rtf = self.pacer.real_time_factor
+        lag = (target - self.sim.next_sample_time()) / rtf
+        if lag <= LAG_WARNING:
+            return False
+        if wall - self._last_warning >= STATUS_PERIOD:
+            self._last_warning = wall
+            self._log(logging.WARNING, f'cannot keep up: achieved real-time factor '
+                      f'{self.achieved(wall):.3f} of {rtf} requested, {lag:.3f} s behind')
+        if lag <= MAX_LAG:
+            return False
+        # Catching up a long stall in one burst would publish a flood of samples.
+        self.pacer.anchor(wall, self.sim.time)
+        return True
+
+    def _report(self):
+        wall = self._clock()
+        if wall < self._next_status:
+            return
+        sim = self.sim
+        self._log(logging.INFO,
+                  f'sim time {sim.time:.3f} s, real-time factor {self.achieved(wall):.3f}, '
+                  f'H - H0 = {physics.hamiltonian(sim.state, sim.params) - sim.h0:.3e} J '
+                  f'(episode {sim.episode})')
+        self._window = (wall, sim.time)
+        self._next_status = wall + STATUS_PERIOD
+
+    def _sleep(self):
+        wall = self._clock()
+        if self._paused:
+            due = self._next_status
+        else:
+            due = min(self.pacer.wall_at(self.sim.next_sample_time()), self._next_status)
+        if due > wall:
+            # Returns early, holding the lock again, when a call or stop() releases it.
+            self._wake.acquire(timeout=due - wall)

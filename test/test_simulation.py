@@ -1,0 +1,183 @@
+"""The ROS-free sample schedule, pacing and stepping thread."""
+
+import logging
+import math
+import threading
+import time
+
+from dpend_ros import physics
+from dpend_ros.simulation import check_publish_rate, InitialConditions, Simulation
+from dpend_ros.stepper import Pacer, Stepper
+import pytest
+
+PARAMS = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)
+START = InitialConditions(1.0, -0.5, 0.3, -0.2)
+
+
+def test_samples_fall_on_whole_steps():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    samples = sim.advance(1.0, 10**6)
+    assert [round(s.t / 1e-3) for s in samples] == list(range(10, 1001, 10))
+    assert samples[-1].t == 1.0
+    assert [s.index for s in samples] == list(range(100))
+
+
+def test_rates_that_do_not_divide_keep_their_average():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=30.0)
+    samples = sim.advance(10.0, 10**6)
+    assert len(samples) == 300
+    gaps = {round((b.t - a.t) / 1e-3) for a, b in zip(samples, samples[1:])}
+    assert gaps == {33, 34}
+
+
+def test_advance_stops_at_max_steps_and_at_the_target():
+    sim = Simulation(PARAMS, START, dt=1e-3)
+    sim.advance(math.inf, 25)
+    assert sim.time == pytest.approx(0.025)
+    sim.advance(0.0304, 10**6)
+    assert sim.time == pytest.approx(0.030)
+
+
+def test_state_matches_the_physics_module():
+    sim = Simulation(PARAMS, START, dt=1e-3, integrator='gl4')
+    sim.advance(0.5, 10**6)
+    initial = physics.state_from_omega(1.0, -0.5, 0.3, -0.2, PARAMS)
+    assert sim.state == physics.integrate(initial, PARAMS, 1e-3, 500, 'gl4')
+
+
+def test_parameter_change_keeps_angles_and_velocities():
+    sim = Simulation(PARAMS, START)
+    sim.advance(0.2, 10**6)
+    before = sim.sample()
+    sim.set_params(physics.Params(m1=3.0, m2=0.5, l1=1.2, l2=0.4))
+    after = sim.sample()
+    assert after.state[:2] == before.state[:2]
+    assert after.omega == pytest.approx(before.omega, abs=1e-12)
+    assert after.state[2:] != before.state[2:]
+    assert sim.h0 == after.hamiltonian
+
+
+def test_retime_and_reset_keep_time_running_forward():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    sim.advance(0.105, 10**6)
+    sim.retime(2e-3, 50.0)
+    samples = sim.advance(0.5, 10**6)
+    assert samples[0].t == pytest.approx(0.125)
+    assert all(round((b.t - a.t) / 2e-3) == 10 for a, b in zip(samples, samples[1:]))
+    t = sim.time
+    first = sim.reset(InitialConditions(0.25, 0.0, 0.0, 1.5))
+    assert first.t == t and first.episode == 1
+    assert first.omega == pytest.approx((0.0, 1.5), abs=1e-12)
+    assert sim.next_sample_time() == pytest.approx(t + 0.02)
+
+
+def test_publish_rate_limits():
+    assert check_publish_rate(1000.0, 1e-3) == 1000.0
+    for rate in (0.0, -1.0, math.nan, math.inf, 1000.1):
+        with pytest.raises(ValueError, match='publish_rate'):
+            check_publish_rate(rate, 1e-3)
+
+
+def test_pacer_maps_both_ways():
+    pacer = Pacer(2.0, wall=100.0, sim_time=5.0)
+    assert pacer.target(101.5) == 8.0
+    assert pacer.wall_at(8.0) == 101.5
+    assert Pacer(0.0, 0.0, 0.0).target(1.0) == math.inf
+    with pytest.raises(ValueError, match='real_time_factor'):
+        Pacer(-1.0, 0.0, 0.0)
+
+
+class Recorder:
+    def __init__(self):
+        self.samples = []
+        self.logs = []
+
+    def publish(self, sample):
+        self.samples.append(sample)
+
+    def log(self, level, text):
+        self.logs.append((level, text))
+
+
+def run_stepper(sim, rtf, seconds, clock=time.monotonic, during=None):
+    out = Recorder()
+    stepper = Stepper(sim, rtf, out.publish, out.log, clock=clock)
+    crashes = []
+    stepper.start(on_crash=crashes.append)
+    try:
+        if during:
+            during(stepper)
+        time.sleep(seconds)
+    finally:
+        stepper.stop()
+    assert not crashes
+    return stepper, out
+
+
+def test_stepper_tracks_wall_time():
+    sim = Simulation(PARAMS, START)
+    began = time.monotonic()
+    run_stepper(sim, 2.0, 1.0)
+    elapsed = time.monotonic() - began
+    assert sim.time == pytest.approx(2.0 * elapsed, abs=0.1)
+
+
+def test_calls_run_on_the_stepping_thread():
+    sim = Simulation(PARAMS, START)
+    seen = {}
+
+    def during(stepper):
+        seen['result'] = stepper.call(lambda: threading.current_thread().name).result(5)
+
+    run_stepper(sim, 1.0, 0.1, during=during)
+    assert seen['result'] == 'dpend_stepper'
+
+
+def test_a_stall_is_reported_and_not_caught_up_in_a_burst():
+    offset = [0.0]
+    sim = Simulation(PARAMS, START)
+
+    def during(_stepper):
+        time.sleep(0.2)
+        offset[0] = 3.0  # the machine "stalls" for 3 s
+
+    stepper, out = run_stepper(sim, 1.0, 0.3, clock=lambda: time.monotonic() + offset[0],
+                               during=during)
+    warnings = [text for level, text in out.logs if level == logging.WARNING]
+    assert warnings and 'cannot keep up' in warnings[0]
+    assert sim.time < 1.0, 'the backlog was dropped'
+
+
+def test_non_convergence_pauses_until_a_call():
+    sim = Simulation(PARAMS, InitialConditions(2.0, 2.5, 5.0, -5.0), dt=0.1,
+                     publish_rate=10.0, integrator='gl4')
+    sim.retime(0.1, 10.0)
+    frozen = {}
+
+    def during(stepper):
+        time.sleep(0.5)
+        frozen['t'] = stepper.call(lambda: sim.time).result(5)
+        time.sleep(0.2)
+        frozen['later'] = stepper.call(lambda: sim.time).result(5)
+
+    # dt is fine at start-up for physics.check_dt but far too large for gl4's iteration.
+    sim._step = physics.make_gl4_step(PARAMS, 2.0)
+    _, out = run_stepper(sim, 1.0, 0.0, during=during)
+    errors = [text for level, text in out.logs if level == logging.ERROR]
+    assert errors and 'gl4 did not converge' in errors[0] and 'paused' in errors[0]
+    assert frozen['t'] == frozen['later'] == 0.0
+
+
+def test_node_logs_every_severity_from_the_stepper(launch, namespace):
+    """The stepper's status, warning and error lines all reach the ROS log."""
+    import rclpy
+    from dpend_ros.sim_node import SimNode
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '-r', f'__ns:={namespace}'])
+    node = SimNode(context=context)
+    try:
+        for level in (logging.INFO, logging.WARNING, logging.ERROR, logging.INFO):
+            node._log(level, f'severity {level}')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
