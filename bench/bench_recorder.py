@@ -34,7 +34,7 @@ def rows_in(path):
 
 
 def record(rate, seconds, workdir):
-    """Record ``seconds`` at ``rate`` Hz; return rows, gaps, recorder CPU share, sim warnings."""
+    """Record ``seconds`` at ``rate`` Hz; return rows, gaps, recorder CPU share, rows/s."""
     dt = min(1e-3, 1.0 / rate)
     namespace = f'/bench_rec_{int(rate)}_{int(seconds)}'
     path = os.path.join(workdir, f'{int(rate)}_{int(seconds)}.csv')
@@ -46,37 +46,39 @@ def record(rate, seconds, workdir):
     while rows_in(path) < 1:
         assert time.monotonic() < deadline, recorder.output()
         time.sleep(0.05)
-    began_cpu, began = cpu_seconds(recorder.popen.pid), time.monotonic()
+    began_cpu, began, first = cpu_seconds(recorder.popen.pid), time.monotonic(), rows_in(path)
     time.sleep(seconds)
-    share = (cpu_seconds(recorder.popen.pid) - began_cpu) / (time.monotonic() - began)
+    elapsed = time.monotonic() - began
+    share = (cpu_seconds(recorder.popen.pid) - began_cpu) / elapsed
+    achieved = (rows_in(path) - first) / elapsed
     assert recorder.stop() == 0, recorder.output()
     assert sim.stop() == 0
     with open(path, newline='') as f:
         samples = [int(row['sample']) for row in csv.DictReader(f)]
     gaps = sum(b - a - 1 for a, b in zip(samples, samples[1:]))
-    behind = 'cannot keep up' in sim.output()
-    return len(samples), gaps, share, behind
+    return len(samples), gaps, share, achieved
 
 
 def main():
     print('# bench_recorder (sim and recorder over DDS on loopback)')
     print()
-    print('| sample rate (Hz) | seconds | rows | missing | recorder CPU (one core) | '
-          'sim kept up |')
+    print('| sample rate (Hz) | seconds | rows | missing | rows/s written | '
+          'recorder CPU (one core) |')
     print('|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory() as workdir:
         best = None
         for rate in SCAN_RATES:
-            rows, gaps, share, behind = record(rate, SCAN_SECONDS, workdir)
-            print(f'| {rate:.0f} | {SCAN_SECONDS:.0f} | {rows} | {gaps} | {share * 100:.1f} % | '
-                  f'{"no" if behind else "yes"} |')
-            if gaps == 0 and not behind:
+            rows, gaps, share, achieved = record(rate, SCAN_SECONDS, workdir)
+            print(f'| {rate:.0f} | {SCAN_SECONDS:.0f} | {rows} | {gaps} | {achieved:.0f} | '
+                  f'{share * 100:.1f} % |')
+            if gaps == 0 and achieved >= 0.98 * rate:
                 best = rate
         if best is not None:
-            rows, gaps, share, behind = record(best, SUSTAIN_SECONDS, workdir)
-            print(f'| {best:.0f} | {SUSTAIN_SECONDS:.0f} | {rows} | {gaps} | '
-                  f'{share * 100:.1f} % | {"no" if behind else "yes"} |')
-            verdict = 'sustained' if gaps == 0 and not behind else 'NOT sustained'
+            rows, gaps, share, achieved = record(best, SUSTAIN_SECONDS, workdir)
+            print(f'| {best:.0f} | {SUSTAIN_SECONDS:.0f} | {rows} | {gaps} | {achieved:.0f} | '
+                  f'{share * 100:.1f} % |')
+            kept = gaps == 0 and achieved >= 0.98 * best
+            verdict = 'sustained' if kept else 'NOT sustained'
             print(f'\nHighest scanned rate with zero drops: {best:.0f} Hz, {verdict} for '
                   f'{SUSTAIN_SECONDS:.0f} s.')
         _, _, share, _ = record(100.0, 30.0, workdir)

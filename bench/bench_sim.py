@@ -60,6 +60,20 @@ def unwatched_speedup():
     return float(line.split('real-time factor ')[1].split(',')[0])
 
 
+def baseline_jitter(period, seconds=10.0):
+    """Jitter of a bare Python loop sleeping to the same deadlines: this machine's floor."""
+    times = []
+    due = time.monotonic()
+    end = due + seconds
+    while due < end:
+        due += period
+        delay = due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        times.append(time.time())
+    return jitter(np.array(times), period)
+
+
 def jitter(sent, period):
     deviation = np.abs(np.diff(sent) - period)
     return np.percentile(deviation, 50), np.percentile(deviation, 99)
@@ -82,10 +96,17 @@ def main():
     print(f'| publish-period jitter at 100 Hz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
 
+    p50, p99 = baseline_jitter(0.01)
+    print(f'| the same for a bare Python loop sleeping to 100 Hz deadlines | {p50 * 1e3:.3f} / '
+          f'{p99 * 1e3:.3f} ms | |')
+
     messages, sent, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
     p50, p99 = jitter(sent[10:], 0.001)
     print(f'| publish-period jitter at 1 kHz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
+    p50, p99 = baseline_jitter(0.001)
+    print(f'| the same for a bare Python loop sleeping to 1 kHz deadlines | {p50 * 1e3:.3f} / '
+          f'{p99 * 1e3:.3f} ms | |')
 
     messages, sent, _ = run(ros, '/bench_fast', 10.0, real_time_factor=0.0)
     stamps = np.array([stamp(m) for m in messages])

@@ -38,7 +38,7 @@ PHASE_STATE_DEPTH = 2000
 #: How long (s) a reset waits for the stepping thread.
 CALL_TIMEOUT = 5.0
 #: How often (s) the publishers are asked whether anyone subscribes.
-AUDIENCE_PERIOD = 0.01
+AUDIENCE_PERIOD = 0.1
 
 PHYSICAL = ('m1', 'm2', 'l1', 'l2', 'g')
 INITIAL = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
