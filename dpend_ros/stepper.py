@@ -21,8 +21,9 @@ from dpend_ros import physics
 BUDGET = 0.005
 #: Steps between two looks at the wall clock.
 CHUNK_STEPS = 50
-#: A backlog longer than this (s of wall time) means the machine is not keeping up.
-LAG_WARNING = 0.1
+#: A backlog longer than this (s of wall time) means the machine is not keeping up; a
+#: shorter stall (this VM shows 100 ms ones under load) is caught up without a word.
+LAG_WARNING = 0.25
 #: A backlog longer than this (s of wall time) is dropped rather than caught up in a burst.
 MAX_LAG = 0.5
 #: Period (s) of the status line and of the can't-keep-up warning.
