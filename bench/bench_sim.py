@@ -61,8 +61,9 @@ def unwatched_speedup():
 
 
 def baseline_jitter(period, seconds=10.0):
-    """Jitter of a bare Python loop sleeping to the same deadlines: this machine's floor."""
+    """Jitter and CPU share of a bare Python loop sleeping to the same deadlines."""
     times = []
+    cpu = time.thread_time()
     due = time.monotonic()
     end = due + seconds
     while due < end:
@@ -71,7 +72,7 @@ def baseline_jitter(period, seconds=10.0):
         if delay > 0:
             time.sleep(delay)
         times.append(time.time())
-    return jitter(np.array(times), period)
+    return jitter(np.array(times), period) + ((time.thread_time() - cpu) / seconds,)
 
 
 def jitter(sent, period):
@@ -96,15 +97,17 @@ def main():
     print(f'| publish-period jitter at 100 Hz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
 
-    p50, p99 = baseline_jitter(0.01)
+    p50, p99, bare_share = baseline_jitter(0.01)
     print(f'| the same for a bare Python loop sleeping to 100 Hz deadlines | {p50 * 1e3:.3f} / '
           f'{p99 * 1e3:.3f} ms | |')
+    print(f'| CPU share of that bare loop, which only sleeps and wakes | '
+          f'{bare_share * 100:.1f} % | |')
 
     messages, sent, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
     p50, p99 = jitter(sent[10:], 0.001)
     print(f'| publish-period jitter at 1 kHz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
-    p50, p99 = baseline_jitter(0.001)
+    p50, p99, _ = baseline_jitter(0.001)
     print(f'| the same for a bare Python loop sleeping to 1 kHz deadlines | {p50 * 1e3:.3f} / '
           f'{p99 * 1e3:.3f} ms | |')
 
