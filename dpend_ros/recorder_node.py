@@ -7,12 +7,12 @@ import os
 import sys
 import time
 
-from dpend_ros.ros_common import declare_all, descriptor, handle_signals, StartupError
+from dpend_ros.ros_common import (
+    declare_all, descriptor, handle_signals, init_node, StartupError)
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 
 NODE_NAME = 'dpend_recorder'
@@ -60,7 +60,7 @@ def header_line():
 
 def open_output(path, if_exists):
     """
-    Open ``path`` for appending rows, following ``if_exists``; return (fd, wrote_header).
+    Open ``path`` for appending rows, following ``if_exists``, and return its fd.
 
     :raises StartupError: naming the path, for an existing file under 'error', a foreign
         or damaged file under 'append', or any OS error (missing directory, permission,
@@ -78,12 +78,11 @@ def open_output(path, if_exists):
     try:
         if exists and if_exists == 'append' and os.path.getsize(path) > 0:
             check_appendable(path)
-            fd = os.open(path, os.O_WRONLY | os.O_APPEND)
-            return fd, False
+            return os.open(path, os.O_WRONLY | os.O_APPEND)
         flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if if_exists == 'overwrite' else 0)
         fd = os.open(path, flags | (0 if exists else os.O_EXCL), 0o644)
         write_all(fd, header_line().encode())
-        return fd, True
+        return fd
     except OSError as error:
         raise StartupError(f'cannot write {path}: {error.strerror}') from None
 
@@ -118,7 +117,7 @@ class RecorderNode(Node):
         if depth < 1:
             raise StartupError(f'queue_depth must be >= 1, got {depth}')
         self.path = os.path.abspath(values['output_path'] or default_path())
-        self._fd, _ = open_output(self.path, values['if_exists'])
+        self._fd = open_output(self.path, values['if_exists'])
         self._buffer = io.StringIO()
         self._writer = csv.writer(self._buffer, lineterminator='\n')
         self._index = None
@@ -204,13 +203,7 @@ class RecorderNode(Node):
 def main(args=None):
     # rclpy's own handlers would shut the context down at once, losing the samples still
     # queued; ours ask for a drain first (see handle_signals).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = RecorderNode()
-    except StartupError as error:
-        print(f'{NODE_NAME}: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(1)
+    node = init_node(RecorderNode, NODE_NAME, args)
     # Not KeyboardInterrupt: raised inside the sample callback, it could lose the sample
     # in hand. The handler only asks for a stop, which the loop sees between callbacks.
     handle_signals(node, node.request_stop)

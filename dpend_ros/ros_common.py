@@ -2,11 +2,14 @@
 
 import os
 import signal
+import sys
 import threading
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 
 class StartupError(Exception):
@@ -91,3 +94,18 @@ def handle_signals(node, handler):
             pass
 
     threading.Thread(target=relay, name='signal_relay', daemon=True).start()
+
+
+def init_node(node_class, name, args=None):
+    """
+    Initialise rclpy without its signal handlers (see handle_signals) and build the node.
+
+    A :class:`StartupError` is the user's mistake: one line on stderr and exit code 1.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        return node_class()
+    except StartupError as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)

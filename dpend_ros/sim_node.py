@@ -4,12 +4,11 @@ import functools
 import logging
 import math
 import signal
-import sys
 import time
 
 from dpend_ros import physics
 from dpend_ros.ros_common import (
-    accept_integers_for, declare_all, descriptor, handle_signals, StartupError)
+    accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
 from dpend_ros.simulation import (
     check_publish_rate, InitialConditions, SAMPLE_FIELDS, Simulation)
 from dpend_ros.stepper import check_real_time_factor, Stepper
@@ -18,7 +17,6 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
@@ -268,13 +266,7 @@ class SimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = SimNode()
-    except StartupError as error:
-        print(f'{NODE_NAME}: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(1)
+    node = init_node(SimNode, NODE_NAME, args)
     # KeyboardInterrupt in the main thread ends spin() cleanly, for SIGTERM as for SIGINT.
     handle_signals(node, signal.default_int_handler)
     try:

@@ -24,6 +24,14 @@ def start_sim(launch, namespace, **params):
     return launch('sim', *sim_args(namespace, **params))
 
 
+def watch_sim(ros, launch, namespace, count, **params):
+    """Start sim and wait for ``count`` phase_state samples; return its node name and them."""
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    start_sim(launch, namespace, **params)
+    phases.wait_for(count)
+    return f'{namespace}/dpend_sim', phases
+
+
 def subscribe_all(ros, namespace):
     return (ros.subscribe(JointState, f'{namespace}/joint_states'),
             ros.subscribe(Float64, f'{namespace}/hamiltonian'),
@@ -84,10 +92,7 @@ def test_positions_are_absolute_and_not_wrapped(ros, launch, namespace):
 
 
 def test_parameter_sets_as_ros2_param_does(ros, launch, namespace):
-    node = f'{namespace}/dpend_sim'
-    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
-    start_sim(launch, namespace, **UNEQUAL, **START)
-    phases.wait_for(5)
+    node, phases = watch_sim(ros, launch, namespace, 5, **UNEQUAL, **START)
 
     # `ros2 param set /dpend_sim m2 2` sends an integer.
     result, = set_parameters(ros, node, m2=3)
@@ -131,10 +136,7 @@ def test_parameter_sets_as_ros2_param_does(ros, launch, namespace):
 
 
 def test_mass_change_keeps_angles_and_velocities_continuous(ros, launch, namespace):
-    node = f'{namespace}/dpend_sim'
-    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
-    start_sim(launch, namespace, **UNEQUAL, **START)
-    phases.wait_for(20)
+    node, phases = watch_sim(ros, launch, namespace, 20, **UNEQUAL, **START)
     result = set_parameters_atomically(ros, node, m2=0.5, l2=1.3)
     assert result.successful
     wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['m2'] == 0.5)
@@ -149,10 +151,7 @@ def test_mass_change_keeps_angles_and_velocities_continuous(ros, launch, namespa
 
 
 def test_reset_restores_initial_state_and_time_goes_on(ros, launch, namespace):
-    node = f'{namespace}/dpend_sim'
-    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
-    start_sim(launch, namespace, **UNEQUAL, **START)
-    phases.wait_for(30)
+    node, phases = watch_sim(ros, launch, namespace, 30, **UNEQUAL, **START)
     result = set_parameters_atomically(ros, node, initial_phi1=0.25, initial_omega2=1.5)
     assert result.successful
     # initial_* wait for the reset.
@@ -210,10 +209,7 @@ def test_real_time_factor_within_two_percent(ros, launch, namespace):
 
 
 def test_as_fast_as_possible_stays_responsive(ros, launch, namespace):
-    node = f'{namespace}/dpend_sim'
-    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
-    start_sim(launch, namespace, real_time_factor=0.0)
-    phases.wait_for(10)
+    node, phases = watch_sim(ros, launch, namespace, 10, real_time_factor=0.0)
     began = time.monotonic()
     result, = set_parameters(ros, node, m1=2)
     assert result.successful
