@@ -1,5 +1,6 @@
 """The dpend_sim node: a double pendulum stepped in real time and published over ROS."""
 
+from concurrent.futures import CancelledError
 import functools
 import logging
 import math
@@ -250,7 +251,7 @@ class SimNode(Node):
     def _on_reset(self, _request, response):
         try:
             sample, i = self._stepper.call(self._reset).result(timeout=CALL_TIMEOUT)
-        except TimeoutError:
+        except (TimeoutError, CancelledError):
             response.success = False
             response.message = f'the simulation did not answer within {CALL_TIMEOUT} s'
             return response

@@ -103,7 +103,8 @@ class Stepper:
         if self._thread.is_alive():
             self._thread.join()
         while not self._calls.empty():
-            self._calls.get().cancel()
+            _function, future = self._calls.get()
+            future.cancel()
 
     def call(self, function):
         """Run ``function()`` on the stepping thread, after it has caught up with now."""

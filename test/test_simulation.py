@@ -133,6 +133,13 @@ def test_calls_run_on_the_stepping_thread():
     assert seen['result'] == 'dpend_stepper'
 
 
+def test_stop_cancels_calls_not_yet_run():
+    stepper = Stepper(Simulation(PARAMS, START), 1.0, lambda _s: None, lambda *_a: None)
+    future = stepper.call(lambda: 'never')
+    stepper.stop()
+    assert future.cancelled()
+
+
 def test_a_stall_is_reported_and_not_caught_up_in_a_burst():
     offset = [0.0]
     sim = Simulation(PARAMS, START)
