@@ -136,7 +136,6 @@ class SimNode(Node):
         self._audience_checked = -1.0
 
         self._stepper = Stepper(sim, rtf, self._publish, self._log)
-        self._publish(sim.sample())
         self.create_service(Trigger, 'reset', self._on_reset)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
