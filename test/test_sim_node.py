@@ -1,10 +1,12 @@
 """The installed `sim` executable, driven over DDS as ros2 run / param / service do."""
 
 import math
+import re
 import signal
 import time
 
 from dpend_ros import physics
+import pytest
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_helpers import (
@@ -204,8 +206,37 @@ def test_real_time_factor_within_two_percent(ros, launch, namespace):
     out = sim
     sim = stamp_seconds(msgs[last]) - stamp_seconds(msgs[first])
     wall = sent[last] - sent[first]
+    status = re.findall(r'sim time [0-9.]+ s, real-time factor [0-9.]+, H - H0 = ', out.output())
+    assert len(status) >= 2, 'a status line every 5 s'
     assert wall > 9.0, out.output()
     assert abs(sim / wall - 1.0) < 0.02, f'real-time factor {sim / wall}: {out.output()}'
+
+
+def test_timing_parameters_retime_without_a_restart(ros, launch, namespace):
+    node, phases = watch_sim(ros, launch, namespace, 10, **UNEQUAL, **START)
+    result = set_parameters_atomically(ros, node, dt=0.002, publish_rate=25.0)
+    assert result.successful, result.reason
+    wait_until(lambda: _spaced(phases, 0.04), what='samples 40 ms apart')
+    rows = phase_rows(phases.wait_for(len(phases.messages) + 10))
+    tail = rows[-10:]
+    for a, b in zip(tail, tail[1:]):
+        assert round((b['t'] - a['t']) / 0.002) == 20
+        check_consecutive(a, b, 0.002)
+    # real_time_factor 3 triples the pace of simulated time (a loose bound, not a benchmark).
+    result, = set_parameters(ros, node, real_time_factor=3)
+    assert result.successful
+    time.sleep(0.5)
+    first = len(phases.messages)
+    time.sleep(3.0)
+    msgs = phases.snapshot()[first:]
+    sent = phases.sent[first:first + len(msgs)]
+    sim_span = phase_rows(msgs[-1:])[0]['t'] - phase_rows(msgs[:1])[0]['t']
+    assert sim_span / (sent[len(msgs) - 1] - sent[0]) == pytest.approx(3.0, rel=0.1)
+
+
+def _spaced(collector, spacing):
+    rows = phase_rows(collector.snapshot()[-2:])
+    return len(rows) == 2 and abs(rows[1]['t'] - rows[0]['t'] - spacing) < 1e-9
 
 
 def test_as_fast_as_possible_stays_responsive(ros, launch, namespace):
