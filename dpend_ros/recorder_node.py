@@ -10,7 +10,7 @@ import time
 from dpend_ros.ros_common import (
     declare_all, descriptor, handle_signals, init_node, StartupError)
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
@@ -182,11 +182,11 @@ class RecorderNode(Node):
         """Ask main() to drain and stop; safe to call from a signal handler."""
         self.stop_requested = True
 
-    def drain(self):
+    def drain(self, executor):
         """Take the samples still arriving for DRAIN_TIME seconds."""
         deadline = time.monotonic() + DRAIN_TIME
         while self.failure is None and time.monotonic() < deadline:
-            rclpy.spin_once(self, timeout_sec=max(0.0, deadline - time.monotonic()))
+            executor.spin_once(timeout_sec=max(0.0, deadline - time.monotonic()))
 
     def destroy_node(self):
         self.flush()
@@ -207,14 +207,19 @@ def main(args=None):
     # Not KeyboardInterrupt: raised inside the sample callback, it could lose the sample
     # in hand. The handler only asks for a stop, which the loop sees between callbacks.
     handle_signals(node, node.request_stop)
+    # One executor for the whole run: rclpy.spin_once(node) would add and remove the node
+    # on every call.
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
         while not node.stop_requested:
-            rclpy.spin_once(node)
-        node.drain()
+            executor.spin_once()
+        node.drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         failure = node.failure
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     if failure:
