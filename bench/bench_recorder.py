@@ -12,18 +12,12 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
+from bench_sim import cpu_seconds  # noqa: E402
 from conftest import RosProcess  # noqa: E402, I100
 
-CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 SCAN_RATES = (1000.0, 2000.0, 5000.0, 10000.0)
 SCAN_SECONDS = 10.0
 SUSTAIN_SECONDS = 60.0
-
-
-def cpu_seconds(pid):
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
 def rows_in(path):

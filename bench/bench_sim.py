@@ -21,6 +21,7 @@ CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 
 
 def cpu_seconds(pid):
+    """Return the user + system CPU time (s) that process ``pid`` has used."""
     with open(f'/proc/{pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS

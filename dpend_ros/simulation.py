@@ -77,12 +77,16 @@ class Simulation:
         self.dt = physics.check_dt(dt)
         self.publish_rate = check_publish_rate(publish_rate, self.dt)
         self._step = physics.make_stepper(integrator, params, self.dt)
-        self.state = physics.check_state(physics.state_from_omega(
-            initial.phi1, initial.phi2, initial.omega1, initial.omega2, params))
-        self.h0 = physics.hamiltonian(self.state, params)
+        self._start_from_initial()
         self.episode = 0
         self._samples_made = 0
         self._start_epoch(0.0)
+
+    def _start_from_initial(self):
+        i = self.initial
+        self.state = physics.check_state(
+            physics.state_from_omega(i.phi1, i.phi2, i.omega1, i.omega2, self.params))
+        self.h0 = physics.hamiltonian(self.state, self.params)
 
     @property
     def time(self):
@@ -170,10 +174,7 @@ class Simulation:
         """
         if initial is not None:
             self.initial = initial
-        i = self.initial
-        self.state = physics.check_state(
-            physics.state_from_omega(i.phi1, i.phi2, i.omega1, i.omega2, self.params))
-        self.h0 = physics.hamiltonian(self.state, self.params)
+        self._start_from_initial()
         self.episode += 1
         self._start_epoch(self.time)
         return self.sample()
