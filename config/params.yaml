@@ -7,6 +7,11 @@ dpend_sim:
     l1: 1.0                # length of the upper rod, m (> 0)
     l2: 1.0                # length of the lower rod, m (> 0)
     g: 9.80665             # gravitational acceleration, m/s^2 (>= 0)
+    b1: 0.0                # viscous damping at the shoulder, N m s/rad (>= 0)
+    b2: 0.0                # viscous damping at the elbow, N m s/rad (>= 0)
+    cf1: 0.0               # Coulomb friction at the shoulder, N m (>= 0)
+    cf2: 0.0               # Coulomb friction at the elbow, N m (>= 0)
+    friction_velocity: 0.01  # friction is cf tanh(w / friction_velocity), rad/s (> 0)
     initial_phi1: 2.0      # initial upper angle from the downward vertical, rad, CCW positive
     initial_phi2: 2.5      # initial lower angle, rad (these four apply at start and at reset)
     initial_omega1: 0.0    # initial upper angular velocity, rad/s
@@ -18,6 +23,8 @@ dpend_sim:
     publish_clock: true    # publish simulated time on /clock for use_sim_time nodes
     joint_names: [joint1, joint2]  # names in joint_states, upper then lower
     frame_id: ""           # header.frame_id of joint_states
+    max_effort: [10.0, 10.0]  # torque limits [shoulder, elbow], N m; 0 = passive joint
+    command_timeout: 0.5   # s of simulated time a command holds; 0 = hold forever
 
 dpend_recorder:
   ros__parameters:

@@ -35,6 +35,38 @@ so that::
 
 With l1 = l2 = l and mu = m2/m1 these reduce to the seed's eqs. (11)-(17) after its
 corrections (../shared/seed/README.md): in particular dphi2/dt has mu in its denominator.
+
+Joint torques, damping and friction. The motors and the losses act at the joints. The
+shoulder turns at w_s = w1 and the elbow at w_e = w2 - w1, because the state keeps the
+absolute angles. A torque tau1 at the shoulder acts between the base and rod 1; a torque
+tau2 at the elbow acts on rod 2 and, by reaction, with the opposite sign on rod 1. Their
+virtual work is ``tau1 dphi1 + tau2 (dphi2 - dphi1)``, so the generalised forces on the
+absolute angles are (tau1 - tau2, tau2). With the net joint torques
+
+    e1 = tau1 - b1 w_s - f1,   f1 = cf1 tanh(w_s / v_f)
+    e2 = tau2 - b2 w_e - f2,   f2 = cf2 tanh(w_e / v_f)
+
+(viscous damping b in N m s/rad, Coulomb friction cf in N m, v_f = friction_velocity in
+rad/s) the same argument gives::
+
+    Q1 = e1 - e2 = tau1 - tau2 - b1 w_s + b2 w_e - f1 + f2
+    Q2 = e2      = tau2 - b2 w_e - f2
+
+The Lagrange equations with these non-conservative forces are
+``d/dt dL/dw - dL/dphi = Q``. Since p = dL/dw and dH/dphi = -dL/dphi at fixed p, Hamilton's
+equations become dphi/dt = dH/dp, dp/dt = -dH/dphi + Q: the forces add to dp1/dt and
+dp2/dt only. Along the flow dH/dt = dH/dphi . w + w . (-dH/dphi + Q) = Q . w, so the work
+``W = integral of Q . w dt = integral of (e1 w_s + e2 w_e) dt`` balances H - H0 exactly.
+W is integrated with the state, by the same stages of the same method, so that
+H - H0 - W is the integrator's own error.
+
+Friction is smoothed as cf tanh(w / v_f) rather than cf sign(w): a sign function is
+discontinuous at w = 0, so RK4's stages straddle the jump and the solution chatters around
+rest, with no convergence order left. tanh makes it smooth, exact to within cf beyond a
+few v_f, at the price of a stiffness cf / v_f that dt must resolve.
+
+Inputs are held constant over each step (a zero-order hold): the forced steppers take
+(tau1, tau2) for the whole step.
 """
 
 from dataclasses import dataclass
@@ -46,6 +78,12 @@ DEFAULT_M2 = 1.0
 DEFAULT_L1 = 1.0
 DEFAULT_L2 = 1.0
 DEFAULT_G = 9.80665
+
+#: Default viscous damping (N m s/rad), Coulomb friction (N m) and the friction smoothing
+#: velocity (rad/s).
+DEFAULT_DAMPING = 0.0
+DEFAULT_FRICTION = 0.0
+DEFAULT_FRICTION_VELOCITY = 0.01
 
 #: Name of the default integrator.
 DEFAULT_INTEGRATOR = 'rk4'
@@ -61,6 +99,12 @@ GL4_A = ((0.25, 0.25 - _GL4_SQRT3_6), (0.25 + _GL4_SQRT3_6, 0.25))
 _GL4_TOLERANCE_ULPS = 4.0
 #: An iteration that has not converged after this many sweeps means dt is too large.
 GL4_MAX_ITERATIONS = 100
+
+
+#: The parameters that H depends on, and those of the losses, in Params' field order.
+CONSERVATIVE_NAMES = ('m1', 'm2', 'l1', 'l2', 'g')
+LOSS_NAMES = ('b1', 'b2', 'cf1', 'cf2')
+PARAM_NAMES = CONSERVATIVE_NAMES + LOSS_NAMES + ('friction_velocity',)
 
 
 class ConvergenceError(ArithmeticError):
@@ -87,6 +131,11 @@ class Params:
     :param l1: length of the upper rod (m), > 0
     :param l2: length of the lower rod (m), > 0
     :param g: gravitational acceleration (m/s^2), >= 0
+    :param b1: viscous damping at the shoulder (N m s/rad), >= 0
+    :param b2: viscous damping at the elbow (N m s/rad), >= 0
+    :param cf1: Coulomb friction torque at the shoulder (N m), >= 0
+    :param cf2: Coulomb friction torque at the elbow (N m), >= 0
+    :param friction_velocity: joint speed (rad/s) over which friction is smoothed, > 0
     :raises ValueError: naming the offending quantity and its value
     """
 
@@ -95,15 +144,32 @@ class Params:
     l1: float = DEFAULT_L1
     l2: float = DEFAULT_L2
     g: float = DEFAULT_G
+    b1: float = DEFAULT_DAMPING
+    b2: float = DEFAULT_DAMPING
+    cf1: float = DEFAULT_FRICTION
+    cf2: float = DEFAULT_FRICTION
+    friction_velocity: float = DEFAULT_FRICTION_VELOCITY
 
     def __post_init__(self):
-        for name in ('m1', 'm2', 'l1', 'l2'):
+        for name in ('m1', 'm2', 'l1', 'l2', 'friction_velocity'):
             _check_positive(name, getattr(self, name))
-        _check_finite('g', self.g)
-        if self.g < 0.0:
-            raise ValueError(f'g must be >= 0, got {self.g!r}')
-        for name in ('m1', 'm2', 'l1', 'l2', 'g'):
+        for name in ('g',) + LOSS_NAMES:
+            value = getattr(self, name)
+            _check_finite(name, value)
+            if value < 0.0:
+                raise ValueError(f'{name} must be >= 0, got {value!r}')
+        for name in PARAM_NAMES:
             object.__setattr__(self, name, float(getattr(self, name)))
+
+    @property
+    def conservative(self):
+        """Return (m1, m2, l1, l2, g): the parameters that H depends on."""
+        return tuple(getattr(self, name) for name in CONSERVATIVE_NAMES)
+
+    @property
+    def lossless(self):
+        """Return True when there is no damping and no friction."""
+        return not (self.b1 or self.b2 or self.cf1 or self.cf2)
 
 
 def check_state(state):
@@ -211,6 +277,70 @@ def make_vector_field(params):
     return f
 
 
+def joint_torques(omega1, omega2, tau1, tau2, params):
+    """
+    Net torques (N m) ``(e1, e2)`` at the shoulder and the elbow: motor less losses.
+
+    :param omega1: absolute angular velocity of rod 1 (rad/s), the shoulder's speed
+    :param omega2: absolute angular velocity of rod 2 (rad/s); the elbow turns at
+        omega2 - omega1
+    :param tau1: motor torque at the shoulder (N m)
+    :param tau2: motor torque at the elbow (N m)
+    """
+    elbow = omega2 - omega1
+    v = params.friction_velocity
+    return (tau1 - params.b1 * omega1 - params.cf1 * math.tanh(omega1 / v),
+            tau2 - params.b2 * elbow - params.cf2 * math.tanh(elbow / v))
+
+
+def generalised_forces(omega1, omega2, tau1, tau2, params):
+    """
+    Generalised forces (N m) ``(Q1, Q2)`` on the absolute angles phi1 and phi2.
+
+    Q1 = e1 - e2 and Q2 = e2 for the net joint torques of :func:`joint_torques`.
+    """
+    e1, e2 = joint_torques(omega1, omega2, tau1, tau2, params)
+    return e1 - e2, e2
+
+
+def input_power(omega1, omega2, tau1, tau2):
+    """Mechanical power (W) of the motor torques (N m) at velocities omega (rad/s)."""
+    return tau1 * omega1 + tau2 * (omega2 - omega1)
+
+
+def clamp_effort(tau, limits):
+    """
+    Clamp joint torques (N m) to +-limits (N m, >= 0); a limit of 0 makes a joint passive.
+
+    Returns the clamped pair and whether anything was clamped.
+    """
+    clamped = tuple(max(-limit, min(limit, value)) for value, limit in zip(tau, limits))
+    return clamped, clamped != tuple(tau)
+
+
+def make_forced_vector_field(params):
+    """
+    Return ``f(phi1, phi2, p1, p2, tau1, tau2) -> (dphi1, dphi2, dp1, dp2, dW)``.
+
+    Hamilton's equations with the generalised forces Q of the motor torques tau (N m),
+    damping and friction added to dp/dt (kg m^2/s^2); dW = Q . omega (W) is the power
+    that W, the work of those forces, integrates.
+    """
+    conservative = make_vector_field(params)
+    b1, b2, cf1, cf2 = params.b1, params.b2, params.cf1, params.cf2
+    inv_v = 1.0 / params.friction_velocity
+    tanh = math.tanh
+
+    def f(phi1, phi2, p1, p2, tau1, tau2):
+        w1, w2, dp1, dp2 = conservative(phi1, phi2, p1, p2)
+        elbow = w2 - w1
+        e1 = tau1 - b1 * w1 - cf1 * tanh(w1 * inv_v)
+        e2 = tau2 - b2 * elbow - cf2 * tanh(elbow * inv_v)
+        return w1, w2, dp1 + e1 - e2, dp2 + e2, e1 * w1 + e2 * elbow
+
+    return f
+
+
 def vector_field(state, params):
     """Hamilton's equations (dH/dp, -dH/dphi) at ``state``: rad/s and kg m^2/s^2."""
     return make_vector_field(params)(*state)
@@ -241,6 +371,68 @@ def make_rk4_step(params, dt):
     return step
 
 
+def make_forced_rk4_step(params, dt):
+    """
+    Return ``step(state, tau1, tau2) -> (state, dW)``: RK4 with torques held over dt (s).
+
+    tau1 and tau2 (N m) stay constant over the step. dW (J) is the work of the
+    generalised forces over the step, from the same four stages as the state.
+    """
+    dt = check_dt(dt)
+    f = make_forced_vector_field(params)
+    half = 0.5 * dt
+    sixth = dt / 6.0
+
+    def step(state, tau1, tau2):
+        q1, q2, p1, p2 = state
+        a1, a2, a3, a4, a5 = f(q1, q2, p1, p2, tau1, tau2)
+        b1, b2, b3, b4, b5 = f(q1 + half * a1, q2 + half * a2, p1 + half * a3,
+                               p2 + half * a4, tau1, tau2)
+        c1, c2, c3, c4, c5 = f(q1 + half * b1, q2 + half * b2, p1 + half * b3,
+                               p2 + half * b4, tau1, tau2)
+        d1, d2, d3, d4, d5 = f(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3, p2 + dt * c4,
+                               tau1, tau2)
+        return ((q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1),
+                 q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2),
+                 p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3),
+                 p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4)),
+                sixth * (a5 + 2.0 * (b5 + c5) + d5))
+
+    return step
+
+
+def _gl4_stages(f, dt):
+    """
+    Return ``solve(y, *inputs) -> (k1, k2)``: the converged Gauss-Legendre stage slopes.
+
+    Only the first four slopes (the state's) enter the implicit equations; any further
+    ones (the work) are carried along at the converged stages.
+    """
+    (a11, a12), (a21, a22) = ((dt * a for a in row) for row in GL4_A)
+    eps = _GL4_TOLERANCE_ULPS * 2.0 ** -52
+
+    def solve(y, *inputs):
+        k1 = k2 = f(*y, *inputs)
+        scale = 1.0 + max(abs(v) for v in y)
+        previous = math.inf
+        for _ in range(GL4_MAX_ITERATIONS):
+            y1 = [y[i] + a11 * k1[i] + a12 * k2[i] for i in range(4)]
+            y2 = [y[i] + a21 * k1[i] + a22 * k2[i] for i in range(4)]
+            new1 = f(*y1, *inputs)
+            new2 = f(*y2, *inputs)
+            change = dt * max(max(abs(new1[i] - k1[i]), abs(new2[i] - k2[i]))
+                              for i in range(4))
+            k1, k2 = new1, new2
+            if change <= eps * scale or (change >= previous and change < 1e-10 * scale):
+                return k1, k2
+            previous = change
+        raise ConvergenceError(
+            f'gl4 did not converge in {GL4_MAX_ITERATIONS} iterations at dt={dt!r} s; '
+            'use a smaller dt')
+
+    return solve
+
+
 def make_gl4_step(params, dt):
     """
     Return ``step(state) -> state`` advancing by dt (s) with 2-stage Gauss-Legendre.
@@ -251,62 +443,97 @@ def make_gl4_step(params, dt):
     :raises ConvergenceError: from ``step`` when dt is too large for the iteration.
     """
     dt = check_dt(dt)
-    f = make_vector_field(params)
-    (a11, a12), (a21, a22) = ((dt * a for a in row) for row in GL4_A)
+    solve = _gl4_stages(make_vector_field(params), dt)
     half = 0.5 * dt
-    eps = _GL4_TOLERANCE_ULPS * 2.0 ** -52
 
     def step(state):
-        y = state
-        k1 = k2 = f(*y)
-        scale = 1.0 + max(abs(v) for v in y)
-        previous = math.inf
-        for _ in range(GL4_MAX_ITERATIONS):
-            y1 = [y[i] + a11 * k1[i] + a12 * k2[i] for i in range(4)]
-            y2 = [y[i] + a21 * k1[i] + a22 * k2[i] for i in range(4)]
-            new1 = f(*y1)
-            new2 = f(*y2)
-            change = dt * max(max(abs(new1[i] - k1[i]), abs(new2[i] - k2[i]))
-                              for i in range(4))
-            k1, k2 = new1, new2
-            if change <= eps * scale or (change >= previous and change < 1e-10 * scale):
-                break
-            previous = change
-        else:
-            raise ConvergenceError(
-                f'gl4 did not converge in {GL4_MAX_ITERATIONS} iterations at dt={dt!r} s; '
-                'use a smaller dt')
-        return tuple(y[i] + half * (k1[i] + k2[i]) for i in range(4))
+        k1, k2 = solve(state)
+        return tuple(state[i] + half * (k1[i] + k2[i]) for i in range(4))
 
     return step
 
 
-#: Integrators by name: each maps (params, dt) to a step function.
+def make_forced_gl4_step(params, dt):
+    """
+    Return ``step(state, tau1, tau2) -> (state, dW)``: Gauss-Legendre with held torques.
+
+    As :func:`make_forced_rk4_step`, with the stages of :func:`make_gl4_step`. With
+    damping or friction the method is no longer symplectic, but stays of order 4.
+
+    :raises ConvergenceError: from ``step`` when dt is too large for the iteration.
+    """
+    dt = check_dt(dt)
+    solve = _gl4_stages(make_forced_vector_field(params), dt)
+    half = 0.5 * dt
+
+    def step(state, tau1, tau2):
+        k1, k2 = solve(state, tau1, tau2)
+        return (tuple(state[i] + half * (k1[i] + k2[i]) for i in range(4)),
+                half * (k1[4] + k2[4]))
+
+    return step
+
+
+#: Integrators by name: each maps (params, dt) to a free step function ``step(state)``,
+#: which ignores damping and friction.
 INTEGRATORS = {
     'rk4': make_rk4_step,
     'gl4': make_gl4_step,
 }
+#: The same integrators with inputs and losses: ``step(state, tau1, tau2) -> (state, dW)``.
+FORCED_INTEGRATORS = {
+    'rk4': make_forced_rk4_step,
+    'gl4': make_forced_gl4_step,
+}
+
+
+def _factory(table, name):
+    try:
+        return table[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"integrator must be one of {', '.join(sorted(table))}, got {name!r}"
+        ) from None
 
 
 def make_stepper(name, params, dt):
     """
-    Return the step function of integrator ``name`` for ``params`` and dt (s).
+    Return the free step function of integrator ``name`` for ``params`` and dt (s).
 
     :raises ValueError: for an unknown name or an invalid dt
     """
-    try:
-        factory = INTEGRATORS[name]
-    except (KeyError, TypeError):
-        raise ValueError(
-            f"integrator must be one of {', '.join(sorted(INTEGRATORS))}, got {name!r}"
-        ) from None
-    return factory(params, dt)
+    return _factory(INTEGRATORS, name)(params, dt)
+
+
+def make_forced_stepper(name, params, dt):
+    """
+    Return the forced step function (torques, damping, friction) of integrator ``name``.
+
+    :raises ValueError: for an unknown name or an invalid dt
+    """
+    return _factory(FORCED_INTEGRATORS, name)(params, dt)
 
 
 def integrate(state, params, dt, n_steps, integrator=DEFAULT_INTEGRATOR):
-    """Advance ``state`` by ``n_steps`` steps of dt (s) and return the final state."""
+    """Advance ``state`` by ``n_steps`` free steps of dt (s) and return the final state."""
     state = check_state(state)
     step = make_stepper(integrator, params, dt)
     for _ in range(n_steps):
         state = step(state)
     return state
+
+
+def integrate_forced(state, params, dt, n_steps, tau=(0.0, 0.0), work=0.0,
+                     integrator=DEFAULT_INTEGRATOR):
+    """
+    Advance ``state`` by ``n_steps`` forced steps of dt (s) under constant torques tau.
+
+    Returns the final state and the work W (J) accumulated on top of ``work``.
+    """
+    state = check_state(state)
+    step = make_forced_stepper(integrator, params, dt)
+    tau1, tau2 = tau
+    for _ in range(n_steps):
+        state, done = step(state, tau1, tau2)
+        work += done
+    return state, work

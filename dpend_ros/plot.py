@@ -6,7 +6,7 @@ import math
 import os
 import sys
 
-from dpend_ros import physics
+from dpend_ros import phase_state, physics
 
 #: Columns the plot needs; the recorder writes these and more.
 REQUIRED = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'H')
@@ -34,7 +34,8 @@ def read_columns(path):
                 raise PlotError(f'{path} is empty')
             missing = [c for c in REQUIRED if c not in header]
             if missing:
-                raise PlotError(f"{path} lacks the column(s) {', '.join(missing)}")
+                raise PlotError(f"{path} lacks the column(s) {', '.join(missing)}; the "
+                                f'recorder writes {phase_state.LABEL}')
             columns = {name: [] for name in header}
             for line, row in enumerate(reader, start=2):
                 if not row:
@@ -69,12 +70,18 @@ def segments(columns):
 
 
 def energy_drift(columns):
-    """H - H0 (J), H0 restarting wherever a reset or a parameter change makes H jump."""
-    drift = [0.0] * len(columns['H'])
+    """
+    H - H0 - W (J), restarting wherever a reset or a parameter change makes H jump.
+
+    W, the work of torques, damping and friction, counts from each segment's start too;
+    a file without a W column is taken as unforced (W = 0).
+    """
+    h = columns['H']
+    work = columns.get('W') or [0.0] * len(h)
+    drift = [0.0] * len(h)
     for start, end in segments(columns):
-        h0 = columns['H'][start]
         for i in range(start, end):
-            drift[i] = columns['H'][i] - h0
+            drift[i] = (h[i] - h[start]) - (work[i] - work[start])
     return drift
 
 
@@ -118,8 +125,12 @@ def draw(columns, out_path, default_params):
     ax = axes[1][0]
     ax.plot(columns['t'], energy_drift(columns), linewidth=0.8)
     ax.set_xlabel('t (s)')
-    ax.set_ylabel('H(t) - H(0) (J)')
-    ax.set_title('Energy drift')
+    if 'W' in columns:
+        ax.set_ylabel('H(t) - H(0) - W(t) (J)')
+        ax.set_title('Energy balance error (W: work of torques and losses)')
+    else:
+        ax.set_ylabel('H(t) - H(0) (J)')
+        ax.set_title('Energy drift')
     ax = axes[1][1]
     ax.plot(*lower_bob_path(columns, default_params), linewidth=0.5)
     ax.set_aspect('equal')

@@ -7,21 +7,19 @@ import os
 import sys
 import time
 
+from dpend_ros import phase_state
 from dpend_ros.ros_common import (
     declare_all, descriptor, handle_signals, init_node, StartupError)
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 NODE_NAME = 'dpend_recorder'
 
-#: The CSV header. The first eight are the public contract; the rest come after them.
-COLUMNS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
-           'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g')
-#: Columns written as integers (the sim sends every field as a float64).
-INTEGER_COLUMNS = frozenset(('episode', 'sample'))
+#: The CSV header: the phase_state fields, in their order. The first eight are the
+#: original contract; later fields are only ever appended.
+COLUMNS = phase_state.FIELDS
 #: Buffered rows are written in one os.write once they pass this size (bytes), so that
 #: even a hard kill leaves the file ending on a complete line.
 WRITE_CHUNK = 1 << 16
@@ -38,7 +36,7 @@ PARAMETERS = {
     'if_exists': ('error', descriptor(
         'What to do when output_path exists: error (never truncate), overwrite or append',
         read_only=True, additional='one of: ' + ', '.join(IF_EXISTS))),
-    'topic': ('phase_state', descriptor(
+    'topic': (phase_state.TOPIC, descriptor(
         'Full-state topic of dpend_sim (std_msgs/Float64MultiArray)', read_only=True)),
     'flush_period': (0.5, descriptor(
         'Wall time between writes to the OS, s; a hard kill loses at most this much',
@@ -127,9 +125,7 @@ class RecorderNode(Node):
         self.failure = None
         self.stop_requested = False
         self._subscription = self.create_subscription(
-            Float64MultiArray, values['topic'], self._on_sample,
-            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                       reliability=ReliabilityPolicy.RELIABLE))
+            Float64MultiArray, values['topic'], self._on_sample, phase_state.qos(depth))
         self.create_timer(values['flush_period'], self.flush)
         self.get_logger().info(
             f'recording {self._subscription.topic_name} to {self.path}')
@@ -137,18 +133,16 @@ class RecorderNode(Node):
     def _on_sample(self, msg):
         if self.failure is not None:
             return
-        fields = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
-        if len(fields) != len(msg.data) or not set(COLUMNS) <= set(fields):
+        try:
+            sample = phase_state.decode(msg)
+        except ValueError as error:
             self._rejected += 1
-            self.get_logger().error(
-                f'dropping a message whose layout {fields!r} lacks the columns {COLUMNS}',
-                throttle_duration_sec=5.0)
+            self.get_logger().error(f'dropping a malformed phase_state message: {error}',
+                                    throttle_duration_sec=5.0)
             return
-        sample = dict(zip(fields, msg.data))
-        self._writer.writerow(
-            int(sample[c]) if c in INTEGER_COLUMNS else sample[c] for c in COLUMNS)
+        self._writer.writerow(sample[c] for c in COLUMNS)
         self._received += 1
-        self._check_gap(int(sample['sample']))
+        self._check_gap(sample['sample'])
         if self._buffer.tell() >= WRITE_CHUNK:
             self.flush()
 

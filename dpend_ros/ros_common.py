@@ -26,19 +26,28 @@ def descriptor(description, low=None, high=None, read_only=False, additional='')
     return desc
 
 
+#: Private rclpy state that accept_integers_for relies on (rclpy 7.x, Jazzy);
+#: test_ros_common fails loudly if it moves.
+OVERRIDES_ATTRIBUTE = '_parameter_overrides'
+
+
 def _as_double(parameter):
     if parameter.type_ == Parameter.Type.INTEGER:
         return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in parameter.value])
     return parameter
 
 
 def accept_integers_for(node, float_names):
     """
-    Let integers stand for the float parameters ``float_names``.
+    Let integers stand for the float (and float array) parameters ``float_names``.
 
-    People type ``ros2 param set /dpend_sim m2 2`` and ``-p m2:=2``; ROS would refuse
-    both as the wrong type. Converting in the pre-set callback keeps the parameters
-    statically typed as doubles. Call this before declaring the parameters.
+    People type ``ros2 param set /dpend_sim m2 2``, ``-p m2:=2`` and
+    ``max_effort:=[0, 5]``; ROS would refuse them as the wrong type. Converting in the
+    pre-set callback keeps the parameters statically typed as doubles. Call this before
+    declaring the parameters.
     """
     float_names = frozenset(float_names)
 
@@ -48,10 +57,14 @@ def accept_integers_for(node, float_names):
     node.add_pre_set_parameters_callback(convert)
     # Overrides from the command line and params files bypass the pre-set callback at
     # declaration; rclpy keeps them in this dict (rclpy 7.x, Jazzy).
-    overrides = getattr(node, '_parameter_overrides', None)
+    overrides = getattr(node, OVERRIDES_ATTRIBUTE, None)
     if isinstance(overrides, dict):
         for name in float_names & overrides.keys():
             overrides[name] = _as_double(overrides[name])
+    else:
+        node.get_logger().warning(
+            f'rclpy has no dict {OVERRIDES_ATTRIBUTE}: integers given on the command line '
+            'for float parameters will be refused')
 
 
 def declare_all(node, specs):

@@ -7,39 +7,33 @@ import math
 import signal
 import time
 
-from dpend_ros import physics
+from dpend_ros import phase_state, physics
+from dpend_ros.effort import effort_qos, EFFORT_TOPIC, parse_effort
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
 from dpend_ros.simulation import (
-    check_publish_rate, InitialConditions, SAMPLE_FIELDS, Simulation)
+    check_command_timeout, check_max_effort, check_publish_rate, DEFAULT_COMMAND_TIMEOUT,
+    DEFAULT_MAX_EFFORT, InitialConditions, Simulation)
 from dpend_ros.stepper import check_real_time_factor, Stepper
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 NODE_NAME = 'dpend_sim'
-
-#: Topic of the full canonical state, one message per published sample (for the recorder).
-PHASE_STATE_TOPIC = 'phase_state'
-#: The phase_state layout's single dimension carries the field names, so that a reader can
-#: check what it reads instead of trusting an index.
-PHASE_STATE_LABEL = ','.join(SAMPLE_FIELDS)
-#: Depth of the phase_state history: 2 s at 1 kHz, so a reliable reader that stalls
-#: briefly still gets every sample resent.
-PHASE_STATE_DEPTH = 2000
 
 #: How long (s) a reset waits for the stepping thread.
 CALL_TIMEOUT = 5.0
 #: How often (s) the publishers are asked whether anyone subscribes.
 AUDIENCE_PERIOD = 0.1
+#: Least wall time (s) between two warnings about bad or clamped effort commands.
+WARNING_PERIOD = 2.0
 
-PHYSICAL = ('m1', 'm2', 'l1', 'l2', 'g')
+PHYSICAL = physics.PARAM_NAMES
 INITIAL = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
 TIMING = ('dt', 'publish_rate', 'real_time_factor')
 
@@ -50,6 +44,17 @@ PARAMETERS = {
     'l1': (physics.DEFAULT_L1, descriptor('Length of the upper rod, m (> 0)', 0.0, 1e3)),
     'l2': (physics.DEFAULT_L2, descriptor('Length of the lower rod, m (> 0)', 0.0, 1e3)),
     'g': (physics.DEFAULT_G, descriptor('Gravitational acceleration, m/s^2 (>= 0)', 0.0, 1e3)),
+    'b1': (physics.DEFAULT_DAMPING, descriptor(
+        'Viscous damping at the shoulder, N m s/rad (>= 0)', 0.0, 1e3)),
+    'b2': (physics.DEFAULT_DAMPING, descriptor(
+        'Viscous damping at the elbow, N m s/rad (>= 0)', 0.0, 1e3)),
+    'cf1': (physics.DEFAULT_FRICTION, descriptor(
+        'Coulomb friction torque at the shoulder, N m (>= 0), smoothed as '
+        'cf1 tanh(w / friction_velocity)', 0.0, 1e3)),
+    'cf2': (physics.DEFAULT_FRICTION, descriptor(
+        'Coulomb friction torque at the elbow, N m (>= 0)', 0.0, 1e3)),
+    'friction_velocity': (physics.DEFAULT_FRICTION_VELOCITY, descriptor(
+        'Joint speed over which Coulomb friction is smoothed, rad/s (> 0)', 0.0, 1e3)),
     'initial_phi1': (2.0, descriptor(
         'Initial angle of the upper rod from the downward vertical, rad, CCW positive; '
         'applies at the next reset')),
@@ -74,8 +79,15 @@ PARAMETERS = {
     'joint_names': (['joint1', 'joint2'], descriptor(
         'Names of the upper and lower joints in joint_states', additional='two names')),
     'frame_id': ('', descriptor('header.frame_id of joint_states')),
+    'max_effort': (list(DEFAULT_MAX_EFFORT), descriptor(
+        'Torque limits [tau1_max, tau2_max] at the shoulder and the elbow, N m (>= 0); '
+        'commands beyond them are clamped, and 0 makes a joint passive',
+        additional='two finite numbers >= 0')),
+    'command_timeout': (DEFAULT_COMMAND_TIMEOUT, descriptor(
+        'Simulated time without an effort command after which the torques return to '
+        'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
-FLOATS = PHYSICAL + INITIAL + TIMING
+FLOATS = PHYSICAL + INITIAL + TIMING + ('command_timeout',)
 
 
 def check_config(values):
@@ -96,6 +108,8 @@ def check_config(values):
     names = values['joint_names']
     if len(names) != 2 or not all(names) or names[0] == names[1]:
         raise ValueError(f'joint_names must be two different non-empty names, got {names!r}')
+    check_max_effort(values['max_effort'])
+    check_command_timeout(values['command_timeout'])
     return params, initial, rtf
 
 
@@ -109,34 +123,36 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        accept_integers_for(self, FLOATS)
+        accept_integers_for(self, FLOATS + ('max_effort',))
         self._values = declare_all(self, PARAMETERS)
         try:
             params, initial, rtf = check_config(self._values)
         except ValueError as error:
             raise StartupError(f'invalid parameter: {error}') from None
         v = self._values
-        sim = Simulation(params, initial, v['dt'], v['publish_rate'], v['integrator'])
+        sim = Simulation(params, initial, v['dt'], v['publish_rate'], v['integrator'],
+                         v['max_effort'], v['command_timeout'])
 
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._energy_pub = self.create_publisher(Float64, 'hamiltonian', 10)
         self._phase_pub = self.create_publisher(
-            Float64MultiArray, PHASE_STATE_TOPIC,
-            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PHASE_STATE_DEPTH,
-                       reliability=ReliabilityPolicy.RELIABLE))
+            Float64MultiArray, phase_state.TOPIC, phase_state.qos())
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         # The messages are reused, and only the stepping thread touches them.
         self._joint_msg = JointState()
         self._energy_msg = Float64()
         self._clock_msg = Clock()
-        self._phase_msg = Float64MultiArray()
-        self._phase_msg.layout.dim = [MultiArrayDimension(
-            label=PHASE_STATE_LABEL, size=len(SAMPLE_FIELDS), stride=len(SAMPLE_FIELDS))]
+        self._phase_msg = phase_state.make_message()
         self._label(v)
         self._audience_checked = -1.0
+        self._max_effort = tuple(v['max_effort'])
+        self._clamps = 0
+        self._bad_commands = 0
 
         self._stepper = Stepper(sim, rtf, self._publish, self._log)
         self.create_service(Trigger, 'reset', self._on_reset)
+        self._effort_sub = self.create_subscription(
+            Float64MultiArray, EFFORT_TOPIC, self._on_effort, effort_qos())
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
@@ -193,17 +209,38 @@ class SimNode(Node):
             msg.header.stamp.nanosec = nanosec
             msg.position = sample.state[:2]
             msg.velocity = sample.omega
+            msg.effort = sample.tau
             self._joint_pub.publish(msg)
         if energy:
             self._energy_msg.data = sample.hamiltonian
             self._energy_pub.publish(self._energy_msg)
         if phase:
-            self._phase_msg.data = sample.as_row()
-            self._phase_pub.publish(self._phase_msg)
+            self._phase_pub.publish(phase_state.encode(self._phase_msg, sample))
         if clock:
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nanosec
             self._clock_pub.publish(self._clock_msg)
+
+    # Effort commands ----------------------------------------------------------------
+
+    def _on_effort(self, msg):
+        try:
+            tau = parse_effort(msg)
+        except ValueError as error:
+            self._bad_commands += 1
+            self.get_logger().warning(
+                f'ignoring an effort command on {self._effort_sub.topic_name}: {error}; '
+                f'the torques in force go on ({self._bad_commands} ignored so far)',
+                throttle_duration_sec=WARNING_PERIOD)
+            return
+        clamped, was_clamped = physics.clamp_effort(tau, self._max_effort)
+        if was_clamped:
+            self._clamps += 1
+            self.get_logger().warning(
+                f'effort command {list(tau)} N m clamped to {list(clamped)} by max_effort '
+                f'{list(self._max_effort)} ({self._clamps} clamped so far)',
+                throttle_duration_sec=WARNING_PERIOD)
+        self._stepper.call(functools.partial(self._stepper.sim.set_effort, tau))
 
     # Parameters and services --------------------------------------------------------
 
@@ -221,9 +258,20 @@ class SimNode(Node):
         if not changed:
             return
         self._values.update((p.name, p.value) for p in parameters if p.name in PARAMETERS)
-        self._stepper.call(functools.partial(self._apply, changed, dict(self._values)))
-        self.get_logger().info('parameters set: ' + ', '.join(
-            f'{n}={self._values[n]!r}' for n in sorted(changed)))
+        self._max_effort = tuple(self._values['max_effort'])
+        text = ', '.join(f'{n}={self._values[n]!r}' for n in sorted(changed))
+        future = self._stepper.call(functools.partial(self._apply, changed, dict(self._values)))
+        future.add_done_callback(functools.partial(self._report_applied, text))
+
+    def _report_applied(self, text, future):
+        # Runs once the stepping thread has applied (or failed to apply) the values.
+        if future.cancelled():
+            return
+        error = future.exception()
+        if error is None:
+            self.get_logger().info(f'parameters set: {text}')
+        else:
+            self.get_logger().error(f'could not apply {text}: {error!r}')
 
     def _apply(self, changed, values):
         """Apply validated parameter values, on the stepping thread, from the next step."""
@@ -233,14 +281,17 @@ class SimNode(Node):
             sim.set_params(params)
         if 'integrator' in changed:
             sim.set_integrator(values['integrator'])
-        sim.initial = initial
+        sim.set_initial(initial)
+        if 'max_effort' in changed:
+            sim.set_max_effort(values['max_effort'])
+        if 'command_timeout' in changed:
+            sim.set_command_timeout(values['command_timeout'])
         self._label(values)
         self._audience_checked = -1.0
         if changed & {'dt', 'publish_rate'}:
             sim.retime(values['dt'], values['publish_rate'])
         if changed & set(TIMING):
-            self._stepper.pacer.real_time_factor = rtf
-            self._stepper.restart_pacing()
+            self._stepper.set_real_time_factor(rtf)
 
     def _reset(self):
         sample = self._stepper.sim.reset()

@@ -15,9 +15,11 @@ from dpend_ros import physics
 #: still samples every 10 steps.
 _SCHEDULE_SLACK = 1e-9
 
-#: Names of the phase-state fields, in the order of :meth:`Sample.as_row`.
-SAMPLE_FIELDS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
-                 'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g')
+#: Joint torque limits (N m) when none are given.
+DEFAULT_MAX_EFFORT = (10.0, 10.0)
+#: Simulated time (s) a command holds without a new one; 0 holds it forever.
+DEFAULT_COMMAND_TIMEOUT = 0.5
+NO_EFFORT = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,9 @@ class Sample:
     :param episode: number of resets before this sample
     :param index: running sample count since start, never reset, for gap detection
     :param params: physical parameters in force for this state
+    :param tau: joint torques (tau1, tau2) in N m applied over the step that follows
+    :param work: W (J), the work of torques, damping and friction since the energy
+        baseline H0 was set (the last reset or change of m, l or g)
     """
 
     t: float
@@ -51,13 +56,8 @@ class Sample:
     episode: int
     index: int
     params: physics.Params
-
-    def as_row(self):
-        """Values in :data:`SAMPLE_FIELDS` order, all as floats."""
-        p = self.params
-        return ((self.t,) + self.state[:2] + self.omega + self.state[2:]
-                + (self.hamiltonian, float(self.episode), float(self.index),
-                   p.m1, p.m2, p.l1, p.l2, p.g))
+    tau: tuple = NO_EFFORT
+    work: float = 0.0
 
 
 class Simulation:
@@ -70,23 +70,58 @@ class Simulation:
     """
 
     def __init__(self, params, initial, dt=1e-3, publish_rate=100.0,
-                 integrator=physics.DEFAULT_INTEGRATOR):
+                 integrator=physics.DEFAULT_INTEGRATOR, max_effort=DEFAULT_MAX_EFFORT,
+                 command_timeout=DEFAULT_COMMAND_TIMEOUT):
         self.params = params
         self.initial = initial
         self.integrator = integrator
         self.dt = physics.check_dt(dt)
         self.publish_rate = check_publish_rate(publish_rate, self.dt)
-        self._step = physics.make_stepper(integrator, params, self.dt)
+        self.max_effort = check_max_effort(max_effort)
+        self.command_timeout = check_command_timeout(command_timeout)
+        #: The torques in force (N m), the command they came from, and its arrival time.
+        self.tau = NO_EFFORT
+        self._command = NO_EFFORT
+        self._command_time = 0.0
+        self._hold_until = math.inf
+        self._pending = None
+        #: How many times a command has lapsed after command_timeout.
+        self.timeouts = 0
+        self._build_steps()
         self._start_from_initial()
         self.episode = 0
         self._samples_made = 0
+        self._sampled_at = None
         self._start_epoch(0.0)
+
+    def _build_steps(self, dt=None):
+        dt = self.dt if dt is None else dt
+        self._step = physics.make_stepper(self.integrator, self.params, dt)
+        self._forced_step = physics.make_forced_stepper(self.integrator, self.params, dt)
+        self._update_forced()
+
+    def _update_forced(self):
+        # The free step is the fast path; it is exact only with no input and no loss.
+        self._forced = self.tau != NO_EFFORT or not self.params.lossless
 
     def _start_from_initial(self):
         i = self.initial
         self.state = physics.check_state(
             physics.state_from_omega(i.phi1, i.phi2, i.omega1, i.omega2, self.params))
+        self._restart_energy_baseline()
+
+    def _restart_energy_baseline(self):
         self.h0 = physics.hamiltonian(self.state, self.params)
+        self.work = 0.0
+
+    def energy_error(self):
+        """Return H - H0 - W (J): the integrator's error in the energy balance."""
+        return physics.hamiltonian(self.state, self.params) - self.h0 - self.work
+
+    def input_power(self):
+        """Return the power (W) that the torques in force put in at the current state."""
+        omega = physics.momentum_to_omega(self.state, self.params)
+        return physics.input_power(*omega, *self.tau)
 
     @property
     def time(self):
@@ -106,10 +141,11 @@ class Simulation:
     def sample(self):
         """Return the current state as a :class:`Sample`, counted as published."""
         omega = physics.momentum_to_omega(self.state, self.params)
-        sample = Sample(self.time, self.state, omega,
-                        physics.hamiltonian(self.state, self.params),
-                        self.episode, self._samples_made, self.params)
+        t = self.time
+        sample = Sample(t, self.state, omega, physics.hamiltonian(self.state, self.params),
+                        self.episode, self._samples_made, self.params, self.tau, self.work)
         self._samples_made += 1
+        self._sampled_at = t
         return sample
 
     def advance(self, until_time, max_steps):
@@ -120,19 +156,91 @@ class Simulation:
         responsive. Returns the samples due on the way, oldest first.
         """
         samples = []
+        if self._pending is not None:
+            # The current state went out with the torque in force for its next step.
+            if not self._run(until_time, 1, samples):
+                return samples
+            self._take_command(self._pending)
+            self._pending = None
+            max_steps -= 1
+        self._run(until_time, max_steps, samples)
+        return samples
+
+    def _run(self, until_time, max_steps, samples):
+        """Take up to ``max_steps`` steps ending by ``until_time``; return how many."""
         step = self._step
-        slack = 1e-9 * self.dt
-        steps_left = max_steps
-        while steps_left > 0 and self._epoch_time + (self._steps + 1) * self.dt <= \
+        forced_step = self._forced_step
+        dt = self.dt
+        slack = 1e-9 * dt
+        taken = 0
+        while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
                 until_time + slack:
-            self.state = step(self.state)
-            self._steps += 1
-            steps_left -= 1
+            if self._forced:
+                self.state, done = forced_step(self.state, *self.tau)
+                self.work += done
+                self._steps += 1
+                # Lapse before a sample is taken, so the sample tells the torque to come.
+                if self._epoch_time + self._steps * dt >= self._hold_until - slack:
+                    self._lapse()
+            else:
+                self.state = step(self.state)
+                self._steps += 1
+            taken += 1
             if self._steps >= self._next_sample_step:
                 self._samples_in_epoch += 1
                 self._next_sample_step = self._due_step(self._samples_in_epoch + 1)
                 samples.append(self.sample())
-        return samples
+        return taken
+
+    def _lapse(self):
+        """Drop a command that timed out: the torque returns to zero, as turtlesim does."""
+        self.timeouts += 1
+        self._command = NO_EFFORT
+        self.tau = NO_EFFORT
+        self._hold_until = math.inf
+        self._update_forced()
+
+    def set_effort(self, tau):
+        """
+        Apply the joint torques tau = (tau1, tau2), N m, from the next step on.
+
+        They are clamped to max_effort and held until the next command, or for
+        command_timeout s of simulated time. When the current state has been published
+        already, with the torque in force then, the command waits one step, so that
+        every sample tells the torque applied over the step that follows it.
+        Returns the torques as clamped and whether the clamp changed them.
+        """
+        tau = (float(tau[0]), float(tau[1]))
+        if self._sampled_at == self.time:
+            self._pending = tau
+        else:
+            self._take_command(tau)
+        return physics.clamp_effort(tau, self.max_effort)
+
+    def _take_command(self, tau):
+        self._command = tau
+        self._command_time = self.time
+        self._hold()
+        self.tau = physics.clamp_effort(tau, self.max_effort)[0]
+        self._update_forced()
+
+    def _hold(self):
+        timeout = self.command_timeout
+        held = timeout > 0.0 and self._command != NO_EFFORT
+        self._hold_until = self._command_time + timeout if held else math.inf
+
+    def set_max_effort(self, max_effort):
+        """Change the torque limits (N m, >= 0); the torque in force is clamped again."""
+        self.max_effort = check_max_effort(max_effort)
+        if self.time >= self._hold_until:
+            self._lapse()  # the free path does not watch a command clamped to zero
+        self.tau = physics.clamp_effort(self._command, self.max_effort)[0]
+        self._update_forced()
+
+    def set_command_timeout(self, timeout):
+        """Change how long (s of simulated time, 0 = forever) a command holds."""
+        self.command_timeout = check_command_timeout(timeout)
+        self._hold()
 
     def next_sample_time(self):
         """Return the simulated time (s) of the next sample to be published."""
@@ -143,25 +251,33 @@ class Simulation:
         Change the physical parameters from the next step on.
 
         The angles and angular velocities stay continuous: the momenta are recomputed for
-        the new parameters, and the energy baseline H0 restarts at the new H.
+        the new parameters. When H itself changes (m, l or g), the energy baseline H0
+        restarts at the new H and W at 0; a change of damping or friction keeps both.
         """
         omega = physics.momentum_to_omega(self.state, self.params)
         self.state = physics.state_from_omega(*self.state[:2], *omega, params)
+        baseline_moves = params.conservative != self.params.conservative
         self.params = params
-        self._step = physics.make_stepper(self.integrator, params, self.dt)
-        self.h0 = physics.hamiltonian(self.state, params)
+        self._build_steps()
+        if baseline_moves:
+            self._restart_energy_baseline()
 
     def set_integrator(self, name):
         """Switch the integrator by name (see :data:`physics.INTEGRATORS`)."""
-        self._step = physics.make_stepper(name, self.params, self.dt)
+        physics.make_stepper(name, self.params, self.dt)  # refuses an unknown name
         self.integrator = name
+        self._build_steps()
+
+    def set_initial(self, initial):
+        """Store the :class:`InitialConditions` that the next reset starts from."""
+        self.initial = initial
 
     def retime(self, dt, publish_rate):
         """Change the step dt (s) and publish_rate (samples per simulated second)."""
         dt = physics.check_dt(dt)
         publish_rate = check_publish_rate(publish_rate, dt)
         t = self.time
-        self._step = physics.make_stepper(self.integrator, self.params, dt)
+        self._build_steps(dt)
         self.dt = dt
         self.publish_rate = publish_rate
         self._start_epoch(t)
@@ -178,6 +294,23 @@ class Simulation:
         self.episode += 1
         self._start_epoch(self.time)
         return self.sample()
+
+
+def check_max_effort(max_effort):
+    """Return the torque limits (N m) as a pair of finite floats >= 0."""
+    limits = tuple(max_effort)
+    if len(limits) != 2 or not all(
+            isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0 for v in limits):
+        raise ValueError('max_effort must be two finite numbers >= 0 N m '
+                         f'[tau1_max, tau2_max], got {list(limits)!r}')
+    return tuple(float(v) for v in limits)
+
+
+def check_command_timeout(timeout):
+    """Return command_timeout (s) as a float if finite and >= 0 (0 = hold forever)."""
+    if not (math.isfinite(timeout) and timeout >= 0.0):
+        raise ValueError(f'command_timeout must be a finite number >= 0 s, got {timeout!r}')
+    return float(timeout)
 
 
 def check_publish_rate(publish_rate, dt):

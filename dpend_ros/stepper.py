@@ -81,6 +81,7 @@ class Stepper:
         self._window = (now, sim.time)
         self._next_status = now + STATUS_PERIOD
         self._last_warning = -math.inf
+        self._timeouts_seen = sim.timeouts
         self._paused = False
         self._calls = queue.SimpleQueue()
         # A plain lock as a binary semaphore: held while the thread sleeps on it, released
@@ -118,6 +119,11 @@ class Stepper:
             self._wake.release()
         except RuntimeError:
             pass  # already released: the thread will not sleep before it serves the call
+
+    def set_real_time_factor(self, value):
+        """Change real_time_factor (0 = as fast as possible), counting afresh from now."""
+        self.pacer.real_time_factor = check_real_time_factor(value)
+        self.restart_pacing()
 
     def restart_pacing(self):
         """Count real time afresh from now (after a reset or a change of timing)."""
@@ -177,6 +183,17 @@ class Stepper:
             self._paused = True
             self._log(logging.ERROR, f'{error}; the simulation is paused until a parameter '
                       'changes')
+        self._watch_timeouts()
+
+    def _watch_timeouts(self):
+        timeouts = self.sim.timeouts
+        if timeouts != self._timeouts_seen:
+            if self._timeouts_seen == 0:
+                self._log(logging.WARNING, (
+                    f'no effort command for {self.sim.command_timeout} s of simulated time: '
+                    'the torques are back to zero (logged once; later timeouts are counted '
+                    'in the status line)'))
+            self._timeouts_seen = timeouts
 
     def _behind(self, target, wall):
         """Warn when past due; drop a backlog too long to catch up (return True then)."""
@@ -199,10 +216,11 @@ class Stepper:
         if wall < self._next_status:
             return
         sim = self.sim
+        timeouts = f', {sim.timeouts} command timeouts' if sim.timeouts else ''
         self._log(logging.INFO,
                   f'sim time {sim.time:.3f} s, real-time factor {self.achieved(wall):.3f}, '
-                  f'H - H0 = {physics.hamiltonian(sim.state, sim.params) - sim.h0:.3e} J '
-                  f'(episode {sim.episode})')
+                  f'H - H0 - W = {sim.energy_error():.3e} J, '
+                  f'input power {sim.input_power():.3e} W (episode {sim.episode}{timeouts})')
         self._window = (wall, sim.time)
         self._next_status = wall + STATUS_PERIOD
 

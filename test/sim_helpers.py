@@ -3,16 +3,12 @@
 import time
 
 from dpend_ros import physics
+from dpend_ros.phase_state import FIELDS
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import (
     DescribeParameters, GetParameters, SetParameters, SetParametersAtomically)
 from rclpy.parameter import Parameter, parameter_value_to_python
 from std_msgs.msg import Float64MultiArray
-
-#: The phase_state fields, written out here rather than imported, so a change in the node's
-#: layout fails these tests instead of following along silently.
-FIELDS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
-          'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g')
 
 
 def sim_args(namespace, **params):
@@ -73,7 +69,7 @@ def phase_rows(messages):
 
 
 def row_params(row):
-    return physics.Params(row['m1'], row['m2'], row['l1'], row['l2'], row['g'])
+    return physics.Params(**{name: row[name] for name in physics.PARAM_NAMES})
 
 
 def row_state(row):

@@ -209,26 +209,21 @@ def test_recorder_parameters_are_described(ros, launch, namespace, tmp_path):
 
 def test_gaps_are_reported(ros, launch, namespace, tmp_path):
     """A sample index that jumps is counted and logged, not silently skipped."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import MultiArrayDimension
-    from sim_helpers import FIELDS
+    from dpend_ros import phase_state
+    from dpend_ros.simulation import Sample
     path = tmp_path / 'gaps.csv'
     recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
                       '-p', f'output_path:={path}')
     recorder.wait_for_output('recording')
     publisher = ros.node.create_publisher(
-        Float64MultiArray, f'{namespace}/phase_state',
-        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
     wait_until(lambda: publisher.get_subscription_count() > 0)
     params = physics.Params()
     for index in (0, 1, 4):
         state = physics.state_from_omega(0.1 * index, 0.0, 0.0, 0.0, params)
-        msg = Float64MultiArray(data=[
-            0.01 * index, *state[:2], *physics.momentum_to_omega(state, params), *state[2:],
-            physics.hamiltonian(state, params), 0.0, float(index), 1.0, 1.0, 1.0, 1.0,
-            params.g])
-        msg.layout.dim = [MultiArrayDimension(label=','.join(FIELDS), size=15, stride=15)]
-        publisher.publish(msg)
+        sample = Sample(0.01 * index, state, physics.momentum_to_omega(state, params),
+                        physics.hamiltonian(state, params), 0, index, params)
+        publisher.publish(phase_state.encode(phase_state.make_message(), sample))
     wait_until(lambda: 'missed 2 sample(s) between sample 1 and 4' in recorder.output())
     assert recorder.stop() == 0
     assert 'recorded 3 samples' in recorder.output() and '2 missing' in recorder.output()

@@ -206,7 +206,8 @@ def test_real_time_factor_within_two_percent(ros, launch, namespace):
     out = sim
     sim = stamp_seconds(msgs[last]) - stamp_seconds(msgs[first])
     wall = sent[last] - sent[first]
-    status = re.findall(r'sim time [0-9.]+ s, real-time factor [0-9.]+, H - H0 = ', out.output())
+    status = re.findall(r'sim time [0-9.]+ s, real-time factor [0-9.]+, H - H0 - W = \S+ J, '
+                        r'input power \S+ W', out.output())
     assert len(status) >= 2, 'a status line every 5 s'
     assert wall > 9.0, out.output()
     assert abs(sim / wall - 1.0) < 0.02, f'real-time factor {sim / wall}: {out.output()}'

@@ -188,3 +188,78 @@ def test_node_logs_every_severity_from_the_stepper(launch, namespace):
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+# Joint torques, limits and the command timeout ---------------------------------------
+
+LOSSY = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.2, b2=0.1, cf1=0.05, cf2=0.05)
+
+
+def test_no_torque_and_no_loss_keep_w_exactly_zero():
+    sim = Simulation(PARAMS, START)
+    samples = sim.advance(2.0, 10**6)
+    assert all(s.work == 0.0 and s.tau == (0.0, 0.0) for s in samples)
+    initial = physics.state_from_omega(1.0, -0.5, 0.3, -0.2, PARAMS)
+    assert sim.state == physics.integrate(initial, PARAMS, 1e-3, 2000)
+
+
+def test_effort_applies_from_the_next_step_and_every_sample_tells_it():
+    sim = Simulation(LOSSY, START, command_timeout=0.0)
+    sim.advance(0.105, 10**6)  # between two samples: the command applies at once
+    state, work = sim.state, sim.work
+    sim.set_effort((2.0, -1.0))
+    samples = sim.advance(0.2, 10**6)
+    expected, work = physics.integrate_forced(state, LOSSY, 1e-3, 95, (2.0, -1.0), work)
+    assert sim.state == expected and sim.work == work
+    assert all(s.tau == (2.0, -1.0) for s in samples)
+    assert abs(sim.energy_error()) < 1e-10
+
+
+def test_a_command_on_a_published_state_waits_one_step():
+    sim = Simulation(LOSSY, START, command_timeout=0.0)
+    last = sim.advance(0.1, 10**6)[-1]
+    assert last.tau == (0.0, 0.0)
+    sim.set_effort((1.0, 1.0))
+    sim.advance(0.1, 10**6)
+    assert sim.time == last.t, 'no step due yet, so the command is still pending'
+    sim.advance(0.11, 10**6)
+    state, _ = physics.integrate_forced(last.state, LOSSY, 1e-3, 1, (0.0, 0.0))
+    state, _ = physics.integrate_forced(state, LOSSY, 1e-3, 9, (1.0, 1.0))
+    assert sim.state == state
+
+
+def test_clamp_passive_joint_and_new_limits():
+    sim = Simulation(PARAMS, START, max_effort=(0.0, 3.0), command_timeout=0.0)
+    sim.advance(0.005, 10**6)
+    assert sim.set_effort((5.0, -7.0)) == ((0.0, -3.0), True)
+    assert sim.advance(0.01, 10**6)[-1].tau == (0.0, -3.0)
+    sim.set_max_effort((1.0, 10.0))
+    assert sim.advance(0.02, 10**6)[-1].tau == (1.0, -7.0)
+    with pytest.raises(ValueError, match='max_effort must be two finite numbers >= 0'):
+        sim.set_max_effort((1.0, -1.0))
+
+
+def test_command_times_out_in_simulated_time():
+    sim = Simulation(PARAMS, START, command_timeout=0.05)
+    sim.advance(0.0005, 10**6)
+    sim.set_effort((1.0, 0.0))
+    samples = sim.advance(0.2, 10**6)
+    held = [s.t for s in samples if s.tau == (1.0, 0.0)]
+    assert held == pytest.approx([0.01, 0.02, 0.03, 0.04])
+    assert samples[-1].tau == (0.0, 0.0) and sim.timeouts == 1
+    sim.set_command_timeout(0.0)
+    sim.set_effort((1.0, 0.0))
+    assert sim.advance(5.0, 10**6)[-1].tau == (1.0, 0.0) and sim.timeouts == 1
+
+
+def test_energy_baseline_moves_with_h_only():
+    sim = Simulation(LOSSY, START)
+    sim.advance(0.5, 10**6)
+    work = sim.work
+    assert work < 0.0, 'damping and friction take energy out'
+    sim.set_params(physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.4))
+    assert sim.work == work, 'a change of damping keeps the balance going'
+    sim.set_params(physics.Params(m1=1.0, m2=1.5, l1=1.0, l2=0.7, b1=0.4))
+    assert sim.work == 0.0 and sim.h0 == physics.hamiltonian(sim.state, sim.params)
+    sim.advance(1.0, 10**6)
+    assert abs(sim.energy_error()) < 1e-9
