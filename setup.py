@@ -22,7 +22,7 @@ setup(
     install_requires=['setuptools', 'numpy'],
     extras_require={
         'plot': ['matplotlib'],
-        'test': ['pytest', 'scipy', 'hypothesis'],
+        'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
     },
     zip_safe=True,
     maintainer='dpend_ros maintainers',

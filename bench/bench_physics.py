@@ -21,6 +21,7 @@ from lagrange_reference import reference_solution  # noqa: E402, I100
 REGULAR = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)
 REGULAR_START = (1.0, -0.5, 0.0, 0.0)
 CHAOTIC_START = (2.0, 2.5, 0.0, 0.0)
+LOSSY = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.3, b2=0.2, cf1=0.1, cf2=0.05)
 
 
 def best_rate(function, repeats=5):
@@ -72,13 +73,26 @@ def speed():
             return n
         return go
 
+    forced = physics.make_forced_rk4_step(LOSSY, 1e-3)
+
+    def run_forced(n):
+        def go():
+            s = state
+            for _ in range(n):
+                s, _work = forced(s, 1.0, -0.5)
+            return n
+        return go
+
     rk4_rate = best_rate(run(rk4, 100000, state))
+    forced_rate = best_rate(run_forced(100000))
     gl4_rate = best_rate(run(gl4, 20000, state))
     np_rate = best_rate(run(vectorised, 10000, np.array(state)))
     print('## Speed (single state, one core)')
     print('| integrator | steps/s | relative |')
     print('|---|---|---|')
     print(f'| rk4, pure CPython | {rk4_rate:,.0f} | 1 |')
+    print(f'| rk4 forced (torques, damping, friction, work W), pure CPython | '
+          f'{forced_rate:,.0f} | {forced_rate / rk4_rate:.3f} |')
     print(f'| rk4, numpy arrays | {np_rate:,.0f} | {np_rate / rk4_rate:.3f} '
           f'(pure Python is {rk4_rate / np_rate:.1f}x faster) |')
     print(f'| gl4, pure CPython | {gl4_rate:,.0f} | {gl4_rate / rk4_rate:.3f} '
@@ -151,8 +165,9 @@ def main():
     rk4_rate = speed()
     work_precision()
     energy()
-    target = 100000
-    print(f'rk4 target >= {target:,} steps/s: {"met" if rk4_rate >= target else "MISSED"}')
+    for target in (100000, 400000):
+        print(f'free rk4 target >= {target:,} steps/s: '
+              f'{"met" if rk4_rate >= target else "MISSED"}')
     assert math.isfinite(rk4_rate)
 
 

@@ -1,6 +1,8 @@
 # dpend_ros parameters: ros2 run dpend_ros sim --ros-args --params-file params.yaml
 # SI units and radians throughout. Every value here is also the built-in default.
-dpend_sim:
+/**/dpend_sim:
+# The node keys match any namespace (/**), so -r __ns:=/left and the launch file's
+# namespace argument keep these values.
   ros__parameters:
     m1: 1.0                # mass of the upper bob, kg (> 0)
     m2: 1.0                # mass of the lower bob, kg (> 0)
@@ -26,7 +28,7 @@ dpend_sim:
     max_effort: [10.0, 10.0]  # torque limits [shoulder, elbow], N m; 0 = passive joint
     command_timeout: 0.5   # s of simulated time a command holds; 0 = hold forever
 
-dpend_recorder:
+/**/dpend_recorder:
   ros__parameters:
     output_path: ""        # CSV file; "" = dpend_YYYY_MM_DD-HH_MM_SS.csv in the working dir
     if_exists: error       # when output_path exists: error, overwrite or append

@@ -8,8 +8,10 @@ layout; here an empty layout is the usual case, and a layout that is given must 
 two values in one dimension.
 """
 
+import collections
 import math
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -17,19 +19,44 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 EFFORT_TOPIC = 'effort_commands'
 #: Field names a labelled layout may give, in order.
 LABEL = 'tau1,tau2'
+#: Publications remembered to drop the second copy of a command.
+_REMEMBERED = 64
 
 
-def effort_qos():
+def subscribe(node, callback, depth=10):
     """
-    Return the subscription QoS: best effort, so that reliable publishers match too.
+    Subscribe ``callback(msg)`` to effort_commands so that every publisher is heard once.
 
-    A reliable subscription would refuse best-effort publishers (a `ros2 topic pub
-    --qos-reliability best_effort`, sensor-style controllers); a best-effort one matches
-    both. On one machine nothing is lost in practice, and a controller sends the next
-    command a period later anyway.
+    A best-effort subscription matches best-effort and reliable publishers alike, but
+    drops what a reliable publisher sends before the reader has matched it: the one
+    message of `ros2 topic pub --once` is often lost that way. A reliable subscription
+    gets that message resent, but refuses best-effort publishers. So there are both, and
+    the copy that a reliable publisher sends to each is dropped by its publication
+    (source timestamp and sequence number). A best-effort publisher is expected not to
+    match the reliable subscription, so rclpy's incompatible-QoS warning is silenced.
+
+    Returns the two subscriptions.
     """
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.BEST_EFFORT)
+    seen = collections.deque(maxlen=_REMEMBERED)
+    quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _event: None)
+
+    def once(msg, info):
+        key = (info['source_timestamp'], info['publication_sequence_number'])
+        if key in seen:
+            return
+        seen.append(key)
+        callback(msg)
+
+    return [
+        node.create_subscription(
+            Float64MultiArray, EFFORT_TOPIC, once,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                       reliability=ReliabilityPolicy.RELIABLE), event_callbacks=quiet),
+        node.create_subscription(
+            Float64MultiArray, EFFORT_TOPIC, once,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                       reliability=ReliabilityPolicy.BEST_EFFORT)),
+    ]
 
 
 def make_command(tau1, tau2, labelled=False):

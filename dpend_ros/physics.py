@@ -314,7 +314,7 @@ def clamp_effort(tau, limits):
 
     Returns the clamped pair and whether anything was clamped.
     """
-    clamped = tuple(max(-limit, min(limit, value)) for value, limit in zip(tau, limits))
+    clamped = tuple(min(limit, max(-limit, value)) for value, limit in zip(tau, limits))
     return clamped, clamped != tuple(tau)
 
 

@@ -7,8 +7,7 @@ import math
 import signal
 import time
 
-from dpend_ros import phase_state, physics
-from dpend_ros.effort import effort_qos, EFFORT_TOPIC, parse_effort
+from dpend_ros import effort, phase_state, physics
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
 from dpend_ros.simulation import (
@@ -148,11 +147,11 @@ class SimNode(Node):
         self._max_effort = tuple(v['max_effort'])
         self._clamps = 0
         self._bad_commands = 0
+        self._last_warned = {}
 
         self._stepper = Stepper(sim, rtf, self._publish, self._log)
         self.create_service(Trigger, 'reset', self._on_reset)
-        self._effort_sub = self.create_subscription(
-            Float64MultiArray, EFFORT_TOPIC, self._on_effort, effort_qos())
+        self._effort_subs = effort.subscribe(self, self._on_effort)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
@@ -225,13 +224,14 @@ class SimNode(Node):
 
     def _on_effort(self, msg):
         try:
-            tau = parse_effort(msg)
+            tau = effort.parse_effort(msg)
         except ValueError as error:
             self._bad_commands += 1
-            self.get_logger().warning(
-                f'ignoring an effort command on {self._effort_sub.topic_name}: {error}; '
-                f'the torques in force go on ({self._bad_commands} ignored so far)',
-                throttle_duration_sec=WARNING_PERIOD)
+            if self._should_warn(str(error)):
+                self.get_logger().warning(
+                    f'ignoring an effort command on {self._effort_subs[0].topic_name}: '
+                    f'{error}; the torques in force go on ({self._bad_commands} ignored '
+                    'so far)')
             return
         clamped, was_clamped = physics.clamp_effort(tau, self._max_effort)
         if was_clamped:
@@ -241,6 +241,16 @@ class SimNode(Node):
                 f'{list(self._max_effort)} ({self._clamps} clamped so far)',
                 throttle_duration_sec=WARNING_PERIOD)
         self._stepper.call(functools.partial(self._stepper.sim.set_effort, tau))
+
+    def _should_warn(self, problem):
+        """Throttle warnings per problem, so that one noisy mistake hides no other."""
+        now = time.monotonic()
+        if now - self._last_warned.get(problem, -math.inf) < WARNING_PERIOD:
+            return False
+        if len(self._last_warned) > 100:
+            self._last_warned.clear()  # bounded: problems can carry numbers
+        self._last_warned[problem] = now
+        return True
 
     # Parameters and services --------------------------------------------------------
 

@@ -92,11 +92,18 @@ def steps_between(a, b, dt):
 
 
 def check_consecutive(a, b, dt, integrator='rk4', tol=1e-9):
-    """Row b follows from row a by whole steps of dt under unchanged parameters."""
-    predicted = physics.integrate(row_state(a), row_params(a), dt, steps_between(a, b, dt),
-                                  integrator)
+    """
+    Row b follows from row a by whole steps of dt under unchanged parameters.
+
+    The torques of row a are held over the steps in between, as the sim holds a command,
+    and the work W of row b follows from row a's by the same steps.
+    """
+    predicted, work = physics.integrate_forced(
+        row_state(a), row_params(a), dt, steps_between(a, b, dt), (a['tau1'], a['tau2']),
+        a['W'], integrator)
     got = row_state(b)
     assert max(abs(x - y) for x, y in zip(predicted, got)) <= tol, (a, b)
+    assert abs(work - b['W']) <= tol, (a, b)
 
 
 def find_change(before, after, old, new, dt):

@@ -127,3 +127,6 @@ def test_clamp_effort():
     assert physics.clamp_effort((12.0, -3.0), (10.0, 10.0)) == ((10.0, -3.0), True)
     assert physics.clamp_effort((1.0, -3.0), (10.0, 10.0)) == ((1.0, -3.0), False)
     assert physics.clamp_effort((1.0, -3.0), (0.0, 2.0)) == ((0.0, -2.0), True)
+    # A passive joint reports +0.0, never -0.0, whatever the sign of the command.
+    assert [math.copysign(1.0, v) for v in physics.clamp_effort((5.0, -5.0), (0.0, 0.0))[0]] \
+        == [1.0, 1.0]

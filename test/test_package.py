@@ -39,7 +39,7 @@ def test_params_yaml_lists_every_sim_parameter_with_its_default():
     from dpend_ros.sim_node import PARAMETERS
     with open(os.path.join(get_package_share_directory('dpend_ros'),
                            'config', 'params.yaml')) as f:
-        shipped = yaml.safe_load(f)['dpend_sim']['ros__parameters']
+        shipped = yaml.safe_load(f)['/**/dpend_sim']['ros__parameters']
     assert set(shipped) == set(PARAMETERS)
     for name, (default, _desc) in PARAMETERS.items():
         assert shipped[name] == default and type(shipped[name]) is type(default), name
