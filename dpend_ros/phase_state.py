@@ -10,7 +10,7 @@ only ever appended.
 
 import math
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 #: Topic name, relative so that it follows the node's namespace.
@@ -24,15 +24,23 @@ FIELDS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
 INTEGER_FIELDS = frozenset(('episode', 'sample'))
 LABEL = ','.join(FIELDS)
 
-#: History kept by the publisher: 2 s at 1 kHz, so that a reliable reader that stalls
-#: briefly still gets every sample resent.
+#: History kept by the publisher: 2 s at 1 kHz, 20 s at the default 100 Hz. A reliable
+#: reader that stalls for less still gets every sample resent, and a reader that joins
+#: late (or matches slowly on a lossy network) still gets the run from sample 0.
 DEPTH = 2000
 
 
 def qos(depth=DEPTH):
-    """Return the QoS of phase_state: reliable, keep the last ``depth`` samples."""
+    """
+    Return the QoS of phase_state: reliable, transient local, keep the last ``depth``.
+
+    Transient local makes the publisher keep its history for late-joining readers that
+    ask for it, as the recorder does. Readers with the default QoS (volatile) still
+    match; they get only what is published after they join.
+    """
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE)
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def row(sample):

@@ -119,6 +119,7 @@ class RecorderNode(Node):
         self._buffer = io.StringIO()
         self._writer = csv.writer(self._buffer, lineterminator='\n')
         self._index = None
+        self._first = None
         self._received = 0
         self._missing = 0
         self._rejected = 0
@@ -147,16 +148,30 @@ class RecorderNode(Node):
             self.flush()
 
     def _check_gap(self, index):
-        if self._index is not None and index != self._index + 1:
-            if index > self._index + 1:
-                missed = index - self._index - 1
-                self._missing += missed
-                self.get_logger().warning(
-                    f'missed {missed} sample(s) between sample {self._index} and {index}')
-            else:
-                self.get_logger().warning(
-                    f'sample index went from {self._index} to {index}: the sim restarted')
+        if self._index is None:
+            self._first = index
+            self._missed_start(index, 'before this recorder matched the sim')
+        elif index > self._index + 1:
+            missed = index - self._index - 1
+            self._missing += missed
+            self.get_logger().warning(
+                f'missed {missed} sample(s) between sample {self._index} and {index}: '
+                f'could not get samples {self._index + 1} to {index - 1}')
+        elif index <= self._index:
+            self.get_logger().warning(
+                f'sample index went from {self._index} to {index}: the sim restarted')
+            self._missed_start(index, 'of the restarted sim')
         self._index = index
+
+    def _missed_start(self, index, when):
+        """Say which samples before ``index``, a run's first one recorded, it could not get."""
+        if index == 0:
+            return
+        self._missing += index
+        self.get_logger().warning(
+            f'could not get samples 0 to {index - 1} ({index} sample(s)) {when}: they '
+            f'had left the history that phase_state keeps (depth {phase_state.DEPTH}); '
+            f'recording from sample {index}')
 
     def flush(self):
         """Write the buffered rows to the OS in one write, so only whole lines land."""
@@ -165,12 +180,18 @@ class RecorderNode(Node):
             return
         self._buffer.seek(0)
         self._buffer.truncate()
+        end = os.lseek(self._fd, 0, os.SEEK_END)
         try:
             write_all(self._fd, data.encode())
         except OSError as error:
             self.failure = f'cannot write {self.path}: {error.strerror}'
             self.get_logger().error(self.failure)
             self.request_stop()
+            # A full disk can take part of the chunk: cut back to the last whole line.
+            try:
+                os.ftruncate(self._fd, end)
+            except OSError:
+                pass  # nothing more can be done for the file; the error is reported
 
     def request_stop(self, *_signal_args):
         """Ask main() to drain and stop; safe to call from a signal handler."""
@@ -187,10 +208,12 @@ class RecorderNode(Node):
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
-        gaps = f', {self._missing} missing' if self._missing else ', no gaps'
+        first = f' from sample {self._first}' if self._first is not None else ''
+        gaps = (f', {self._missing} missing (listed above)' if self._missing
+                else ', no gaps' if self._first is not None else '')
         rejected = f', {self._rejected} malformed dropped' if self._rejected else ''
         self.get_logger().info(
-            f'recorded {self._received} samples to {self.path}{gaps}{rejected}')
+            f'recorded {self._received} samples to {self.path}{first}{gaps}{rejected}')
         super().destroy_node()
 
 

@@ -155,6 +155,9 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
+        # Sample 0, the initial state, before the thread steps: the start of the run is
+        # in phase_state's history for any recorder that joins within its depth.
+        self._publish(sim.sample())
         self._stepper.start(on_crash=lambda _error: self._crash.trigger())
         self.get_logger().info(
             f'simulating m1={params.m1} kg, m2={params.m2} kg, l1={params.l1} m, '
@@ -189,10 +192,12 @@ class SimNode(Node):
         # Building and sending messages that no one subscribes to is most of the cost of a
         # sample at real_time_factor 0. A subscriber that has just matched is served within
         # AUDIENCE_PERIOD; it could not have had the samples before its match anyway.
+        # phase_state goes out always: its transient-local history is how a recorder that
+        # joins late still gets the run from sample 0.
         self._audience = (
             self._joint_pub.get_subscription_count() > 0,
             self._energy_pub.get_subscription_count() > 0,
-            self._phase_pub.get_subscription_count() > 0,
+            True,
             self._publish_clock and self._clock_pub.get_subscription_count() > 0)
 
     def _publish(self, sample):

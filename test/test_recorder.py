@@ -81,9 +81,12 @@ def test_stop_keeps_every_sample(ros, launch, namespace, tmp_path, sig):
     assert len(rows) > 1000
     check_file_against_physics(rows)
     recorded = {r['sample'] for r in rows}
-    missing = {s for s in seen_before_stop if s >= rows[0]['sample']} - recorded
+    missing = set(seen_before_stop) - recorded
     assert not missing, f'{len(missing)} samples the test saw are not in the file'
-    assert f'recorded {len(rows)} samples to {path}, no gaps' in recorder.output()
+    # The recorder joined after the sim, and still has the run from sample 0, t = 0.
+    assert (rows[0]['sample'], rows[0]['t'], rows[0]['episode']) == (0.0, 0.0, 0.0)
+    assert f'recorded {len(rows)} samples to {path} from sample 0, no gaps' \
+        in recorder.output()
 
 
 def test_param_set_and_reset_during_recording(ros, launch, namespace, tmp_path):

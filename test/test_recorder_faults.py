@@ -1,0 +1,135 @@
+"""The whole run, from sample 0, through late joins, stalls, a sim crash and a full disk."""
+
+import os
+import re
+import signal
+import subprocess
+import time
+
+import pytest
+from sim_helpers import phase_rows, sim_args, wait_until
+from std_msgs.msg import Float64MultiArray
+from test_recorder import check_file_against_physics, read_csv, UNEQUAL, wait_for_rows
+
+
+def recorder_args(namespace, path):
+    return ['--ros-args', '-r', f'__ns:={namespace}', '-p', f'output_path:={path}']
+
+
+def last_index(collector):
+    rows = phase_rows(collector.snapshot()[-1:])
+    return int(rows[0]['sample']) if rows else -1
+
+
+def test_a_late_recorder_gets_the_run_from_sample_0(ros, launch, namespace, tmp_path):
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    launch('sim', *sim_args(namespace, **UNEQUAL))
+    wait_until(lambda: last_index(seen) >= 300, what='3 s of the run')
+    path = tmp_path / 'late.csv'
+    recorder = launch('recorder', *recorder_args(namespace, path))
+    wait_for_rows(path, 400)
+    assert recorder.stop() == 0
+    _, rows = read_csv(path)
+    assert (rows[0]['sample'], rows[0]['t']) == (0.0, 0.0)
+    initial = (UNEQUAL['initial_phi1'], UNEQUAL['initial_phi2'])
+    assert (rows[0]['phi1'], rows[0]['phi2']) == initial
+    check_file_against_physics(rows)
+    assert 'from sample 0, no gaps' in recorder.output()
+
+
+def test_a_recorder_beyond_the_history_says_exactly_what_it_lacks(
+        ros, launch, namespace, tmp_path):
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    launch('sim', *sim_args(namespace, publish_rate=1000.0))
+    # The history holds 2000 samples: 2 s at 1 kHz. Join after 3 s.
+    wait_until(lambda: last_index(seen) >= 3000, what='3 s of the run at 1 kHz')
+    path = tmp_path / 'beyond.csv'
+    recorder = launch('recorder', *recorder_args(namespace, path))
+    wait_for_rows(path, 500)
+    assert recorder.stop() == 0
+    _, rows = read_csv(path)
+    first = int(rows[0]['sample'])
+    assert first > 1000
+    out = recorder.output()
+    assert f'could not get samples 0 to {first - 1} ({first} sample(s))' in out, out
+    assert f'from sample {first}, {first} missing (listed above)' in out, out
+    assert 'no gaps' not in out
+    check_file_against_physics(rows)
+
+
+def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
+        ros, launch, namespace, tmp_path):
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', qos=10000)
+    launch('sim', *sim_args(namespace, publish_rate=500.0, **UNEQUAL))
+    seen.wait_for(10)
+    path = tmp_path / 'stall.csv'
+    recorder = launch('recorder', *recorder_args(namespace, path))
+    wait_for_rows(path, 100)
+    recorder.popen.send_signal(signal.SIGSTOP)
+    stopped_at = len(seen.messages)
+    try:
+        time.sleep(3.0)  # the fault itself: a 3 s stall, 1500 samples at 500 Hz
+    finally:
+        recorder.popen.send_signal(signal.SIGCONT)
+    during = seen.snapshot()[stopped_at:]
+    sent = seen.sent[stopped_at:stopped_at + len(during)]
+    rows = phase_rows([during[0], during[-1]])
+    rtf = (rows[1]['t'] - rows[0]['t']) / (sent[-1] - sent[0])
+    assert abs(rtf - 1.0) < 0.01, f'real-time factor {rtf} during the stall'
+    wait_for_rows(path, 2000)
+    assert recorder.stop() == 0
+    _, rows = read_csv(path)
+    check_file_against_physics(rows)
+    assert 'from sample 0, no gaps' in recorder.output()
+
+
+def test_the_recorder_survives_a_sim_crash_and_records_the_new_run(
+        ros, launch, namespace, tmp_path):
+    path = tmp_path / 'crash.csv'
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    sim = launch('sim', *sim_args(namespace, **UNEQUAL))
+    seen.wait_for(10)
+    recorder = launch('recorder', *recorder_args(namespace, path))
+    wait_for_rows(path, 200)
+    sim.popen.kill()
+    sim.popen.wait(10)
+    launch('sim', *sim_args(namespace, **UNEQUAL))
+    recorder.wait_for_output('the sim restarted')
+    wait_for_rows(path, 200)
+    assert recorder.stop() == 0
+    _, rows = read_csv(path)
+    restart = next(i for i, (a, b) in enumerate(zip(rows, rows[1:]))
+                   if b['sample'] <= a['sample']) + 1
+    before, after = rows[:restart], rows[restart:]
+    assert before[0]['sample'] == 0.0 and after[0]['sample'] == 0.0 and after[0]['t'] == 0.0
+    check_file_against_physics(before)
+    check_file_against_physics(after)
+    assert recorder.popen.returncode == 0
+
+
+def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip('mounting a small tmpfs needs root')
+    mount = tmp_path / 'small'
+    mount.mkdir()
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {done.stderr.strip()}')
+    try:
+        path = mount / 'full.csv'
+        launch('sim', *sim_args(namespace, publish_rate=1000.0))
+        recorder = launch('recorder', *recorder_args(namespace, path),
+                          '-p', 'flush_period:=0.05')
+        assert recorder.popen.wait(60) == 1
+        out = recorder.output()
+        errors = re.findall(r'\[ERROR\].*', out)
+        assert errors == [f'{errors[0]}'] and str(path) in errors[0], out
+        assert 'No space left on device' in errors[0] and 'Traceback' not in out
+        with open(path, 'rb') as f:
+            data = f.read()
+        assert data.endswith(b'\n') and len(data) > 100000
+        _, rows = read_csv(path)
+        check_file_against_physics(rows)
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=False)
