@@ -55,10 +55,11 @@ def executable(name):
 class RosProcess:
     """One of the package's executables, run as a subprocess with its output in a file."""
 
-    def __init__(self, name, *args, cwd=None):
+    def __init__(self, name, *args, cwd=None, prefix=()):
+        """Run ``name`` with ``args``; ``prefix`` (such as `ip netns exec A env ...`) execs it."""
         self.log = tempfile.NamedTemporaryFile('w+', prefix=f'dpend_{name}_', suffix='.log')
         self.popen = subprocess.Popen(
-            [executable(name), *args], stdout=self.log, stderr=subprocess.STDOUT,
+            [*prefix, executable(name), *args], stdout=self.log, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, cwd=cwd)
 
     def output(self):
@@ -99,9 +100,15 @@ def launch():
         return process
 
     yield start
+    # Every process is stopped even when stopping one of them fails.
+    failures = []
     for process in started:
         if process.popen.poll() is None:
-            process.stop()
+            try:
+                process.stop()
+            except AssertionError as error:
+                failures.append(str(error))
+    assert not failures, '\n'.join(failures)
 
 
 @pytest.fixture
