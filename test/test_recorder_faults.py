@@ -133,3 +133,73 @@ def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, tmp
         check_file_against_physics(rows)
     finally:
         subprocess.run(['umount', '-l', str(mount)], check=False)
+
+
+def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
+        ros, launch, namespace, tmp_path):
+    """Two clients: 10,000 parameter sets (valid and invalid) and 1,000 resets at 1 kHz."""
+    import math
+    import random
+    import threading
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from sim_helpers import check_row_consistent
+    from std_srvs.srv import Trigger
+
+    joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
+    launch('sim', *sim_args(namespace, publish_rate=1000.0, **UNEQUAL))
+    joints.wait_for(10)
+    path = tmp_path / 'storm.csv'
+    recorder = launch('recorder', *recorder_args(namespace, path))
+    wait_for_rows(path, 100)
+    node = f'{namespace}/dpend_sim'
+    setter = ros.node.create_client(SetParameters, f'{node}/set_parameters')
+    resetter = ros.node.create_client(Trigger, f'{namespace}/reset')
+    assert setter.wait_for_service(timeout_sec=20) and resetter.wait_for_service(timeout_sec=20)
+    answered = {'set': 0, 'refused': 0, 'reset': 0}
+    lock = threading.Lock()
+
+    def call(client, request):
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        assert done.wait(20.0), 'a call was not answered'
+        return future.result()
+
+    def storm(seed):
+        rng = random.Random(seed)
+        for i in range(5000):
+            value = rng.choice([rng.uniform(0.5, 2.0), -1.0, math.nan, 0.0, 'heavy'])
+            name = rng.choice(['m2', 'l1', 'b1'])
+            request = SetParameters.Request(
+                parameters=[Parameter(name, value=value).to_parameter_msg()])
+            result = call(setter, request).results[0]
+            if i % 10 == 0:
+                assert call(resetter, Trigger.Request()).success
+                with lock:
+                    answered['reset'] += 1
+            with lock:
+                answered['set' if result.successful else 'refused'] += 1
+
+    began_wall = len(joints.messages)
+    threads = [threading.Thread(target=storm, args=(seed,)) for seed in (1, 2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(600)
+    assert answered['set'] + answered['refused'] == 10000 and answered['reset'] == 1000
+    assert answered['set'] > 1000 and answered['refused'] > 1000
+    msgs = joints.snapshot()[began_wall:]
+    sent = joints.sent[began_wall:began_wall + len(msgs)]
+    span = (msgs[-1].header.stamp.sec + msgs[-1].header.stamp.nanosec * 1e-9
+            - msgs[0].header.stamp.sec - msgs[0].header.stamp.nanosec * 1e-9)
+    assert abs(span / (sent[-1] - sent[0]) - 1.0) < 0.02, 'real-time factor in the storm'
+    ros.node.destroy_client(setter)
+    ros.node.destroy_client(resetter)
+    wait_for_rows(path, 100)
+    assert recorder.stop() == 0
+    _, rows = read_csv(path)
+    for row in rows:
+        check_row_consistent(row)
+    assert len({r['episode'] for r in rows}) > 900
