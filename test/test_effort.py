@@ -3,6 +3,7 @@
 import math
 import os
 import threading
+import time
 
 from ament_index_python.packages import get_package_share_directory
 from dpend_ros import physics
@@ -145,7 +146,16 @@ def test_reliable_and_best_effort_publishers_both_drive_it(ros, launch, namespac
     _sim, phases, _joints = start(ros, launch, namespace, command_timeout=0.0,
                                   initial_phi1=0.0, initial_phi2=0.0)
     commander = Commander(ros, namespace, qos)
-    commander.send(2.0, 0.0)
+    if qos is RELIABLE:
+        # One message is enough, as with `ros2 topic pub --once`.
+        commander.send(2.0, 0.0)
+    else:
+        # Best effort may drop what it sends before the sim's reader has matched it, so
+        # a best-effort controller sends every period; this one at 20 Hz.
+        def resend():
+            commander.send(2.0, 0.0)
+            return (last_row(phases)['tau1'], last_row(phases)['tau2']) == (2.0, 0.0)
+        wait_until(lambda: resend() or time.sleep(0.05), what='a best-effort command')
     wait_for_tau(phases, (2.0, 0.0))
     # From rest at the bottom, a shoulder torque moves the pendulum.
     wait_until(lambda: last_row(phases)['phi1'] > 0.05, what='the pendulum to move')

@@ -1,15 +1,22 @@
 """The whole run, from sample 0, through late joins, stalls, a sim crash and a full disk."""
 
+import math
 import os
+import random
 import re
 import signal
 import subprocess
+import threading
 import time
 
 import pytest
-from sim_helpers import phase_rows, sim_args, wait_until
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from sim_helpers import check_row_consistent, phase_rows, sim_args, wait_until
 from std_msgs.msg import Float64MultiArray
-from test_recorder import check_file_against_physics, read_csv, UNEQUAL, wait_for_rows
+from std_srvs.srv import Trigger
+from test_recorder import (
+    check_file_against_physics, read_csv, start_pair, UNEQUAL, wait_for_rows)
 
 
 def recorder_args(namespace, path):
@@ -59,12 +66,8 @@ def test_a_recorder_beyond_the_history_says_exactly_what_it_lacks(
 
 def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
         ros, launch, namespace, tmp_path):
-    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', qos=10000)
-    launch('sim', *sim_args(namespace, publish_rate=500.0, **UNEQUAL))
-    seen.wait_for(10)
     path = tmp_path / 'stall.csv'
-    recorder = launch('recorder', *recorder_args(namespace, path))
-    wait_for_rows(path, 100)
+    seen, recorder = start_pair(launch, namespace, path, ros, publish_rate=500.0)
     recorder.popen.send_signal(signal.SIGSTOP)
     stopped_at = len(seen.messages)
     try:
@@ -124,7 +127,7 @@ def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, tmp
         assert recorder.popen.wait(60) == 1
         out = recorder.output()
         errors = re.findall(r'\[ERROR\].*', out)
-        assert errors == [f'{errors[0]}'] and str(path) in errors[0], out
+        assert len(errors) == 1 and str(path) in errors[0], out
         assert 'No space left on device' in errors[0] and 'Traceback' not in out
         with open(path, 'rb') as f:
             data = f.read()
@@ -138,21 +141,8 @@ def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, tmp
 def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
         ros, launch, namespace, tmp_path):
     """Two clients: 10,000 parameter sets (valid and invalid) and 1,000 resets at 1 kHz."""
-    import math
-    import random
-    import threading
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
-    from sim_helpers import check_row_consistent
-    from std_srvs.srv import Trigger
-
-    joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
-    launch('sim', *sim_args(namespace, publish_rate=1000.0, **UNEQUAL))
-    joints.wait_for(10)
     path = tmp_path / 'storm.csv'
-    recorder = launch('recorder', *recorder_args(namespace, path))
-    wait_for_rows(path, 100)
+    seen, recorder = start_pair(launch, namespace, path, ros, publish_rate=1000.0)
     node = f'{namespace}/dpend_sim'
     setter = ros.node.create_client(SetParameters, f'{node}/set_parameters')
     resetter = ros.node.create_client(Trigger, f'{namespace}/reset')
@@ -182,7 +172,7 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
             with lock:
                 answered['set' if result.successful else 'refused'] += 1
 
-    began_wall = len(joints.messages)
+    began = len(seen.messages)
     threads = [threading.Thread(target=storm, args=(seed,)) for seed in (1, 2)]
     for thread in threads:
         thread.start()
@@ -190,11 +180,11 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
         thread.join(600)
     assert answered['set'] + answered['refused'] == 10000 and answered['reset'] == 1000
     assert answered['set'] > 1000 and answered['refused'] > 1000
-    msgs = joints.snapshot()[began_wall:]
-    sent = joints.sent[began_wall:began_wall + len(msgs)]
-    span = (msgs[-1].header.stamp.sec + msgs[-1].header.stamp.nanosec * 1e-9
-            - msgs[0].header.stamp.sec - msgs[0].header.stamp.nanosec * 1e-9)
-    assert abs(span / (sent[-1] - sent[0]) - 1.0) < 0.02, 'real-time factor in the storm'
+    msgs = seen.snapshot()[began:]
+    sent = seen.sent[began:began + len(msgs)]
+    first, last = phase_rows([msgs[0], msgs[-1]])
+    rtf = (last['t'] - first['t']) / (sent[-1] - sent[0])
+    assert abs(rtf - 1.0) < 0.02, f'real-time factor {rtf} in the storm'
     ros.node.destroy_client(setter)
     ros.node.destroy_client(resetter)
     wait_for_rows(path, 100)
