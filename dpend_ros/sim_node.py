@@ -144,7 +144,6 @@ class SimNode(Node):
         self._phase_msg = phase_state.make_message()
         self._label(v)
         self._audience_checked = -1.0
-        self._max_effort = tuple(v['max_effort'])
         self._clamps = 0
         self._bad_commands = 0
         self._last_warned = {}
@@ -238,12 +237,13 @@ class SimNode(Node):
                     f'{error}; the torques in force go on ({self._bad_commands} ignored '
                     'so far)')
             return
-        clamped, was_clamped = physics.clamp_effort(tau, self._max_effort)
+        limits = self._values['max_effort']
+        clamped, was_clamped = physics.clamp_effort(tau, limits)
         if was_clamped:
             self._clamps += 1
             self.get_logger().warning(
                 f'effort command {list(tau)} N m clamped to {list(clamped)} by max_effort '
-                f'{list(self._max_effort)} ({self._clamps} clamped so far)',
+                f'{list(limits)} ({self._clamps} clamped so far)',
                 throttle_duration_sec=WARNING_PERIOD)
         self._stepper.call(functools.partial(self._stepper.sim.set_effort, tau))
 
@@ -273,7 +273,6 @@ class SimNode(Node):
         if not changed:
             return
         self._values.update((p.name, p.value) for p in parameters if p.name in PARAMETERS)
-        self._max_effort = tuple(self._values['max_effort'])
         text = ', '.join(f'{n}={self._values[n]!r}' for n in sorted(changed))
         future = self._stepper.call(functools.partial(self._apply, changed, dict(self._values)))
         future.add_done_callback(functools.partial(self._report_applied, text))

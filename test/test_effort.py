@@ -135,8 +135,8 @@ def test_bad_commands_leave_the_torque_in_force(ros, launch, namespace):
     rows = phase_rows(phases.wait_for(count + 30))[count - 1:]
     assert all((r['tau1'], r['tau2']) == (1.0, 0.5) for r in rows)
     assert sim.popen.poll() is None and 'Traceback' not in sim.output()
-    # A good command still works after all that.
-    commander.send(-1.0, 0.0)
+    # A good command still works after all that, labelled as the contract allows.
+    commander.publisher.publish(make_command(-1.0, 0.0, labelled=True))
     wait_for_tau(phases, (-1.0, 0.0))
     commander.close()
 
