@@ -28,40 +28,51 @@ def last_index(collector):
     return int(rows[0]['sample']) if rows else -1
 
 
-def test_a_late_recorder_gets_the_run_from_sample_0(ros, launch, namespace, tmp_path):
+def record_late(ros, launch, namespace, path, after, rows, **params):
+    """Start sim, start the recorder once sample ``after`` is out, stop it ``rows`` later."""
     seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
-    launch('sim', *sim_args(namespace, **UNEQUAL))
-    wait_until(lambda: last_index(seen) >= 300, what='3 s of the run')
-    path = tmp_path / 'late.csv'
+    launch('sim', *sim_args(namespace, **params))
+    wait_until(lambda: last_index(seen) >= after, what=f'sample {after} of the run')
     recorder = launch('recorder', *recorder_args(namespace, path))
-    wait_for_rows(path, 400)
+    wait_for_rows(path, rows)
     assert recorder.stop() == 0
-    _, rows = read_csv(path)
+    return read_csv(path)[1], recorder.output()
+
+
+def test_a_late_recorder_gets_the_run_from_sample_0(ros, launch, namespace, tmp_path):
+    # 3 s late at 100 Hz, well within the 2000 samples of history.
+    rows, out = record_late(ros, launch, namespace, tmp_path / 'late.csv', 300, 400,
+                            **UNEQUAL)
     assert (rows[0]['sample'], rows[0]['t']) == (0.0, 0.0)
     initial = (UNEQUAL['initial_phi1'], UNEQUAL['initial_phi2'])
     assert (rows[0]['phi1'], rows[0]['phi2']) == initial
     check_file_against_physics(rows)
-    assert 'from sample 0, no gaps' in recorder.output()
+    assert 'from sample 0, no gaps' in out
 
 
 def test_a_recorder_beyond_the_history_says_exactly_what_it_lacks(
         ros, launch, namespace, tmp_path):
-    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
-    launch('sim', *sim_args(namespace, publish_rate=1000.0))
     # The history holds 2000 samples: 2 s at 1 kHz. Join after 3 s.
-    wait_until(lambda: last_index(seen) >= 3000, what='3 s of the run at 1 kHz')
-    path = tmp_path / 'beyond.csv'
-    recorder = launch('recorder', *recorder_args(namespace, path))
-    wait_for_rows(path, 500)
-    assert recorder.stop() == 0
-    _, rows = read_csv(path)
+    rows, out = record_late(ros, launch, namespace, tmp_path / 'beyond.csv', 3000, 500,
+                            publish_rate=1000.0)
     first = int(rows[0]['sample'])
     assert first > 1000
-    out = recorder.output()
     assert f'could not get samples 0 to {first - 1} ({first} sample(s))' in out, out
-    assert f'from sample {first}, {first} missing (listed above)' in out, out
+    # On a loaded machine the late burst can also overrun the history part-way; every
+    # such gap must be named exactly too, and the closing count must add them all up.
+    missing = first
+    start = 0
+    for i, (a, b) in enumerate(zip(rows, rows[1:]), start=1):
+        if b['sample'] != a['sample'] + 1:
+            gap = int(b['sample'] - a['sample']) - 1
+            assert f'missed {gap} sample(s) between sample {int(a["sample"])} and ' \
+                f'{int(b["sample"])}' in out, out
+            missing += gap
+            check_file_against_physics(rows[start:i])
+            start = i
+    check_file_against_physics(rows[start:])
+    assert f'from sample {first}, {missing} missing (listed above)' in out, out
     assert 'no gaps' not in out
-    check_file_against_physics(rows)
 
 
 def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
