@@ -77,6 +77,14 @@ class RosProcess:
             time.sleep(0.05)
         raise AssertionError(f'{text!r} not printed; output:\n{self.output()}')
 
+    def rss(self):
+        """Return the resident set size (bytes) of the running process, from /proc."""
+        with open(f'/proc/{self.popen.pid}/status') as f:
+            for line in f:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) * 1024
+        raise AssertionError(f'no VmRSS for pid {self.popen.pid}')
+
     def stop(self, sig=signal.SIGINT, timeout=15.0):
         """Send ``sig`` and return the exit code."""
         if self.popen.poll() is None:

@@ -204,3 +204,22 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
     for row in rows:
         check_row_consistent(row)
     assert len({r['episode'] for r in rows}) > 900
+
+
+def test_memory_stays_flat_over_60_s_at_1_khz(launch, namespace, tmp_path):
+    """The sim's and the recorder's RSS grow by less than 5 MB after a 10 s warm-up."""
+    path = tmp_path / 'memory.csv'
+    sim = launch('sim', *sim_args(namespace, publish_rate=1000.0))
+    recorder = launch('recorder', *recorder_args(namespace, path))
+    wait_for_rows(path, 1000)
+    began = time.monotonic()
+    rss = []
+    while time.monotonic() - began < 60.0:
+        rss.append((time.monotonic() - began, sim.rss(), recorder.rss()))
+        time.sleep(1.0)  # a sampling period, not a wait for a condition
+    warm = next(i for i, (t, _s, _r) in enumerate(rss) if t >= 10.0)
+    for column, name in ((1, 'sim'), (2, 'recorder')):
+        growth = max(r[column] for r in rss[warm:]) - rss[warm][column]
+        assert growth < 5e6, f'{name} RSS grew by {growth / 1e6:.1f} MB after warm-up'
+    assert recorder.stop() == 0
+    assert 'no gaps' in recorder.output()
