@@ -13,17 +13,20 @@ from dpend_ros.ros_common import (
 from dpend_ros.simulation import (
     check_command_timeout, check_max_effort, check_publish_rate, DEFAULT_COMMAND_TIMEOUT,
     DEFAULT_MAX_EFFORT, InitialConditions, Simulation)
-from dpend_ros.stepper import check_real_time_factor, Stepper
+from dpend_ros.stepper import check_real_time_factor, DEFAULT_LOCKSTEP_TIMEOUT, Stepper
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 NODE_NAME = 'dpend_sim'
+JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: How long (s) a reset waits for the stepping thread.
 CALL_TIMEOUT = 5.0
@@ -82,11 +85,18 @@ PARAMETERS = {
         'Torque limits [tau1_max, tau2_max] at the shoulder and the elbow, N m (>= 0); '
         'commands beyond them are clamped, and 0 makes a joint passive',
         additional='two finite numbers >= 0')),
+    'lockstep': (False, descriptor(
+        'Wait at each published sample for one effort_commands message, which drives the '
+        'period to the next sample (1 / publish_rate); real_time_factor still caps the '
+        'pace, and command_timeout does not apply')),
+    'lockstep_timeout': (DEFAULT_LOCKSTEP_TIMEOUT, descriptor(
+        'Wall time without a command in lockstep before a "waiting for effort_commands" '
+        'warning, s (> 0); the sim keeps waiting and never guesses a torque', 0.0, 1e3)),
     'command_timeout': (DEFAULT_COMMAND_TIMEOUT, descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
-FLOATS = PHYSICAL + INITIAL + TIMING + ('command_timeout',)
+FLOATS = PHYSICAL + INITIAL + TIMING + ('command_timeout', 'lockstep_timeout')
 
 
 def check_config(values):
@@ -109,6 +119,9 @@ def check_config(values):
         raise ValueError(f'joint_names must be two different non-empty names, got {names!r}')
     check_max_effort(values['max_effort'])
     check_command_timeout(values['command_timeout'])
+    timeout = values['lockstep_timeout']
+    if not (math.isfinite(timeout) and timeout > 0.0):
+        raise ValueError(f'lockstep_timeout must be a finite number > 0 s, got {timeout!r}')
     return params, initial, rtf
 
 
@@ -132,7 +145,10 @@ class SimNode(Node):
         sim = Simulation(params, initial, v['dt'], v['publish_rate'], v['integrator'],
                          v['max_effort'], v['command_timeout'])
 
-        self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        # Transient local, so that a controller joining a sim that waits in lockstep gets
+        # the sample it is to answer; volatile subscribers (robot_state_publisher,
+        # `ros2 topic echo`) still match.
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
         self._energy_pub = self.create_publisher(Float64, 'hamiltonian', 10)
         self._phase_pub = self.create_publisher(
             Float64MultiArray, phase_state.TOPIC, phase_state.qos())
@@ -154,9 +170,7 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
-        # Sample 0, the initial state, before the thread steps: the start of the run is
-        # in phase_state's history for any recorder that joins within its depth.
-        self._publish(sim.sample())
+        self._stepper.set_lockstep(v['lockstep'], v['lockstep_timeout'])
         self._stepper.start(on_crash=lambda _error: self._crash.trigger())
         self.get_logger().info(
             f'simulating m1={params.m1} kg, m2={params.m2} kg, l1={params.l1} m, '
@@ -194,7 +208,7 @@ class SimNode(Node):
         # phase_state goes out always: its transient-local history is how a recorder that
         # joins late still gets the run from sample 0.
         self._audience = (
-            self._joint_pub.get_subscription_count() > 0,
+            self._stepper.lockstep or self._joint_pub.get_subscription_count() > 0,
             self._energy_pub.get_subscription_count() > 0,
             True,
             self._publish_clock and self._clock_pub.get_subscription_count() > 0)
@@ -245,7 +259,7 @@ class SimNode(Node):
                 f'effort command {list(tau)} N m clamped to {list(clamped)} by max_effort '
                 f'{list(limits)} ({self._clamps} clamped so far)',
                 throttle_duration_sec=WARNING_PERIOD)
-        self._stepper.call(functools.partial(self._stepper.sim.set_effort, tau))
+        self._stepper.call(functools.partial(self._stepper.effort, tau))
 
     def _should_warn(self, problem):
         """Throttle warnings per problem, so that one noisy mistake hides no other."""
@@ -300,6 +314,8 @@ class SimNode(Node):
             sim.set_max_effort(values['max_effort'])
         if 'command_timeout' in changed:
             sim.set_command_timeout(values['command_timeout'])
+        if changed & {'lockstep', 'lockstep_timeout'}:
+            self._stepper.set_lockstep(values['lockstep'], values['lockstep_timeout'])
         self._label(values)
         self._audience_checked = -1.0
         if changed & {'dt', 'publish_rate'}:
@@ -308,7 +324,7 @@ class SimNode(Node):
             self._stepper.set_real_time_factor(rtf)
 
     def _reset(self):
-        sample = self._stepper.sim.reset()
+        sample = self._stepper.reset()
         self._publish(sample)
         return sample, self._stepper.sim.initial
 

@@ -85,6 +85,7 @@ class Simulation:
         self._command_time = 0.0
         self._hold_until = math.inf
         self._pending = None
+        self._hold_forever = False
         #: How many times a command has lapsed after command_timeout.
         self.timeouts = 0
         self._build_steps()
@@ -147,6 +148,10 @@ class Simulation:
         self._samples_made += 1
         self._sampled_at = t
         return sample
+
+    def at_published_sample(self):
+        """Return True when the current state has gone out as a sample."""
+        return self._sampled_at == self.time
 
     def advance(self, until_time, max_steps):
         """
@@ -211,7 +216,7 @@ class Simulation:
         Returns the torques as clamped and whether the clamp changed them.
         """
         tau = (float(tau[0]), float(tau[1]))
-        if self._sampled_at == self.time:
+        if self.at_published_sample():
             self._pending = tau
         else:
             self._take_command(tau)
@@ -224,9 +229,24 @@ class Simulation:
         self.tau = physics.clamp_effort(tau, self.max_effort)[0]
         self._update_forced()
 
+    def apply_effort(self, tau):
+        """
+        Apply the torques tau (N m) from the current state on, at once (lockstep).
+
+        Unlike :meth:`set_effort` there is no wait for a published state: in lockstep the
+        command answers the sample at the current state and drives the period after it.
+        """
+        self._pending = None
+        self._take_command((float(tau[0]), float(tau[1])))
+
+    def hold_commands(self, forever):
+        """Hold each command until the next one (lockstep), or honour command_timeout."""
+        self._hold_forever = bool(forever)
+        self._hold()
+
     def _hold(self):
         timeout = self.command_timeout
-        held = timeout > 0.0 and self._command != NO_EFFORT
+        held = not self._hold_forever and timeout > 0.0 and self._command != NO_EFFORT
         self._hold_until = self._command_time + timeout if held else math.inf
 
     def set_max_effort(self, max_effort):

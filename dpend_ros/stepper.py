@@ -7,6 +7,7 @@ parameter change, a reset) is passed to it with :meth:`Stepper.call` and runs th
 between two steps, so no lock is needed and nothing waits on an executor's timer.
 """
 
+import collections
 from concurrent.futures import Future
 import logging
 import math
@@ -28,6 +29,8 @@ LAG_WARNING = 0.25
 MAX_LAG = 0.5
 #: Period (s) of the status line and of the can't-keep-up warning.
 STATUS_PERIOD = 5.0
+#: Wall time (s) without a command, in lockstep, before "waiting for effort_commands".
+DEFAULT_LOCKSTEP_TIMEOUT = 1.0
 
 
 def check_real_time_factor(value):
@@ -83,6 +86,14 @@ class Stepper:
         self._last_warning = -math.inf
         self._timeouts_seen = sim.timeouts
         self._paused = False
+        # Lockstep: the commands not yet used, the simulated time stepping is released to,
+        # and since when (wall) the thread has waited for a command.
+        self._lockstep = False
+        self.lockstep_timeout = DEFAULT_LOCKSTEP_TIMEOUT
+        self._commands = collections.deque()
+        self._release = sim.time
+        self._waiting_since = None
+        self._next_wait_log = math.inf
         self._calls = queue.SimpleQueue()
         # A plain lock as a binary semaphore: held while the thread sleeps on it, released
         # to wake it. An Event costs twice the CPU per wake-up here, at 100 wake-ups a second.
@@ -93,8 +104,16 @@ class Stepper:
         self._thread = threading.Thread(target=self._run, name='dpend_stepper', daemon=True)
 
     def start(self, on_crash):
-        """Start the thread; ``on_crash(error)`` runs in it should it fail."""
+        """
+        Publish sample 0 and start the thread; ``on_crash(error)`` runs in it on failure.
+
+        Sample 0 is the initial state: published first, it is the start of the run in
+        phase_state's history, and in lockstep the first sample to be answered.
+        """
         self._on_crash = on_crash
+        self._publish(self.sim.sample())
+        if self._lockstep:
+            self._release_at_next_sample()
         self._thread.start()
 
     def stop(self):
@@ -120,6 +139,58 @@ class Stepper:
         except RuntimeError:
             pass  # already released: the thread will not sleep before it serves the call
 
+    def set_lockstep(self, on, timeout=DEFAULT_LOCKSTEP_TIMEOUT):
+        """
+        Switch lockstep on or off; call it on the stepping thread (through :meth:`call`).
+
+        In lockstep the simulation stops at each published sample until a command comes,
+        applies it over the period to the next sample, and stops again: each command
+        releases exactly one period. Switching on lets the period under way finish with
+        the torque in force; switching off goes on from where it stands. Simulated time
+        does not jump either way.
+        """
+        if timeout <= 0.0 or not math.isfinite(timeout):
+            raise ValueError(f'lockstep_timeout must be a finite number > 0 s, got {timeout!r}')
+        self.lockstep_timeout = float(timeout)
+        if on and not self._lockstep:
+            self._commands.clear()
+            self._release_at_next_sample()
+        if not on and self._lockstep:
+            self.restart_pacing()
+        self._lockstep = bool(on)
+        self._waiting_since = None
+        self.sim.hold_commands(self._lockstep)
+
+    @property
+    def lockstep(self):
+        """Return True while the simulation waits for a command at each sample."""
+        return self._lockstep
+
+    def _release_at_next_sample(self):
+        # A state already published waits for its answer; otherwise the period under way
+        # finishes first.
+        sim = self.sim
+        self._release = sim.time if sim.at_published_sample() else sim.next_sample_time()
+
+    def reset(self):
+        """Reset the simulation (on the stepping thread); return the episode's first sample."""
+        sample = self.sim.reset()
+        if self._lockstep:
+            self._release_at_next_sample()
+        return sample
+
+    def effort(self, tau):
+        """
+        Take an effort command (tau1, tau2) in N m; call it on the stepping thread.
+
+        Outside lockstep it applies from the next step (Simulation.set_effort). In
+        lockstep it is queued and released one period at a time.
+        """
+        if self._lockstep:
+            self._commands.append(tau)
+        else:
+            self.sim.set_effort(tau)
+
     def set_real_time_factor(self, value):
         """Change real_time_factor (0 = as fast as possible), counting afresh from now."""
         self.pacer.real_time_factor = check_real_time_factor(value)
@@ -127,6 +198,8 @@ class Stepper:
 
     def restart_pacing(self):
         """Count real time afresh from now (after a reset or a change of timing)."""
+        if self._lockstep and self.sim.time < self._release:
+            self._release_at_next_sample()  # the schedule may have changed (dt, rate)
         now = self._clock()
         self.pacer.anchor(now, self.sim.time)
         self._window = (now, self.sim.time)
@@ -164,12 +237,43 @@ class Stepper:
             # The call may have fixed what stopped the integrator (dt, the integrator).
             self.restart_pacing()
 
+    def _waiting(self):
+        """Return True when lockstep holds the simulation at a sample, with no command."""
+        return (self._lockstep and not self._commands
+                and self.sim.time >= self._release - 1e-9 * self.sim.dt)
+
+    def _take_lockstep_command(self, wall):
+        """At a released sample, use the next command for the period that follows."""
+        sim = self.sim
+        if sim.time < self._release - 1e-9 * sim.dt:
+            return
+        if not self._commands:
+            if self._waiting_since is None:
+                self._waiting_since = wall
+                self._next_wait_log = wall + self.lockstep_timeout
+            elif wall >= self._next_wait_log:
+                self._next_wait_log = wall + max(self.lockstep_timeout, STATUS_PERIOD)
+                self._log(logging.WARNING, (
+                    f'lockstep: waiting for effort_commands at t = {sim.time:.3f} s '
+                    f'({wall - self._waiting_since:.1f} s so far); no torque is guessed'))
+            return
+        sim.apply_effort(self._commands.popleft())
+        self._release = sim.next_sample_time()
+        self._waiting_since = None
+        # The controller set the pace while the sim waited: count real time from now, so
+        # that this period is not run faster than real time to catch up.
+        if self.pacer.target(wall) > sim.time:
+            self.pacer.anchor(wall, sim.time)
+
     def _advance(self):
         if self._paused:
             return
         wall = self._clock()
         target = self.pacer.target(wall)
-        if math.isfinite(target) and self._behind(target, wall):
+        if self._lockstep:
+            self._take_lockstep_command(wall)
+            target = min(target, self._release)
+        elif math.isfinite(target) and self._behind(target, wall):
             target = self.sim.time
         deadline = wall + BUDGET
         try:
@@ -226,8 +330,13 @@ class Stepper:
 
     def _sleep(self):
         wall = self._clock()
+        if self._lockstep and self._commands and self.sim.time >= self._release - \
+                1e-9 * self.sim.dt:
+            return  # a command is here for the period to come
         if self._paused:
             due = self._next_status
+        elif self._waiting():
+            due = min(self._next_wait_log, self._next_status)
         else:
             due = min(self.pacer.wall_at(self.sim.next_sample_time()), self._next_status)
         if due > wall:

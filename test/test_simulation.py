@@ -99,9 +99,11 @@ class Recorder:
         self.logs.append((level, text))
 
 
-def run_stepper(sim, rtf, seconds, clock=time.monotonic, during=None):
+def run_stepper(sim, rtf, seconds, clock=time.monotonic, during=None, setup=None):
     out = Recorder()
     stepper = Stepper(sim, rtf, out.publish, out.log, clock=clock)
+    if setup:
+        setup(stepper)
     crashes = []
     stepper.start(on_crash=crashes.append)
     try:
@@ -263,3 +265,58 @@ def test_energy_baseline_moves_with_h_only():
     assert sim.work == 0.0 and sim.h0 == physics.hamiltonian(sim.state, sim.params)
     sim.advance(1.0, 10**6)
     assert abs(sim.energy_error()) < 1e-9
+
+
+# Lockstep ------------------------------------------------------------------------------
+
+def wait_for(predicate, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, 'timed out'
+        time.sleep(0.001)
+
+
+def test_lockstep_releases_one_period_per_command_and_holds_it_exactly():
+    sim = Simulation(LOSSY, START, command_timeout=0.05)
+    taus = [(1.0, -0.5), (0.0, 2.0), (-3.0, 0.0)]
+
+    def during(stepper):
+        time.sleep(0.3)
+        assert sim.time == 0.0, 'no command, no step'
+        for tau in taus:
+            stepper.call(lambda tau=tau: stepper.effort(tau)).result(5)
+        wait_for(lambda: sim.time >= 0.03 - 1e-12)
+        time.sleep(0.2)
+
+    _, out = run_stepper(sim, 0.0, 0.0, during=during,
+                         setup=lambda stepper: stepper.set_lockstep(True, 0.05))
+    assert [round(s.t, 9) for s in out.samples] == [0.0, 0.01, 0.02, 0.03]
+    state, work = out.samples[0].state, 0.0
+    for tau, sample in zip(taus, out.samples[1:]):
+        # command_timeout (0.05 s) does not apply in lockstep: each holds its period.
+        state, work = physics.integrate_forced(state, LOSSY, 1e-3, 10, tau, work)
+        assert sample.state == state and sample.work == work and sample.tau == tau
+    warnings = [text for level, text in out.logs if level == logging.WARNING]
+    assert any('lockstep: waiting for effort_commands at t = 0.000 s' in w for w in warnings)
+    assert any('lockstep: waiting for effort_commands at t = 0.030 s' in w for w in warnings)
+
+
+def test_lockstep_switched_on_and_off_keeps_time_continuous():
+    sim = Simulation(PARAMS, START)
+    times = {}
+
+    def during(stepper):
+        time.sleep(0.105)
+        times['on'] = stepper.call(lambda: (stepper.set_lockstep(True), sim.time)[1]).result(5)
+        time.sleep(0.3)
+        times['held'] = stepper.call(lambda: sim.time).result(5)
+        stepper.call(lambda: stepper.set_lockstep(False)).result(5)
+        time.sleep(0.2)
+        times['off'] = stepper.call(lambda: sim.time).result(5)
+
+    _, out = run_stepper(sim, 1.0, 0.0, during=during)
+    # On: the period under way finishes, then the sim waits at that sample.
+    assert times['held'] == pytest.approx(math.ceil(times['on'] * 100 - 1e-9) / 100)
+    assert times['off'] > times['held'] + 0.1
+    stamps = [s.t for s in out.samples]
+    assert all(round(b - a, 9) == 0.01 for a, b in zip(stamps, stamps[1:])), 'no jump'
