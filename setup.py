@@ -19,7 +19,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy'],
+    install_requires=['setuptools', 'numpy', 'scipy'],
     extras_require={
         'plot': ['matplotlib'],
         'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
@@ -34,6 +34,7 @@ setup(
             'sim = dpend_ros.sim_node:main',
             'recorder = dpend_ros.recorder_node:main',
             'plot = dpend_ros.plot:main',
+            'swingup = dpend_ros.swingup_node:main',
         ],
     },
 )

@@ -27,6 +27,8 @@
     frame_id: ""           # header.frame_id of joint_states
     max_effort: [10.0, 10.0]  # torque limits [shoulder, elbow], N m; 0 = passive joint
     command_timeout: 0.5   # s of simulated time a command holds; 0 = hold forever
+    lockstep: false        # wait at each sample for one effort command (see README)
+    lockstep_timeout: 1.0  # wall s without a command before a lockstep warning (> 0)
 
 /**/dpend_recorder:
   ros__parameters:

@@ -6,6 +6,7 @@ import subprocess
 from xml.etree import ElementTree
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+import pytest
 import yaml
 
 SOURCE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -19,13 +20,16 @@ def test_colcon_identifies_ament_python():
 
 def test_installed_layout():
     prefix = get_package_prefix('dpend_ros')
-    for exe in ('sim', 'recorder', 'plot'):
+    for exe in ('sim', 'recorder', 'plot', 'swingup'):
         assert os.access(os.path.join(prefix, 'lib', 'dpend_ros', exe), os.X_OK), exe
     marker = os.path.join(prefix, 'share', 'ament_index', 'resource_index', 'packages',
                           'dpend_ros')
     assert os.path.isfile(marker)
     share = get_package_share_directory('dpend_ros')
-    for path in ('package.xml', 'config/params.yaml', 'launch/dpend.launch.py'):
+    for path in ('package.xml', 'config/params.yaml', 'launch/dpend.launch.py',
+                 'launch/swingup.launch.py', 'config/swingup_pendubot.yaml',
+                 'config/swingup_acrobot.yaml', 'config/acrobot.yaml',
+                 'config/pendubot.yaml'):
         assert os.path.isfile(os.path.join(share, path)), path
 
 
@@ -45,9 +49,21 @@ def test_params_yaml_lists_every_sim_parameter_with_its_default():
         assert shipped[name] == default and type(shipped[name]) is type(default), name
 
 
-def test_launch_file_parses():
-    with open(os.path.join(get_package_share_directory('dpend_ros'),
-                           'launch', 'dpend.launch.py')) as f:
+@pytest.mark.parametrize('name', ['dpend.launch.py', 'swingup.launch.py'])
+def test_launch_file_parses(name):
+    with open(os.path.join(get_package_share_directory('dpend_ros'), 'launch', name)) as f:
         tree = ast.parse(f.read())
     names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert 'generate_launch_description' in names
+
+
+@pytest.mark.parametrize('mode', ['pendubot', 'acrobot'])
+def test_swingup_configs_name_real_parameters(mode):
+    from dpend_ros.sim_node import PARAMETERS as SIM
+    from dpend_ros.swingup_node import PARAMETERS as SWINGUP
+    with open(os.path.join(get_package_share_directory('dpend_ros'), 'config',
+                           f'swingup_{mode}.yaml')) as f:
+        shipped = yaml.safe_load(f)
+    assert set(shipped['/**/dpend_sim']['ros__parameters']) <= set(SIM)
+    assert set(shipped['/**/dpend_swingup']['ros__parameters']) <= set(SWINGUP)
+    assert shipped['/**/dpend_swingup']['ros__parameters']['mode'] == mode
