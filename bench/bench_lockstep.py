@@ -1,0 +1,103 @@
+"""
+Benchmark of the closed loop: lockstep periods per second with `swingup`, and CPU.
+
+Run with `make bench`, or in the built environment `python bench/bench_lockstep.py`.
+The floor is a bare rclpy ping-pong between two processes (publish, receive, reply),
+measured in the same run: a lockstep period is one such exchange plus the stepping.
+"""
+
+import os
+import re
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
+from bench_sim import cpu_seconds  # noqa: E402
+from conftest import RosProcess  # noqa: E402, I100
+from dpend_ros import physics  # noqa: E402, F401
+
+SECONDS = 20.0
+CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
+                      'swingup_pendubot.yaml')
+
+PING_PONG = """
+import sys, time
+import rclpy
+from std_msgs.msg import Float64MultiArray
+role, seconds = sys.argv[1], float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('bench_' + role)
+out = node.create_publisher(Float64MultiArray, '/bench_pp/' + role, 10)
+other = 'pong' if role == 'ping' else 'ping'
+count = [0]
+def reply(msg):
+    count[0] += 1
+    out.publish(msg)
+node.create_subscription(Float64MultiArray, '/bench_pp/' + other, reply, 10)
+if role == 'ping':
+    while out.get_subscription_count() == 0:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(1.0)
+    began = time.monotonic()
+    out.publish(Float64MultiArray(data=[0.0] * 2))
+    while time.monotonic() - began < seconds:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    print(count[0] / (time.monotonic() - began))
+else:
+    end = time.monotonic() + seconds + 30
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+"""
+
+
+def ping_pong():
+    """Return round trips per second between two rclpy processes."""
+    pong = subprocess.Popen([sys.executable, '-c', PING_PONG, 'pong', str(SECONDS)])
+    try:
+        out = subprocess.run([sys.executable, '-c', PING_PONG, 'ping', str(SECONDS)],
+                             capture_output=True, text=True, check=True, timeout=120)
+    finally:
+        pong.kill()
+        pong.wait()
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def closed_loop(*sim_args):
+    """Run sim + swingup from the pendubot config; return factor, sim CPU, controller CPU."""
+    args = ['--ros-args', '-r', '__ns:=/bench_lockstep', '--params-file', CONFIG]
+    sim = RosProcess('sim', *args, *sim_args)
+    controller = RosProcess('swingup', *args)
+    try:
+        controller.wait_for_output('LQR designed', timeout=30)
+        time.sleep(2.0)  # past start-up
+        cpu = cpu_seconds(sim.popen.pid), cpu_seconds(controller.popen.pid)
+        began = time.monotonic()
+        time.sleep(SECONDS)  # the measurement window
+        wall = time.monotonic() - began
+        shares = ((cpu_seconds(sim.popen.pid) - cpu[0]) / wall,
+                  (cpu_seconds(controller.popen.pid) - cpu[1]) / wall)
+    finally:
+        controller.stop()
+        sim.stop()
+    factors = [float(f) for f in re.findall(r'real-time factor ([0-9.]+)', sim.output())]
+    return factors[-1], shares
+
+
+def main():
+    floor = ping_pong()
+    factor, _ = closed_loop('-p', 'real_time_factor:=0.0')
+    periods = factor * 100.0
+    _, (sim_cpu, controller_cpu) = closed_loop('-p', 'real_time_factor:=1.0')
+    print('## Lockstep closed loop (pendubot swing-up and balance, 100 Hz control)')
+    print('| measurement | value |')
+    print('|---|---|')
+    print(f'| bare rclpy ping-pong between two processes (floor) | {floor:,.0f} round trips/s |')
+    print(f'| lockstep periods per wall second with swingup, real_time_factor 0 | '
+          f'{periods:,.0f} ({periods / floor:.0%} of the floor) |')
+    print(f'| CPU of the sim at real time, lockstep, 100 Hz | {sim_cpu:.1%} of a core |')
+    print(f'| CPU of the controller at real time, 100 Hz | {controller_cpu:.1%} of a core |')
+
+
+if __name__ == '__main__':
+    main()
