@@ -39,7 +39,7 @@ def start_pair(launch, namespace, path, ros, **params):
     return seen, recorder
 
 
-def wait_for_rows(path, count):
+def wait_for_rows(path, count, timeout=20.0):
     """Wait until the recorder, matched and writing, has flushed ``count`` more rows."""
     def lines():
         if not os.path.exists(path):
@@ -47,7 +47,7 @@ def wait_for_rows(path, count):
         with open(path) as f:
             return len(f.readlines())
     target = lines() + count + (0 if lines() else 1)
-    wait_until(lambda: lines() >= target, what=f'{count} rows in {path}')
+    wait_until(lambda: lines() >= target, timeout, what=f'{count} rows in {path}')
 
 
 def check_file_against_physics(rows, dt=1e-3):

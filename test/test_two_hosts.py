@@ -29,7 +29,8 @@ def test_every_sample_crosses_from_sample_0(launch, hosts, tmp_path, loss):
     launch('sim', *sim_args('/remote', **UNEQUAL), prefix=on_a)
     recorder = launch('recorder', '--ros-args', '-r', '__ns:=/remote', '-p',
                       f'output_path:={path}', prefix=on_b)
-    wait_for_rows(path, 800)
+    # Discovery through a lossy link takes seconds, more on a loaded machine.
+    wait_for_rows(path, 800, timeout=90.0)
     assert recorder.stop() == 0
     _, rows = read_csv(path)
     assert rows[0]['sample'] == 0.0 and rows[0]['t'] == 0.0
