@@ -13,7 +13,8 @@ from dpend_ros.ros_common import (
 from dpend_ros.simulation import (
     check_command_timeout, check_max_effort, check_publish_rate, DEFAULT_COMMAND_TIMEOUT,
     DEFAULT_MAX_EFFORT, InitialConditions, Simulation)
-from dpend_ros.stepper import check_real_time_factor, DEFAULT_LOCKSTEP_TIMEOUT, Stepper
+from dpend_ros.stepper import (
+    check_lockstep_timeout, check_real_time_factor, DEFAULT_LOCKSTEP_TIMEOUT, Stepper)
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -119,9 +120,7 @@ def check_config(values):
         raise ValueError(f'joint_names must be two different non-empty names, got {names!r}')
     check_max_effort(values['max_effort'])
     check_command_timeout(values['command_timeout'])
-    timeout = values['lockstep_timeout']
-    if not (math.isfinite(timeout) and timeout > 0.0):
-        raise ValueError(f'lockstep_timeout must be a finite number > 0 s, got {timeout!r}')
+    check_lockstep_timeout(values['lockstep_timeout'])
     return params, initial, rtf
 
 

@@ -33,6 +33,13 @@ STATUS_PERIOD = 5.0
 DEFAULT_LOCKSTEP_TIMEOUT = 1.0
 
 
+def check_lockstep_timeout(value):
+    """Return lockstep_timeout (s of wall time) as a float if finite and > 0."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f'lockstep_timeout must be a finite number > 0 s, got {value!r}')
+    return float(value)
+
+
 def check_real_time_factor(value):
     """Return real_time_factor as a float if finite and >= 0 (0 = as fast as possible)."""
     if not (math.isfinite(value) and value >= 0.0):
@@ -149,9 +156,7 @@ class Stepper:
         the torque in force; switching off goes on from where it stands. Simulated time
         does not jump either way.
         """
-        if timeout <= 0.0 or not math.isfinite(timeout):
-            raise ValueError(f'lockstep_timeout must be a finite number > 0 s, got {timeout!r}')
-        self.lockstep_timeout = float(timeout)
+        self.lockstep_timeout = check_lockstep_timeout(timeout)
         if on and not self._lockstep:
             self._commands.clear()
             self._release_at_next_sample()
@@ -237,15 +242,14 @@ class Stepper:
             # The call may have fixed what stopped the integrator (dt, the integrator).
             self.restart_pacing()
 
-    def _waiting(self):
-        """Return True when lockstep holds the simulation at a sample, with no command."""
-        return (self._lockstep and not self._commands
-                and self.sim.time >= self._release - 1e-9 * self.sim.dt)
+    def _at_release(self):
+        """Return True when lockstep has stepped the simulation as far as it was released."""
+        return self._lockstep and self.sim.time >= self._release - 1e-9 * self.sim.dt
 
     def _take_lockstep_command(self, wall):
         """At a released sample, use the next command for the period that follows."""
         sim = self.sim
-        if sim.time < self._release - 1e-9 * sim.dt:
+        if not self._at_release():
             return
         if not self._commands:
             if self._waiting_since is None:
@@ -330,12 +334,11 @@ class Stepper:
 
     def _sleep(self):
         wall = self._clock()
-        if self._lockstep and self._commands and self.sim.time >= self._release - \
-                1e-9 * self.sim.dt:
+        if self._at_release() and self._commands:
             return  # a command is here for the period to come
         if self._paused:
             due = self._next_status
-        elif self._waiting():
+        elif self._at_release():
             due = min(self._next_wait_log, self._next_status)
         else:
             due = min(self.pacer.wall_at(self.sim.next_sample_time()), self._next_status)
