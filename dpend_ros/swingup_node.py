@@ -107,6 +107,10 @@ class SwingUpNode(Node):
 
     def _on_plant(self, future):
         self._asking = False
+        if future.exception() is not None:
+            self.get_logger().warning(
+                f'GetParameters on {self._sim} failed: {future.exception()}; trying again')
+            return
         values = [parameter_value_to_python(v) for v in future.result().values]
         if len(values) != len(PLANT) or any(v is None for v in values):
             self.get_logger().error(f'{self._sim} lacks some of {", ".join(PLANT)}')
