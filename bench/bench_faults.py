@@ -16,16 +16,10 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
 from conftest import RosProcess  # noqa: E402, I100
 import netns  # noqa: E402
+from sim_helpers import rows_in  # noqa: E402
 
 LATE = 3.0
 RECORD = 10.0
-
-
-def rows_in(path):
-    if not os.path.exists(path):
-        return 0
-    with open(path) as f:
-        return sum(1 for _ in f) - 1
 
 
 def first_sample(path):

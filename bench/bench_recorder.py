@@ -14,17 +14,11 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
 from bench_sim import cpu_seconds  # noqa: E402
 from conftest import RosProcess  # noqa: E402, I100
+from sim_helpers import rows_in  # noqa: E402
 
 SCAN_RATES = (1000.0, 2000.0, 5000.0, 10000.0)
 SCAN_SECONDS = 10.0
 SUSTAIN_SECONDS = 60.0
-
-
-def rows_in(path):
-    if not os.path.exists(path):
-        return 0
-    with open(path) as f:
-        return sum(1 for _ in f) - 1
 
 
 def record(rate, seconds, workdir):

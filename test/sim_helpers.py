@@ -1,5 +1,6 @@
 """Helpers for tests that drive dpend_sim the way the ros2 command line does."""
 
+import os
 import time
 
 from dpend_ros import physics
@@ -121,6 +122,14 @@ def find_change(before, after, old, new, dt):
             return j
         state = old_step(state)
     raise AssertionError('no step at which a change of parameters explains the samples')
+
+
+def rows_in(path):
+    """Return how many rows (header excluded) a CSV being written holds; 0 if none yet."""
+    if not os.path.exists(path):
+        return 0
+    with open(path) as f:
+        return max(0, sum(1 for _ in f) - 1)
 
 
 def wait_until(predicate, timeout=20.0, what='condition'):

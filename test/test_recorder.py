@@ -9,7 +9,7 @@ from dpend_ros import physics
 import pytest
 from sim_helpers import (
     check_consecutive, check_row_consistent, find_change, phase_rows, row_params, row_state,
-    set_parameters, sim_args, wait_until)
+    rows_in, set_parameters, sim_args, wait_until)
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -41,13 +41,8 @@ def start_pair(launch, namespace, path, ros, **params):
 
 def wait_for_rows(path, count, timeout=20.0):
     """Wait until the recorder, matched and writing, has flushed ``count`` more rows."""
-    def lines():
-        if not os.path.exists(path):
-            return 0
-        with open(path) as f:
-            return len(f.readlines())
-    target = lines() + count + (0 if lines() else 1)
-    wait_until(lambda: lines() >= target, timeout, what=f'{count} rows in {path}')
+    target = rows_in(path) + count
+    wait_until(lambda: rows_in(path) >= target, timeout, what=f'{count} rows in {path}')
 
 
 def check_file_against_physics(rows, dt=1e-3):

@@ -7,7 +7,7 @@ import sys
 
 from ament_index_python.packages import get_package_share_directory
 import pytest
-from sim_helpers import set_parameters, wait_until
+from sim_helpers import rows_in, set_parameters, wait_until
 from test_recorder import read_csv
 
 CONFIG = os.path.join(get_package_share_directory('dpend_ros'), 'config')
@@ -31,13 +31,6 @@ def swing_up_time(rows, hold=10.0):
         else:
             since = None
     return None
-
-
-def rows_in(path):
-    if not os.path.exists(path):
-        return 0
-    with open(path) as f:
-        return sum(1 for _ in f) - 1
 
 
 def run(launch, namespace, path, mode, sim_args=(), seconds=42.0, rate=100):
