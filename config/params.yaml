@@ -29,6 +29,9 @@
     command_timeout: 0.5   # s of simulated time a command holds; 0 = hold forever
     lockstep: false        # wait at each sample for one effort command (see README)
     lockstep_timeout: 1.0  # wall s without a command before a lockstep warning (> 0)
+    paused: false          # freeze simulated time and publishing; resuming does not catch up
+    fixed_frame: world     # frame of the markers topic (pivot at its origin, z up)
+    trail_length: 2.0      # s of simulated time in the markers' trail of the lower bob
 
 /**/dpend_recorder:
   ros__parameters:

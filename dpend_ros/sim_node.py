@@ -7,7 +7,7 @@ import math
 import signal
 import time
 
-from dpend_ros import effort, phase_state, physics
+from dpend_ros import effort, markers, phase_state, physics
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
 from dpend_ros.simulation import (
@@ -24,6 +24,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'dpend_sim'
 JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -93,11 +94,19 @@ PARAMETERS = {
     'lockstep_timeout': (DEFAULT_LOCKSTEP_TIMEOUT, descriptor(
         'Wall time without a command in lockstep before a "waiting for effort_commands" '
         'warning, s (> 0); the sim keeps waiting and never guesses a torque', 0.0, 1e3)),
+    'paused': (False, descriptor(
+        'Freeze simulated time and publishing; resuming goes on from the same state and '
+        'time without catching up the pause. Resets and parameter sets still apply')),
+    'fixed_frame': (markers.DEFAULT_FIXED_FRAME, descriptor(
+        'Frame of the markers topic (the pivot is at its origin, z up)')),
+    'trail_length': (markers.DEFAULT_TRAIL_LENGTH, descriptor(
+        'Simulated time covered by the trail of the lower bob in markers, s (>= 0; 0 '
+        'draws none)', 0.0, 600.0)),
     'command_timeout': (DEFAULT_COMMAND_TIMEOUT, descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
-FLOATS = PHYSICAL + INITIAL + TIMING + ('command_timeout', 'lockstep_timeout')
+FLOATS = PHYSICAL + INITIAL + TIMING + ('command_timeout', 'lockstep_timeout', 'trail_length')
 
 
 def check_config(values):
@@ -121,6 +130,9 @@ def check_config(values):
     check_max_effort(values['max_effort'])
     check_command_timeout(values['command_timeout'])
     check_lockstep_timeout(values['lockstep_timeout'])
+    markers.check_trail_length(values['trail_length'])
+    if not values['fixed_frame']:
+        raise ValueError('fixed_frame must be a non-empty frame name')
     return params, initial, rtf
 
 
@@ -152,6 +164,9 @@ class SimNode(Node):
         self._phase_pub = self.create_publisher(
             Float64MultiArray, phase_state.TOPIC, phase_state.qos())
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self._marker_pub = self.create_publisher(MarkerArray, markers.TOPIC, markers.qos())
+        self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
+        self._markers_sent = -math.inf
         # The messages are reused, and only the stepping thread touches them.
         self._joint_msg = JointState()
         self._energy_msg = Float64()
@@ -170,6 +185,7 @@ class SimNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
         self._stepper.set_lockstep(v['lockstep'], v['lockstep_timeout'])
+        self._stepper.set_paused(v['paused'])
         self._stepper.start(on_crash=lambda _error: self._crash.trigger())
         self.get_logger().info(
             f'simulating m1={params.m1} kg, m2={params.m2} kg, l1={params.l1} m, '
@@ -210,7 +226,10 @@ class SimNode(Node):
             self._stepper.lockstep or self._joint_pub.get_subscription_count() > 0,
             self._energy_pub.get_subscription_count() > 0,
             True,
-            self._publish_clock and self._clock_pub.get_subscription_count() > 0)
+            self._publish_clock and self._clock_pub.get_subscription_count() > 0,
+            self._marker_pub.get_subscription_count() > 0)
+        if not self._audience[-1]:
+            self._painter.clear()
 
     def _publish(self, sample):
         now = time.monotonic()
@@ -218,7 +237,7 @@ class SimNode(Node):
             self._audience_checked = now
             self._refresh_audience()
         sec, nanosec = stamp_parts(sample.t)
-        joints, energy, phase, clock = self._audience
+        joints, energy, phase, clock, drawn = self._audience
         if joints:
             msg = self._joint_msg
             msg.header.stamp.sec = sec
@@ -236,6 +255,12 @@ class SimNode(Node):
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nanosec
             self._clock_pub.publish(self._clock_msg)
+        if drawn:
+            # Every sample feeds the trail; the markers go out at a display rate.
+            self._painter.add(sample)
+            if now - self._markers_sent >= 1.0 / markers.RATE:
+                self._markers_sent = now
+                self._marker_pub.publish(self._painter.paint(sample))
 
     # Effort commands ----------------------------------------------------------------
 
@@ -316,6 +341,9 @@ class SimNode(Node):
         if changed & {'lockstep', 'lockstep_timeout'}:
             self._stepper.set_lockstep(values['lockstep'], values['lockstep_timeout'])
         self._label(values)
+        self._painter.configure(values['fixed_frame'], values['trail_length'])
+        if 'paused' in changed:
+            self._stepper.set_paused(values['paused'])
         self._audience_checked = -1.0
         if changed & {'dt', 'publish_rate'}:
             sim.retime(values['dt'], values['publish_rate'])

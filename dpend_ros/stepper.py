@@ -92,7 +92,10 @@ class Stepper:
         self._next_status = now + STATUS_PERIOD
         self._last_warning = -math.inf
         self._timeouts_seen = sim.timeouts
+        # _paused: stopped by a failed step until a parameter changes; _held: paused by the
+        # user (the paused parameter).
         self._paused = False
+        self._held = False
         # Lockstep: the commands not yet used, the simulated time stepping is released to,
         # and since when (wall) the thread has waited for a command.
         self._lockstep = False
@@ -196,6 +199,25 @@ class Stepper:
         else:
             self.sim.set_effort(tau)
 
+    def set_paused(self, on):
+        """
+        Freeze or resume simulated time and publishing; call it on the stepping thread.
+
+        Resuming counts real time afresh from now, so the pacer does not catch up the
+        pause in a burst. Calls (parameter sets, resets) are still served while paused.
+        """
+        on = bool(on)
+        if on == self._held:
+            return
+        self._held = on
+        if not on:
+            self.restart_pacing()
+
+    @property
+    def paused(self):
+        """Return True while the user holds the simulation (the paused parameter)."""
+        return self._held
+
     def set_real_time_factor(self, value):
         """Change real_time_factor (0 = as fast as possible), counting afresh from now."""
         self.pacer.real_time_factor = check_real_time_factor(value)
@@ -238,7 +260,7 @@ class Stepper:
                     future.set_result(function())
                 except Exception as error:
                     future.set_exception(error)
-        if served and self._paused:
+        if served and self._paused and not self._held:
             # The call may have fixed what stopped the integrator (dt, the integrator).
             self.restart_pacing()
 
@@ -270,7 +292,7 @@ class Stepper:
             self.pacer.anchor(wall, sim.time)
 
     def _advance(self):
-        if self._paused:
+        if self._paused or self._held:
             return
         wall = self._clock()
         target = self.pacer.target(wall)
@@ -325,8 +347,9 @@ class Stepper:
             return
         sim = self.sim
         timeouts = f', {sim.timeouts} command timeouts' if sim.timeouts else ''
+        pace = 'paused' if self._held else f'real-time factor {self.achieved(wall):.3f}'
         self._log(logging.INFO,
-                  f'sim time {sim.time:.3f} s, real-time factor {self.achieved(wall):.3f}, '
+                  f'sim time {sim.time:.3f} s, {pace}, '
                   f'H - H0 - W = {sim.energy_error():.3e} J, '
                   f'input power {sim.input_power():.3e} W (episode {sim.episode}{timeouts})')
         self._window = (wall, sim.time)
@@ -336,7 +359,7 @@ class Stepper:
         wall = self._clock()
         if self._at_release() and self._commands:
             return  # a command is here for the period to come
-        if self._paused:
+        if self._paused or self._held:
             due = self._next_status
         elif self._at_release():
             due = min(self._next_wait_log, self._next_status)
