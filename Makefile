@@ -39,7 +39,7 @@ TEST_PKGS := pytest hypothesis pin playwright ros-jazzy-ament-flake8 ros-jazzy-a
 	flake8-quotes pydocstyle
 
 STAMP := $(VENV)/.dpend_ros-deps
-SOURCES := $(wildcard dpend_ros/*.py config/*.yaml launch/*.py urdf/* rviz/* dpend_ros/web/*) setup.py setup.cfg package.xml
+SOURCES := $(wildcard dpend_ros/*.py config/*.yaml launch/*.py urdf/* rviz/* web/*) setup.py setup.cfg package.xml
 ENV_SETUP := export AMENT_PREFIX_PATH=$(VENV_ABS); source $(VENV_ABS)/bin/activate; \
 	source $(INSTALL_ABS)/setup.bash
 

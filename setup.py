@@ -20,8 +20,9 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/urdf', glob('urdf/*.xacro')),
         ('share/' + package_name + '/rviz', glob('rviz/*.rviz')),
+        ('share/' + package_name + '/web', glob('web/*')),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp'],
     extras_require={
         'plot': ['matplotlib'],
         'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
@@ -37,6 +38,7 @@ setup(
             'recorder = dpend_ros.recorder_node:main',
             'plot = dpend_ros.plot:main',
             'swingup = dpend_ros.swingup_node:main',
+            'view = dpend_ros.view_node:main',
         ],
     },
 )

@@ -1,6 +1,7 @@
 """
-Launch the double-pendulum simulation, the phase-space recorder and, on request, the web
-view and RViz (ROS installs).
+Launch the double-pendulum sim and recorder, and on request the web view and RViz.
+
+For ROS installs.
 
     ros2 launch dpend_ros dpend.launch.py [namespace:=/left] [record:=false] [view:=true]
         [rviz:=true l1:=1.0 l2:=1.0 m1:=1.0 m2:=1.0]

@@ -20,7 +20,7 @@ def test_colcon_identifies_ament_python():
 
 def test_installed_layout():
     prefix = get_package_prefix('dpend_ros')
-    for exe in ('sim', 'recorder', 'plot', 'swingup'):
+    for exe in ('sim', 'recorder', 'plot', 'swingup', 'view'):
         assert os.access(os.path.join(prefix, 'lib', 'dpend_ros', exe), os.X_OK), exe
     marker = os.path.join(prefix, 'share', 'ament_index', 'resource_index', 'packages',
                           'dpend_ros')
@@ -29,7 +29,8 @@ def test_installed_layout():
     for path in ('package.xml', 'config/params.yaml', 'launch/dpend.launch.py',
                  'launch/swingup.launch.py', 'config/swingup_pendubot.yaml',
                  'config/swingup_acrobot.yaml', 'config/acrobot.yaml',
-                 'config/pendubot.yaml'):
+                 'config/pendubot.yaml', 'urdf/dpend.urdf.xacro', 'rviz/dpend.rviz',
+                 'web/index.html', 'web/view.js', 'web/view.css'):
         assert os.path.isfile(os.path.join(share, path)), path
 
 

@@ -60,7 +60,7 @@ def test_paused_freezes_time_and_resumes_without_catching_up(ros, launch, namesp
 
 
 def check_markers(array, row, frame):
-    """The markers of one sample draw that sample's state with its parameters."""
+    """Check that the markers of one sample draw its state with its parameters."""
     by_id = {m.id: m for m in array.markers}
     assert set(by_id) == {markers.PIVOT, markers.RODS, markers.BOB1, markers.BOB2,
                           markers.TRAIL}

@@ -21,7 +21,7 @@ def expand(**args):
 
 
 def configuration(model, angles):
-    """q for joint_states positions by joint name; a continuous joint takes (cos, sin)."""
+    """Return q for joint_states positions by name; a continuous joint takes (cos, sin)."""
     q = pinocchio.neutral(model)
     for name, angle in angles.items():
         joint = model.joints[model.getJointId(name)]

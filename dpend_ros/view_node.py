@@ -1,0 +1,317 @@
+"""
+The dpend_view node: the sim in a browser, with controls that go through its ROS interfaces.
+
+A thin adapter. phase_state samples feed a :class:`~dpend_ros.view_protocol.FrameBuilder`;
+:class:`~dpend_ros.web_server.WebServer` sends its frames to each browser at the display
+rate; a browser's requests become SetParameters and ``reset`` calls on dpend_sim and
+messages on ``effort_commands``, and /parameter_events keeps every page in step with
+changes made anywhere. The page (share/dpend_ros/web) only draws.
+"""
+
+import functools
+import math
+import os
+import signal
+import threading
+import time
+
+from ament_index_python.packages import get_package_share_directory
+from dpend_ros import effort, phase_state, view_protocol
+from dpend_ros.ros_common import (
+    accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
+from dpend_ros.web_server import is_loopback, WebServer
+from rcl_interfaces.msg import IntegerRange, ParameterEvent, SetParametersResult
+from rcl_interfaces.srv import GetParameters, SetParameters
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+NODE_NAME = 'dpend_view'
+#: Wall time (s) between two sends of a torque a page holds. The sim drops a command
+#: after command_timeout (0.5 s of simulated time by default), so a held torque is sent
+#: again well within it, and stops when the page lets go or goes away.
+HOLD_PERIOD = 0.1
+#: Seconds between two attempts to read the sim's parameters while it is not there.
+RETRY_PERIOD = 0.5
+#: Best effort: a view wants the newest samples and must not make the sim resend.
+SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _port_descriptor():
+    desc = descriptor('TCP port of the page; 0 takes any free port (printed at start-up)',
+                      read_only=True)
+    desc.integer_range = [IntegerRange(from_value=0, to_value=65535, step=1)]
+    return desc
+
+
+PARAMETERS = {
+    'host': ('127.0.0.1', descriptor(
+        'Address the page is served on; 127.0.0.1 keeps it to this machine (0.0.0.0 lets '
+        'anyone who reaches the port drive the sim)', read_only=True)),
+    'port': (8080, _port_descriptor()),
+    'frame_rate': (60.0, descriptor(
+        'Frames per second sent to each browser, Hz (a display rate, not the sample rate)',
+        1.0, 240.0)),
+    'sim_node': ('dpend_sim', descriptor(
+        "Name of the sim node, relative to this node's namespace unless it starts with /",
+        read_only=True)),
+}
+
+
+def check_frame_rate(value):
+    """Return frame_rate (Hz) as a float if finite and within [1, 240]."""
+    if not (math.isfinite(value) and 1.0 <= value <= 240.0):
+        raise ValueError(f'frame_rate must be a finite number within [1, 240] Hz, '
+                         f'got {value!r}')
+    return float(value)
+
+
+class ViewNode(Node):
+    """Serves the page and relays between browsers and dpend_sim."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        accept_integers_for(self, ('frame_rate',))
+        values = declare_all(self, PARAMETERS)
+        try:
+            check_frame_rate(values['frame_rate'])
+        except ValueError as error:
+            raise StartupError(f'invalid parameter: {error}') from None
+        sim = values['sim_node']
+        namespace = self.get_namespace().rstrip('/')
+        self._sim = sim if sim.startswith('/') else f'{namespace}/{sim}'
+        self._lock = threading.Lock()
+        self._frames = view_protocol.FrameBuilder()
+        self._params = {}
+        self._effort = None  # (client number, (tau1, tau2)) held by a page
+        self._effort_pub = self.create_publisher(Float64MultiArray, effort.EFFORT_TOPIC, 10)
+        self._get = self.create_client(GetParameters, f'{self._sim}/get_parameters')
+        self._set = self.create_client(SetParameters, f'{self._sim}/set_parameters')
+        self._reset = self.create_client(Trigger, 'reset')
+        self._asking = False
+        self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
+                                 SAMPLES_QOS)
+        self.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
+        self.create_timer(RETRY_PERIOD, self._ask_params)
+        self.create_timer(HOLD_PERIOD, self._hold_effort)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self._server = WebServer(
+            values['host'], values['port'],
+            os.path.join(get_package_share_directory('dpend_ros'), 'web'),
+            self._next_frame, self._on_message, self._on_connect, self._on_close,
+            values['frame_rate'])
+        try:
+            self._server.start()
+        except OSError as error:
+            raise StartupError(
+                f'cannot serve on {values["host"]}:{values["port"]}: {error.strerror or error}'
+                ' (set host and port, e.g. -p port:=8081)') from None
+        if not is_loopback(values['host']):
+            self.get_logger().warning(
+                f'host is {values["host"]}: anyone who can reach port {self._server.port} '
+                "can change the sim's parameters, reset it and push it")
+        self.get_logger().info(f'view of {self._sim}: open {self._server.url}')
+        self._ask_params()
+
+    def destroy_node(self):
+        self._server.stop()
+        super().destroy_node()
+
+    @property
+    def url(self):
+        """Return the page's address."""
+        return self._server.url
+
+    # The sim's parameters -----------------------------------------------------------
+
+    def _ask_params(self):
+        if self._params or self._asking or not self._get.service_is_ready():
+            return
+        self._asking = True
+        future = self._get.call_async(GetParameters.Request(names=list(view_protocol.SHOWN)))
+        future.add_done_callback(self._on_params)
+
+    def _on_params(self, future):
+        self._asking = False
+        if future.exception() is not None:
+            self.get_logger().warning(f'GetParameters on {self._sim} failed: '
+                                      f'{future.exception()}; trying again')
+            return
+        values = [parameter_value_to_python(v) for v in future.result().values]
+        if len(values) != len(view_protocol.SHOWN):
+            self.get_logger().error(f'{self._sim} did not answer for all of '
+                                    + ', '.join(view_protocol.SHOWN))
+            return
+        with self._lock:
+            self._params = {n: v for n, v in zip(view_protocol.SHOWN, values) if v is not None}
+        self.get_logger().info(f'following {self._sim}')
+        self._send_params()
+
+    def _on_event(self, event):
+        if event.node != self._sim:
+            return
+        changed = {p.name: parameter_value_to_python(p.value)
+                   for p in list(event.new_parameters) + list(event.changed_parameters)
+                   if p.name in view_protocol.SHOWN}
+        if changed:
+            with self._lock:
+                self._params.update(changed)
+            self._send_params()
+
+    def _send_params(self, client=None):
+        with self._lock:
+            text = view_protocol.encode({'type': 'params', 'values': dict(self._params)})
+        if client is None:
+            self._server.broadcast(text)
+        else:
+            client.send(text)
+
+    # Samples and frames -------------------------------------------------------------
+
+    def _on_sample(self, msg, info):
+        try:
+            values = phase_state.decode(msg)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a phase_state message: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self._frames.add(values, info['source_timestamp'] * 1e-9)
+
+    def _next_frame(self):
+        # On the server's thread, at the display rate.
+        with self._lock:
+            frame = self._frames.frame(time.time())
+        return None if frame is None else view_protocol.encode(frame)
+
+    # Browsers -----------------------------------------------------------------------
+
+    def _on_connect(self, client):
+        client.send(view_protocol.encode({
+            'type': 'hello', 'namespace': self.get_namespace(), 'sim': self._sim,
+            'controls': list(view_protocol.CONTROLS)}))
+        self._send_params(client)
+
+    def _on_close(self, client):
+        with self._lock:
+            held = self._effort is not None and self._effort[0] == client.number
+            if held:
+                self._effort = None
+        if held:
+            self._effort_pub.publish(effort.make_command(0.0, 0.0))
+
+    def _on_message(self, client, text):
+        # On the server's thread: decode, then hand to ROS (service clients and
+        # publishers may be used from any thread; their answers come on the executor).
+        if len(text) > view_protocol.MAX_REQUEST:
+            client.send(view_protocol.encode({
+                'type': 'error',
+                'reason': f'message of {len(text)} bytes; at most {view_protocol.MAX_REQUEST}'}))
+            return
+        try:
+            op, fields = view_protocol.decode_request(text)
+        except view_protocol.RequestError as error:
+            client.send(view_protocol.encode({'type': 'error', 'reason': str(error)}))
+            return
+        if op == 'set':
+            self._request_set(client, fields)
+        elif op == 'reset':
+            self._request_reset(client, fields)
+        else:
+            self._request_effort(client, fields['tau'])
+
+    def _unavailable(self, client, op, request_id, service):
+        if service.service_is_ready():
+            return False
+        client.send(view_protocol.encode({
+            'type': 'result', 'op': op, 'id': request_id, 'ok': False,
+            'reason': f'{self._sim} is not running (no {service.srv_name})'}))
+        return True
+
+    def _request_set(self, client, fields):
+        if self._unavailable(client, 'set', fields['id'], self._set):
+            return
+        request = SetParameters.Request(parameters=[
+            Parameter(fields['name'], value=fields['value']).to_parameter_msg()])
+        future = self._set.call_async(request)
+        future.add_done_callback(functools.partial(self._on_set, client, fields))
+
+    def _on_set(self, client, fields, future):
+        reply = {'type': 'result', 'op': 'set', 'id': fields['id'], 'name': fields['name']}
+        if future.exception() is not None:
+            reply.update(ok=False, reason=f'SetParameters failed: {future.exception()}')
+        else:
+            result = future.result().results[0]
+            reply.update(ok=result.successful, reason=result.reason)
+            if result.successful:
+                with self._lock:
+                    self._params[fields['name']] = fields['value']
+        with self._lock:
+            reply['value'] = self._params.get(fields['name'])
+        client.send(view_protocol.encode(reply))
+
+    def _request_reset(self, client, fields):
+        if self._unavailable(client, 'reset', fields['id'], self._reset):
+            return
+        future = self._reset.call_async(Trigger.Request())
+        future.add_done_callback(functools.partial(self._on_reset, client, fields['id']))
+
+    def _on_reset(self, client, request_id, future):
+        reply = {'type': 'result', 'op': 'reset', 'id': request_id}
+        if future.exception() is not None:
+            reply.update(ok=False, reason=f'reset failed: {future.exception()}')
+        else:
+            response = future.result()
+            reply.update(ok=response.success, reason=response.message)
+        client.send(view_protocol.encode(reply))
+
+    def _request_effort(self, client, tau):
+        with self._lock:
+            if any(tau):
+                self._effort = (client.number, tau)
+            elif self._effort is not None and self._effort[0] == client.number:
+                self._effort = None
+        self._effort_pub.publish(effort.make_command(*tau))
+
+    def _hold_effort(self):
+        with self._lock:
+            held = self._effort
+        if held is not None:
+            self._effort_pub.publish(effort.make_command(*held[1]))
+
+    # Own parameters -----------------------------------------------------------------
+
+    def _validate(self, parameters):
+        for p in parameters:
+            if p.name == 'frame_rate':
+                try:
+                    check_frame_rate(p.value)
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters):
+        for p in parameters:
+            if p.name == 'frame_rate':
+                self._server.set_frame_rate(p.value)
+
+
+def main(args=None):
+    node = init_node(ViewNode, NODE_NAME, args)
+    handle_signals(node, signal.default_int_handler)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,242 @@
+"""
+The web view's HTTP and WebSocket server, in an asyncio loop of its own thread.
+
+ROS-free: the view node hands in where the page's files are, a ``frame()`` function that
+returns the next frame's text (or None), and ``on_message(client, text)`` and
+``on_close(client)`` callbacks. Everything a browser does reaches ROS only through them.
+
+aiohttp serves both the static page and the WebSocket from one asyncio server, with
+per-connection heartbeats and a message size limit; the `websockets` library would need
+a second server (or its own HTTP handling) for the page.
+
+Frames are offered to each browser through a one-frame slot: a browser that draws slowly
+gets the newest frame when it is ready and misses the ones in between, so nothing queues
+and no browser can slow the sim, the view or another browser. Replies (results, errors,
+parameters) are few and queued, so none is lost.
+"""
+
+import asyncio
+import collections
+import ipaddress
+import itertools
+import os
+import threading
+
+from aiohttp import web, WSMsgType
+
+#: Largest WebSocket message (bytes) read from a browser; the connection closes beyond.
+MAX_MESSAGE = 65536
+#: Seconds between pings; a browser that answers none for this long is dropped.
+HEARTBEAT = 5.0
+#: Replies waiting for a browser that reads nothing; beyond this it is dropped.
+MAX_REPLIES = 1000
+#: Seconds a start-up may take.
+START_TIMEOUT = 10.0
+LOOPBACK_NAMES = frozenset(('localhost', '127.0.0.1', '::1'))
+
+
+def is_loopback(host):
+    """Return True if ``host`` (a name or an address) is this machine only."""
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def host_name(host_header):
+    """Return the host part of an HTTP Host header (``[::1]:8080`` gives ``::1``)."""
+    if host_header.startswith('['):
+        return host_header[1:].split(']', 1)[0]
+    return host_header.rsplit(':', 1)[0] if host_header.count(':') == 1 else host_header
+
+
+class Client:
+    """One browser's WebSocket: its frame slot and its queue of replies."""
+
+    def __init__(self, number, ws, loop):
+        self.number = number
+        self.ws = ws
+        self._loop = loop
+        self._frame = None
+        self._replies = collections.deque()
+        self._ready = asyncio.Event()
+        self.closed = False
+
+    def send(self, text):
+        """Queue a reply to this browser; callable from any thread."""
+        self._loop.call_soon_threadsafe(self._queue_reply, text)
+
+    def _queue_reply(self, text):
+        if len(self._replies) >= MAX_REPLIES:
+            self._loop.create_task(self.ws.close(message=b'too many unread replies'))
+            return
+        self._replies.append(text)
+        self._ready.set()
+
+    def offer(self, text):
+        """Make ``text`` the frame to send next, replacing one not yet sent (loop thread)."""
+        self._frame = text
+        self._ready.set()
+
+    async def pump(self):
+        """Send replies, then the newest frame, as fast as this browser takes them."""
+        try:
+            while not self.ws.closed:
+                await self._ready.wait()
+                self._ready.clear()
+                while self._replies:
+                    await self.ws.send_str(self._replies.popleft())
+                if self._frame is not None:
+                    text, self._frame = self._frame, None
+                    await self.ws.send_str(text)
+        except ConnectionError:
+            pass  # the browser went away; the handler cleans up
+
+
+class WebServer:
+    """Serve ``static_dir`` at / and the WebSocket at /ws on ``host``:``port``."""
+
+    def __init__(self, host, port, static_dir, frame, on_message, on_connect, on_close,
+                 frame_rate=60.0):
+        self.host = host
+        self.port = port
+        self._static_dir = static_dir
+        self._frame = frame
+        self._on_message = on_message
+        self._on_connect = on_connect
+        self._on_close = on_close
+        self.frame_rate = frame_rate
+        self._clients = {}
+        self._numbers = itertools.count(1)
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, name='dpend_view_web',
+                                        daemon=True)
+        self._runner = None
+        self._ticker = None
+
+    @property
+    def url(self):
+        """Return the page's address."""
+        host = f'[{self.host}]' if ':' in self.host else self.host
+        return f'http://{host}:{self.port}/'
+
+    def set_frame_rate(self, value):
+        """Send frames at ``value`` Hz from the next one on."""
+        self.frame_rate = float(value)
+
+    def client_count(self):
+        """Return how many browsers are connected."""
+        return len(self._clients)
+
+    def start(self):
+        """Bind and serve; raise OSError (port in use, bad address) without leaving a thread."""
+        self._thread.start()
+        future = asyncio.run_coroutine_threadsafe(self._start(), self._loop)
+        try:
+            future.result(START_TIMEOUT)
+        except BaseException:
+            self._stop_loop()
+            raise
+
+    def stop(self):
+        """Close every WebSocket and the server, and end the thread."""
+        if not self._thread.is_alive():
+            return
+        future = asyncio.run_coroutine_threadsafe(self._shutdown(), self._loop)
+        try:
+            future.result(START_TIMEOUT)
+        finally:
+            self._stop_loop()
+
+    def broadcast(self, text):
+        """Queue ``text`` to every browser (parameters, from any thread)."""
+        self._loop.call_soon_threadsafe(self._broadcast, text)
+
+    def _broadcast(self, text):
+        for client in list(self._clients.values()):
+            client._queue_reply(text)
+
+    def _stop_loop(self):
+        self._loop.call_soon_threadsafe(self._loop.stop)
+        self._thread.join(START_TIMEOUT)
+        if not self._thread.is_alive():
+            self._loop.close()
+
+    async def _start(self):
+        app = web.Application()
+        app.router.add_get('/', self._index)
+        app.router.add_get('/ws', self._websocket)
+        app.router.add_static('/static/', self._static_dir)
+        self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, self.host, self.port)
+        try:
+            await site.start()
+        except BaseException:
+            await self._runner.cleanup()
+            raise
+        # Port 0 asks for any free port: report the one the system gave.
+        self.port = self._runner.addresses[0][1]
+        self._ticker = self._loop.create_task(self._tick())
+
+    async def _shutdown(self):
+        if self._ticker is not None:
+            self._ticker.cancel()
+        for client in list(self._clients.values()):
+            await client.ws.close(code=1001, message=b'the view is shutting down')
+        if self._runner is not None:
+            await self._runner.cleanup()
+
+    async def _index(self, _request):
+        return web.FileResponse(os.path.join(self._static_dir, 'index.html'))
+
+    async def _tick(self):
+        # Frames at the display rate, paced from a deadline so that jitter does not add up.
+        loop = self._loop
+        due = loop.time()
+        while True:
+            text = self._frame() if self._clients else None
+            if text is not None:
+                for client in self._clients.values():
+                    client.offer(text)
+            due = max(due + 1.0 / self.frame_rate, loop.time())
+            await asyncio.sleep(due - loop.time())
+
+    def _refusal(self, request):
+        """Return why a WebSocket request is refused, or None to accept it."""
+        host = request.host
+        # DNS rebinding: a foreign page whose name resolves to 127.0.0.1 comes with its
+        # own name as Host (and a matching Origin). Served on loopback, only loopback
+        # names are this server.
+        if is_loopback(self.host) and not is_loopback(host_name(host)):
+            return f'Host {host!r} is not this loopback server'
+        origin = request.headers.get('Origin')
+        # Browsers always send Origin with a WebSocket; scripts and ROS tools send none.
+        if origin is not None and origin != f'{request.scheme}://{host}':
+            return f'Origin {origin!r} is not this page ({request.scheme}://{host})'
+        return None
+
+    async def _websocket(self, request):
+        refusal = self._refusal(request)
+        if refusal is not None:
+            raise web.HTTPForbidden(text=f'WebSocket refused: {refusal}\n')
+        ws = web.WebSocketResponse(heartbeat=HEARTBEAT, max_msg_size=MAX_MESSAGE)
+        await ws.prepare(request)
+        client = Client(next(self._numbers), ws, self._loop)
+        pump = self._loop.create_task(client.pump())
+        self._clients[client.number] = client
+        try:
+            self._on_connect(client)
+            async for message in ws:
+                if message.type == WSMsgType.TEXT:
+                    self._on_message(client, message.data)
+                elif message.type == WSMsgType.BINARY:
+                    client.send('{"type":"error","reason":"expected a text message (JSON)"}')
+        finally:
+            del self._clients[client.number]
+            client.closed = True
+            pump.cancel()
+            self._on_close(client)
+        return ws
