@@ -1,4 +1,4 @@
-"""Launch the sim, the recorder and the swing-up controller together (ROS installs)."""
+"""Launch the sim, the recorder, the swing-up controller and the view (ROS installs)."""
 
 import os
 
@@ -23,6 +23,8 @@ def generate_launch_description():
         DeclareLaunchArgument('record', default_value='true', description='Start the recorder'),
         DeclareLaunchArgument('output_path', default_value='',
                               description='CSV path for the recorder; empty = timestamped'),
+        DeclareLaunchArgument('view', default_value='true',
+                              description='Start the web view (http://127.0.0.1:8080/)'),
         Node(package='dpend_ros', executable='sim', name='dpend_sim', namespace=namespace,
              parameters=[params], output='screen'),
         Node(package='dpend_ros', executable='swingup', name='dpend_swingup',
@@ -31,4 +33,6 @@ def generate_launch_description():
              namespace=namespace,
              parameters=[{'output_path': LaunchConfiguration('output_path')}],
              condition=IfCondition(LaunchConfiguration('record')), output='screen'),
+        Node(package='dpend_ros', executable='view', name='dpend_view', namespace=namespace,
+             condition=IfCondition(LaunchConfiguration('view')), output='screen'),
     ])
