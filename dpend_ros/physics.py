@@ -96,7 +96,7 @@ GL4_A = ((0.25, 0.25 - _GL4_SQRT3_6), (0.25 + _GL4_SQRT3_6, 0.25))
 
 #: The Gauss-Legendre fixed-point iteration stops when an update is this many ulps of the
 #: state's scale, or when it stops shrinking (round-off reached).
-_GL4_TOLERANCE_ULPS = 4.0
+GL4_TOLERANCE_ULPS = 4.0
 #: An iteration that has not converged after this many sweeps means dt is too large.
 GL4_MAX_ITERATIONS = 100
 
@@ -409,7 +409,7 @@ def _gl4_stages(f, dt):
     ones (the work) are carried along at the converged stages.
     """
     (a11, a12), (a21, a22) = ((dt * a for a in row) for row in GL4_A)
-    eps = _GL4_TOLERANCE_ULPS * 2.0 ** -52
+    eps = GL4_TOLERANCE_ULPS * 2.0 ** -52
 
     def solve(y, *inputs):
         k1 = k2 = f(*y, *inputs)

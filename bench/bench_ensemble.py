@@ -1,0 +1,124 @@
+"""
+Benchmark of the ensemble core against a plain C loop of the same RK4, in the same run.
+
+Run with `make bench`, or in the built environment `python bench/bench_ensemble.py`. The C
+loop is compiled here with `cc -O2` (no -ffast-math, no -march, so no FMA contraction):
+the same operations in the same order as dpend_ros.physics, one pendulum after another.
+Both run on one core; the final states are compared bit for bit.
+"""
+
+import ctypes
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+from dpend_ros import ensemble, physics
+import numpy as np
+
+C_SOURCE = r"""
+#include <math.h>
+static void f(const double *k, double q1, double q2, double p1, double p2, double *o) {
+    /* k: m1, m2, l1, l2, k_w1, k_w2, k_a, total_l1, m2_l2, -grav1, -grav2 */
+    double d = q1 - q2, s = sin(d), c = cos(d);
+    double inv = 1.0 / (k[0] + k[1] * s * s);
+    double w1 = (k[3] * p1 - k[2] * c * p2) * k[4] * inv;
+    double w2 = (k[7] * p2 - k[8] * c * p1) * k[5] * inv;
+    double amb = (p1 * p2 * k[6] - k[1] * c * (p1 * w1 + p2 * w2)) * s * inv;
+    o[0] = w1; o[1] = w2; o[2] = k[9] * sin(q1) - amb; o[3] = k[10] * sin(q2) + amb;
+}
+void rk4(double *y, long n, long steps, double dt, const double *k) {
+    double half = 0.5 * dt, sixth = dt / 6.0;
+    for (long i = 0; i < n; i++) {
+        double *s = y + 4 * i, q1 = s[0], q2 = s[1], p1 = s[2], p2 = s[3];
+        double a[4], b[4], c[4], d[4];
+        for (long t = 0; t < steps; t++) {
+            f(k, q1, q2, p1, p2, a);
+            f(k, q1 + half * a[0], q2 + half * a[1], p1 + half * a[2], p2 + half * a[3], b);
+            f(k, q1 + half * b[0], q2 + half * b[1], p1 + half * b[2], p2 + half * b[3], c);
+            f(k, q1 + dt * c[0], q2 + dt * c[1], p1 + dt * c[2], p2 + dt * c[3], d);
+            q1 = q1 + sixth * (a[0] + 2.0 * (b[0] + c[0]) + d[0]);
+            q2 = q2 + sixth * (a[1] + 2.0 * (b[1] + c[1]) + d[1]);
+            p1 = p1 + sixth * (a[2] + 2.0 * (b[2] + c[2]) + d[2]);
+            p2 = p2 + sixth * (a[3] + 2.0 * (b[3] + c[3]) + d[3]);
+        }
+        s[0] = q1; s[1] = q2; s[2] = p1; s[3] = p2;
+    }
+}
+"""
+#: Pendulum-steps per measurement: enough for a second or so of work.
+WORK = 4_000_000
+DT = 1e-3
+
+
+def compile_c(directory):
+    source = os.path.join(directory, 'rk4.c')
+    library = os.path.join(directory, 'librk4.so')
+    with open(source, 'w') as f:
+        f.write(C_SOURCE)
+    subprocess.run(['cc', '-O2', '-shared', '-fPIC', '-o', library, source, '-lm'], check=True)
+    lib = ctypes.CDLL(library)
+    lib.rk4.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
+                        ctypes.c_void_p]
+    return lib
+
+
+def constants(p):
+    total = p.m1 + p.m2
+    return np.array([p.m1, p.m2, p.l1, p.l2, 1.0 / (p.l1 * p.l1 * p.l2),
+                     1.0 / (p.m2 * p.l1 * p.l2 * p.l2), 1.0 / (p.l1 * p.l2), total * p.l1,
+                     p.m2 * p.l2, -(total * p.g * p.l1), -(p.m2 * p.g * p.l2)])
+
+
+def starts(n, params):
+    phi2 = 2.5 + np.linspace(0.0, 1e-3, n)
+    return ensemble.states_from_omega(np.full(n, 2.0), phi2, 0.0, 0.0, params)
+
+
+def best_of(repeats, run):
+    return min(run() for _ in range(repeats))
+
+
+def main():
+    params = physics.Params()
+    k = constants(params)
+    with tempfile.TemporaryDirectory() as directory:
+        lib = compile_c(directory)
+        print(f'RK4 pendulum-steps per second, one core, dt {DT} s '
+              f'(numpy {np.__version__}, {os.cpu_count()} cores, best of 3):')
+        print('| N | C loop (cc -O2) | ensemble core | ensemble / C | path |')
+        print('|---:|---:|---:|---:|---|')
+        for n in (1, 100, 10_000, 100_000):
+            steps = max(20, WORK // n // (20 if n < ensemble.SMALL else 1))
+            states = starts(n, params)
+
+            def run_c():
+                y = np.ascontiguousarray(states.copy())
+                began = time.perf_counter()
+                lib.rk4(y.ctypes.data, n, steps, DT, k.ctypes.data)
+                run_c.result = y
+                return time.perf_counter() - began
+
+            def run_ensemble():
+                crowd = ensemble.Ensemble(states, params, DT)
+                began = time.perf_counter()
+                for _ in range(steps):
+                    crowd.step()
+                elapsed = time.perf_counter() - began
+                run_ensemble.result = crowd.states
+                return elapsed
+
+            c_time = best_of(3, run_c)
+            e_time = best_of(3, run_ensemble)
+            if not np.array_equal(run_c.result, run_ensemble.result):
+                sys.exit(f'N={n}: C and the ensemble core disagree')
+            path = 'scalar core per pendulum' if n < ensemble.SMALL else 'numpy, in place'
+            rate_c, rate_e = n * steps / c_time, n * steps / e_time
+            print(f'| {n:,} | {rate_c / 1e6:.2f} M/s | {rate_e / 1e6:.2f} M/s | '
+                  f'{rate_e / rate_c:.0%} | {path} |')
+    print('C and the ensemble core agree bit for bit at every N.')
+
+
+if __name__ == '__main__':
+    main()

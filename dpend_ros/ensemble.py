@@ -1,0 +1,555 @@
+"""
+Many double pendulums at once: the RK4 and GL4 of :mod:`dpend_ros.physics` over arrays.
+
+Pure functions, no ROS, numpy only. A state array has shape (N, 4): row k is pendulum
+k's canonical state (phi1, phi2, p1, p2) in rad and kg m^2/s. Parameters are shared (a
+:class:`dpend_ros.physics.Params`) or per pendulum (:class:`EnsembleParams`, arrays of
+shape (N,)).
+
+Every arithmetic operation is the scalar core's, in the same order, so that a pendulum of
+an ensemble follows exactly the trajectory that :mod:`dpend_ros.physics` gives it: IEEE
+754 makes each operation exact to the same rounding, and numpy's float64 sin, cos and
+tanh here are the C library's, as math's are (test_ensemble checks it bit for bit).
+
+Internally the state is kept as four contiguous columns (q1, q2, p1, p2), since numpy's
+loops run fastest over contiguous memory; the (N, 4) arrays are the interface.
+"""
+
+from dataclasses import dataclass
+
+from dpend_ros import physics
+import numpy as np
+
+#: Names of the state's columns, in order.
+COLUMNS = ('phi1', 'phi2', 'p1', 'p2')
+
+
+@dataclass(frozen=True)
+class EnsembleParams:
+    """
+    Per-pendulum physical parameters: each field an array of shape (N,), in the units of
+    :class:`dpend_ros.physics.Params`, validated as it is.
+    """
+
+    m1: np.ndarray
+    m2: np.ndarray
+    l1: np.ndarray
+    l2: np.ndarray
+    g: np.ndarray
+    b1: np.ndarray
+    b2: np.ndarray
+    cf1: np.ndarray
+    cf2: np.ndarray
+    friction_velocity: np.ndarray
+
+    @classmethod
+    def of(cls, params_list):
+        """Build from a sequence of :class:`dpend_ros.physics.Params` (validated each)."""
+        params_list = list(params_list)
+        if not params_list:
+            raise ValueError('an ensemble needs at least one pendulum')
+        for params in params_list:
+            if not isinstance(params, physics.Params):
+                raise ValueError(f'expected physics.Params, got {params!r}')
+        return cls(*(np.array([getattr(p, name) for p in params_list], dtype=float)
+                     for name in physics.PARAM_NAMES))
+
+    def __len__(self):
+        return len(self.m1)
+
+    def part(self, index):
+        """Return the parameters of the pendulums ``index`` (a slice) selects."""
+        return EnsembleParams(*(getattr(self, name)[index] for name in physics.PARAM_NAMES))
+
+    def __getitem__(self, k):
+        """Return pendulum k's parameters as a :class:`dpend_ros.physics.Params`."""
+        return physics.Params(*(float(getattr(self, name)[k]) for name in physics.PARAM_NAMES))
+
+    @property
+    def lossless(self):
+        """Return True when no pendulum has damping or friction."""
+        return not any(np.any(getattr(self, name)) for name in physics.LOSS_NAMES)
+
+
+def check_states(states, params=None):
+    """
+    Return ``states`` as a float (N, 4) array if finite; N must match per-pendulum params.
+
+    :raises ValueError: naming the problem
+    """
+    states = np.asarray(states, dtype=float)
+    if states.ndim != 2 or states.shape[1] != 4 or states.shape[0] == 0:
+        raise ValueError(f'states must have shape (N, 4) with N >= 1, got {states.shape}')
+    if not np.all(np.isfinite(states)):
+        raise ValueError('states must be finite')
+    if isinstance(params, EnsembleParams) and len(params) != len(states):
+        raise ValueError(f'{len(params)} sets of parameters for {len(states)} pendulums')
+    return states
+
+
+def columns(states):
+    """Return the four columns of an (N, 4) array as contiguous arrays (q1, q2, p1, p2)."""
+    return tuple(np.ascontiguousarray(states[:, i]) for i in range(4))
+
+
+def stack(cols):
+    """Return the (N, 4) array of four columns."""
+    return np.stack(cols, axis=1)
+
+
+def states_from_omega(phi1, phi2, omega1, omega2, params):
+    """
+    Return the (N, 4) canonical states for angles (rad) and angular velocities (rad/s).
+
+    The arguments are arrays of shape (N,) (or scalars, broadcast); as
+    :func:`dpend_ros.physics.state_from_omega`, operation for operation.
+    """
+    phi1, phi2, omega1, omega2 = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (phi1, phi2, omega1, omega2)))
+    m2, l1, l2 = params.m2, params.l1, params.l2
+    coupling = m2 * l1 * l2 * np.cos(phi1 - phi2)
+    p1 = (params.m1 + m2) * l1 * l1 * omega1 + coupling * omega2
+    p2 = m2 * l2 * l2 * omega2 + coupling * omega1
+    return stack((phi1, phi2, p1, p2))
+
+
+def omegas(states, params):
+    """Return the angular velocities (rad/s), shape (N, 2), of (N, 4) canonical states."""
+    phi1, phi2, p1, p2 = columns(states)
+    m2, l1, l2 = params.m2, params.l1, params.l2
+    d = phi1 - phi2
+    c = np.cos(d)
+    s = np.sin(d)
+    den = params.m1 + m2 * s * s
+    omega1 = (l2 * p1 - l1 * c * p2) / (l1 * l1 * l2 * den)
+    omega2 = ((params.m1 + m2) * l1 * p2 - m2 * l2 * c * p1) / (m2 * l1 * l2 * l2 * den)
+    return np.stack((omega1, omega2), axis=1)
+
+
+def hamiltonians(states, params):
+    """Return H (J), shape (N,), of (N, 4) canonical states."""
+    states = np.asarray(states, dtype=float)
+    w = omegas(states, params)
+    kinetic = 0.5 * (states[:, 2] * w[:, 0] + states[:, 3] * w[:, 1])
+    potential = -params.g * ((params.m1 + params.m2) * params.l1 * np.cos(states[:, 0])
+                             + params.m2 * params.l2 * np.cos(states[:, 1]))
+    return kinetic + potential
+
+
+def make_vector_field(params):
+    """
+    Return ``f(q1, q2, p1, p2) -> (dq1, dq2, dp1, dp2)`` over columns of shape (N,).
+
+    Hamilton's equations, as :func:`dpend_ros.physics.make_vector_field`: rad/s and
+    kg m^2/s^2.
+    """
+    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
+    total = m1 + m2
+    k_w1 = 1.0 / (l1 * l1 * l2)
+    k_w2 = 1.0 / (m2 * l1 * l2 * l2)
+    k_a = 1.0 / (l1 * l2)
+    total_l1 = total * l1
+    m2_l2 = m2 * l2
+    neg_grav1 = -(total * g * l1)
+    neg_grav2 = -(m2 * g * l2)
+    sin = np.sin
+    cos = np.cos
+
+    def f(phi1, phi2, p1, p2):
+        d = phi1 - phi2
+        s = sin(d)
+        c = cos(d)
+        inv = 1.0 / (m1 + m2 * s * s)
+        w1 = (l2 * p1 - l1 * c * p2) * k_w1 * inv
+        w2 = (total_l1 * p2 - m2_l2 * c * p1) * k_w2 * inv
+        a_minus_b = (p1 * p2 * k_a - m2 * c * (p1 * w1 + p2 * w2)) * s * inv
+        return w1, w2, neg_grav1 * sin(phi1) - a_minus_b, neg_grav2 * sin(phi2) + a_minus_b
+
+    return f
+
+
+def make_forced_vector_field(params):
+    """
+    Return ``f(q1, q2, p1, p2, tau1, tau2) -> (dq1, dq2, dp1, dp2)`` with torques and losses.
+
+    As :func:`dpend_ros.physics.make_forced_vector_field` without the work rate: tau1 and
+    tau2 (N m) are scalars or arrays of shape (N,).
+    """
+    conservative = make_vector_field(params)
+    b1, b2, cf1, cf2 = params.b1, params.b2, params.cf1, params.cf2
+    inv_v = 1.0 / params.friction_velocity
+    tanh = np.tanh
+
+    def f(phi1, phi2, p1, p2, tau1, tau2):
+        w1, w2, dp1, dp2 = conservative(phi1, phi2, p1, p2)
+        elbow = w2 - w1
+        e1 = tau1 - b1 * w1 - cf1 * tanh(w1 * inv_v)
+        e2 = tau2 - b2 * elbow - cf2 * tanh(elbow * inv_v)
+        return w1, w2, dp1 + e1 - e2, dp2 + e2
+
+    return f
+
+
+def _rk4(f, dt):
+    half = 0.5 * dt
+    sixth = dt / 6.0
+
+    def step(y, *inputs):
+        q1, q2, p1, p2 = y
+        a1, a2, a3, a4 = f(q1, q2, p1, p2, *inputs)
+        b1, b2, b3, b4 = f(q1 + half * a1, q2 + half * a2, p1 + half * a3, p2 + half * a4,
+                           *inputs)
+        c1, c2, c3, c4 = f(q1 + half * b1, q2 + half * b2, p1 + half * b3, p2 + half * b4,
+                           *inputs)
+        d1, d2, d3, d4 = f(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3, p2 + dt * c4, *inputs)
+        return (q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1),
+                q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2),
+                p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3),
+                p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4))
+
+    return step
+
+
+class InPlaceRK4:
+    """
+    RK4 over a (4, N) array, updated in place with preallocated buffers.
+
+    The same operations as :func:`_rk4` and the scalar core, in the same order (x + y and
+    x * y are exact to the same rounding either way round, so ``a += b`` stands for
+    ``b + a``), without a new array per operation: the fast path for large N, where
+    numpy's allocations and memory traffic would otherwise cost as much as the work.
+    """
+
+    def __init__(self, params, dt, n, forced=False):
+        self.dt = physics.check_dt(dt)
+        self._p = params
+        self._forced = forced
+        self._k = np.empty((4, 4, n))  # the four stage slopes
+        self._stage = np.empty((4, n))
+        self._t = np.empty((6, n))  # scratch
+        m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
+        total = m1 + m2
+        self._c = dict(m1=m1, m2=m2, l1=l1, l2=l2, k_w1=1.0 / (l1 * l1 * l2),
+                       k_w2=1.0 / (m2 * l1 * l2 * l2), k_a=1.0 / (l1 * l2),
+                       total_l1=total * l1, m2_l2=m2 * l2, ng1=-(total * g * l1),
+                       ng2=-(m2 * g * l2), inv_v=1.0 / params.friction_velocity)
+
+    def _f(self, y, out, tau1=0.0, tau2=0.0):
+        k = self._c
+        mul, sub, sin = np.multiply, np.subtract, np.sin
+        q1, q2, p1, p2 = y
+        w1, w2, dp1, dp2 = out
+        d, s, c, inv, t0, t1 = self._t
+        sub(q1, q2, out=d)
+        sin(d, out=s)
+        np.cos(d, out=c)
+        mul(k['m2'], s, out=t0)
+        t0 *= s
+        t0 += k['m1']
+        np.divide(1.0, t0, out=inv)
+        mul(k['l2'], p1, out=w1)
+        mul(k['l1'], c, out=t0)
+        t0 *= p2
+        w1 -= t0
+        w1 *= k['k_w1']
+        w1 *= inv
+        mul(k['total_l1'], p2, out=w2)
+        mul(k['m2_l2'], c, out=t0)
+        t0 *= p1
+        w2 -= t0
+        w2 *= k['k_w2']
+        w2 *= inv
+        mul(p1, p2, out=d)  # d is free again: a - b builds up in it
+        d *= k['k_a']
+        mul(p1, w1, out=t0)
+        mul(p2, w2, out=t1)
+        t0 += t1
+        mul(k['m2'], c, out=t1)
+        t1 *= t0
+        d -= t1
+        d *= s
+        d *= inv
+        sin(q1, out=dp1)
+        dp1 *= k['ng1']
+        dp1 -= d
+        sin(q2, out=dp2)
+        dp2 *= k['ng2']
+        dp2 += d
+        if self._forced:
+            self._losses(w1, w2, dp1, dp2, tau1, tau2)
+
+    def _losses(self, w1, w2, dp1, dp2, tau1, tau2):
+        # e1 = tau1 - b1 w1 - cf1 tanh(w1 / v); e2 likewise at the elbow; dp += (e1 - e2, e2)
+        p = self._p
+        elbow, e1, e2, t = self._t[0], self._t[1], self._t[2], self._t[3]
+        np.subtract(w2, w1, out=elbow)
+        for e, tau, b, cf, w in ((e1, tau1, p.b1, p.cf1, w1), (e2, tau2, p.b2, p.cf2, elbow)):
+            np.multiply(b, w, out=t)
+            np.subtract(tau, t, out=e)
+            np.multiply(w, self._c['inv_v'], out=t)
+            np.tanh(t, out=t)
+            t *= cf
+            e -= t
+        dp1 += e1
+        dp1 -= e2
+        dp2 += e2
+
+    def step(self, y, tau1=0.0, tau2=0.0):
+        """Advance the (4, N) array ``y`` by dt in place (torques in N m when forced)."""
+        dt = self.dt
+        half = 0.5 * dt
+        a, b, c, d = self._k
+        stage = self._stage
+        self._f(y, a, tau1, tau2)
+        for src, dst, h in ((a, b, half), (b, c, half), (c, d, dt)):
+            np.multiply(h, src, out=stage)
+            stage += y
+            self._f(stage, dst, tau1, tau2)
+        np.add(b, c, out=stage)
+        stage *= 2.0
+        stage += a
+        stage += d
+        stage *= dt / 6.0
+        y += stage
+
+
+def _gl4(f, dt):
+    """
+    Gauss-Legendre over columns, each pendulum iterated exactly as the scalar core does.
+
+    A pendulum whose stages have converged keeps them while the others go on, so that
+    each stops at the iteration the scalar core would stop at.
+    """
+    (a11, a12), (a21, a22) = ((dt * a for a in row) for row in physics.GL4_A)
+    eps = physics.GL4_TOLERANCE_ULPS * 2.0 ** -52
+    half = 0.5 * dt
+
+    def step(y, *inputs):
+        # A step that diverges overflows on the way to its ConvergenceError: that error,
+        # not numpy's warnings, is the message.
+        with np.errstate(over='ignore', invalid='ignore'):
+            return solve(y, *inputs)
+
+    def solve(y, *inputs):
+        k1 = np.array(f(*y, *inputs))
+        k2 = k1.copy()
+        y = np.array(y)
+        scale = 1.0 + np.max(np.abs(y), axis=0)
+        previous = np.full(y.shape[1], np.inf)
+        active = np.ones(y.shape[1], dtype=bool)
+        for _ in range(physics.GL4_MAX_ITERATIONS):
+            new1 = np.array(f(*(y + a11 * k1 + a12 * k2), *inputs))
+            new2 = np.array(f(*(y + a21 * k1 + a22 * k2), *inputs))
+            change = dt * np.max(np.maximum(np.abs(new1 - k1), np.abs(new2 - k2)), axis=0)
+            k1[:, active] = new1[:, active]
+            k2[:, active] = new2[:, active]
+            done = (change <= eps * scale) | ((change >= previous) & (change < 1e-10 * scale))
+            previous = np.where(active, change, previous)
+            active &= ~done
+            if not active.any():
+                return tuple(y + half * (k1 + k2))
+        raise physics.ConvergenceError(
+            f'gl4 did not converge in {physics.GL4_MAX_ITERATIONS} iterations at dt={dt!r} s '
+            f'for {int(active.sum())} pendulum(s); use a smaller dt')
+
+    return step
+
+
+_METHODS = {'rk4': _rk4, 'gl4': _gl4}
+
+
+def make_column_stepper(name, params, dt, forced=False):
+    """
+    Return ``step(cols, [tau1, tau2]) -> cols`` over the four state columns.
+
+    The fast path for loops: no reshaping between steps. With ``forced``, the step takes
+    the torques (N m, scalars or arrays of shape (N,)) held over dt (s), and applies the
+    damping and friction of ``params``; without, it is the free step (losses ignored).
+
+    :raises ValueError: for an unknown integrator or an invalid dt
+    """
+    dt = physics.check_dt(dt)
+    try:
+        method = _METHODS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"integrator must be one of {', '.join(sorted(_METHODS))}, "
+                         f'got {name!r}') from None
+    field = make_forced_vector_field(params) if forced else make_vector_field(params)
+    return method(field, dt)
+
+
+#: Below this many pendulums, the scalar core stepped once per pendulum beats numpy, whose
+#: cost per call (about 0.4 us, some 180 calls per RK4 step) does not shrink with N:
+#: 3 us per pendulum against 65 us per step here (bench_ensemble).
+SMALL = 24
+#: Pendulums numpy steps at a time: blocks whose buffers stay in the cache (about 2 MB
+#: here) instead of streaming every operand through memory at large N.
+BLOCK = 8192
+
+
+class Ensemble:
+    """
+    N pendulums with shared or per-pendulum parameters, stepped together by dt (s).
+
+    Below :data:`SMALL` pendulums each is stepped by the scalar core, else by numpy over
+    the whole ensemble (:class:`InPlaceRK4` for rk4); the two give the same numbers bit
+    for bit. ``step()`` is the free step (losses ignored, as the scalar free step);
+    ``step(tau1, tau2)`` the forced one with torques in N m and the losses of ``params``.
+    """
+
+    def __init__(self, states, params, dt, integrator=physics.DEFAULT_INTEGRATOR,
+                 vectorised=None):
+        """
+        Hold (N, 4) ``states``; ``vectorised`` forces numpy (True) or the scalar core
+        (False, shared parameters only) whatever N is; None picks by N.
+        """
+        self._params = params
+        self.dt = physics.check_dt(dt)
+        physics.make_stepper(integrator, physics.Params(), self.dt)  # refuses a bad name
+        self.integrator = integrator
+        self._vectorised = vectorised
+        self._set(check_states(states, params))
+
+    def __len__(self):
+        return self._n
+
+    @property
+    def params(self):
+        """Return the parameters (shared Params or EnsembleParams)."""
+        return self._params
+
+    @property
+    def states(self):
+        """Return the (N, 4) canonical states (a copy)."""
+        if self._scalar:
+            return np.array(self._y, dtype=float)
+        return np.ascontiguousarray(self._y.T)
+
+    def set_states(self, states):
+        """Replace the (N, 4) states; N may change."""
+        self._set(check_states(states, self._params))
+
+    def _set(self, states):
+        self._n = len(states)
+        shared = isinstance(self._params, physics.Params)
+        if self._vectorised is None:
+            self._scalar = self._n < SMALL and shared
+        else:
+            if not (self._vectorised or shared):
+                raise ValueError('the scalar core takes shared parameters only')
+            self._scalar = not self._vectorised
+        self._build()
+        if self._scalar:
+            self._y = [tuple(map(float, row)) for row in states]
+        else:
+            self._y = np.ascontiguousarray(states.T)
+
+    def _build(self):
+        name, params, dt = self.integrator, self._params, self.dt
+        if self._scalar:
+            self._free = physics.make_stepper(name, params, dt)
+            self._forced = physics.make_forced_stepper(name, params, dt)
+        elif name == 'rk4':
+            self._blocks = []
+            for start in range(0, self._n, BLOCK):
+                index = slice(start, min(start + BLOCK, self._n))
+                part = params if isinstance(params, physics.Params) else params.part(index)
+                size = index.stop - index.start
+                self._blocks.append((index, InPlaceRK4(part, dt, size),
+                                     InPlaceRK4(part, dt, size, forced=True)))
+        else:
+            self._free = make_column_stepper(name, params, dt)
+            self._forced = make_column_stepper(name, params, dt, forced=True)
+
+    def configure(self, params=None, dt=None, integrator=None):
+        """
+        Change parameters, dt (s) or integrator from the next step on.
+
+        New parameters keep each pendulum's angles and angular velocities: the momenta
+        are recomputed, as :meth:`dpend_ros.simulation.Simulation.set_params` does.
+        """
+        states = self.states
+        if params is not None:
+            w = self.omegas()
+            states = states_from_omega(states[:, 0], states[:, 1], w[:, 0], w[:, 1], params)
+            if self._scalar:
+                # Operation for operation the scalar conversion, for bit-equal ghosts.
+                states = np.array([physics.state_from_omega(*row[:2], *wk, params)
+                                   for row, wk in zip(self.states, w)])
+            self._params = params
+        if dt is not None:
+            self.dt = physics.check_dt(dt)
+        if integrator is not None:
+            physics.make_stepper(integrator, self._params, self.dt)  # refuses a bad name
+            self.integrator = integrator
+        self._set(states)
+
+    def omegas(self):
+        """Return the angular velocities (rad/s), shape (N, 2)."""
+        if self._scalar:
+            return np.array([physics.momentum_to_omega(y, self._params) for y in self._y])
+        return omegas(self.states, self._params)
+
+    def angles(self):
+        """Return (phi1, phi2) in rad, shape (N, 2)."""
+        if self._scalar:
+            return np.array([y[:2] for y in self._y], dtype=float).reshape(-1, 2)
+        return np.ascontiguousarray(self._y[:2].T)
+
+    def step(self, tau1=None, tau2=None):
+        """Advance every pendulum by dt: free, or forced when torques (N m) are given."""
+        forced = tau1 is not None
+        if self._scalar:
+            if forced:
+                step = self._forced
+                self._y = [step(y, tau1, tau2)[0] for y in self._y]
+            else:
+                step = self._free
+                self._y = [step(y) for y in self._y]
+        elif self.integrator == 'rk4':
+            for index, free, with_inputs in self._blocks:
+                y = self._y[:, index]  # a view: each block is stepped in place
+                if forced:
+                    with_inputs.step(y, _part(tau1, index), _part(tau2, index))
+                else:
+                    free.step(y)
+        else:
+            inputs = (tau1, tau2) if forced else ()
+            stepper = self._forced if forced else self._free
+            self._y = np.array(stepper(tuple(self._y), *inputs))
+
+
+def make_stepper(name, params, dt, forced=False):
+    """
+    Return ``step(states, [tau1, tau2]) -> states`` over (N, 4) arrays.
+
+    As :func:`make_column_stepper`; for stepping a few times. Loops should use
+    :func:`integrate`, which reshapes once.
+    """
+    column_step = make_column_stepper(name, params, dt, forced)
+
+    def step(states, *inputs):
+        return stack(column_step(columns(check_states(states, params)), *inputs))
+
+    return step
+
+
+def _part(value, index):
+    """Return the block ``index`` of a per-pendulum array, or a shared scalar as it is."""
+    return value[index] if np.ndim(value) else value
+
+
+def integrate(states, params, dt, n_steps, integrator=physics.DEFAULT_INTEGRATOR,
+              every=None, callback=None):
+    """
+    Advance (N, 4) ``states`` by ``n_steps`` free steps of dt (s); return the final states.
+
+    :param every: call ``callback(step_index, ensemble)`` every this many steps (for
+        sampling or stopping criteria); a callback that returns True stops there
+    """
+    ensemble = Ensemble(states, params, dt, integrator)
+    for n in range(1, n_steps + 1):
+        ensemble.step()
+        if every is not None and n % every == 0 and callback(n, ensemble):
+            break
+    return ensemble.states
