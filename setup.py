@@ -25,6 +25,7 @@ setup(
     install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp'],
     extras_require={
         'plot': ['matplotlib'],
+        'chaos': ['matplotlib', 'tqdm', 'dask[distributed]'],
         'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
     },
     zip_safe=True,
@@ -39,6 +40,7 @@ setup(
             'plot = dpend_ros.plot:main',
             'swingup = dpend_ros.swingup_node:main',
             'view = dpend_ros.view_node:main',
+            'chaos = dpend_ros.chaos:main',
         ],
     },
 )

@@ -27,8 +27,10 @@ COLUMNS = ('phi1', 'phi2', 'p1', 'p2')
 @dataclass(frozen=True)
 class EnsembleParams:
     """
-    Per-pendulum physical parameters: each field an array of shape (N,), in the units of
-    :class:`dpend_ros.physics.Params`, validated as it is.
+    Per-pendulum physical parameters.
+
+    Each field is an array of shape (N,), in the units of
+    :class:`dpend_ros.physics.Params`, and validated as it is (build with :meth:`of`).
     """
 
     m1: np.ndarray
@@ -229,10 +231,10 @@ class InPlaceRK4:
         self._t = np.empty((6, n))  # scratch
         m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
         total = m1 + m2
-        self._c = dict(m1=m1, m2=m2, l1=l1, l2=l2, k_w1=1.0 / (l1 * l1 * l2),
-                       k_w2=1.0 / (m2 * l1 * l2 * l2), k_a=1.0 / (l1 * l2),
-                       total_l1=total * l1, m2_l2=m2 * l2, ng1=-(total * g * l1),
-                       ng2=-(m2 * g * l2), inv_v=1.0 / params.friction_velocity)
+        self._c = {'m1': m1, 'm2': m2, 'l1': l1, 'l2': l2, 'k_w1': 1.0 / (l1 * l1 * l2),
+                   'k_w2': 1.0 / (m2 * l1 * l2 * l2), 'k_a': 1.0 / (l1 * l2),
+                   'total_l1': total * l1, 'm2_l2': m2 * l2, 'ng1': -(total * g * l1),
+                   'ng2': -(m2 * g * l2), 'inv_v': 1.0 / params.friction_velocity}
 
     def _f(self, y, out, tau1=0.0, tau2=0.0):
         k = self._c
@@ -400,8 +402,10 @@ class Ensemble:
     def __init__(self, states, params, dt, integrator=physics.DEFAULT_INTEGRATOR,
                  vectorised=None):
         """
-        Hold (N, 4) ``states``; ``vectorised`` forces numpy (True) or the scalar core
-        (False, shared parameters only) whatever N is; None picks by N.
+        Hold (N, 4) ``states``.
+
+        ``vectorised`` forces numpy (True) or the scalar core (False, shared parameters
+        only) whatever N is; None picks by N.
         """
         self._params = params
         self.dt = physics.check_dt(dt)
@@ -420,7 +424,7 @@ class Ensemble:
 
     @property
     def states(self):
-        """Return the (N, 4) canonical states (a copy)."""
+        """Return a copy of the canonical states, shape (N, 4)."""
         if self._scalar:
             return np.array(self._y, dtype=float)
         return np.ascontiguousarray(self._y.T)
