@@ -28,9 +28,11 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ROS_DOMAIN_ID
 #   xacro                          expands urdf/dpend.urdf.xacro for robot_state_publisher
 #   tqdm                           chaos's progress bars
 #   dask[distributed]              chaos's grids on a LocalCluster or a running cluster
+#   numba                          optional: compiles the ensemble core's RK4 (ghosts, chaos);
+#                                  without it numpy serves, bit for bit the same
 #   colcon-common-extensions, ros-jazzy-ament-package   the ROS user's build, `colcon build`
 RUNTIME_PKGS := 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-common-interfaces numpy matplotlib \
-	scipy aiohttp xacro tqdm 'dask[distributed]'
+	scipy aiohttp xacro tqdm 'dask[distributed]' numba
 BUILD_PKGS := colcon-common-extensions ros-jazzy-ament-package
 #   scipy is also the tests' reference solver; pytest, hypothesis (property tests)
 #   pin (Pinocchio): the rigid-body reference for the dynamics and the URDF's kinematics

@@ -26,6 +26,7 @@ setup(
     extras_require={
         'plot': ['matplotlib'],
         'chaos': ['matplotlib', 'tqdm', 'dask[distributed]'],
+        'fast': ['numba'],
         'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
     },
     zip_safe=True,

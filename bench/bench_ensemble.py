@@ -4,7 +4,9 @@ Benchmark of the ensemble core against a plain C loop of the same RK4, in the sa
 Run with `make bench`, or in the built environment `python bench/bench_ensemble.py`. The C
 loop is compiled here with `cc -O2` (no -ffast-math, no -march, so no FMA contraction):
 the same operations in the same order as dpend_ros.physics, one pendulum after another.
-Both run on one core; the final states are compared bit for bit.
+Both run on one core; the final states are compared bit for bit. The ensemble core is
+measured twice: with numpy alone (the scalar core below ensemble.SMALL pendulums), and
+with the optional numba backend where it is installed.
 """
 
 import ctypes
@@ -14,7 +16,7 @@ import sys
 import tempfile
 import time
 
-from dpend_ros import ensemble, physics
+from dpend_ros import ensemble, ensemble_numba, physics
 import numpy as np
 
 C_SOURCE = r"""
@@ -87,8 +89,8 @@ def main():
         lib = compile_c(directory)
         print(f'RK4 pendulum-steps per second, one core, dt {DT} s '
               f'(numpy {np.__version__}, {os.cpu_count()} cores, best of 3):')
-        print('| N | C loop (cc -O2) | ensemble core | ensemble / C | path |')
-        print('|---:|---:|---:|---:|---|')
+        print('| N | C loop (cc -O2) | numpy fallback | fallback / C | numba | numba / C |')
+        print('|---:|---:|---:|---:|---:|---:|')
         for n in (1, 100, 10_000, 100_000):
             steps = max(20, WORK // n // (20 if n < ensemble.SMALL else 1))
             states = starts(n, params)
@@ -100,8 +102,10 @@ def main():
                 run_c.result = y
                 return time.perf_counter() - began
 
-            def run_ensemble():
-                crowd = ensemble.Ensemble(states, params, DT)
+            def run_ensemble(backend):
+                crowd = ensemble.Ensemble(states, params, DT, backend=backend)
+                crowd.step()  # numba compiles (or loads its cache) on the first call
+                crowd.set_states(states)
                 began = time.perf_counter()
                 for _ in range(steps):
                     crowd.step()
@@ -110,13 +114,17 @@ def main():
                 return elapsed
 
             c_time = best_of(3, run_c)
-            e_time = best_of(3, run_ensemble)
-            if not np.array_equal(run_c.result, run_ensemble.result):
-                sys.exit(f'N={n}: C and the ensemble core disagree')
-            path = 'scalar core per pendulum' if n < ensemble.SMALL else 'numpy, in place'
-            rate_c, rate_e = n * steps / c_time, n * steps / e_time
-            print(f'| {n:,} | {rate_c / 1e6:.2f} M/s | {rate_e / 1e6:.2f} M/s | '
-                  f'{rate_e / rate_c:.0%} | {path} |')
+            cells = [f'{n:,}', f'{n * steps / c_time / 1e6:.2f} M/s']
+            fallback = 'scalar' if n < ensemble.SMALL else 'numpy'
+            for backend in (fallback, 'numba'):
+                if backend == 'numba' and not ensemble_numba.available():
+                    cells += ['not installed', '']
+                    continue
+                e_time = best_of(3, lambda: run_ensemble(backend))
+                if not np.array_equal(run_c.result, run_ensemble.result):
+                    sys.exit(f'N={n}: C and the {backend} backend disagree')
+                cells += [f'{n * steps / e_time / 1e6:.2f} M/s', f'{c_time / e_time:.0%}']
+            print('| ' + ' | '.join(cells) + ' |')
     print('C and the ensemble core agree bit for bit at every N.')
 
 

@@ -32,6 +32,8 @@
     paused: false          # freeze simulated time and publishing; resuming does not catch up
     fixed_frame: world     # frame of the markers topic (pivot at its origin, z up)
     trail_length: 2.0      # s of simulated time in the markers' trail of the lower bob
+    ghosts: 0              # ghost pendulums beside this one, on ghost_states and in markers
+    ghost_offset: 1.0e-06  # rad in phi2 between two ghosts at their start
 
 /**/dpend_recorder:
   ros__parameters:

@@ -17,7 +17,7 @@ loops run fastest over contiguous memory; the (N, 4) arrays are the interface.
 
 from dataclasses import dataclass
 
-from dpend_ros import physics
+from dpend_ros import ensemble_numba, physics
 import numpy as np
 
 #: Names of the state's columns, in order.
@@ -389,30 +389,55 @@ SMALL = 24
 BLOCK = 8192
 
 
+#: The ways an ensemble can be stepped; all give the same numbers bit for bit.
+BACKENDS = ('scalar', 'numpy', 'numba')
+
+
+def default_backend(n, params, integrator):
+    """
+    Return the fastest backend for n pendulums.
+
+    numba (when installed) for RK4 with shared parameters; otherwise the scalar core
+    below :data:`SMALL` pendulums with shared parameters, and numpy above.
+    """
+    shared = isinstance(params, physics.Params)
+    if shared and integrator == 'rk4' and ensemble_numba.available():
+        return 'numba'
+    return 'scalar' if shared and n < SMALL else 'numpy'
+
+
 class Ensemble:
     """
     N pendulums with shared or per-pendulum parameters, stepped together by dt (s).
 
-    Below :data:`SMALL` pendulums each is stepped by the scalar core, else by numpy over
-    the whole ensemble (:class:`InPlaceRK4` for rk4); the two give the same numbers bit
-    for bit. ``step()`` is the free step (losses ignored, as the scalar free step);
-    ``step(tau1, tau2)`` the forced one with torques in N m and the losses of ``params``.
+    The backend (:data:`BACKENDS`, :func:`default_backend`) decides how; they give the
+    same numbers bit for bit. ``step()`` is the free step (losses ignored, as the scalar
+    free step); ``step(tau1, tau2)`` the forced one with torques in N m and the losses
+    of ``params``.
     """
 
     def __init__(self, states, params, dt, integrator=physics.DEFAULT_INTEGRATOR,
-                 vectorised=None):
+                 backend=None):
         """
-        Hold (N, 4) ``states``.
+        Hold (N, 4) ``states``; ``backend`` None picks the fastest for N.
 
-        ``vectorised`` forces numpy (True) or the scalar core (False, shared parameters
-        only) whatever N is; None picks by N.
+        :raises ValueError: for a backend that cannot serve these parameters or this
+            integrator (scalar and numba need shared parameters, numba needs rk4 and
+            numba installed)
         """
         self._params = params
         self.dt = physics.check_dt(dt)
         physics.make_stepper(integrator, physics.Params(), self.dt)  # refuses a bad name
         self.integrator = integrator
-        self._vectorised = vectorised
+        if backend is not None and backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        self._backend = backend
         self._set(check_states(states, params))
+
+    @property
+    def backend(self):
+        """Return the backend in use: scalar, numpy or numba."""
+        return self._kind
 
     def __len__(self):
         return self._n
@@ -425,8 +450,10 @@ class Ensemble:
     @property
     def states(self):
         """Return a copy of the canonical states, shape (N, 4)."""
-        if self._scalar:
+        if self._kind == 'scalar':
             return np.array(self._y, dtype=float)
+        if self._kind == 'numba':
+            return self._y.copy()
         return np.ascontiguousarray(self._y.T)
 
     def set_states(self, states):
@@ -436,21 +463,28 @@ class Ensemble:
     def _set(self, states):
         self._n = len(states)
         shared = isinstance(self._params, physics.Params)
-        if self._vectorised is None:
-            self._scalar = self._n < SMALL and shared
-        else:
-            if not (self._vectorised or shared):
-                raise ValueError('the scalar core takes shared parameters only')
-            self._scalar = not self._vectorised
+        kind = self._backend or default_backend(self._n, self._params, self.integrator)
+        if kind in ('scalar', 'numba') and not shared:
+            raise ValueError(f'the {kind} backend takes shared parameters only')
+        if kind == 'numba' and not ensemble_numba.available():
+            raise ValueError('the numba backend needs numba (pip install numba)')
+        if kind == 'numba' and self.integrator != 'rk4':
+            raise ValueError('the numba backend steps rk4 only')
+        self._kind = kind
+        self._scalar = kind == 'scalar'
         self._build()
-        if self._scalar:
+        if kind == 'scalar':
             self._y = [tuple(map(float, row)) for row in states]
+        elif kind == 'numba':
+            self._y = np.array(states, dtype=float, order='C')
         else:
             self._y = np.ascontiguousarray(states.T)
 
     def _build(self):
         name, params, dt = self.integrator, self._params, self.dt
-        if self._scalar:
+        if self._kind == 'numba':
+            self._constants = ensemble_numba.constants(params)
+        elif self._scalar:
             self._free = physics.make_stepper(name, params, dt)
             self._forced = physics.make_forced_stepper(name, params, dt)
         elif name == 'rk4':
@@ -498,12 +532,16 @@ class Ensemble:
         """Return (phi1, phi2) in rad, shape (N, 2)."""
         if self._scalar:
             return np.array([y[:2] for y in self._y], dtype=float).reshape(-1, 2)
+        if self._kind == 'numba':
+            return self._y[:, :2].copy()
         return np.ascontiguousarray(self._y[:2].T)
 
     def step(self, tau1=None, tau2=None):
         """Advance every pendulum by dt: free, or forced when torques (N m) are given."""
         forced = tau1 is not None
-        if self._scalar:
+        if self._kind == 'numba':
+            self._numba_step(forced, tau1, tau2)
+        elif self._scalar:
             if forced:
                 step = self._forced
                 self._y = [step(y, tau1, tau2)[0] for y in self._y]
@@ -521,6 +559,19 @@ class Ensemble:
             inputs = (tau1, tau2) if forced else ()
             stepper = self._forced if forced else self._free
             self._y = np.array(stepper(tuple(self._y), *inputs))
+
+    def _numba_step(self, forced, tau1, tau2):
+        if not forced:
+            ensemble_numba.rk4_steps(self._y, 1, self.dt, self._constants, False, 0.0, 0.0)
+        elif np.ndim(tau1) or np.ndim(tau2):
+            # Torques per pendulum: one compiled call per pendulum.
+            t1, t2 = np.broadcast_to(tau1, self._n), np.broadcast_to(tau2, self._n)
+            for k in range(self._n):
+                ensemble_numba.rk4_steps(self._y[k:k + 1], 1, self.dt, self._constants, True,
+                                         float(t1[k]), float(t2[k]))
+        else:
+            ensemble_numba.rk4_steps(self._y, 1, self.dt, self._constants, True,
+                                     float(tau1), float(tau2))
 
 
 def make_stepper(name, params, dt, forced=False):

@@ -29,7 +29,7 @@ DEFAULT_TRAIL_LENGTH = 2.0
 MAX_TRAIL_POINTS = 5000
 NAMESPACE = 'dpend'
 #: Marker ids, stable so that displays replace rather than add.
-PIVOT, RODS, BOB1, BOB2, TRAIL = range(5)
+PIVOT, RODS, BOB1, BOB2, TRAIL, GHOSTS = range(6)
 #: Bob diameter (m) for a mass of 1 kg; the diameter grows as the cube root of the mass,
 #: so that the volume is proportional to it.
 BOB_DIAMETER = 0.12
@@ -95,8 +95,12 @@ class Painter:
         self._bob2 = _marker(BOB2, Marker.SPHERE, _colour(0.84, 0.15, 0.16))
         self._trail_marker = _marker(TRAIL, Marker.LINE_STRIP, _colour(0.84, 0.15, 0.16))
         self._trail_marker.scale.x = ROD_WIDTH / 3.0
+        # The ghosts' rods, faint, as one list of segments.
+        self._ghosts = _marker(GHOSTS, Marker.LINE_LIST, _colour(0.45, 0.45, 0.65, 0.35))
+        self._ghosts.scale.x = ROD_WIDTH / 2.0
         self.message = MarkerArray(markers=[
-            self._pivot, self._rods, self._bob1, self._bob2, self._trail_marker])
+            self._pivot, self._rods, self._bob1, self._bob2, self._trail_marker,
+            self._ghosts])
 
     def configure(self, fixed_frame, trail_length):
         """Set the frame and the trail length (s of simulated time)."""
@@ -129,7 +133,16 @@ class Painter:
             marker.pose.position = point(x, y)
             marker.scale.x = marker.scale.y = marker.scale.z = bob_diameter(mass)
         self._paint_trail(sample.t, params)
+        self._paint_ghosts(sample.ghosts, params)
         return self.message
+
+    def _paint_ghosts(self, ghosts, params):
+        points = []
+        for phi1, phi2 in ghosts:
+            x1, y1, x2, y2 = physics.positions(phi1, phi2, params)
+            points += [point(0.0, 0.0), point(x1, y1), point(x1, y1), point(x2, y2)]
+        self._ghosts.action = Marker.ADD if points else Marker.DELETE
+        self._ghosts.points = points
 
     def _paint_trail(self, now, params):
         trail = self._trail

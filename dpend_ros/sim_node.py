@@ -7,15 +7,16 @@ import math
 import signal
 import time
 
-from dpend_ros import effort, markers, phase_state, physics
+from dpend_ros import effort, ghost_states, markers, phase_state, physics
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
 from dpend_ros.simulation import (
-    check_command_timeout, check_max_effort, check_publish_rate, DEFAULT_COMMAND_TIMEOUT,
-    DEFAULT_MAX_EFFORT, InitialConditions, Simulation)
+    check_command_timeout, check_ghost_offset, check_ghosts, check_max_effort,
+    check_publish_rate, DEFAULT_COMMAND_TIMEOUT, DEFAULT_GHOST_OFFSET, DEFAULT_MAX_EFFORT,
+    InitialConditions, MAX_GHOSTS, Simulation)
 from dpend_ros.stepper import (
     check_lockstep_timeout, check_real_time_factor, DEFAULT_LOCKSTEP_TIMEOUT, Stepper)
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import IntegerRange, SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -40,6 +41,16 @@ WARNING_PERIOD = 2.0
 PHYSICAL = physics.PARAM_NAMES
 INITIAL = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
 TIMING = ('dt', 'publish_rate', 'real_time_factor')
+
+
+def _ghosts_descriptor():
+    desc = descriptor(
+        'Ghost pendulums stepped beside this one, ghost k starting offset by k * '
+        'ghost_offset in phi2, with the same torques and losses; published on '
+        f'ghost_states and drawn in markers (0 to {MAX_GHOSTS})')
+    desc.integer_range = [IntegerRange(from_value=0, to_value=MAX_GHOSTS, step=1)]
+    return desc
+
 
 #: name: (default, descriptor). Every float default is a float, so each is typed DOUBLE.
 PARAMETERS = {
@@ -102,11 +113,17 @@ PARAMETERS = {
     'trail_length': (markers.DEFAULT_TRAIL_LENGTH, descriptor(
         'Simulated time covered by the trail of the lower bob in markers, s (>= 0; 0 '
         'draws none)', 0.0, 600.0)),
+    'ghosts': (0, _ghosts_descriptor()),
+    'ghost_offset': (DEFAULT_GHOST_OFFSET, descriptor(
+        'Offset in phi2 between two ghosts at their start, rad; they restart from the '
+        'state in force when either ghost parameter changes, and from the initial '
+        'conditions at each reset', -1.0, 1.0)),
     'command_timeout': (DEFAULT_COMMAND_TIMEOUT, descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
-FLOATS = PHYSICAL + INITIAL + TIMING + ('command_timeout', 'lockstep_timeout', 'trail_length')
+FLOATS = PHYSICAL + INITIAL + TIMING + (
+    'command_timeout', 'lockstep_timeout', 'trail_length', 'ghost_offset')
 
 
 def check_config(values):
@@ -131,6 +148,8 @@ def check_config(values):
     check_command_timeout(values['command_timeout'])
     check_lockstep_timeout(values['lockstep_timeout'])
     markers.check_trail_length(values['trail_length'])
+    check_ghosts(values['ghosts'])
+    check_ghost_offset(values['ghost_offset'])
     if not values['fixed_frame']:
         raise ValueError('fixed_frame must be a non-empty frame name')
     return params, initial, rtf
@@ -155,6 +174,7 @@ class SimNode(Node):
         v = self._values
         sim = Simulation(params, initial, v['dt'], v['publish_rate'], v['integrator'],
                          v['max_effort'], v['command_timeout'])
+        sim.set_ghosts(v['ghosts'], v['ghost_offset'])
 
         # Transient local, so that a controller joining a sim that waits in lockstep gets
         # the sample it is to answer; volatile subscribers (robot_state_publisher,
@@ -165,6 +185,9 @@ class SimNode(Node):
             Float64MultiArray, phase_state.TOPIC, phase_state.qos())
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._marker_pub = self.create_publisher(MarkerArray, markers.TOPIC, markers.qos())
+        self._ghost_pub = self.create_publisher(
+            Float64MultiArray, ghost_states.TOPIC, ghost_states.qos())
+        self._ghost_msg = ghost_states.make_message()
         self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
         self._markers_sent = -math.inf
         # The messages are reused, and only the stepping thread touches them.
@@ -251,6 +274,9 @@ class SimNode(Node):
             self._energy_pub.publish(self._energy_msg)
         if phase:
             self._phase_pub.publish(phase_state.encode(self._phase_msg, sample))
+            if sample.ghosts:
+                self._ghost_pub.publish(
+                    ghost_states.encode(self._ghost_msg, sample.t, sample.ghosts))
         if clock:
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nanosec
@@ -338,6 +364,8 @@ class SimNode(Node):
             sim.set_max_effort(values['max_effort'])
         if 'command_timeout' in changed:
             sim.set_command_timeout(values['command_timeout'])
+        if changed & {'ghosts', 'ghost_offset'}:
+            sim.set_ghosts(values['ghosts'], values['ghost_offset'])
         if changed & {'lockstep', 'lockstep_timeout'}:
             self._stepper.set_lockstep(values['lockstep'], values['lockstep_timeout'])
         self._label(values)

@@ -8,7 +8,8 @@ published samples. It reads no clock: :mod:`dpend_ros.stepper` paces it to wall 
 from dataclasses import dataclass
 import math
 
-from dpend_ros import physics
+from dpend_ros import ensemble, physics
+import numpy as np
 
 #: Sample k of an epoch is published at the first step whose index reaches k times the
 #: steps per sample, less this slack, so that 1 / (publish_rate * dt) = 10.000000000000002
@@ -19,6 +20,9 @@ _SCHEDULE_SLACK = 1e-9
 DEFAULT_MAX_EFFORT = (10.0, 10.0)
 #: Simulated time (s) a command holds without a new one; 0 holds it forever.
 DEFAULT_COMMAND_TIMEOUT = 0.5
+#: Ghost pendulums at most, and the default offset (rad) in phi2 between two of them.
+MAX_GHOSTS = 1000
+DEFAULT_GHOST_OFFSET = 1e-6
 NO_EFFORT = (0.0, 0.0)
 
 
@@ -47,6 +51,7 @@ class Sample:
     :param tau: joint torques (tau1, tau2) in N m applied over the step that follows
     :param work: W (J), the work of torques, damping and friction since the energy
         baseline H0 was set (the last reset or change of m, l or g)
+    :param ghosts: angles (phi1, phi2) in rad of each ghost pendulum at the same time
     """
 
     t: float
@@ -58,6 +63,7 @@ class Sample:
     params: physics.Params
     tau: tuple = NO_EFFORT
     work: float = 0.0
+    ghosts: tuple = ()
 
 
 class Simulation:
@@ -88,6 +94,10 @@ class Simulation:
         self._hold_forever = False
         #: How many times a command has lapsed after command_timeout.
         self.timeouts = 0
+        #: Ghosts: extra pendulums offset in phi2, stepped with this one (None: none).
+        self.ghost_count = 0
+        self.ghost_offset = DEFAULT_GHOST_OFFSET
+        self._ghosts = None
         self._build_steps()
         self._start_from_initial()
         self.episode = 0
@@ -99,6 +109,8 @@ class Simulation:
         dt = self.dt if dt is None else dt
         self._step = physics.make_stepper(self.integrator, self.params, dt)
         self._forced_step = physics.make_forced_stepper(self.integrator, self.params, dt)
+        if self._ghosts is not None:
+            self._ghosts.configure(dt=dt, integrator=self.integrator)
         self._update_forced()
 
     def _update_forced(self):
@@ -109,7 +121,40 @@ class Simulation:
         i = self.initial
         self.state = physics.check_state(
             physics.state_from_omega(i.phi1, i.phi2, i.omega1, i.omega2, self.params))
+        self._start_ghosts()
         self._restart_energy_baseline()
+
+    def set_ghosts(self, count, offset=DEFAULT_GHOST_OFFSET):
+        """
+        Follow ``count`` ghost pendulums, starting from the current state.
+
+        Ghost k starts offset by k * ``offset`` (rad) in phi2, with the same angular
+        velocities.
+
+        They are stepped with this pendulum, with the same torques and losses, by the
+        ensemble core; resets restart them from the initial conditions, and parameter
+        changes apply to them as to this one.
+        """
+        self.ghost_count = check_ghosts(count)
+        self.ghost_offset = check_ghost_offset(offset)
+        self._start_ghosts()
+
+    def _start_ghosts(self):
+        if self.ghost_count == 0:
+            self._ghosts = None
+            return
+        phi1, phi2 = self.state[:2]
+        omega = physics.momentum_to_omega(self.state, self.params)
+        starts = [physics.state_from_omega(phi1, phi2 + k * self.ghost_offset, *omega,
+                                           self.params)
+                  for k in range(1, self.ghost_count + 1)]
+        self._ghosts = ensemble.Ensemble(starts, self.params, self.dt, self.integrator)
+
+    def ghost_states(self):
+        """Return the ghosts' canonical states, shape (ghost_count, 4)."""
+        if self._ghosts is None:
+            return np.empty((0, 4))
+        return self._ghosts.states
 
     def _restart_energy_baseline(self):
         self.h0 = physics.hamiltonian(self.state, self.params)
@@ -143,8 +188,10 @@ class Simulation:
         """Return the current state as a :class:`Sample`, counted as published."""
         omega = physics.momentum_to_omega(self.state, self.params)
         t = self.time
+        ghosts = () if self._ghosts is None else tuple(map(tuple, self._ghosts.angles()))
         sample = Sample(t, self.state, omega, physics.hamiltonian(self.state, self.params),
-                        self.episode, self._samples_made, self.params, self.tau, self.work)
+                        self.episode, self._samples_made, self.params, self.tau, self.work,
+                        ghosts)
         self._samples_made += 1
         self._sampled_at = t
         return sample
@@ -178,8 +225,15 @@ class Simulation:
         dt = self.dt
         slack = 1e-9 * dt
         taken = 0
+        ghosts = self._ghosts
         while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
                 until_time + slack:
+            if ghosts is not None:
+                # The same step as this pendulum's: forced with its torque, or free.
+                if self._forced:
+                    ghosts.step(*self.tau)
+                else:
+                    ghosts.step()
             if self._forced:
                 self.state, done = forced_step(self.state, *self.tau)
                 self.work += done
@@ -277,6 +331,8 @@ class Simulation:
         omega = physics.momentum_to_omega(self.state, self.params)
         self.state = physics.state_from_omega(*self.state[:2], *omega, params)
         baseline_moves = params.conservative != self.params.conservative
+        if self._ghosts is not None:
+            self._ghosts.configure(params=params)
         self.params = params
         self._build_steps()
         if baseline_moves:
@@ -324,6 +380,22 @@ def check_max_effort(max_effort):
         raise ValueError('max_effort must be two finite numbers >= 0 N m '
                          f'[tau1_max, tau2_max], got {list(limits)!r}')
     return tuple(float(v) for v in limits)
+
+
+def check_ghosts(count):
+    """Return the number of ghost pendulums if it is an integer in [0, MAX_GHOSTS]."""
+    if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= MAX_GHOSTS:
+        raise ValueError(f'ghosts must be a whole number from 0 to {MAX_GHOSTS}, got '
+                         f'{count!r}')
+    return count
+
+
+def check_ghost_offset(offset):
+    """Return ghost_offset (rad) as a float if finite and |offset| <= 1 rad."""
+    if not (isinstance(offset, (int, float)) and math.isfinite(offset) and abs(offset) <= 1.0):
+        raise ValueError(f'ghost_offset must be a finite number within [-1, 1] rad, got '
+                         f'{offset!r}')
+    return float(offset)
 
 
 def check_command_timeout(timeout):

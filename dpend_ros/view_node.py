@@ -16,7 +16,7 @@ import threading
 import time
 
 from ament_index_python.packages import get_package_share_directory
-from dpend_ros import effort, phase_state, view_protocol
+from dpend_ros import effort, ghost_states, phase_state, view_protocol
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
 from dpend_ros.web_server import is_loopback, WebServer
@@ -94,6 +94,8 @@ class ViewNode(Node):
         self._reset = self.create_client(Trigger, 'reset')
         self._asking = False
         self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
+                                 SAMPLES_QOS)
+        self.create_subscription(Float64MultiArray, ghost_states.TOPIC, self._on_ghosts,
                                  SAMPLES_QOS)
         self.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
         self.create_timer(RETRY_PERIOD, self._ask_params)
@@ -182,6 +184,16 @@ class ViewNode(Node):
             return
         with self._lock:
             self._frames.add(values, info['source_timestamp'] * 1e-9)
+
+    def _on_ghosts(self, msg):
+        try:
+            _t, ghosts = ghost_states.decode(msg)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a ghost_states message: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self._frames.set_ghosts(ghosts, time.time())
 
     def _next_frame(self):
         # On the server's thread, at the display rate.

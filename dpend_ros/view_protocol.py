@@ -18,7 +18,8 @@ View to page:
 - ``{"type": "hello", "namespace": NS, "sim": NODE, "controls": [...]}`` on connect;
 - ``{"type": "params", "values": {...}}``: the sim's parameters in force, on connect and
   whenever they change (from the page or from anywhere else: /parameter_events);
-- ``{"type": "frame", ...}`` at the display rate (:meth:`FrameBuilder.frame`);
+- ``{"type": "frame", ...}`` at the display rate (:meth:`FrameBuilder.frame`), with
+  the ghost pendulums' angles where the sim has ghosts;
 - ``{"type": "result", "id": N, "op": OP, "ok": BOOL, "reason": TEXT, ...}``: the answer
   to a set or a reset, with the sim's own reason when it refuses;
 - ``{"type": "error", "reason": TEXT}`` for a message that could not be understood.
@@ -40,6 +41,8 @@ MAX_REQUEST = 4096
 RATE_WINDOW = 2.0
 #: Samples per frame at most: a page far behind gets the newest, not a flood.
 MAX_SAMPLES_PER_FRAME = 200
+#: Wall time (s) after which ghosts that are no longer published leave the page.
+GHOST_LIFETIME = 0.5
 
 
 class RequestError(ValueError):
@@ -117,6 +120,11 @@ class FrameBuilder:
         self._baseline_key = None
         self._h0 = 0.0
         self._window = collections.deque()
+        self._ghosts = ([], -math.inf)
+
+    def set_ghosts(self, ghosts, now):
+        """Take the ghosts' angles, [(phi1, phi2), ...] in rad, received at wall ``now``."""
+        self._ghosts = (list(ghosts), now)
 
     def add(self, values, sent):
         """
@@ -165,4 +173,6 @@ class FrameBuilder:
             'm1', 'm2', 'l1', 'l2', 'g', 'episode')}
         readout['energy_error'] = error
         readout['real_time_factor'] = self.real_time_factor(now)
-        return {'type': 'frame', 'stamp': sent, 'samples': samples, 'state': readout}
+        ghosts, received = self._ghosts
+        return {'type': 'frame', 'stamp': sent, 'samples': samples, 'state': readout,
+                'ghosts': ghosts if now - received < GHOST_LIFETIME else []}

@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+import re
 import signal
 import subprocess
 import time
@@ -159,14 +160,14 @@ def test_a_local_cluster_gives_the_same_grid_exactly(tmp_path):
 
 def test_ctrl_c_keeps_the_rows_that_are_done(tmp_path):
     process = subprocess.Popen(
-        [executable('chaos'), 'flipmap', '--grid', '60', '--t-max', '20', '--rows-per-tile',
+        [executable('chaos'), 'flipmap', '--grid', '60', '--t-max', '300', '--rows-per-tile',
          '1', '--output', 'partial'], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True)
     try:
         # tqdm reports each row as it is done; interrupt once a few are.
         deadline = time.monotonic() + 60
         seen = ''
-        while '| 3/60' not in seen and '| 4/60' not in seen:
+        while not re.search(r'\| ([3-9]|[1-5][0-9])/60', seen):
             assert time.monotonic() < deadline, seen
             seen += process.stderr.read(1)
         process.send_signal(signal.SIGINT)

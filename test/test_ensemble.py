@@ -1,6 +1,6 @@
 """The ensemble core against the scalar core: the same numbers, bit for bit."""
 
-from dpend_ros import ensemble, physics
+from dpend_ros import ensemble, ensemble_numba, physics
 from dpend_ros.ensemble import Ensemble, EnsembleParams
 import numpy as np
 import pytest
@@ -27,24 +27,35 @@ def starts(count, params, seed=1):
     return [physics.state_from_omega(*a, *w, params) for a, w in zip(angles, velocities)]
 
 
-@pytest.mark.parametrize('vectorised', [True, False])
+NUMBA = pytest.mark.skipif(not ensemble_numba.available(),
+                           reason='numba is not installed: pip install numba')
+BACKENDS = ['scalar', 'numpy', pytest.param('numba', marks=NUMBA)]
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
 @pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
 @pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
-def test_one_pendulum_is_the_scalar_core_bit_for_bit(vectorised, integrator, tau):
+def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
+    if backend == 'numba' and integrator == 'gl4':
+        pytest.skip('the numba backend steps rk4 only')
     params = LOSSY if tau else physics.Params()
     state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
-    one = Ensemble([state], params, 1e-3, integrator, vectorised=vectorised)
+    one = Ensemble([state], params, 1e-3, integrator, backend=backend)
     for _ in range(2000):
         one.step(*(tau or ()))
     expected = scalar_run(state, params, 1e-3, 2000, integrator, tau)
     assert tuple(one.states[0]) == expected  # exact: == on floats, no tolerance
 
 
-@pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
-def test_every_pendulum_of_a_large_ensemble_is_its_scalar_trajectory(integrator):
+@pytest.mark.parametrize('integrator, backend', [
+    ('rk4', 'numpy'), ('gl4', 'numpy'), pytest.param('rk4', 'numba', marks=NUMBA)])
+def test_every_pendulum_of_a_large_ensemble_is_its_scalar_trajectory(integrator, backend):
     params = physics.Params()
     states = starts(ensemble.SMALL * 3, params)
-    got = ensemble.integrate(states, params, 2e-3, 500, integrator)
+    crowd = Ensemble(states, params, 2e-3, integrator, backend=backend)
+    for _ in range(500):
+        crowd.step()
+    got = crowd.states
     for k in (0, 17, len(states) - 1):
         assert tuple(got[k]) == scalar_run(states[k], params, 2e-3, 500, integrator)
 
@@ -64,11 +75,11 @@ def test_per_pendulum_parameters_and_torques():
     assert each[3] == plist[3]
 
 
-@pytest.mark.parametrize('vectorised', [True, False])
-def test_new_parameters_keep_angles_and_velocities(vectorised):
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_new_parameters_keep_angles_and_velocities(backend):
     params = physics.Params()
     states = starts(5, params)
-    crowd = Ensemble(states, params, 1e-3, vectorised=vectorised)
+    crowd = Ensemble(states, params, 1e-3, backend=backend)
     before = crowd.omegas()
     crowd.configure(params=physics.Params(m2=3.0, l1=0.5))
     np.testing.assert_allclose(crowd.omegas(), before, rtol=1e-12, atol=1e-12)
@@ -103,8 +114,10 @@ def test_bad_arguments_are_refused():
     each = EnsembleParams.of([physics.Params()] * 3)
     with pytest.raises(ValueError, match='3 sets of parameters for 2 pendulums'):
         Ensemble(np.zeros((2, 4)), each, 1e-3)
-    with pytest.raises(ValueError, match='shared parameters only'):
-        Ensemble(np.zeros((3, 4)), each, 1e-3, vectorised=False)
+    with pytest.raises(ValueError, match='scalar backend takes shared parameters only'):
+        Ensemble(np.zeros((3, 4)), each, 1e-3, backend='scalar')
+    with pytest.raises(ValueError, match='backend must be one of'):
+        Ensemble(np.zeros((3, 4)), physics.Params(), 1e-3, backend='gpu')
     with pytest.raises(ValueError, match='at least one'):
         EnsembleParams.of([])
 
@@ -123,9 +136,26 @@ def test_blocks_join_seamlessly():
     states = ensemble.states_from_omega(rng.uniform(-3, 3, n), rng.uniform(-3, 3, n),
                                         0.0, 0.0, params)
     tau1 = np.linspace(-1.0, 1.0, n)
-    crowd = Ensemble(states, params, 1e-3)
+    crowd = Ensemble(states, params, 1e-3, backend='numpy')
     for _ in range(20):
         crowd.step(tau1, -0.1)
     for k in (0, ensemble.BLOCK - 1, ensemble.BLOCK, n - 1):
         expected = scalar_run(tuple(states[k]), params, 1e-3, 20, 'rk4', (tau1[k], -0.1))
         assert tuple(crowd.states[k]) == expected
+
+
+@NUMBA
+def test_numba_takes_torques_per_pendulum_and_refuses_what_it_cannot_do():
+    params = LOSSY
+    states = starts(4, params)
+    tau1 = np.array([0.1, -0.2, 0.3, 0.0])
+    crowd = Ensemble(states, params, 1e-3, backend='numba')
+    for _ in range(100):
+        crowd.step(tau1, 0.05)
+    for k in range(4):
+        expected = scalar_run(states[k], params, 1e-3, 100, 'rk4', (tau1[k], 0.05))
+        assert tuple(crowd.states[k]) == expected
+    with pytest.raises(ValueError, match='rk4 only'):
+        Ensemble(states, params, 1e-3, 'gl4', backend='numba')
+    with pytest.raises(ValueError, match='numba backend takes shared parameters only'):
+        Ensemble(states, EnsembleParams.of([params] * 4), 1e-3, backend='numba')

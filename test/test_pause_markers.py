@@ -63,7 +63,7 @@ def check_markers(array, row, frame):
     """Check that the markers of one sample draw its state with its parameters."""
     by_id = {m.id: m for m in array.markers}
     assert set(by_id) == {markers.PIVOT, markers.RODS, markers.BOB1, markers.BOB2,
-                          markers.TRAIL}
+                          markers.TRAIL, markers.GHOSTS}
     params = row_params(row)
     x1, y1, x2, y2 = physics.positions(row['phi1'], row['phi2'], params)
     for marker in array.markers:

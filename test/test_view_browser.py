@@ -172,3 +172,14 @@ def test_closing_a_browser_leaves_the_sim_and_the_other_pages_alone(
     other.until('n => window.dpendView.frames > n + 30', frames)
     assert other.errors == []
     other.close()
+
+
+def test_the_page_draws_the_ghosts(launch, namespace, browser):
+    _sim, _recorder, view, url = start_stack(launch, namespace, ghosts=5)
+    page = Page(browser, url)
+    try:
+        page.until('window.dpendView.ghosts.length === 5')
+        assert page.errors == []
+    finally:
+        page.close()
+    assert 'Traceback' not in view.output()

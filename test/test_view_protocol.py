@@ -78,3 +78,12 @@ def test_good_requests():
 def test_bad_requests_name_the_problem(text, reason):
     with pytest.raises(RequestError, match=reason.replace('(', r'\(')):
         decode_request(text)
+
+
+def test_ghosts_go_with_the_frames_while_they_are_published():
+    frames = FrameBuilder()
+    frames.set_ghosts([(0.1, 0.2), (0.3, 0.4)], now=10.0)
+    frames.add(sample(0.0, H=1.0), sent=10.0)
+    assert frames.frame(now=10.1)['ghosts'] == [(0.1, 0.2), (0.3, 0.4)]
+    frames.add(sample(0.01, H=1.0), sent=11.0)
+    assert frames.frame(now=11.0)['ghosts'] == []  # none for longer than their lifetime

@@ -1,0 +1,92 @@
+"""
+The ensemble core's optional accelerator: the free and forced RK4 compiled by numba.
+
+numba is an optional extra (``pip install numba``); without it, or with the environment
+variable DPEND_ROS_NUMBA=0, :mod:`dpend_ros.ensemble` uses numpy and the scalar core,
+which give the same numbers.
+With it, RK4 over pendulums that share their parameters runs as one compiled loop: the
+same operations in the same order as :mod:`dpend_ros.physics`, with numba's default
+strict floating point (no fast-math, so no reassociation and no fused multiply-add) and
+the C library's sin, cos and tanh, so that the results stay bit for bit the scalar
+core's (test_ensemble checks it). It pays where numpy's cost per call dominates: a few
+pendulums stepped every millisecond (the sim's ghosts), and large grids.
+
+Units as in :mod:`dpend_ros.physics`: rad, kg m^2/s, s, N m.
+"""
+
+import math
+import os
+
+try:
+    import numba
+except ImportError:  # the optional extra is not installed: the numpy path serves
+    numba = None
+
+#: Set to 0 to use the numpy fallback even where numba is installed (to compare them).
+SWITCH = 'DPEND_ROS_NUMBA'
+
+
+def available():
+    """Return True when numba can be imported and DPEND_ROS_NUMBA is not 0."""
+    return numba is not None and os.environ.get(SWITCH, '1') != '0'
+
+
+def constants(params):
+    """
+    Return the vector field's constants, computed exactly as the scalar core does.
+
+    (m1, m2, l1, l2, k_w1, k_w2, k_a, total_l1, m2_l2, -grav1, -grav2, b1, b2, cf1, cf2,
+    1 / friction_velocity), with the names of :func:`dpend_ros.physics.make_vector_field`.
+    """
+    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
+    total = m1 + m2
+    return (m1, m2, l1, l2, 1.0 / (l1 * l1 * l2), 1.0 / (m2 * l1 * l2 * l2),
+            1.0 / (l1 * l2), total * l1, m2 * l2, -(total * g * l1), -(m2 * g * l2),
+            params.b1, params.b2, params.cf1, params.cf2, 1.0 / params.friction_velocity)
+
+
+def _field(q1, q2, p1, p2, c, forced, tau1, tau2):
+    d = q1 - q2
+    s = math.sin(d)
+    co = math.cos(d)
+    inv = 1.0 / (c[0] + c[1] * s * s)
+    w1 = (c[3] * p1 - c[2] * co * p2) * c[4] * inv
+    w2 = (c[7] * p2 - c[8] * co * p1) * c[5] * inv
+    a_minus_b = (p1 * p2 * c[6] - c[1] * co * (p1 * w1 + p2 * w2)) * s * inv
+    dp1 = c[9] * math.sin(q1) - a_minus_b
+    dp2 = c[10] * math.sin(q2) + a_minus_b
+    if forced:
+        elbow = w2 - w1
+        e1 = tau1 - c[11] * w1 - c[13] * math.tanh(w1 * c[15])
+        e2 = tau2 - c[12] * elbow - c[14] * math.tanh(elbow * c[15])
+        return w1, w2, dp1 + e1 - e2, dp2 + e2
+    return w1, w2, dp1, dp2
+
+
+def _rk4_steps(y, steps, dt, c, forced, tau1, tau2):
+    """Advance each row of y (N, 4) by ``steps`` RK4 steps of dt, in place."""
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for i in range(y.shape[0]):
+        q1, q2, p1, p2 = y[i, 0], y[i, 1], y[i, 2], y[i, 3]
+        for _ in range(steps):
+            a1, a2, a3, a4 = _field(q1, q2, p1, p2, c, forced, tau1, tau2)
+            b1, b2, b3, b4 = _field(q1 + half * a1, q2 + half * a2, p1 + half * a3,
+                                    p2 + half * a4, c, forced, tau1, tau2)
+            c1, c2, c3, c4 = _field(q1 + half * b1, q2 + half * b2, p1 + half * b3,
+                                    p2 + half * b4, c, forced, tau1, tau2)
+            d1, d2, d3, d4 = _field(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3,
+                                    p2 + dt * c4, c, forced, tau1, tau2)
+            q1 = q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
+            q2 = q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
+            p1 = p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
+            p2 = p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4)
+        y[i, 0], y[i, 1], y[i, 2], y[i, 3] = q1, q2, p1, p2
+
+
+if numba is not None:
+    # Compiled once per machine: cache=True keeps the machine code beside this module.
+    _field = numba.njit(cache=True, inline='always')(_field)
+    rk4_steps = numba.njit(cache=True)(_rk4_steps)
+else:
+    rk4_steps = None
