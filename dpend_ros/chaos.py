@@ -215,10 +215,14 @@ def run_tiles(function, tiles, options, what):
     Compute every tile; return ({row0: result}, interrupted).
 
     In this process, on a LocalCluster of options.workers, or at options.scheduler.
-    Ctrl-C (KeyboardInterrupt) stops it and keeps what is done.
+    Ctrl-C (KeyboardInterrupt) stops it and keeps what is done. Sets
+    options.start_up_s to the seconds spent starting or reaching a cluster, and
+    options.tiles_s to those from the first tile sent to the last result.
     """
     from tqdm import tqdm
     results = {}
+    options.start_up_s = 0.0
+    began = time.monotonic()
     bar = tqdm(total=sum(len(t.phi2) for t in tiles), unit='row', desc=what, file=sys.stderr)
     try:
         if options.workers or options.scheduler:
@@ -227,6 +231,7 @@ def run_tiles(function, tiles, options, what):
             for tile in tiles:
                 results[tile.row0] = function(tile)
                 bar.update(len(tile.phi2))
+            options.tiles_s = time.monotonic() - began
     except KeyboardInterrupt:
         return results, True
     finally:
@@ -236,6 +241,7 @@ def run_tiles(function, tiles, options, what):
 
 def _run_on_dask(function, tiles, options, results, bar):
     from dask.distributed import as_completed, Client, LocalCluster
+    began = time.monotonic()
     cluster = None
     try:
         if options.workers:
@@ -250,7 +256,9 @@ def _run_on_dask(function, tiles, options, results, bar):
             cluster.close()
         raise ChaosError(f'cannot reach the Dask scheduler at {options.scheduler}: '
                          f'{error}') from None
+    options.start_up_s = time.monotonic() - began
     try:
+        sent = time.monotonic()
         futures = client.map(function, tiles, pure=False)
         by_key = {future.key: tile for future, tile in zip(futures, tiles)}
         try:
@@ -258,6 +266,7 @@ def _run_on_dask(function, tiles, options, results, bar):
                 tile = by_key[future.key]
                 results[tile.row0] = future.result()
                 bar.update(len(tile.phi2))
+            options.tiles_s = time.monotonic() - sent
         except KeyboardInterrupt:
             client.cancel(futures)
             raise
@@ -311,14 +320,19 @@ def flipmap(options, parser):
             'dt': options.dt, 'integrator': options.integrator,
             'params': {n: getattr(params, n) for n in physics.CONSERVATIVE_NAMES},
             'rows_done': done, 'rows': len(phi2), 'interrupted': interrupted,
-            'wall_time_s': wall, 'where': _where(options),
+            'wall_time_s': wall, 'cluster_start_up_s': options.start_up_s,
+            'tiles_s': getattr(options, 'tiles_s', None),
+            'where': _where(options),
             'values': 'flip time (s); inf: no flip within t_max; NaN: not computed'}
     with open(options.output + '.json', 'w') as f:
         json.dump(meta, f, indent=1)
     _draw_flipmap(grid, phi1, phi2, excluded, options, params)
     flipped = np.isfinite(grid) & (grid >= 0)
+    start_up = f' ({options.start_up_s:.1f} s of it starting the cluster)' \
+        if options.start_up_s else ''
     print(f'flipmap: {len(phi1)} x {len(phi2)} starts, t_max {options.t_max} s, dt '
-          f'{options.dt} s, on {_where(options)} in {wall:.1f} s: {int(flipped.sum())} '
+          f'{options.dt} s, on {_where(options)} in {wall:.1f} s{start_up}: '
+          f'{int(flipped.sum())} '
           f'flipped, {int(excluded.sum())} ruled out by energy; wrote {options.output}.png, '
           f'.npy, .json')
     return _interrupted(interrupted, done, len(phi2))
