@@ -82,6 +82,25 @@ def declare_all(node, specs):
     return values
 
 
+class InterruptOnce:
+    """
+    A SIGINT and SIGTERM handler that raises KeyboardInterrupt the first time only.
+
+    `ros2 launch` forwards a terminal's Ctrl-C to nodes that the terminal has already
+    signalled (they share its process group), so each node gets SIGINT twice. A second
+    KeyboardInterrupt raised inside destroy_node would print a traceback and cut the
+    clean-up short; later signals are therefore only counted.
+    """
+
+    def __init__(self):
+        self.received = 0
+
+    def __call__(self, _signum, _frame):
+        self.received += 1
+        if self.received == 1:
+            raise KeyboardInterrupt
+
+
 def handle_signals(node, handler):
     """
     Run ``handler`` on SIGINT and SIGTERM, and wake the node's executor at once.

@@ -4,12 +4,12 @@ from concurrent.futures import CancelledError
 import functools
 import logging
 import math
-import signal
 import time
 
 from dpend_ros import effort, ghost_states, markers, phase_state, physics
 from dpend_ros.ros_common import (
-    accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
+    accept_integers_for, declare_all, descriptor, handle_signals, init_node, InterruptOnce,
+    StartupError)
 from dpend_ros.simulation import (
     check_command_timeout, check_ghost_offset, check_ghosts, check_max_effort,
     check_publish_rate, DEFAULT_COMMAND_TIMEOUT, DEFAULT_GHOST_OFFSET, DEFAULT_MAX_EFFORT,
@@ -404,7 +404,7 @@ class SimNode(Node):
 def main(args=None):
     node = init_node(SimNode, NODE_NAME, args)
     # KeyboardInterrupt in the main thread ends spin() cleanly, for SIGTERM as for SIGINT.
-    handle_signals(node, signal.default_int_handler)
+    handle_signals(node, InterruptOnce())
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -1,10 +1,10 @@
 """The dpend_swingup node: swings dpend_sim up and balances it, over DDS."""
 
-import signal
 
 from dpend_ros import effort, physics
 from dpend_ros.ros_common import (
-    accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
+    accept_integers_for, declare_all, descriptor, handle_signals, init_node, InterruptOnce,
+    StartupError)
 from dpend_ros.swingup import check_mode, Controller, Gains, MODES
 import numpy
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
@@ -192,7 +192,7 @@ class SwingUpNode(Node):
 
 def main(args=None):
     node = init_node(SwingUpNode, NODE_NAME, args)
-    handle_signals(node, signal.default_int_handler)
+    handle_signals(node, InterruptOnce())
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

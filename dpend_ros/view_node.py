@@ -11,14 +11,14 @@ changes made anywhere. The page (share/dpend_ros/web) only draws.
 import functools
 import math
 import os
-import signal
 import threading
 import time
 
 from ament_index_python.packages import get_package_share_directory
 from dpend_ros import effort, ghost_states, phase_state, view_protocol
 from dpend_ros.ros_common import (
-    accept_integers_for, declare_all, descriptor, handle_signals, init_node, StartupError)
+    accept_integers_for, declare_all, descriptor, handle_signals, init_node, InterruptOnce,
+    StartupError)
 from dpend_ros.web_server import is_loopback, WebServer
 from rcl_interfaces.msg import IntegerRange, ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -315,7 +315,7 @@ class ViewNode(Node):
 
 def main(args=None):
     node = init_node(ViewNode, NODE_NAME, args)
-    handle_signals(node, signal.default_int_handler)
+    handle_signals(node, InterruptOnce())
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
