@@ -142,52 +142,23 @@ def make_vector_field(params):
     """
     Return ``f(q1, q2, p1, p2) -> (dq1, dq2, dp1, dp2)`` over columns of shape (N,).
 
-    Hamilton's equations, as :func:`dpend_ros.physics.make_vector_field`: rad/s and
-    kg m^2/s^2.
+    Hamilton's equations: the scalar core's own function (rad/s and kg m^2/s^2), with
+    numpy's sin and cos, so that it is the same operations by construction.
     """
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
-    total = m1 + m2
-    k_w1 = 1.0 / (l1 * l1 * l2)
-    k_w2 = 1.0 / (m2 * l1 * l2 * l2)
-    k_a = 1.0 / (l1 * l2)
-    total_l1 = total * l1
-    m2_l2 = m2 * l2
-    neg_grav1 = -(total * g * l1)
-    neg_grav2 = -(m2 * g * l2)
-    sin = np.sin
-    cos = np.cos
-
-    def f(phi1, phi2, p1, p2):
-        d = phi1 - phi2
-        s = sin(d)
-        c = cos(d)
-        inv = 1.0 / (m1 + m2 * s * s)
-        w1 = (l2 * p1 - l1 * c * p2) * k_w1 * inv
-        w2 = (total_l1 * p2 - m2_l2 * c * p1) * k_w2 * inv
-        a_minus_b = (p1 * p2 * k_a - m2 * c * (p1 * w1 + p2 * w2)) * s * inv
-        return w1, w2, neg_grav1 * sin(phi1) - a_minus_b, neg_grav2 * sin(phi2) + a_minus_b
-
-    return f
+    return physics.make_vector_field(params, np.sin, np.cos)
 
 
 def make_forced_vector_field(params):
     """
     Return ``f(q1, q2, p1, p2, tau1, tau2) -> (dq1, dq2, dp1, dp2)`` with torques and losses.
 
-    As :func:`dpend_ros.physics.make_forced_vector_field` without the work rate: tau1 and
-    tau2 (N m) are scalars or arrays of shape (N,).
+    The scalar core's forced field over columns, without the work rate: tau1 and tau2
+    (N m) are scalars or arrays of shape (N,).
     """
-    conservative = make_vector_field(params)
-    b1, b2, cf1, cf2 = params.b1, params.b2, params.cf1, params.cf2
-    inv_v = 1.0 / params.friction_velocity
-    tanh = np.tanh
+    forced = physics.make_forced_vector_field(params, np.sin, np.cos, np.tanh)
 
     def f(phi1, phi2, p1, p2, tau1, tau2):
-        w1, w2, dp1, dp2 = conservative(phi1, phi2, p1, p2)
-        elbow = w2 - w1
-        e1 = tau1 - b1 * w1 - cf1 * tanh(w1 * inv_v)
-        e2 = tau2 - b2 * elbow - cf2 * tanh(elbow * inv_v)
-        return w1, w2, dp1 + e1 - e2, dp2 + e2
+        return forced(phi1, phi2, p1, p2, tau1, tau2)[:4]
 
     return f
 

@@ -246,11 +246,13 @@ def positions(phi1, phi2, params):
     return x1, y1, x1 + params.l2 * math.sin(phi2), y1 - params.l2 * math.cos(phi2)
 
 
-def make_vector_field(params):
+def make_vector_field(params, sin=math.sin, cos=math.cos):
     """
     Return ``f(phi1, phi2, p1, p2) -> (dphi1, dphi2, dp1, dp2)`` for ``params``.
 
     The constants are bound once, because the integrators call f millions of times.
+    ``sin`` and ``cos`` may be numpy's: f is then the ensemble core's, over arrays, with
+    the same operations in the same order (:mod:`dpend_ros.ensemble`).
     """
     m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
     total = m1 + m2
@@ -261,8 +263,6 @@ def make_vector_field(params):
     m2_l2 = m2 * l2
     grav1 = total * g * l1
     grav2 = m2 * g * l2
-    sin = math.sin
-    cos = math.cos
 
     def f(phi1, phi2, p1, p2):
         d = phi1 - phi2
@@ -318,18 +318,18 @@ def clamp_effort(tau, limits):
     return clamped, clamped != tuple(tau)
 
 
-def make_forced_vector_field(params):
+def make_forced_vector_field(params, sin=math.sin, cos=math.cos, tanh=math.tanh):
     """
     Return ``f(phi1, phi2, p1, p2, tau1, tau2) -> (dphi1, dphi2, dp1, dp2, dW)``.
 
     Hamilton's equations with the generalised forces Q of the motor torques tau (N m),
     damping and friction added to dp/dt (kg m^2/s^2); dW = Q . omega (W) is the power
-    that W, the work of those forces, integrates.
+    that W, the work of those forces, integrates. As :func:`make_vector_field`, the
+    functions may be numpy's.
     """
-    conservative = make_vector_field(params)
+    conservative = make_vector_field(params, sin, cos)
     b1, b2, cf1, cf2 = params.b1, params.b2, params.cf1, params.cf2
     inv_v = 1.0 / params.friction_velocity
-    tanh = math.tanh
 
     def f(phi1, phi2, p1, p2, tau1, tau2):
         w1, w2, dp1, dp2 = conservative(phi1, phi2, p1, p2)
