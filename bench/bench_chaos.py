@@ -1,6 +1,8 @@
 """
-Benchmark of `chaos flipmap` at 200 x 200: in this process against a 2-worker Dask
-LocalCluster, in the same run, through the real command.
+Benchmark of `chaos flipmap` at 200 x 200, in this process and on a Dask LocalCluster.
+
+The real command, in the same run: in this process (numba, and the numpy fallback)
+against a 2-worker LocalCluster.
 
 Run with `make bench`, or in the built environment `python bench/bench_chaos.py
 [--figures docs]`; with --figures it also writes the README's flip map and Poincare

@@ -87,7 +87,7 @@ def test_sim_publishes_ghosts_and_draws_them(ros, launch, namespace):
     assert all(len(pairs) == 10 for _t, pairs in decoded)
     rows = {r['t']: r for r in phase_rows(phases.wait_for(300))}
     # Each message belongs to a phase_state sample: its ghosts near the pendulum there.
-    t, pairs = decoded[-1]
+    t, pairs = decoded[0]
     row = rows[t]
     assert all(abs(phi2 - row['phi2']) < 1e-3 for _phi1, phi2 in pairs)
     assert len({phi2 for _phi1, phi2 in pairs}) == 10

@@ -320,3 +320,41 @@ def test_lockstep_switched_on_and_off_keeps_time_continuous():
     assert times['off'] > times['held'] + 0.1
     stamps = [s.t for s in out.samples]
     assert all(round(b - a, 9) == 0.01 for a, b in zip(stamps, stamps[1:])), 'no jump'
+
+
+def test_paused_holds_lockstep_and_resumes_without_catching_up():
+    sim = Simulation(PARAMS, START)
+
+    def during(stepper):
+        stepper.call(lambda: stepper.set_paused(True)).result(5)
+        for tau in ((0.5, 0.0), (0.0, 0.5)):
+            stepper.call(lambda tau=tau: stepper.effort(tau)).result(5)
+        time.sleep(0.3)
+        assert sim.time == 0.0, 'a paused sim used a queued command'
+        assert stepper.paused
+        stepper.call(lambda: stepper.set_paused(False)).result(5)
+        wait_for(lambda: sim.time >= 0.02 - 1e-12)
+        time.sleep(0.1)
+
+    _, out = run_stepper(sim, 0.0, 0.0, during=during,
+                         setup=lambda stepper: stepper.set_lockstep(True, 5.0))
+    # Each queued command released its one period once resumed, and no more.
+    assert [round(s.t, 9) for s in out.samples] == [0.0, 0.01, 0.02]
+
+
+def test_paused_at_real_time_does_not_catch_up_the_pause():
+    sim = Simulation(PARAMS, START)
+
+    def during(stepper):
+        wait_for(lambda: sim.time >= 0.1)
+        stepper.call(lambda: stepper.set_paused(True)).result(5)
+        frozen = sim.time
+        time.sleep(0.5)
+        assert sim.time == frozen
+        began = time.monotonic()
+        stepper.call(lambda: stepper.set_paused(False)).result(5)
+        time.sleep(0.2)
+        # About 0.2 s more of simulated time, not the 0.5 s of the pause on top.
+        assert sim.time - frozen < (time.monotonic() - began) + 0.05
+
+    run_stepper(sim, 1.0, 0.0, during=during)
