@@ -14,21 +14,25 @@ pendulums stepped every millisecond (the sim's ghosts), and large grids.
 Units as in :mod:`dpend_ros.physics`: rad, kg m^2/s, s, N m.
 """
 
+import functools
+import importlib.util
 import math
 import os
-
-try:
-    import numba
-except ImportError:  # the optional extra is not installed: the numpy path serves
-    numba = None
 
 #: Set to 0 to use the numpy fallback even where numba is installed (to compare them).
 SWITCH = 'DPEND_ROS_NUMBA'
 
 
+@functools.lru_cache(maxsize=None)
+def _installed():
+    # Looked up, not imported: importing numba costs 0.4 s and tens of MB, which a sim
+    # without ghosts should not pay.
+    return importlib.util.find_spec('numba') is not None
+
+
 def available():
-    """Return True when numba can be imported and DPEND_ROS_NUMBA is not 0."""
-    return numba is not None and os.environ.get(SWITCH, '1') != '0'
+    """Return True when numba is installed and DPEND_ROS_NUMBA is not 0."""
+    return _installed() and os.environ.get(SWITCH, '1') != '0'
 
 
 def constants(params):
@@ -84,9 +88,20 @@ def _rk4_steps(y, steps, dt, c, forced, tau1, tau2):
         y[i, 0], y[i, 1], y[i, 2], y[i, 3] = q1, q2, p1, p2
 
 
-if numba is not None:
+@functools.lru_cache(maxsize=None)
+def _compiled():
+    import numba
     # Compiled once per machine: cache=True keeps the machine code beside this module.
-    _field = numba.njit(cache=True, inline='always')(_field)
-    rk4_steps = numba.njit(cache=True)(_rk4_steps)
-else:
-    rk4_steps = None
+    field = numba.njit(cache=True, inline='always')(_field)
+    globals()['_field'] = field  # what the compiled loop calls
+    return numba.njit(cache=True)(_rk4_steps)
+
+
+def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
+    """
+    Advance each row of y (N, 4) by ``steps`` RK4 steps of dt (s), in place.
+
+    :param c: :func:`constants` of the shared parameters
+    :param forced: apply the torques tau1, tau2 (N m) and the losses
+    """
+    return _compiled()(y, steps, dt, c, forced, tau1, tau2)
