@@ -1,5 +1,6 @@
 """The dpend_swingup node: swings dpend_sim up and balances it, over DDS."""
 
+import time
 
 from dpend_ros import effort, physics
 from dpend_ros.ros_common import (
@@ -26,6 +27,9 @@ STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: How often (s) the sim's parameters are asked for until they come.
 RETRY_PERIOD = 1.0
+#: Seconds a GetParameters request may stay unanswered before it is asked again (a
+#: request sent as the service is discovered can be lost, and its future never completes).
+ASK_TIMEOUT = 3.0
 
 GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r')
 PARAMETERS = {
@@ -82,7 +86,7 @@ class SwingUpNode(Node):
         self.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self._asking = False
+        self._asking = None  # (future, wall time asked) while a GetParameters is out
         self._retry = self.create_timer(RETRY_PERIOD, self._ask_plant)
         self._ask_plant()
 
@@ -96,17 +100,21 @@ class SwingUpNode(Node):
         if self._plant is not None:
             self._retry.cancel()
             return
-        if self._asking:
-            return
+        if self._asking is not None:
+            future, asked = self._asking
+            if time.monotonic() - asked < ASK_TIMEOUT:
+                return
+            self._client.remove_pending_request(future)
+            self.get_logger().info(f'no answer from {self._sim} yet; asking again')
         if not self._client.service_is_ready():
             self.get_logger().info(f'waiting for {self._sim}', throttle_duration_sec=5.0)
             return
-        self._asking = True
         future = self._client.call_async(GetParameters.Request(names=list(PLANT)))
+        self._asking = (future, time.monotonic())
         future.add_done_callback(self._on_plant)
 
     def _on_plant(self, future):
-        self._asking = False
+        self._asking = None
         if future.exception() is not None:
             self.get_logger().warning(
                 f'GetParameters on {self._sim} failed: {future.exception()}; trying again')

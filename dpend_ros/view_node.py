@@ -37,6 +37,10 @@ NODE_NAME = 'dpend_view'
 HOLD_PERIOD = 0.1
 #: Seconds between two attempts to read the sim's parameters while it is not there.
 RETRY_PERIOD = 0.5
+#: Seconds a GetParameters request may stay unanswered before it is asked again: a
+#: request sent just as the service is discovered can be lost before the reply reader
+#: has matched, and its future would then never complete.
+ASK_TIMEOUT = 2.0
 #: Best effort: a view wants the newest samples and must not make the sim resend.
 SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -92,7 +96,7 @@ class ViewNode(Node):
         self._get = self.create_client(GetParameters, f'{self._sim}/get_parameters')
         self._set = self.create_client(SetParameters, f'{self._sim}/set_parameters')
         self._reset = self.create_client(Trigger, 'reset')
-        self._asking = False
+        self._asking = None  # (future, wall time asked) while a GetParameters is out
         self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
                                  SAMPLES_QOS)
         self.create_subscription(Float64MultiArray, ghost_states.TOPIC, self._on_ghosts,
@@ -132,14 +136,20 @@ class ViewNode(Node):
     # The sim's parameters -----------------------------------------------------------
 
     def _ask_params(self):
-        if self._params or self._asking or not self._get.service_is_ready():
+        if self._params or not self._get.service_is_ready():
             return
-        self._asking = True
+        if self._asking is not None:
+            future, asked = self._asking
+            if time.monotonic() - asked < ASK_TIMEOUT:
+                return
+            self._get.remove_pending_request(future)
+            self.get_logger().info(f'no answer from {self._sim} yet; asking again')
         future = self._get.call_async(GetParameters.Request(names=list(view_protocol.SHOWN)))
+        self._asking = (future, time.monotonic())
         future.add_done_callback(self._on_params)
 
     def _on_params(self, future):
-        self._asking = False
+        self._asking = None
         if future.exception() is not None:
             self.get_logger().warning(f'GetParameters on {self._sim} failed: '
                                       f'{future.exception()}; trying again')

@@ -92,7 +92,8 @@ def test_two_lockstep_runs_under_load_are_bit_identical(launch, tmp_path, namesp
             processes = run(launch, ns, path, 'pendubot', ['-p', 'real_time_factor:=0.0'],
                             seconds=15.0)
             for process in reversed(processes):
-                assert process.stop() == 0
+                code = process.stop()
+                assert code == 0, process.output()[-3000:]
             with open(path) as f:
                 texts.append(f.read().splitlines()[:1501])
         assert len(texts[0]) == len(texts[1]) == 1501
