@@ -3,7 +3,7 @@
 <package format="3">
   <name>dpend_ros</name>
   <version>0.1.0</version>
-  <description>Double-pendulum simulation for ROS 2: Hamilton's equations integrated with RK4 or a symplectic Gauss-Legendre method, published as joint states, with a phase-space CSV recorder and phase-portrait plots.</description>
+  <description>Double-pendulum simulation for ROS 2: Hamilton's equations integrated with RK4 or a symplectic Gauss-Legendre method, published as joint states; a control plant with a swing-up controller, a phase-space CSV recorder, phase-portrait plots, a live web view, RViz markers and a URDF, and chaos tools on an ensemble core.</description>
   <maintainer email="maintainers@dpend-ros.example.com">dpend_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -26,6 +26,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- From pip, having no rosdep key here: dask[distributed] for chaos's clusters, numba
+       (optional, the ensemble's accelerator), and playwright for the browser tests. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
@@ -33,7 +36,6 @@
   <test_depend>python3-scipy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>pinocchio</test_depend>
-  <test_depend>python3-playwright</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -32,12 +32,11 @@ NUMBA = pytest.mark.skipif(not ensemble_numba.available(),
 BACKENDS = ['scalar', 'numpy', pytest.param('numba', marks=NUMBA)]
 
 
-@pytest.mark.parametrize('backend', BACKENDS)
-@pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
+@pytest.mark.parametrize('backend, integrator', [
+    ('scalar', 'rk4'), ('scalar', 'gl4'), ('numpy', 'rk4'), ('numpy', 'gl4'),
+    pytest.param('numba', 'rk4', marks=NUMBA)])  # numba steps rk4 only
 @pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
 def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
-    if backend == 'numba' and integrator == 'gl4':
-        pytest.skip('the numba backend steps rk4 only')
     params = LOSSY if tau else physics.Params()
     state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
     one = Ensemble([state], params, 1e-3, integrator, backend=backend)
