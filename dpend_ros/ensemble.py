@@ -103,39 +103,23 @@ def states_from_omega(phi1, phi2, omega1, omega2, params):
     """
     Return the (N, 4) canonical states for angles (rad) and angular velocities (rad/s).
 
-    The arguments are arrays of shape (N,) (or scalars, broadcast); as
-    :func:`dpend_ros.physics.state_from_omega`, operation for operation.
+    The arguments are arrays of shape (N,) (or scalars, broadcast); the momenta are
+    :func:`dpend_ros.physics.omega_to_momentum`'s, over arrays.
     """
     phi1, phi2, omega1, omega2 = np.broadcast_arrays(
         *(np.asarray(v, dtype=float) for v in (phi1, phi2, omega1, omega2)))
-    m2, l1, l2 = params.m2, params.l1, params.l2
-    coupling = m2 * l1 * l2 * np.cos(phi1 - phi2)
-    p1 = (params.m1 + m2) * l1 * l1 * omega1 + coupling * omega2
-    p2 = m2 * l2 * l2 * omega2 + coupling * omega1
+    p1, p2 = physics.omega_to_momentum(phi1, phi2, omega1, omega2, params, np)
     return stack((phi1, phi2, p1, p2))
 
 
 def omegas(states, params):
     """Return the angular velocities (rad/s), shape (N, 2), of (N, 4) canonical states."""
-    phi1, phi2, p1, p2 = columns(states)
-    m2, l1, l2 = params.m2, params.l1, params.l2
-    d = phi1 - phi2
-    c = np.cos(d)
-    s = np.sin(d)
-    den = params.m1 + m2 * s * s
-    omega1 = (l2 * p1 - l1 * c * p2) / (l1 * l1 * l2 * den)
-    omega2 = ((params.m1 + m2) * l1 * p2 - m2 * l2 * c * p1) / (m2 * l1 * l2 * l2 * den)
-    return np.stack((omega1, omega2), axis=1)
+    return np.stack(physics.momentum_to_omega(columns(states), params, np), axis=1)
 
 
 def hamiltonians(states, params):
     """Return H (J), shape (N,), of (N, 4) canonical states."""
-    states = np.asarray(states, dtype=float)
-    w = omegas(states, params)
-    kinetic = 0.5 * (states[:, 2] * w[:, 0] + states[:, 3] * w[:, 1])
-    potential = -params.g * ((params.m1 + params.m2) * params.l1 * np.cos(states[:, 0])
-                             + params.m2 * params.l2 * np.cos(states[:, 1]))
-    return kinetic + potential
+    return physics.hamiltonian(columns(np.asarray(states, dtype=float)), params, np)
 
 
 def make_vector_field(params):

@@ -187,23 +187,28 @@ def check_dt(dt):
     return float(dt)
 
 
-def momentum_to_omega(state, params):
-    """Angular velocities (rad/s) ``(omega1, omega2)`` of a canonical state."""
+def momentum_to_omega(state, params, lib=math):
+    """
+    Angular velocities (rad/s) ``(omega1, omega2)`` of a canonical state.
+
+    ``lib`` gives sin and cos: numpy's make this (and the functions below that take it)
+    the ensemble core's, over arrays, operation for operation.
+    """
     phi1, phi2, p1, p2 = state
     m2, l1, l2 = params.m2, params.l1, params.l2
     d = phi1 - phi2
-    c = math.cos(d)
-    s = math.sin(d)
+    c = lib.cos(d)
+    s = lib.sin(d)
     den = params.m1 + m2 * s * s
     omega1 = (l2 * p1 - l1 * c * p2) / (l1 * l1 * l2 * den)
     omega2 = ((params.m1 + m2) * l1 * p2 - m2 * l2 * c * p1) / (m2 * l1 * l2 * l2 * den)
     return omega1, omega2
 
 
-def omega_to_momentum(phi1, phi2, omega1, omega2, params):
+def omega_to_momentum(phi1, phi2, omega1, omega2, params, lib=math):
     """Canonical momenta (kg m^2/s) ``(p1, p2)`` for angles (rad) and velocities (rad/s)."""
     m2, l1, l2 = params.m2, params.l1, params.l2
-    coupling = m2 * l1 * l2 * math.cos(phi1 - phi2)
+    coupling = m2 * l1 * l2 * lib.cos(phi1 - phi2)
     p1 = (params.m1 + m2) * l1 * l1 * omega1 + coupling * omega2
     p2 = m2 * l2 * l2 * omega2 + coupling * omega1
     return p1, p2
@@ -222,21 +227,22 @@ def kinetic_energy_omega(phi1, phi2, omega1, omega2, params):
             + m2 * l1 * l2 * omega1 * omega2 * math.cos(phi1 - phi2))
 
 
-def potential_energy(phi1, phi2, params):
+def potential_energy(phi1, phi2, params, lib=math):
     """Potential energy U (J), zero with both rods horizontal at the pivot's height."""
-    return -params.g * ((params.m1 + params.m2) * params.l1 * math.cos(phi1)
-                        + params.m2 * params.l2 * math.cos(phi2))
+    return -params.g * ((params.m1 + params.m2) * params.l1 * lib.cos(phi1)
+                        + params.m2 * params.l2 * lib.cos(phi2))
 
 
-def kinetic_energy(state, params):
+def kinetic_energy(state, params, lib=math):
     """Kinetic energy T (J) of a canonical state, 1/2 p.omega."""
-    omega1, omega2 = momentum_to_omega(state, params)
+    omega1, omega2 = momentum_to_omega(state, params, lib)
     return 0.5 * (state[2] * omega1 + state[3] * omega2)
 
 
-def hamiltonian(state, params):
+def hamiltonian(state, params, lib=math):
     """Hamiltonian H = T + U (J) of a canonical state."""
-    return kinetic_energy(state, params) + potential_energy(state[0], state[1], params)
+    return (kinetic_energy(state, params, lib)
+            + potential_energy(state[0], state[1], params, lib))
 
 
 def positions(phi1, phi2, params):
