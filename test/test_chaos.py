@@ -158,10 +158,11 @@ def test_a_local_cluster_gives_the_same_grid_exactly(tmp_path):
                                   np.load(tmp_path / 'cluster.npy'))
 
 
-def test_ctrl_c_keeps_the_rows_that_are_done(tmp_path):
+@pytest.mark.parametrize('where', [[], ['--workers', '2']])
+def test_ctrl_c_keeps_the_rows_that_are_done(tmp_path, where):
     process = subprocess.Popen(
         [executable('chaos'), 'flipmap', '--grid', '60', '--t-max', '300', '--rows-per-tile',
-         '1', '--output', 'partial'], cwd=tmp_path, stdout=subprocess.PIPE,
+         '1', '--output', 'partial', *where], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True)
     try:
         # tqdm reports each row as it is done; interrupt once a few are.
