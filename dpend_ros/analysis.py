@@ -144,9 +144,9 @@ def lyapunov(starts, params, dt, t_total, renorm=0.1, d0=1e-8,
     """
     starts = ensemble.check_states(starts)
     every = int(round(renorm / dt))
-    count = int(t_total / (every * dt) + 1e-9)
     if every < 1:
         raise ValueError(f'renorm ({renorm} s) must be at least dt ({dt} s)')
+    count = int(t_total / (every * dt) + 1e-9)
     if count < 2 * BATCHES:
         raise ValueError(f't_total ({t_total} s) must cover at least {2 * BATCHES} '
                          f'renormalisations of {every * dt} s')

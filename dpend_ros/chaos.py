@@ -403,7 +403,9 @@ def lyapunov(options, parser):
 
 def _lyapunov_map(options, parser, params):
     phi1, phi2 = _axes(options, parser)
-    renorms = options.t_max / max(round(options.renorm / options.dt), 1) / options.dt
+    if round(options.renorm / options.dt) < 1:
+        parser.error(f'--renorm ({options.renorm} s) must be at least --dt ({options.dt} s)')
+    renorms = options.t_max / round(options.renorm / options.dt) / options.dt
     if renorms < 2 * analysis.BATCHES:
         parser.error(f'--t-max must cover at least {2 * analysis.BATCHES} renormalisations')
     per_tile = _rows_per_tile(options, len(phi2))
@@ -460,7 +462,10 @@ def poincare_section(options, parser):
                 bar.update(round(100 * fraction) - bar.n)
             sections = analysis.section_of_starts(starts, params, options.dt, options.t_max,
                                                   options.integrator, progress)
-        energy = float(ensemble.hamiltonians(starts, params)[0])
+        energies = ensemble.hamiltonians(starts, params)
+        # One energy in the title only when the starts share it (given starts may not).
+        energy = float(energies[0]) if np.allclose(energies, energies[0], rtol=1e-9,
+                                                   atol=1e-12) else None
     np.savez(options.output + '.npz', **{f'start_{k}': s for k, s in enumerate(sections)})
     plt = _figure()
     fig, ax = plt.subplots(figsize=(7.0, 5.5), dpi=110)
