@@ -66,13 +66,6 @@ def compile_c(directory):
     return lib
 
 
-def constants(p):
-    total = p.m1 + p.m2
-    return np.array([p.m1, p.m2, p.l1, p.l2, 1.0 / (p.l1 * p.l1 * p.l2),
-                     1.0 / (p.m2 * p.l1 * p.l2 * p.l2), 1.0 / (p.l1 * p.l2), total * p.l1,
-                     p.m2 * p.l2, -(total * p.g * p.l1), -(p.m2 * p.g * p.l2)])
-
-
 def starts(n, params):
     phi2 = 2.5 + np.linspace(0.0, 1e-3, n)
     return ensemble.states_from_omega(np.full(n, 2.0), phi2, 0.0, 0.0, params)
@@ -84,7 +77,8 @@ def best_of(repeats, run):
 
 def main():
     params = physics.Params()
-    k = constants(params)
+    # The first 11 field constants, as the C loop's k[] takes them.
+    k = np.array(physics.field_constants(params)[:11])
     with tempfile.TemporaryDirectory() as directory:
         lib = compile_c(directory)
         print(f'RK4 pendulum-steps per second, one core, dt {DT} s '

@@ -179,17 +179,11 @@ class InPlaceRK4:
 
     def __init__(self, params, dt, n, forced=False):
         self.dt = physics.check_dt(dt)
-        self._p = params
         self._forced = forced
         self._k = np.empty((4, 4, n))  # the four stage slopes
         self._stage = np.empty((4, n))
         self._t = np.empty((6, n))  # scratch
-        m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
-        total = m1 + m2
-        self._c = {'m1': m1, 'm2': m2, 'l1': l1, 'l2': l2, 'k_w1': 1.0 / (l1 * l1 * l2),
-                   'k_w2': 1.0 / (m2 * l1 * l2 * l2), 'k_a': 1.0 / (l1 * l2),
-                   'total_l1': total * l1, 'm2_l2': m2 * l2, 'ng1': -(total * g * l1),
-                   'ng2': -(m2 * g * l2), 'inv_v': 1.0 / params.friction_velocity}
+        self._c = physics.field_constants(params)
 
     def _f(self, y, out, tau1=0.0, tau2=0.0):
         k = self._c
@@ -200,50 +194,50 @@ class InPlaceRK4:
         sub(q1, q2, out=d)
         sin(d, out=s)
         np.cos(d, out=c)
-        mul(k['m2'], s, out=t0)
+        mul(k.m2, s, out=t0)
         t0 *= s
-        t0 += k['m1']
+        t0 += k.m1
         np.divide(1.0, t0, out=inv)
-        mul(k['l2'], p1, out=w1)
-        mul(k['l1'], c, out=t0)
+        mul(k.l2, p1, out=w1)
+        mul(k.l1, c, out=t0)
         t0 *= p2
         w1 -= t0
-        w1 *= k['k_w1']
+        w1 *= k.k_w1
         w1 *= inv
-        mul(k['total_l1'], p2, out=w2)
-        mul(k['m2_l2'], c, out=t0)
+        mul(k.total_l1, p2, out=w2)
+        mul(k.m2_l2, c, out=t0)
         t0 *= p1
         w2 -= t0
-        w2 *= k['k_w2']
+        w2 *= k.k_w2
         w2 *= inv
         mul(p1, p2, out=d)  # d is free again: a - b builds up in it
-        d *= k['k_a']
+        d *= k.k_a
         mul(p1, w1, out=t0)
         mul(p2, w2, out=t1)
         t0 += t1
-        mul(k['m2'], c, out=t1)
+        mul(k.m2, c, out=t1)
         t1 *= t0
         d -= t1
         d *= s
         d *= inv
         sin(q1, out=dp1)
-        dp1 *= k['ng1']
+        dp1 *= k.neg_grav1
         dp1 -= d
         sin(q2, out=dp2)
-        dp2 *= k['ng2']
+        dp2 *= k.neg_grav2
         dp2 += d
         if self._forced:
             self._losses(w1, w2, dp1, dp2, tau1, tau2)
 
     def _losses(self, w1, w2, dp1, dp2, tau1, tau2):
         # e1 = tau1 - b1 w1 - cf1 tanh(w1 / v); e2 likewise at the elbow; dp += (e1 - e2, e2)
-        p = self._p
+        k = self._c
         elbow, e1, e2, t = self._t[0], self._t[1], self._t[2], self._t[3]
         np.subtract(w2, w1, out=elbow)
-        for e, tau, b, cf, w in ((e1, tau1, p.b1, p.cf1, w1), (e2, tau2, p.b2, p.cf2, elbow)):
+        for e, tau, b, cf, w in ((e1, tau1, k.b1, k.cf1, w1), (e2, tau2, k.b2, k.cf2, elbow)):
             np.multiply(b, w, out=t)
             np.subtract(tau, t, out=e)
-            np.multiply(w, self._c['inv_v'], out=t)
+            np.multiply(w, self._c.inv_v, out=t)
             np.tanh(t, out=t)
             t *= cf
             e -= t
@@ -438,7 +432,7 @@ class Ensemble:
     def _build(self):
         name, params, dt = self.integrator, self._params, self.dt
         if self._kind == 'numba':
-            self._constants = ensemble_numba.constants(params)
+            self._constants = tuple(physics.field_constants(params))
         elif self._scalar:
             self._free = physics.make_stepper(name, params, dt)
             self._forced = physics.make_forced_stepper(name, params, dt)

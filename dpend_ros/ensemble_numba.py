@@ -35,20 +35,6 @@ def available():
     return _installed() and os.environ.get(SWITCH, '1') != '0'
 
 
-def constants(params):
-    """
-    Return the vector field's constants, computed exactly as the scalar core does.
-
-    (m1, m2, l1, l2, k_w1, k_w2, k_a, total_l1, m2_l2, -grav1, -grav2, b1, b2, cf1, cf2,
-    1 / friction_velocity), with the names of :func:`dpend_ros.physics.make_vector_field`.
-    """
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
-    total = m1 + m2
-    return (m1, m2, l1, l2, 1.0 / (l1 * l1 * l2), 1.0 / (m2 * l1 * l2 * l2),
-            1.0 / (l1 * l2), total * l1, m2 * l2, -(total * g * l1), -(m2 * g * l2),
-            params.b1, params.b2, params.cf1, params.cf2, 1.0 / params.friction_velocity)
-
-
 def _field(q1, q2, p1, p2, c, forced, tau1, tau2):
     d = q1 - q2
     s = math.sin(d)
@@ -101,7 +87,7 @@ def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
     """
     Advance each row of y (N, 4) by ``steps`` RK4 steps of dt (s), in place.
 
-    :param c: :func:`constants` of the shared parameters
+    :param c: :func:`dpend_ros.physics.field_constants` of the shared parameters, as a tuple
     :param forced: apply the torques tau1, tau2 (N m) and the losses
     """
     return _compiled()(y, steps, dt, c, forced, tau1, tau2)

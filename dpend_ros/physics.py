@@ -71,6 +71,7 @@ Inputs are held constant over each step (a zero-order hold): the forced steppers
 
 from dataclasses import dataclass
 import math
+from typing import NamedTuple
 
 #: Default bob masses (kg), rod lengths (m) and gravity (m/s^2).
 DEFAULT_M1 = 1.0
@@ -252,6 +253,42 @@ def positions(phi1, phi2, params):
     return x1, y1, x1 + params.l2 * math.sin(phi2), y1 - params.l2 * math.cos(phi2)
 
 
+class FieldConstants(NamedTuple):
+    """
+    The constants of Hamilton's equations for one set of parameters, computed once.
+
+    Every integrator of the package (this module's, the ensemble core's numpy and numba
+    loops) takes them from :func:`field_constants`, so that all compute the same numbers.
+    """
+
+    m1: float
+    m2: float
+    l1: float
+    l2: float
+    k_w1: float  #: 1 / (l1^2 l2), 1/m^3
+    k_w2: float  #: 1 / (m2 l1 l2^2), 1/(kg m^3)
+    k_a: float  #: 1 / (l1 l2), 1/m^2
+    total_l1: float  #: (m1 + m2) l1, kg m
+    m2_l2: float  #: m2 l2, kg m
+    neg_grav1: float  #: -(m1 + m2) g l1, N m
+    neg_grav2: float  #: -m2 g l2, N m
+    b1: float
+    b2: float
+    cf1: float
+    cf2: float
+    inv_v: float  #: 1 / friction_velocity, s/rad
+
+
+def field_constants(params):
+    """Return the :class:`FieldConstants` of ``params`` (Params, or per-pendulum arrays)."""
+    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
+    total = m1 + m2
+    return FieldConstants(
+        m1, m2, l1, l2, 1.0 / (l1 * l1 * l2), 1.0 / (m2 * l1 * l2 * l2), 1.0 / (l1 * l2),
+        total * l1, m2 * l2, -(total * g * l1), -(m2 * g * l2), params.b1, params.b2,
+        params.cf1, params.cf2, 1.0 / params.friction_velocity)
+
+
 def make_vector_field(params, sin=math.sin, cos=math.cos):
     """
     Return ``f(phi1, phi2, p1, p2) -> (dphi1, dphi2, dp1, dp2)`` for ``params``.
@@ -260,15 +297,8 @@ def make_vector_field(params, sin=math.sin, cos=math.cos):
     ``sin`` and ``cos`` may be numpy's: f is then the ensemble core's, over arrays, with
     the same operations in the same order (:mod:`dpend_ros.ensemble`).
     """
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
-    total = m1 + m2
-    k_w1 = 1.0 / (l1 * l1 * l2)
-    k_w2 = 1.0 / (m2 * l1 * l2 * l2)
-    k_a = 1.0 / (l1 * l2)
-    total_l1 = total * l1
-    m2_l2 = m2 * l2
-    grav1 = total * g * l1
-    grav2 = m2 * g * l2
+    k = field_constants(params)
+    m1, m2, l1, l2, k_w1, k_w2, k_a, total_l1, m2_l2, neg_grav1, neg_grav2 = k[:11]
 
     def f(phi1, phi2, p1, p2):
         d = phi1 - phi2
@@ -278,7 +308,7 @@ def make_vector_field(params, sin=math.sin, cos=math.cos):
         w1 = (l2 * p1 - l1 * c * p2) * k_w1 * inv
         w2 = (total_l1 * p2 - m2_l2 * c * p1) * k_w2 * inv
         a_minus_b = (p1 * p2 * k_a - m2 * c * (p1 * w1 + p2 * w2)) * s * inv
-        return w1, w2, -grav1 * sin(phi1) - a_minus_b, -grav2 * sin(phi2) + a_minus_b
+        return w1, w2, neg_grav1 * sin(phi1) - a_minus_b, neg_grav2 * sin(phi2) + a_minus_b
 
     return f
 
@@ -334,8 +364,7 @@ def make_forced_vector_field(params, sin=math.sin, cos=math.cos, tanh=math.tanh)
     functions may be numpy's.
     """
     conservative = make_vector_field(params, sin, cos)
-    b1, b2, cf1, cf2 = params.b1, params.b2, params.cf1, params.cf2
-    inv_v = 1.0 / params.friction_velocity
+    b1, b2, cf1, cf2, inv_v = field_constants(params)[11:]
 
     def f(phi1, phi2, p1, p2, tau1, tau2):
         w1, w2, dp1, dp2 = conservative(phi1, phi2, p1, p2)
