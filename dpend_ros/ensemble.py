@@ -20,9 +20,6 @@ from dataclasses import dataclass
 from dpend_ros import ensemble_numba, physics
 import numpy as np
 
-#: Names of the state's columns, in order.
-COLUMNS = ('phi1', 'phi2', 'p1', 'p2')
-
 
 @dataclass(frozen=True)
 class EnsembleParams:
@@ -66,11 +63,6 @@ class EnsembleParams:
     def __getitem__(self, k):
         """Return pendulum k's parameters as a :class:`dpend_ros.physics.Params`."""
         return physics.Params(*(float(getattr(self, name)[k]) for name in physics.PARAM_NAMES))
-
-    @property
-    def lossless(self):
-        """Return True when no pendulum has damping or friction."""
-        return not any(np.any(getattr(self, name)) for name in physics.LOSS_NAMES)
 
 
 def check_states(states, params=None):
@@ -147,31 +139,11 @@ def make_forced_vector_field(params):
     return f
 
 
-def _rk4(f, dt):
-    half = 0.5 * dt
-    sixth = dt / 6.0
-
-    def step(y, *inputs):
-        q1, q2, p1, p2 = y
-        a1, a2, a3, a4 = f(q1, q2, p1, p2, *inputs)
-        b1, b2, b3, b4 = f(q1 + half * a1, q2 + half * a2, p1 + half * a3, p2 + half * a4,
-                           *inputs)
-        c1, c2, c3, c4 = f(q1 + half * b1, q2 + half * b2, p1 + half * b3, p2 + half * b4,
-                           *inputs)
-        d1, d2, d3, d4 = f(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3, p2 + dt * c4, *inputs)
-        return (q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1),
-                q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2),
-                p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3),
-                p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4))
-
-    return step
-
-
 class InPlaceRK4:
     """
     RK4 over a (4, N) array, updated in place with preallocated buffers.
 
-    The same operations as :func:`_rk4` and the scalar core, in the same order (x + y and
+    The same operations as the scalar core's RK4, in the same order (x + y and
     x * y are exact to the same rounding either way round, so ``a += b`` stands for
     ``b + a``), without a new array per operation: the fast path for large N, where
     numpy's allocations and memory traffic would otherwise cost as much as the work.
@@ -306,29 +278,6 @@ def _gl4(f, dt):
     return step
 
 
-_METHODS = {'rk4': _rk4, 'gl4': _gl4}
-
-
-def make_column_stepper(name, params, dt, forced=False):
-    """
-    Return ``step(cols, [tau1, tau2]) -> cols`` over the four state columns.
-
-    The fast path for loops: no reshaping between steps. With ``forced``, the step takes
-    the torques (N m, scalars or arrays of shape (N,)) held over dt (s), and applies the
-    damping and friction of ``params``; without, it is the free step (losses ignored).
-
-    :raises ValueError: for an unknown integrator or an invalid dt
-    """
-    dt = physics.check_dt(dt)
-    try:
-        method = _METHODS[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"integrator must be one of {', '.join(sorted(_METHODS))}, "
-                         f'got {name!r}') from None
-    field = make_forced_vector_field(params) if forced else make_vector_field(params)
-    return method(field, dt)
-
-
 #: Below this many pendulums, the scalar core stepped once per pendulum beats numpy, whose
 #: cost per call (about 0.4 us, some 180 calls per RK4 step) does not shrink with N:
 #: 3 us per pendulum against 65 us per step here (bench_ensemble).
@@ -384,19 +333,6 @@ class Ensemble:
         self._set(check_states(states, params))
 
     @property
-    def backend(self):
-        """Return the backend in use: scalar, numpy or numba."""
-        return self._kind
-
-    def __len__(self):
-        return self._n
-
-    @property
-    def params(self):
-        """Return the parameters (shared Params or EnsembleParams)."""
-        return self._params
-
-    @property
     def states(self):
         """Return a copy of the canonical states, shape (N, 4)."""
         if self._kind == 'scalar':
@@ -420,7 +356,6 @@ class Ensemble:
         if kind == 'numba' and self.integrator != 'rk4':
             raise ValueError('the numba backend steps rk4 only')
         self._kind = kind
-        self._scalar = kind == 'scalar'
         self._build()
         if kind == 'scalar':
             self._y = [tuple(map(float, row)) for row in states]
@@ -433,7 +368,7 @@ class Ensemble:
         name, params, dt = self.integrator, self._params, self.dt
         if self._kind == 'numba':
             self._constants = tuple(physics.field_constants(params))
-        elif self._scalar:
+        elif self._kind == 'scalar':
             self._free = physics.make_stepper(name, params, dt)
             self._forced = physics.make_forced_stepper(name, params, dt)
         elif name == 'rk4':
@@ -444,9 +379,9 @@ class Ensemble:
                 size = index.stop - index.start
                 self._blocks.append((index, InPlaceRK4(part, dt, size),
                                      InPlaceRK4(part, dt, size, forced=True)))
-        else:
-            self._free = make_column_stepper(name, params, dt)
-            self._forced = make_column_stepper(name, params, dt, forced=True)
+        else:  # gl4 over columns
+            self._free = _gl4(make_vector_field(params), dt)
+            self._forced = _gl4(make_forced_vector_field(params), dt)
 
     def configure(self, params=None, dt=None, integrator=None):
         """
@@ -457,12 +392,9 @@ class Ensemble:
         """
         states = self.states
         if params is not None:
-            w = self.omegas()
+            # The scalar core's conversion over arrays: bit-equal ghosts on every backend.
+            w = omegas(states, self._params)
             states = states_from_omega(states[:, 0], states[:, 1], w[:, 0], w[:, 1], params)
-            if self._scalar:
-                # Operation for operation the scalar conversion, for bit-equal ghosts.
-                states = np.array([physics.state_from_omega(*row[:2], *wk, params)
-                                   for row, wk in zip(self.states, w)])
             self._params = params
         if dt is not None:
             self.dt = physics.check_dt(dt)
@@ -473,13 +405,11 @@ class Ensemble:
 
     def omegas(self):
         """Return the angular velocities (rad/s), shape (N, 2)."""
-        if self._scalar:
-            return np.array([physics.momentum_to_omega(y, self._params) for y in self._y])
         return omegas(self.states, self._params)
 
     def angles(self):
         """Return (phi1, phi2) in rad, shape (N, 2)."""
-        if self._scalar:
+        if self._kind == 'scalar':
             return np.array([y[:2] for y in self._y], dtype=float).reshape(-1, 2)
         if self._kind == 'numba':
             return self._y[:, :2].copy()
@@ -490,7 +420,7 @@ class Ensemble:
         forced = tau1 is not None
         if self._kind == 'numba':
             self._numba_step(forced, tau1, tau2)
-        elif self._scalar:
+        elif self._kind == 'scalar':
             if forced:
                 step = self._forced
                 self._y = [step(y, tau1, tau2)[0] for y in self._y]
@@ -523,37 +453,6 @@ class Ensemble:
                                      float(tau1), float(tau2))
 
 
-def make_stepper(name, params, dt, forced=False):
-    """
-    Return ``step(states, [tau1, tau2]) -> states`` over (N, 4) arrays.
-
-    As :func:`make_column_stepper`; for stepping a few times. Loops should use
-    :func:`integrate`, which reshapes once.
-    """
-    column_step = make_column_stepper(name, params, dt, forced)
-
-    def step(states, *inputs):
-        return stack(column_step(columns(check_states(states, params)), *inputs))
-
-    return step
-
-
 def _part(value, index):
     """Return the block ``index`` of a per-pendulum array, or a shared scalar as it is."""
     return value[index] if np.ndim(value) else value
-
-
-def integrate(states, params, dt, n_steps, integrator=physics.DEFAULT_INTEGRATOR,
-              every=None, callback=None):
-    """
-    Advance (N, 4) ``states`` by ``n_steps`` free steps of dt (s); return the final states.
-
-    :param every: call ``callback(step_index, ensemble)`` every this many steps (for
-        sampling or stopping criteria); a callback that returns True stops there
-    """
-    ensemble = Ensemble(states, params, dt, integrator)
-    for n in range(1, n_steps + 1):
-        ensemble.step()
-        if every is not None and n % every == 0 and callback(n, ensemble):
-            break
-    return ensemble.states

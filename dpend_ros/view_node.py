@@ -128,11 +128,6 @@ class ViewNode(Node):
         self._server.stop()
         super().destroy_node()
 
-    @property
-    def url(self):
-        """Return the page's address."""
-        return self._server.url
-
     # The sim's parameters -----------------------------------------------------------
 
     def _ask_params(self):

@@ -62,7 +62,6 @@ class Client:
         self._frame = None
         self._replies = collections.deque()
         self._ready = asyncio.Event()
-        self.closed = False
 
     def send(self, text):
         """Queue a reply to this browser; callable from any thread."""
@@ -125,10 +124,6 @@ class WebServer:
     def set_frame_rate(self, value):
         """Send frames at ``value`` Hz from the next one on."""
         self.frame_rate = float(value)
-
-    def client_count(self):
-        """Return how many browsers are connected."""
-        return len(self._clients)
 
     def start(self):
         """Bind and serve; raise OSError (port in use, bad address) without leaving a thread."""
@@ -236,7 +231,6 @@ class WebServer:
                     client.send('{"type":"error","reason":"expected a text message (JSON)"}')
         finally:
             del self._clients[client.number]
-            client.closed = True
             pump.cancel()
             self._on_close(client)
         return ws
