@@ -33,9 +33,7 @@ def flip_threshold(params):
 
 def can_flip(phi1, phi2, params):
     """Return a boolean array: True where a start at rest at (phi1, phi2) may flip."""
-    potential = -params.g * ((params.m1 + params.m2) * params.l1 * np.cos(phi1)
-                             + params.m2 * params.l2 * np.cos(phi2))
-    return potential >= flip_threshold(params)
+    return physics.potential_energy(phi1, phi2, params, np) >= flip_threshold(params)
 
 
 @dataclass(frozen=True)
@@ -128,6 +126,23 @@ class Lyapunov:
 BATCHES = 10
 
 
+def renormalisations(dt, t_total, renorm):
+    """
+    Return (steps per renormalisation, renormalisations) of a Benettin run.
+
+    :raises ValueError: for a renormalisation shorter than dt (s), or a run (s) too short
+        for the error estimate
+    """
+    every = int(round(renorm / dt))
+    if every < 1:
+        raise ValueError(f'renorm ({renorm} s) must be at least dt ({dt} s)')
+    count = int(t_total / (every * dt) + 1e-9)
+    if count < 2 * BATCHES:
+        raise ValueError(f't_total ({t_total} s) must cover at least {2 * BATCHES} '
+                         f'renormalisations of {every * dt} s')
+    return every, count
+
+
 def lyapunov(starts, params, dt, t_total, renorm=0.1, d0=1e-8,
              integrator=physics.DEFAULT_INTEGRATOR, progress=None):
     """
@@ -143,13 +158,7 @@ def lyapunov(starts, params, dt, t_total, renorm=0.1, d0=1e-8,
     :raises ValueError: for a run too short or a renormalisation shorter than dt
     """
     starts = ensemble.check_states(starts)
-    every = int(round(renorm / dt))
-    if every < 1:
-        raise ValueError(f'renorm ({renorm} s) must be at least dt ({dt} s)')
-    count = int(t_total / (every * dt) + 1e-9)
-    if count < 2 * BATCHES:
-        raise ValueError(f't_total ({t_total} s) must cover at least {2 * BATCHES} '
-                         f'renormalisations of {every * dt} s')
+    every, count = renormalisations(dt, t_total, renorm)
     n = len(starts)
     direction = np.full(4, 0.5)  # a unit vector along every coordinate
     crowd = ensemble.Ensemble(np.vstack([starts, starts + d0 * direction]), params, dt,
@@ -261,12 +270,13 @@ def section_of_starts(starts, params, dt, t_total, integrator=physics.DEFAULT_IN
     n = len(starts)
     found = [[] for _ in range(n)]
     before = crowd.states
+    turn_before = np.floor(before[:, 0] / (2 * math.pi))  # turns of phi1, carried over
     steps = int(t_total / dt + 1e-9)
     for k in range(1, steps + 1):
         crowd.step()
         after = crowd.states
-        turned = np.flatnonzero(np.floor(after[:, 0] / (2 * math.pi))
-                                > np.floor(before[:, 0] / (2 * math.pi)))
+        turn_after = np.floor(after[:, 0] / (2 * math.pi))
+        turned = np.flatnonzero(turn_after > turn_before)
         if turned.size:
             y0, y1 = before[turned], after[turned]
             f0 = np.stack(f(*y0.T), axis=1)
@@ -275,7 +285,7 @@ def section_of_starts(starts, params, dt, t_total, integrator=physics.DEFAULT_IN
             rows, _times, points = crossings(t, y0, f0, t + dt, y1, f1)
             for row, point in zip(turned[rows], points):
                 found[row].append(point)
-        before = after
+        before, turn_before = after, turn_after
         if progress is not None and k % 1000 == 0:
             progress(k / steps)
     return [np.array(points).reshape(-1, 4) for points in found]
@@ -323,14 +333,14 @@ def starts_at_energy(energy, phi2, params, p2=0.0):
     """
     phi2 = np.atleast_1d(np.asarray(phi2, dtype=float))
     p2 = np.broadcast_to(np.asarray(p2, dtype=float), phi2.shape)
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
+    m1, m2, l1, l2 = params.m1, params.m2, params.l1, params.l2
     c = np.cos(-phi2)  # cos(phi1 - phi2) at phi1 = 0
     den = m1 + m2 * np.sin(-phi2) ** 2
     # T = 1/2 (A p1^2 + 2 B p1 p2 + C p2^2), the inverse mass matrix's entries.
     a = 1.0 / (l1 * l1 * den)
     b = -c / (l1 * l2 * den)
     cc = (m1 + m2) / (m2 * l2 * l2 * den)
-    potential = -g * ((m1 + m2) * l1 + m2 * l2 * np.cos(phi2))
+    potential = physics.potential_energy(0.0, phi2, params, np)
     disc = (b * p2) ** 2 - a * (cc * p2 * p2 + 2.0 * (potential - energy))
     ok = disc >= 0.0
     p1 = (-b * p2 + np.sqrt(np.where(ok, disc, 0.0))) / a  # omega1 = a p1 + b p2 > 0
@@ -345,8 +355,7 @@ def section_span(energy, params, count):
     ``energy`` (J); the spread stays 5 % inside that interval's ends.
     """
     phi2 = np.linspace(-math.pi, math.pi, 4001)
-    reachable = phi2[-params.g * ((params.m1 + params.m2) * params.l1
-                                  + params.m2 * params.l2 * np.cos(phi2)) < energy]
+    reachable = phi2[physics.potential_energy(0.0, phi2, params, np) < energy]
     if reachable.size == 0:
         return np.empty(0)
     low, high = reachable[0], reachable[-1]
@@ -383,12 +392,14 @@ class Divergence:
     :param times: sample times (s), shape (K,)
     :param separations: phase-space distance of each copy from the start, shape (C, K)
     :param slope: least-squares slope of the mean log separation in the fit window (1/s)
+    :param intercept: the fitted line's log separation at t = 0
     :param window: (t_from, t_to) of that window (s)
     """
 
     times: np.ndarray
     separations: np.ndarray
     slope: float
+    intercept: float
     window: tuple
 
 
@@ -429,6 +440,6 @@ def divergence(start, params, dt, t_total, epsilon=1e-9, copies=10, every=10,
     last = np.flatnonzero(mean_log >= math.log(ceiling))
     if last.size:
         inside &= times < times[last[0]]
-    slope = float(np.polyfit(times[inside], mean_log[inside], 1)[0])
-    return Divergence(times, separations, slope,
+    slope, intercept = np.polyfit(times[inside], mean_log[inside], 1)
+    return Divergence(times, separations, float(slope), float(intercept),
                       (float(times[inside][0]), float(times[inside][-1])))

@@ -403,11 +403,10 @@ def lyapunov(options, parser):
 
 def _lyapunov_map(options, parser, params):
     phi1, phi2 = _axes(options, parser)
-    if round(options.renorm / options.dt) < 1:
-        parser.error(f'--renorm ({options.renorm} s) must be at least --dt ({options.dt} s)')
-    renorms = options.t_max / round(options.renorm / options.dt) / options.dt
-    if renorms < 2 * analysis.BATCHES:
-        parser.error(f'--t-max must cover at least {2 * analysis.BATCHES} renormalisations')
+    try:  # checked here, once, rather than in every tile on the workers
+        analysis.renormalisations(options.dt, options.t_max, options.renorm)
+    except ValueError as error:
+        parser.error(str(error))
     per_tile = _rows_per_tile(options, len(phi2))
     tiles = analysis.grid_tiles(phi1, phi2, per_tile, lambda rows, r0: analysis.LyapunovTile(
         tuple(phi1), rows, r0, params, options.dt, options.t_max, options.renorm,
@@ -524,9 +523,8 @@ def divergence(options, parser):
     mean_log = np.log(result.separations).mean(axis=0)
     ax.plot(result.times, np.exp(mean_log), color='tab:red', lw=1.5, label='geometric mean')
     t0, t1 = result.window
-    inside = (result.times >= t0) & (result.times <= t1)
-    fit = np.polyfit(result.times[inside], mean_log[inside], 1)
-    ax.plot(result.times[inside], np.exp(np.polyval(fit, result.times[inside])), 'k--',
+    window = result.times[(result.times >= t0) & (result.times <= t1)]
+    ax.plot(window, np.exp(result.intercept + result.slope * window), 'k--',
             label=f'slope {result.slope:.3f} 1/s')
     ax.set_yscale('log')
     ax.set_xlabel('t, s')

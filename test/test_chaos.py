@@ -226,7 +226,7 @@ def test_poincare_from_a_recorder_csv(tmp_path):
     (['lyapunov', '--start', '1', '2', '3'], 'phi1 phi2 [omega1 omega2]'),
     (['lyapunov', '--t-max', '0.5'], 'at least 20 renormalisations'),
     (['lyapunov', '--renorm', '0.001'], 'must be at least dt'),
-    (['lyapunov', '--map', '--renorm', '0.001'], 'must be at least --dt'),
+    (['lyapunov', '--map', '--renorm', '0.001'], 'must be at least dt'),
     (['poincare', '--csv', 'missing.csv'], 'cannot read missing.csv'),
     (['poincare', '--energy', '-100'], 'no start on the section reaches'),
     (['divergence', '--integrator', 'euler'], 'invalid choice'),
