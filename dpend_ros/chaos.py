@@ -13,6 +13,7 @@ are done, writes them, and exits with 130.
 """
 
 import argparse
+from dataclasses import dataclass, field
 import json
 import math
 import os
@@ -210,36 +211,58 @@ def _rows_per_tile(options, rows):
     return max(1, math.ceil(rows / tiles))
 
 
+@dataclass
+class TileRun:
+    """
+    What a grid's run gave: the tiles' results by first row, and how it went.
+
+    :param interrupted: Ctrl-C stopped it; the results hold the tiles done by then
+    :param start_up_s: wall time (s) spent starting or reaching a cluster
+    :param tiles_s: wall time (s) from the first tile sent to the last result (None
+        when interrupted)
+    """
+
+    results: dict = field(default_factory=dict)
+    interrupted: bool = False
+    start_up_s: float = 0.0
+    tiles_s: float = None
+
+    def grid(self, tiles, rows, columns):
+        """Return the (rows, columns) grid, NaN where not computed, and the rows done."""
+        grid = np.full((rows, columns), np.nan)
+        for tile in tiles:
+            if tile.row0 in self.results:
+                grid[tile.row0:tile.row0 + len(tile.phi2)] = self.results[tile.row0]
+        return grid, int((~np.isnan(grid)).all(axis=1).sum())
+
+
 def run_tiles(function, tiles, options, what):
     """
-    Compute every tile; return ({row0: result}, interrupted).
+    Compute every tile, and return the :class:`TileRun`.
 
     In this process, on a LocalCluster of options.workers, or at options.scheduler.
-    Ctrl-C (KeyboardInterrupt) stops it and keeps what is done. Sets
-    options.start_up_s to the seconds spent starting or reaching a cluster, and
-    options.tiles_s to those from the first tile sent to the last result.
+    Ctrl-C (KeyboardInterrupt) stops it and keeps what is done.
     """
     from tqdm import tqdm
-    results = {}
-    options.start_up_s = 0.0
+    run = TileRun()
     began = time.monotonic()
     bar = tqdm(total=sum(len(t.phi2) for t in tiles), unit='row', desc=what, file=sys.stderr)
     try:
         if options.workers or options.scheduler:
-            _run_on_dask(function, tiles, options, results, bar)
+            _run_on_dask(function, tiles, options, run, bar)
         else:
             for tile in tiles:
-                results[tile.row0] = function(tile)
+                run.results[tile.row0] = function(tile)
                 bar.update(len(tile.phi2))
-            options.tiles_s = time.monotonic() - began
+            run.tiles_s = time.monotonic() - began
     except KeyboardInterrupt:
-        return results, True
+        run.interrupted = True
     finally:
         bar.close()
-    return results, False
+    return run
 
 
-def _run_on_dask(function, tiles, options, results, bar):
+def _run_on_dask(function, tiles, options, run, bar):
     from dask.distributed import as_completed, Client, LocalCluster
     began = time.monotonic()
     cluster = None
@@ -256,7 +279,7 @@ def _run_on_dask(function, tiles, options, results, bar):
             cluster.close()
         raise ChaosError(f'cannot reach the Dask scheduler at {options.scheduler}: '
                          f'{error}') from None
-    options.start_up_s = time.monotonic() - began
+    run.start_up_s = time.monotonic() - began
     try:
         sent = time.monotonic()
         futures = client.map(function, tiles, pure=False)
@@ -264,9 +287,9 @@ def _run_on_dask(function, tiles, options, results, bar):
         try:
             for future in as_completed(futures):
                 tile = by_key[future.key]
-                results[tile.row0] = future.result()
+                run.results[tile.row0] = future.result()
                 bar.update(len(tile.phi2))
-            options.tiles_s = time.monotonic() - sent
+            run.tiles_s = time.monotonic() - sent
         except KeyboardInterrupt:
             client.cancel(futures)
             raise
@@ -274,15 +297,6 @@ def _run_on_dask(function, tiles, options, results, bar):
         client.close()
         if cluster is not None:
             cluster.close()
-
-
-def assemble(results, rows, columns, tiles):
-    """Return the grid (rows, columns) of the tiles' results, NaN where not computed."""
-    grid = np.full((rows, columns), np.nan)
-    for tile in tiles:
-        if tile.row0 in results:
-            grid[tile.row0:tile.row0 + len(tile.phi2)] = results[tile.row0]
-    return grid
 
 
 def _where(options):
@@ -310,32 +324,30 @@ def flipmap(options, parser):
     tiles = analysis.grid_tiles(phi1, phi2, per_tile, lambda rows, r0: analysis.FlipTile(
         tuple(phi1), rows, r0, params, options.dt, options.t_max, options.integrator))
     began = time.monotonic()
-    results, interrupted = run_tiles(analysis.flip_times, tiles, options, 'flipmap')
+    run = run_tiles(analysis.flip_times, tiles, options, 'flipmap')
     wall = time.monotonic() - began
-    grid = assemble(results, len(phi2), len(phi1), tiles)
-    done = int((~np.isnan(grid)).all(axis=1).sum())
+    grid, done = run.grid(tiles, len(phi2), len(phi1))
     excluded = ~analysis.can_flip(*np.meshgrid(phi1, phi2), params)
     np.save(options.output + '.npy', grid)
     meta = {'phi1': phi1.tolist(), 'phi2': phi2.tolist(), 't_max': options.t_max,
             'dt': options.dt, 'integrator': options.integrator,
             'params': {n: getattr(params, n) for n in physics.CONSERVATIVE_NAMES},
-            'rows_done': done, 'rows': len(phi2), 'interrupted': interrupted,
-            'wall_time_s': wall, 'cluster_start_up_s': options.start_up_s,
-            'tiles_s': getattr(options, 'tiles_s', None),
+            'rows_done': done, 'rows': len(phi2), 'interrupted': run.interrupted,
+            'wall_time_s': wall, 'cluster_start_up_s': run.start_up_s, 'tiles_s': run.tiles_s,
             'where': _where(options),
             'values': 'flip time (s); inf: no flip within t_max; NaN: not computed'}
     with open(options.output + '.json', 'w') as f:
         json.dump(meta, f, indent=1)
     _draw_flipmap(grid, phi1, phi2, excluded, options, params)
     flipped = np.isfinite(grid) & (grid >= 0)
-    start_up = f' ({options.start_up_s:.1f} s of it starting the cluster)' \
-        if options.start_up_s else ''
+    start_up = f' ({run.start_up_s:.1f} s of it starting the cluster)' \
+        if run.start_up_s else ''
     print(f'flipmap: {len(phi1)} x {len(phi2)} starts, t_max {options.t_max} s, dt '
           f'{options.dt} s, on {_where(options)} in {wall:.1f} s{start_up}: '
           f'{int(flipped.sum())} '
           f'flipped, {int(excluded.sum())} ruled out by energy; wrote {options.output}.png, '
           f'.npy, .json')
-    return _interrupted(interrupted, done, len(phi2))
+    return _interrupted(run.interrupted, done, len(phi2))
 
 
 def _interrupted(interrupted, done, total):
@@ -412,9 +424,9 @@ def _lyapunov_map(options, parser, params):
         tuple(phi1), rows, r0, params, options.dt, options.t_max, options.renorm,
         options.integrator))
     began = time.monotonic()
-    results, interrupted = run_tiles(analysis.lyapunov_tile, tiles, options, 'lyapunov')
+    run = run_tiles(analysis.lyapunov_tile, tiles, options, 'lyapunov')
     wall = time.monotonic() - began
-    grid = assemble(results, len(phi2), len(phi1), tiles)
+    grid, done = run.grid(tiles, len(phi2), len(phi1))
     np.save(options.output + '.npy', grid)
     plt = _figure()
     fig, ax = plt.subplots(figsize=(7.2, 6.0), dpi=110)
@@ -426,10 +438,9 @@ def _lyapunov_map(options, parser, params):
     ax.set_title(f'largest Lyapunov exponent over {options.t_max:g} s', fontsize=10)
     fig.savefig(options.output + '.png')
     plt.close(fig)
-    done = int((~np.isnan(grid)).all(axis=1).sum())
     print(f'lyapunov --map: {len(phi1)} x {len(phi2)} starts on {_where(options)} in '
           f'{wall:.1f} s; wrote {options.output}.png and .npy')
-    return _interrupted(interrupted, done, len(phi2))
+    return _interrupted(run.interrupted, done, len(phi2))
 
 
 def poincare_section(options, parser):
