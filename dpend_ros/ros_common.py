@@ -4,11 +4,13 @@ import os
 import signal
 import sys
 import threading
+import time
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
+from rcl_interfaces.srv import GetParameters
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.signals import SignalHandlerOptions
 
 
@@ -141,3 +143,84 @@ def init_node(node_class, name, args=None):
         print(f'{name}: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+
+
+def resolve_node_name(node, name):
+    """Return the node name ``name``, relative to ``node``'s namespace unless it starts /."""
+    if name.startswith('/'):
+        return name
+    return f"{node.get_namespace().rstrip('/')}/{name}"
+
+
+class RemoteParameters:
+    """
+    Read some parameters of another node, asking until they come, then follow them.
+
+    ``on_read(values)`` gets ``{name: value}`` (None for a name the node lacks) when the
+    GetParameters answer comes, and may return False to refuse it, to be asked again.
+    After that, ``on_change(changed)`` gets ``{name: value}`` of each change that
+    /parameter_events reports for the node. A request unanswered for ``ask_timeout`` s
+    is sent again: one sent just as the service is discovered can be lost before the
+    reply reader has matched, and its future would never complete.
+    """
+
+    def __init__(self, node, target, names, on_read, on_change, retry_period, ask_timeout,
+                 say_waiting=False):
+        self.target = target
+        self._node = node
+        self._names = tuple(names)
+        self._on_read = on_read
+        self._on_change = on_change
+        self._ask_timeout = ask_timeout
+        self._say_waiting = say_waiting
+        self._asking = None  # (future, monotonic time asked) while a request is out
+        self._read = False
+        self._client = node.create_client(GetParameters, f'{target}/get_parameters')
+        node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
+        self._retry = node.create_timer(retry_period, self.ask)
+        self.ask()
+
+    def ask(self):
+        """Send a GetParameters if none is out (or the last one went unanswered)."""
+        if self._read:
+            self._retry.cancel()
+            return
+        logger = self._node.get_logger()
+        if self._asking is not None:
+            future, asked = self._asking
+            if time.monotonic() - asked < self._ask_timeout:
+                return
+            self._client.remove_pending_request(future)
+            self._asking = None
+            logger.info(f'no answer from {self.target} yet; asking again')
+        if not self._client.service_is_ready():
+            if self._say_waiting:
+                logger.info(f'waiting for {self.target}', throttle_duration_sec=5.0)
+            return
+        future = self._client.call_async(GetParameters.Request(names=list(self._names)))
+        self._asking = (future, time.monotonic())
+        future.add_done_callback(self._on_answer)
+
+    def _on_answer(self, future):
+        self._asking = None
+        logger = self._node.get_logger()
+        if future.exception() is not None:
+            logger.warning(f'GetParameters on {self.target} failed: {future.exception()}; '
+                           'trying again')
+            return
+        values = [parameter_value_to_python(v) for v in future.result().values]
+        if len(values) != len(self._names):
+            logger.error(f'{self.target} did not answer for all of ' + ', '.join(self._names))
+            return
+        if self._on_read(dict(zip(self._names, values))) is not False:
+            self._read = True
+            self._retry.cancel()
+
+    def _on_event(self, event):
+        if not self._read or event.node != self.target:
+            return
+        changed = {p.name: parameter_value_to_python(p.value)
+                   for p in list(event.new_parameters) + list(event.changed_parameters)
+                   if p.name in self._names}
+        if changed:
+            self._on_change(changed)

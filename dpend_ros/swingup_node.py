@@ -1,19 +1,15 @@
 """The dpend_swingup node: swings dpend_sim up and balances it, over DDS."""
 
-import time
-
 from dpend_ros import effort, physics
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, InterruptOnce,
-    StartupError)
+    RemoteParameters, resolve_node_name, StartupError)
 from dpend_ros.swingup import check_mode, Controller, Gains, MODES
 import numpy
-from rcl_interfaces.msg import ParameterEvent, SetParametersResult
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -27,8 +23,7 @@ STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: How often (s) the sim's parameters are asked for until they come.
 RETRY_PERIOD = 1.0
-#: Seconds a GetParameters request may stay unanswered before it is asked again (a
-#: request sent as the service is discovered can be lost, and its future never completes).
+#: Seconds a GetParameters request may stay unanswered before it is asked again.
 ASK_TIMEOUT = 3.0
 
 GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r')
@@ -74,69 +69,33 @@ class SwingUpNode(Node):
             gains_of(self._values)
         except ValueError as error:
             raise StartupError(f'invalid parameter: {error}') from None
-        sim = self._values['sim_node']
-        self._sim = sim if sim.startswith('/') else self._relative(sim)
+        self._sim = resolve_node_name(self, self._values['sim_node'])
         self._plant = None
         self._controller = None
         self._unanswered = None
         self._balancing = False
         self._publisher = self.create_publisher(Float64MultiArray, effort.EFFORT_TOPIC, 10)
-        self._client = self.create_client(GetParameters, f'{self._sim}/get_parameters')
         self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
-        self.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self._asking = None  # (future, wall time asked) while a GetParameters is out
-        self._retry = self.create_timer(RETRY_PERIOD, self._ask_plant)
-        self._ask_plant()
-
-    def _relative(self, name):
-        namespace = self.get_namespace().rstrip('/')
-        return f'{namespace}/{name}'
+        self._remote = RemoteParameters(self, self._sim, PLANT, self._on_plant,
+                                        self._on_plant_change, RETRY_PERIOD, ASK_TIMEOUT,
+                                        say_waiting=True)
 
     # The plant --------------------------------------------------------------------------
 
-    def _ask_plant(self):
-        if self._plant is not None:
-            self._retry.cancel()
-            return
-        if self._asking is not None:
-            future, asked = self._asking
-            if time.monotonic() - asked < ASK_TIMEOUT:
-                return
-            self._client.remove_pending_request(future)
-            self.get_logger().info(f'no answer from {self._sim} yet; asking again')
-        if not self._client.service_is_ready():
-            self.get_logger().info(f'waiting for {self._sim}', throttle_duration_sec=5.0)
-            return
-        future = self._client.call_async(GetParameters.Request(names=list(PLANT)))
-        self._asking = (future, time.monotonic())
-        future.add_done_callback(self._on_plant)
-
-    def _on_plant(self, future):
-        self._asking = None
-        if future.exception() is not None:
-            self.get_logger().warning(
-                f'GetParameters on {self._sim} failed: {future.exception()}; trying again')
-            return
-        values = [parameter_value_to_python(v) for v in future.result().values]
-        if len(values) != len(PLANT) or any(v is None for v in values):
+    def _on_plant(self, values):
+        if any(v is None for v in values.values()):
             self.get_logger().error(f'{self._sim} lacks some of {", ".join(PLANT)}')
-            return
-        self._plant = dict(zip(PLANT, values))
-        self._retry.cancel()
+            return False
+        self._plant = values
         self._design('read the plant from ' + self._sim)
+        return True
 
-    def _on_event(self, event):
-        if self._plant is None or event.node != self._sim:
-            return
-        changed = {p.name: parameter_value_to_python(p.value)
-                   for p in list(event.changed_parameters) + list(event.new_parameters)
-                   if p.name in PLANT}
-        if changed:
-            self._plant.update(changed)
-            self._design(f'{self._sim} set ' + ', '.join(
-                f'{n}={v!r}' for n, v in sorted(changed.items())))
+    def _on_plant_change(self, changed):
+        self._plant.update(changed)
+        self._design(f'{self._sim} set ' + ', '.join(
+            f'{n}={v!r}' for n, v in sorted(changed.items())))
 
     def _design(self, why):
         """Design the controller anew for the plant and the gains; answer a waiting sample."""

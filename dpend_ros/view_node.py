@@ -18,14 +18,14 @@ from ament_index_python.packages import get_package_share_directory
 from dpend_ros import effort, ghost_states, phase_state, view_protocol
 from dpend_ros.ros_common import (
     accept_integers_for, declare_all, descriptor, handle_signals, init_node, InterruptOnce,
-    StartupError)
+    RemoteParameters, resolve_node_name, StartupError)
 from dpend_ros.web_server import is_loopback, WebServer
-from rcl_interfaces.msg import IntegerRange, ParameterEvent, SetParametersResult
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -37,9 +37,7 @@ NODE_NAME = 'dpend_view'
 HOLD_PERIOD = 0.1
 #: Seconds between two attempts to read the sim's parameters while it is not there.
 RETRY_PERIOD = 0.5
-#: Seconds a GetParameters request may stay unanswered before it is asked again: a
-#: request sent just as the service is discovered can be lost before the reply reader
-#: has matched, and its future would then never complete.
+#: Seconds a GetParameters request may stay unanswered before it is asked again.
 ASK_TIMEOUT = 2.0
 #: Best effort: a view wants the newest samples and must not make the sim resend.
 SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -85,24 +83,18 @@ class ViewNode(Node):
             check_frame_rate(values['frame_rate'])
         except ValueError as error:
             raise StartupError(f'invalid parameter: {error}') from None
-        sim = values['sim_node']
-        namespace = self.get_namespace().rstrip('/')
-        self._sim = sim if sim.startswith('/') else f'{namespace}/{sim}'
+        self._sim = resolve_node_name(self, values['sim_node'])
         self._lock = threading.Lock()
         self._frames = view_protocol.FrameBuilder()
         self._params = {}
         self._effort = None  # (client number, (tau1, tau2)) held by a page
         self._effort_pub = self.create_publisher(Float64MultiArray, effort.EFFORT_TOPIC, 10)
-        self._get = self.create_client(GetParameters, f'{self._sim}/get_parameters')
         self._set = self.create_client(SetParameters, f'{self._sim}/set_parameters')
         self._reset = self.create_client(Trigger, 'reset')
-        self._asking = None  # (future, wall time asked) while a GetParameters is out
         self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
                                  SAMPLES_QOS)
         self.create_subscription(Float64MultiArray, ghost_states.TOPIC, self._on_ghosts,
                                  SAMPLES_QOS)
-        self.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
-        self.create_timer(RETRY_PERIOD, self._ask_params)
         self.create_timer(HOLD_PERIOD, self._hold_effort)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -122,7 +114,8 @@ class ViewNode(Node):
                 f'host is {values["host"]}: anyone who can reach port {self._server.port} '
                 "can change the sim's parameters, reset it and push it")
         self.get_logger().info(f'view of {self._sim}: open {self._server.url}')
-        self._ask_params()
+        self._remote = RemoteParameters(self, self._sim, view_protocol.SHOWN, self._on_params,
+                                        self._on_params_change, RETRY_PERIOD, ASK_TIMEOUT)
 
     def destroy_node(self):
         self._server.stop()
@@ -130,45 +123,16 @@ class ViewNode(Node):
 
     # The sim's parameters -----------------------------------------------------------
 
-    def _ask_params(self):
-        if self._params or not self._get.service_is_ready():
-            return
-        if self._asking is not None:
-            future, asked = self._asking
-            if time.monotonic() - asked < ASK_TIMEOUT:
-                return
-            self._get.remove_pending_request(future)
-            self.get_logger().info(f'no answer from {self._sim} yet; asking again')
-        future = self._get.call_async(GetParameters.Request(names=list(view_protocol.SHOWN)))
-        self._asking = (future, time.monotonic())
-        future.add_done_callback(self._on_params)
-
-    def _on_params(self, future):
-        self._asking = None
-        if future.exception() is not None:
-            self.get_logger().warning(f'GetParameters on {self._sim} failed: '
-                                      f'{future.exception()}; trying again')
-            return
-        values = [parameter_value_to_python(v) for v in future.result().values]
-        if len(values) != len(view_protocol.SHOWN):
-            self.get_logger().error(f'{self._sim} did not answer for all of '
-                                    + ', '.join(view_protocol.SHOWN))
-            return
+    def _on_params(self, values):
         with self._lock:
-            self._params = {n: v for n, v in zip(view_protocol.SHOWN, values) if v is not None}
+            self._params = {n: v for n, v in values.items() if v is not None}
         self.get_logger().info(f'following {self._sim}')
         self._send_params()
 
-    def _on_event(self, event):
-        if event.node != self._sim:
-            return
-        changed = {p.name: parameter_value_to_python(p.value)
-                   for p in list(event.new_parameters) + list(event.changed_parameters)
-                   if p.name in view_protocol.SHOWN}
-        if changed:
-            with self._lock:
-                self._params.update(changed)
-            self._send_params()
+    def _on_params_change(self, changed):
+        with self._lock:
+            self._params.update(changed)
+        self._send_params()
 
     def _send_params(self, client=None):
         with self._lock:
