@@ -118,11 +118,14 @@ class Painter:
             self._trail.clear()
         self._trail.append((sample.t, sample.state[0], sample.state[1]))
 
-    def paint(self, sample):
-        """Return the MarkerArray for ``sample`` (reused: publish it before the next call)."""
+    def paint(self, sample, sec, nanosec):
+        """
+        Return the MarkerArray for ``sample`` (reused: publish it before the next call).
+
+        ``sec`` and ``nanosec`` are the sample's stamp, as the sim stamps its other topics.
+        """
         params = sample.params
         x1, y1, x2, y2 = physics.positions(sample.state[0], sample.state[1], params)
-        sec, nanosec = divmod(round(sample.t * 1e9), 1_000_000_000)
         for marker in self.message.markers:
             marker.header.frame_id = self.fixed_frame
             marker.header.stamp.sec = sec

@@ -286,7 +286,7 @@ class SimNode(Node):
             self._painter.add(sample)
             if now - self._markers_sent >= 1.0 / markers.RATE:
                 self._markers_sent = now
-                self._marker_pub.publish(self._painter.paint(sample))
+                self._marker_pub.publish(self._painter.paint(sample, sec, nanosec))
 
     # Effort commands ----------------------------------------------------------------
 

@@ -189,6 +189,10 @@ class ViewNode(Node):
     def _on_message(self, client, text):
         # On the server's thread: decode, then hand to ROS (service clients and
         # publishers may be used from any thread; their answers come on the executor).
+        if isinstance(text, bytes):
+            client.send(view_protocol.encode({
+                'type': 'error', 'reason': 'expected a text message (JSON)'}))
+            return
         if len(text) > view_protocol.MAX_REQUEST:
             client.send(view_protocol.encode({
                 'type': 'error',

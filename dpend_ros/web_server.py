@@ -2,7 +2,8 @@
 The web view's HTTP and WebSocket server, in an asyncio loop of its own thread.
 
 ROS-free: the view node hands in where the page's files are, a ``frame()`` function that
-returns the next frame's text (or None), and ``on_message(client, text)`` and
+returns the next frame's text (or None), and ``on_message(client, data)`` (str for a
+text message, bytes for a binary one) and
 ``on_close(client)`` callbacks. Everything a browser does reaches ROS only through them.
 
 aiohttp serves both the static page and the WebSocket from one asyncio server, with
@@ -225,10 +226,9 @@ class WebServer:
         try:
             self._on_connect(client)
             async for message in ws:
-                if message.type == WSMsgType.TEXT:
+                if message.type in (WSMsgType.TEXT, WSMsgType.BINARY):
+                    # bytes for a binary message: the protocol's owner answers it.
                     self._on_message(client, message.data)
-                elif message.type == WSMsgType.BINARY:
-                    client.send('{"type":"error","reason":"expected a text message (JSON)"}')
         finally:
             del self._clients[client.number]
             pump.cancel()
