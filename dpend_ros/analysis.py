@@ -333,13 +333,11 @@ def starts_at_energy(energy, phi2, params, p2=0.0):
     """
     phi2 = np.atleast_1d(np.asarray(phi2, dtype=float))
     p2 = np.broadcast_to(np.asarray(p2, dtype=float), phi2.shape)
-    m1, m2, l1, l2 = params.m1, params.m2, params.l1, params.l2
-    c = np.cos(-phi2)  # cos(phi1 - phi2) at phi1 = 0
-    den = m1 + m2 * np.sin(-phi2) ** 2
-    # T = 1/2 (A p1^2 + 2 B p1 p2 + C p2^2), the inverse mass matrix's entries.
-    a = 1.0 / (l1 * l1 * den)
-    b = -c / (l1 * l2 * den)
-    cc = (m1 + m2) / (m2 * l2 * l2 * den)
+    # T = 1/2 (a p1^2 + 2 b p1 p2 + cc p2^2): the inverse mass matrix's entries are
+    # the angular velocities of unit momenta.
+    zero, one = np.zeros_like(phi2), np.ones_like(phi2)
+    a, b = physics.momentum_to_omega((zero, phi2, one, zero), params, np)
+    _b, cc = physics.momentum_to_omega((zero, phi2, zero, one), params, np)
     potential = physics.potential_energy(0.0, phi2, params, np)
     disc = (b * p2) ** 2 - a * (cc * p2 * p2 + 2.0 * (potential - energy))
     ok = disc >= 0.0
