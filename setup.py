@@ -20,7 +20,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/urdf', glob('urdf/*.xacro')),
         ('share/' + package_name + '/rviz', glob('rviz/*.rviz')),
-        ('share/' + package_name + '/web', glob('web/*')),
+        ('share/' + package_name + '/web', glob('dpend_ros/web/static/*')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp'],
     extras_require={
@@ -36,12 +36,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim = dpend_ros.sim_node:main',
-            'recorder = dpend_ros.recorder_node:main',
-            'plot = dpend_ros.plot:main',
-            'swingup = dpend_ros.swingup_node:main',
-            'view = dpend_ros.view_node:main',
-            'chaos = dpend_ros.chaos:main',
+            'sim = dpend_ros.ros.sim_node:main',
+            'recorder = dpend_ros.ros.recorder_node:main',
+            'plot = dpend_ros.tools.plot:main',
+            'swingup = dpend_ros.ros.swingup_node:main',
+            'view = dpend_ros.ros.view_node:main',
+            'chaos = dpend_ros.tools.chaos:main',
         ],
     },
 )

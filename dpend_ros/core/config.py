@@ -1,0 +1,81 @@
+"""
+The configuration of one simulated pendulum and its real-time loop, validated whole.
+
+A node's parameters are flat values; :meth:`SimConfig.from_values` checks a full set of
+them together (publish_rate against dt, the integrator against its table) and gives the
+objects the core runs on. The sim node validates a candidate set with it in its on-set
+callback, and hands the result to :meth:`dpend_ros.core.realtime.RealTimeLoop.configure`.
+"""
+
+from dataclasses import dataclass
+
+from dpend_ros.core import physics
+from dpend_ros.core.simulation import InitialConditions
+from dpend_ros.core.validate import (
+    check_command_timeout, check_dt, check_finite, check_ghost_offset, check_ghosts,
+    check_lockstep_timeout, check_max_effort, check_publish_rate, check_real_time_factor)
+
+#: The names of the initial conditions, in InitialConditions' order.
+INITIAL_NAMES = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
+#: The names that set the schedule and the pace.
+TIMING_NAMES = ('dt', 'publish_rate', 'real_time_factor')
+#: Every name that :meth:`SimConfig.from_values` reads.
+NAMES = physics.PARAM_NAMES + INITIAL_NAMES + TIMING_NAMES + (
+    'integrator', 'max_effort', 'command_timeout', 'lockstep', 'lockstep_timeout', 'paused',
+    'ghosts', 'ghost_offset')
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """
+    A validated configuration.
+
+    :param params: the physical parameters
+    :param initial: where a reset starts from
+    :param dt: the integration step, s
+    :param publish_rate: published samples per simulated second, Hz
+    :param real_time_factor: simulated s per wall s (0: as fast as possible)
+    :param integrator: a name of :data:`dpend_ros.core.physics.INTEGRATORS`
+    :param max_effort: torque limits (tau1_max, tau2_max), N m
+    :param command_timeout: simulated s a command holds (0: forever)
+    :param lockstep: wait at each sample for one command
+    :param lockstep_timeout: wall s without a command before a lockstep warning
+    :param paused: the user's pause
+    :param ghosts: ghost pendulums beside this one
+    :param ghost_offset: offset in phi2 between two ghosts at their start, rad
+    """
+
+    params: physics.Params
+    initial: InitialConditions
+    dt: float
+    publish_rate: float
+    real_time_factor: float
+    integrator: str
+    max_effort: tuple
+    command_timeout: float
+    lockstep: bool
+    lockstep_timeout: float
+    paused: bool
+    ghosts: int
+    ghost_offset: float
+
+    @classmethod
+    def from_values(cls, values):
+        """
+        Validate ``{name: value}`` (every name of :data:`NAMES`) and build the config.
+
+        :raises ValueError: naming the first value that is wrong and why
+        """
+        params = physics.Params(*(values[name] for name in physics.PARAM_NAMES))
+        initial = InitialConditions(*(check_finite(name, values[name])
+                                      for name in INITIAL_NAMES))
+        dt = check_dt(values['dt'])
+        return cls(
+            params, initial, dt, check_publish_rate(values['publish_rate'], dt),
+            check_real_time_factor(values['real_time_factor']),
+            physics.check_integrator(values['integrator']),
+            check_max_effort(values['max_effort']),
+            check_command_timeout(values['command_timeout']),
+            bool(values['lockstep']), check_lockstep_timeout(values['lockstep_timeout']),
+            bool(values['paused']), check_ghosts(values['ghosts']),
+            check_ghost_offset(values['ghost_offset']))

@@ -1,0 +1,65 @@
+"""
+The data of dpend_ros's topic contracts: field lists, labels and rows, free of ROS.
+
+A contract's data is core; its QoS and its message encoding are ROS
+(:mod:`dpend_ros.ros.topics`). So the recorder's CSV columns, which are the phase_state
+fields, are known to ``plot`` and ``chaos`` without rclpy.
+
+- phase_state: one whole sample per message, the values of :data:`PHASE_FIELDS` in that
+  order, the label naming them so that a reader checks what it reads. The recorder's CSV
+  columns are the same fields in the same order. The first eight are the original
+  contract; new fields are only ever appended. Units: t in s; phi1, phi2 in rad; omega1,
+  omega2 in rad/s; p1, p2 in kg m^2/s; H and W in J; episode and sample are counts; m1,
+  m2 in kg; l1, l2 in m; g in m/s^2; tau1, tau2 in N m; b1, b2 in N m s/rad; cf1, cf2 in
+  N m; friction_velocity in rad/s.
+- ghost_states: rows labelled :data:`GHOST_ROWS`, one per ghost, of :data:`GHOST_COLUMNS`
+  (the sample's t in s, and the ghost's phi1 and phi2 in rad).
+- effort_commands: [tau1, tau2] in N m, optionally labelled :data:`EFFORT_LABEL`.
+"""
+
+import math
+
+#: phase_state's fields in message order, which is also the recorder's CSV header.
+PHASE_FIELDS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
+                'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g',
+                'tau1', 'tau2', 'W', 'b1', 'b2', 'cf1', 'cf2', 'friction_velocity')
+#: Fields that count things; the message carries them as float64 like the rest.
+INTEGER_FIELDS = frozenset(('episode', 'sample'))
+PHASE_LABEL = ','.join(PHASE_FIELDS)
+
+GHOST_ROWS = 'ghost'
+GHOST_COLUMNS = 't,phi1,phi2'
+
+EFFORT_LABEL = 'tau1,tau2'
+
+
+def phase_row(sample):
+    """Return the values of a :class:`dpend_ros.core.simulation.Sample` in PHASE_FIELDS order."""
+    p = sample.params
+    return ((sample.t,) + sample.state[:2] + sample.omega + sample.state[2:]
+            + (sample.hamiltonian, float(sample.episode), float(sample.index),
+               p.m1, p.m2, p.l1, p.l2, p.g)
+            + sample.tau + (sample.work, p.b1, p.b2, p.cf1, p.cf2, p.friction_velocity))
+
+
+def phase_values(names, data):
+    """
+    Return ``{field: value}`` of one phase_state sample, integers for INTEGER_FIELDS.
+
+    :param names: the field names the sample's label gives, in order
+    :param data: the values, as many as ``names``
+    :raises ValueError: naming what does not fit. Fields beyond PHASE_FIELDS (from a
+        newer sim) are kept; any missing one is an error.
+    """
+    if len(names) != len(data):
+        raise ValueError(f'the layout names {len(names)} fields but the message has '
+                         f'{len(data)} values')
+    missing = [f for f in PHASE_FIELDS if f not in names]
+    if missing:
+        raise ValueError(f"the layout lacks the field(s) {', '.join(missing)}")
+    values = dict(zip(names, data))
+    for name in INTEGER_FIELDS:
+        if not math.isfinite(values[name]):
+            raise ValueError(f'{name} is {values[name]!r}, not a count')
+        values[name] = int(values[name])
+    return values

@@ -1,0 +1,419 @@
+"""
+The real-time loop: a :class:`~dpend_ros.core.simulation.Simulation` paced to wall time.
+
+ROS-free: the node hands in a ``publish(sample)`` and a ``log(level, text)`` function.
+:class:`RealTimeLoop` owns the simulation, and its thread is the only one that touches
+it. Anything else (a parameter change, a reset, a command) is passed to that thread with
+:meth:`RealTimeLoop.call` and runs there, between two steps, so no lock is needed and
+nothing waits on an executor's timer. The loop also holds the lockstep gate: in lockstep
+it stops at each published sample until one command releases the period to the next.
+Times are in s: wall time from ``clock``, simulated time from the simulation.
+"""
+
+import collections
+from concurrent.futures import Future
+import logging
+import math
+import queue
+import threading
+import time
+
+from dpend_ros.core import physics
+from dpend_ros.core.config import TIMING_NAMES
+from dpend_ros.core.simulation import Simulation
+from dpend_ros.core.validate import check_lockstep_timeout, check_real_time_factor
+
+#: Wall time (s) the thread steps in one go before it looks for calls, so that parameter
+#: sets and resets are served promptly even at real_time_factor 0.
+BUDGET = 0.005
+#: Steps between two looks at the wall clock.
+CHUNK_STEPS = 50
+#: A backlog longer than this (s of wall time) means the machine is not keeping up; a
+#: shorter stall (this VM shows 100 ms ones under load) is caught up without a word.
+LAG_WARNING = 0.25
+#: A backlog longer than this (s of wall time) is dropped rather than caught up in a burst.
+MAX_LAG = 0.5
+#: Period (s) of the status line and of the can't-keep-up warning.
+STATUS_PERIOD = 5.0
+#: Wall time (s) without a command, in lockstep, before "waiting for effort_commands".
+DEFAULT_LOCKSTEP_TIMEOUT = 1.0
+
+
+class Pacer:
+    """
+    Map wall-clock time to the simulated time that real_time_factor asks for.
+
+    Anchored at a (wall, sim) pair, the target is ``sim0 + (wall - wall0) * factor``: it is
+    computed from the anchor, not accumulated per wake-up, so that sleep jitter cannot make
+    the simulation drift.
+    """
+
+    def __init__(self, real_time_factor, wall, sim_time):
+        self.real_time_factor = check_real_time_factor(real_time_factor)
+        self.anchor(wall, sim_time)
+
+    def anchor(self, wall, sim_time):
+        """Start counting from wall time ``wall`` (s) at simulated time ``sim_time`` (s)."""
+        self._wall0 = wall
+        self._sim0 = sim_time
+
+    def target(self, wall):
+        """Return the simulated time (s) due at wall time ``wall`` (s); inf when unpaced."""
+        if self.real_time_factor == 0.0:
+            return math.inf
+        return self._sim0 + (wall - self._wall0) * self.real_time_factor
+
+    def wall_at(self, sim_time):
+        """Return the wall time (s) at which simulated time ``sim_time`` (s) is due."""
+        if self.real_time_factor == 0.0:
+            return -math.inf
+        return self._wall0 + (sim_time - self._sim0) / self.real_time_factor
+
+
+class RealTimeLoop:
+    """Step a simulation in a thread, on time, publishing each sample as it falls due."""
+
+    @classmethod
+    def from_config(cls, config, publish, log, clock=time.monotonic):
+        """Build the simulation that a :class:`~dpend_ros.core.config.SimConfig` describes."""
+        sim = Simulation(config.params, config.initial, config.dt, config.publish_rate,
+                         config.integrator, config.max_effort, config.command_timeout)
+        sim.set_ghosts(config.ghosts, config.ghost_offset)
+        loop = cls(sim, config.real_time_factor, publish, log, clock)
+        loop.set_lockstep(config.lockstep, config.lockstep_timeout)
+        loop.set_paused(config.paused)
+        return loop
+
+    def __init__(self, sim, real_time_factor, publish, log, clock=time.monotonic):
+        """
+        Pace ``sim``, which the loop owns from now on.
+
+        :param real_time_factor: simulated s per wall s, 0 for as fast as possible
+        :param publish: ``publish(sample)``, called on the loop's thread
+        :param log: ``log(level, text)`` with a :mod:`logging` level
+        :param clock: wall time in s
+        """
+        self._sim = sim
+        self._publish = publish
+        self._log = log
+        self._clock = clock
+        now = clock()
+        self.pacer = Pacer(real_time_factor, now, sim.time)
+        self._window = (now, sim.time)
+        self._next_status = now + STATUS_PERIOD
+        self._last_warning = -math.inf
+        self._timeouts_seen = sim.timeouts
+        # _stalled: stopped by a failed step until a parameter changes; _paused: paused by
+        # the user (the paused parameter).
+        self._stalled = False
+        self._paused = False
+        # Lockstep: the commands not yet used (clamped as they came), the simulated time
+        # stepping is released to, and since when (wall) the thread has waited for one.
+        self._lockstep = False
+        self.lockstep_timeout = DEFAULT_LOCKSTEP_TIMEOUT
+        self._commands = collections.deque()
+        self._release = sim.time
+        self._waiting_since = None
+        self._next_wait_log = math.inf
+        self._calls = queue.SimpleQueue()
+        # A plain lock as a binary semaphore: held while the thread sleeps on it, released
+        # to wake it. An Event costs twice the CPU per wake-up here, at 100 wake-ups a second.
+        self._wake = threading.Lock()
+        self._wake.acquire()
+        self._stopping = False
+        self.error = None
+        self._thread = threading.Thread(target=self._run, name='dpend_loop', daemon=True)
+
+    def start(self, on_crash):
+        """
+        Publish sample 0 and start the thread; ``on_crash(error)`` runs in it on failure.
+
+        Sample 0 is the initial state: published first, it is the start of the run in
+        phase_state's history, and in lockstep the first sample to be answered.
+        """
+        self._on_crash = on_crash
+        self._publish(self._sim.sample())
+        if self._lockstep:
+            self._release_at_next_sample()
+        self._thread.start()
+
+    def stop(self):
+        """Stop the thread and wait for it; calls not yet run are cancelled."""
+        self._stopping = True
+        self._wake_up()
+        if self._thread.is_alive():
+            self._thread.join()
+        while not self._calls.empty():
+            _function, future = self._calls.get()
+            future.cancel()
+
+    def call(self, function):
+        """Run ``function()`` on the stepping thread, after it has caught up with now."""
+        future = Future()
+        self._calls.put((function, future))
+        self._wake_up()
+        return future
+
+    def _wake_up(self):
+        try:
+            self._wake.release()
+        except RuntimeError:
+            pass  # already released: the thread will not sleep before it serves the call
+
+    def set_lockstep(self, on, timeout=DEFAULT_LOCKSTEP_TIMEOUT):
+        """
+        Switch lockstep on or off; call it on the stepping thread (through :meth:`call`).
+
+        In lockstep the simulation stops at each published sample until a command comes,
+        applies it over the period to the next sample, and stops again: each command
+        releases exactly one period. Switching on lets the period under way finish with
+        the torque in force; switching off goes on from where it stands. Simulated time
+        does not jump either way.
+        """
+        self.lockstep_timeout = check_lockstep_timeout(timeout)
+        if on and not self._lockstep:
+            self._commands.clear()
+            self._release_at_next_sample()
+        if not on and self._lockstep:
+            self.restart_pacing()
+        self._lockstep = bool(on)
+        self._waiting_since = None
+        self._sim.hold_commands(self._lockstep)
+
+    @property
+    def lockstep(self):
+        """Return True while the simulation waits for a command at each sample."""
+        return self._lockstep
+
+    def _release_at_next_sample(self):
+        # A state already published waits for its answer; otherwise the period under way
+        # finishes first.
+        sim = self._sim
+        self._release = sim.time if sim.at_published_sample() else sim.next_sample_time()
+
+    def reset(self):
+        """
+        Reset the simulation (on the stepping thread).
+
+        Returns the episode's first sample and the initial conditions it started from.
+        """
+        sample = self._sim.reset()
+        if self._lockstep:
+            self._release_at_next_sample()
+        return sample, self._sim.initial
+
+    def effort(self, tau):
+        """
+        Take an effort command (tau1, tau2) in N m; call it on the stepping thread.
+
+        Outside lockstep it applies from the next step (Simulation.set_effort). In
+        lockstep it is queued and released one period at a time. Either way it is
+        clamped once, now; the :class:`~dpend_ros.core.commands.Command` returned says
+        whether the clamp changed it.
+        """
+        if not self._lockstep:
+            return self._sim.set_effort(tau)
+        command = self._sim.clamp(tau)
+        self._commands.append(command)
+        return command
+
+    def configure(self, config, changed):
+        """
+        Apply the values of a :class:`~dpend_ros.core.config.SimConfig` named in ``changed``.
+
+        Call it on the stepping thread (through :meth:`call`); everything applies from the
+        next step on, in an order that keeps each change's meaning (the schedule last).
+        """
+        sim = self._sim
+        if changed & set(physics.PARAM_NAMES):
+            sim.set_params(config.params)
+        if 'integrator' in changed:
+            sim.set_integrator(config.integrator)
+        sim.set_initial(config.initial)
+        if 'max_effort' in changed:
+            sim.set_max_effort(config.max_effort)
+            # Queued commands were clamped to the old limits: clamp their requests anew.
+            self._commands = collections.deque(
+                sim.clamp(c.received) for c in self._commands)
+        if 'command_timeout' in changed:
+            sim.set_command_timeout(config.command_timeout)
+        if changed & {'ghosts', 'ghost_offset'}:
+            sim.set_ghosts(config.ghosts, config.ghost_offset)
+        if changed & {'lockstep', 'lockstep_timeout'}:
+            self.set_lockstep(config.lockstep, config.lockstep_timeout)
+        if 'paused' in changed:
+            self.set_paused(config.paused)
+        if changed & {'dt', 'publish_rate'}:
+            sim.retime(config.dt, config.publish_rate)
+        if changed & set(TIMING_NAMES):
+            self.set_real_time_factor(config.real_time_factor)
+
+    def set_paused(self, on):
+        """
+        Freeze or resume simulated time and publishing; call it on the stepping thread.
+
+        Resuming counts real time afresh from now, so the pacer does not catch up the
+        pause in a burst. Calls (parameter sets, resets) are still served while paused.
+        """
+        on = bool(on)
+        if on == self._paused:
+            return
+        self._paused = on
+        if not on:
+            self.restart_pacing()
+
+    @property
+    def paused(self):
+        """Return True while the user holds the simulation (the paused parameter)."""
+        return self._paused
+
+    def set_real_time_factor(self, value):
+        """Change real_time_factor (0 = as fast as possible), counting afresh from now."""
+        self.pacer.real_time_factor = check_real_time_factor(value)
+        self.restart_pacing()
+
+    def restart_pacing(self):
+        """Count real time afresh from now (after a reset or a change of timing)."""
+        if self._lockstep and self._sim.time < self._release:
+            self._release_at_next_sample()  # the schedule may have changed (dt, rate)
+        now = self._clock()
+        self.pacer.anchor(now, self._sim.time)
+        self._window = (now, self._sim.time)
+        self._stalled = False
+
+    def achieved(self, wall):
+        """Return the real-time factor achieved since the last status line."""
+        wall0, sim0 = self._window
+        return (self._sim.time - sim0) / (wall - wall0) if wall > wall0 else 0.0
+
+    # The thread ---------------------------------------------------------------------
+
+    def _run(self):
+        try:
+            while not self._stopping:
+                self._advance()
+                self._serve_calls()
+                self._report()
+                self._sleep()
+        except Exception as error:  # a bug: say so, and let the node shut down
+            self.error = error
+            self._on_crash(error)
+
+    def _serve_calls(self):
+        served = False
+        while not self._calls.empty():
+            function, future = self._calls.get()
+            served = True
+            if future.set_running_or_notify_cancel():
+                try:
+                    future.set_result(function())
+                except Exception as error:
+                    future.set_exception(error)
+        if served and self._stalled and not self._paused:
+            # The call may have fixed what stopped the integrator (dt, the integrator).
+            self.restart_pacing()
+
+    def _at_release(self):
+        """Return True when lockstep has stepped the simulation as far as it was released."""
+        return self._lockstep and self._sim.time >= self._release - 1e-9 * self._sim.dt
+
+    def _take_lockstep_command(self, wall):
+        """At a released sample, use the next command for the period that follows."""
+        sim = self._sim
+        if not self._at_release():
+            return
+        if not self._commands:
+            if self._waiting_since is None:
+                self._waiting_since = wall
+                self._next_wait_log = wall + self.lockstep_timeout
+            elif wall >= self._next_wait_log:
+                self._next_wait_log = wall + max(self.lockstep_timeout, STATUS_PERIOD)
+                self._log(logging.WARNING, (
+                    f'lockstep: waiting for effort_commands at t = {sim.time:.3f} s '
+                    f'({wall - self._waiting_since:.1f} s so far); no torque is guessed'))
+            return
+        sim.apply_effort(self._commands.popleft())
+        self._release = sim.next_sample_time()
+        self._waiting_since = None
+        # The controller set the pace while the sim waited: count real time from now, so
+        # that this period is not run faster than real time to catch up.
+        if self.pacer.target(wall) > sim.time:
+            self.pacer.anchor(wall, sim.time)
+
+    def _advance(self):
+        if self._stalled or self._paused:
+            return
+        wall = self._clock()
+        target = self.pacer.target(wall)
+        if self._lockstep:
+            self._take_lockstep_command(wall)
+            target = min(target, self._release)
+        elif math.isfinite(target) and self._behind(target, wall):
+            target = self._sim.time
+        deadline = wall + BUDGET
+        try:
+            while True:
+                for sample in self._sim.advance(target, CHUNK_STEPS):
+                    self._publish(sample)
+                if self._sim.time + self._sim.dt > target or self._clock() > deadline:
+                    break
+        except physics.ConvergenceError as error:
+            # Keep the last good state and wait for the user to lower dt.
+            self._stalled = True
+            self._log(logging.ERROR, f'{error}; the simulation is paused until a parameter '
+                      'changes')
+        self._watch_timeouts()
+
+    def _watch_timeouts(self):
+        timeouts = self._sim.timeouts
+        if timeouts != self._timeouts_seen:
+            if self._timeouts_seen == 0:
+                self._log(logging.WARNING, (
+                    f'no effort command for {self._sim.command_timeout} s of simulated time: '
+                    'the torques are back to zero (logged once; later timeouts are counted '
+                    'in the status line)'))
+            self._timeouts_seen = timeouts
+
+    def _behind(self, target, wall):
+        """Warn when past due; drop a backlog too long to catch up (return True then)."""
+        rtf = self.pacer.real_time_factor
+        lag = (target - self._sim.next_sample_time()) / rtf
+        if lag <= LAG_WARNING:
+            return False
+        if wall - self._last_warning >= STATUS_PERIOD:
+            self._last_warning = wall
+            self._log(logging.WARNING, f'cannot keep up: achieved real-time factor '
+                      f'{self.achieved(wall):.3f} of {rtf} requested, {lag:.3f} s behind')
+        if lag <= MAX_LAG:
+            return False
+        # Catching up a long stall in one burst would publish a flood of samples.
+        self.pacer.anchor(wall, self._sim.time)
+        return True
+
+    def _report(self):
+        wall = self._clock()
+        if wall < self._next_status:
+            return
+        sim = self._sim
+        timeouts = f', {sim.timeouts} command timeouts' if sim.timeouts else ''
+        pace = 'paused' if self._paused else f'real-time factor {self.achieved(wall):.3f}'
+        self._log(logging.INFO,
+                  f'sim time {sim.time:.3f} s, {pace}, '
+                  f'H - H0 - W = {sim.energy_error():.3e} J, '
+                  f'input power {sim.input_power():.3e} W (episode {sim.episode}{timeouts})')
+        self._window = (wall, sim.time)
+        self._next_status = wall + STATUS_PERIOD
+
+    def _sleep(self):
+        wall = self._clock()
+        if self._at_release() and self._commands:
+            return  # a command is here for the period to come
+        if self._stalled or self._paused:
+            due = self._next_status
+        elif self._at_release():
+            due = min(self._next_wait_log, self._next_status)
+        else:
+            due = min(self.pacer.wall_at(self._sim.next_sample_time()), self._next_status)
+        if due > wall:
+            # Returns early, holding the lock again, when a call or stop() releases it.
+            self._wake.acquire(timeout=due - wall)

@@ -1,0 +1,371 @@
+"""
+Simulated time and the schedule of published samples of the double pendulum, free of ROS.
+
+:class:`Simulation` says what the state is at which simulated time, and which steps are
+published samples; the torques come from its :class:`~dpend_ros.core.commands.CommandHold`
+and the ghosts from an :class:`~dpend_ros.core.ensemble.Ensemble`. It reads no clock:
+:mod:`dpend_ros.core.realtime` paces it to wall time. Units: s, rad, rad/s, kg m^2/s,
+N m, J.
+"""
+
+from dataclasses import dataclass
+import math
+
+from dpend_ros.core import ensemble, physics
+from dpend_ros.core.commands import (
+    CommandHold, DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT, NO_EFFORT)
+from dpend_ros.core.validate import (
+    check_dt, check_ghost_offset, check_ghosts, check_publish_rate, check_state)
+import numpy as np
+
+#: Sample k of an epoch is published at the first step whose index reaches k times the
+#: steps per sample, less this slack, so that 1 / (publish_rate * dt) = 10.000000000000002
+#: still samples every 10 steps.
+_SCHEDULE_SLACK = 1e-9
+
+#: The default offset (rad) in phi2 between two ghost pendulums.
+DEFAULT_GHOST_OFFSET = 1e-6
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """Initial angles (rad) and angular velocities (rad/s)."""
+
+    phi1: float = 0.0
+    phi2: float = 0.0
+    omega1: float = 0.0
+    omega2: float = 0.0
+
+
+@dataclass(frozen=True)
+class Sample:
+    """
+    One published state: all of it belongs to the same integration step.
+
+    :param t: simulated time (s)
+    :param state: canonical state (phi1, phi2, p1, p2) in rad and kg m^2/s
+    :param omega: angular velocities (omega1, omega2) in rad/s
+    :param hamiltonian: H (J) of ``state`` under ``params``
+    :param episode: number of resets before this sample
+    :param index: running sample count since start, never reset, for gap detection
+    :param params: physical parameters in force for this state
+    :param tau: joint torques (tau1, tau2) in N m applied over the step that follows
+    :param work: W (J), the work of torques, damping and friction since the energy
+        baseline H0 was set (the last reset or change of m, l or g)
+    :param ghosts: angles (phi1, phi2) in rad of each ghost pendulum at the same time
+    """
+
+    t: float
+    state: tuple
+    omega: tuple
+    hamiltonian: float
+    episode: int
+    index: int
+    params: physics.Params
+    tau: tuple = NO_EFFORT
+    work: float = 0.0
+    ghosts: tuple = ()
+
+
+class Simulation:
+    """
+    The state of one double pendulum and its schedule of published samples.
+
+    Simulated time is ``epoch_time + steps * dt``: counting whole steps from the last
+    change of dt (an epoch) keeps the stamps free of accumulated round-off, and makes them
+    depend only on the parameters.
+    """
+
+    def __init__(self, params, initial, dt=1e-3, publish_rate=100.0,
+                 integrator=physics.DEFAULT_INTEGRATOR, max_effort=DEFAULT_MAX_EFFORT,
+                 command_timeout=DEFAULT_COMMAND_TIMEOUT):
+        self.params = params
+        self.initial = initial
+        self.integrator = physics.check_integrator(integrator)
+        self.dt = check_dt(dt)
+        self.publish_rate = check_publish_rate(publish_rate, self.dt)
+        self.commands = CommandHold(max_effort, command_timeout)
+        #: A command that waits for the step after a published state (see set_effort).
+        self._pending = None
+        #: Ghosts: extra pendulums offset in phi2, stepped with this one (None: none).
+        self.ghost_count = 0
+        self.ghost_offset = DEFAULT_GHOST_OFFSET
+        self._ghosts = None
+        self._build_steps()
+        self._start_from_initial()
+        self.episode = 0
+        self._samples_made = 0
+        self._sampled_at = None
+        self._start_epoch(0.0)
+
+    def _build_steps(self, dt=None):
+        dt = self.dt if dt is None else dt
+        self._step = physics.make_step(self.integrator, self.params, dt)
+        self._forced_step = physics.make_forced_step(self.integrator, self.params, dt)
+        if self._ghosts is not None:
+            self._ghosts.configure(dt=dt, integrator=self.integrator)
+        self._update_forced()
+
+    def _update_forced(self):
+        # The free step is the fast path; it is exact only with no input and no loss.
+        self._forced = self.commands.tau != NO_EFFORT or not self.params.lossless
+
+    def _start_from_initial(self):
+        i = self.initial
+        self.state = check_state(
+            physics.state_from_omega(i.phi1, i.phi2, i.omega1, i.omega2, self.params))
+        self._start_ghosts()
+        self._restart_energy_baseline()
+
+    def set_ghosts(self, count, offset=DEFAULT_GHOST_OFFSET):
+        """
+        Follow ``count`` ghost pendulums, starting from the current state.
+
+        Ghost k starts offset by k * ``offset`` (rad) in phi2, with the same angular
+        velocities.
+
+        They are stepped with this pendulum, with the same torques and losses, by the
+        ensemble core; resets restart them from the initial conditions, and parameter
+        changes apply to them as to this one.
+        """
+        self.ghost_count = check_ghosts(count)
+        self.ghost_offset = check_ghost_offset(offset)
+        self._start_ghosts()
+
+    def _start_ghosts(self):
+        if self.ghost_count == 0:
+            self._ghosts = None
+            return
+        phi1, phi2 = self.state[:2]
+        omega = physics.momentum_to_omega(self.state, self.params)
+        starts = [physics.state_from_omega(phi1, phi2 + k * self.ghost_offset, *omega,
+                                           self.params)
+                  for k in range(1, self.ghost_count + 1)]
+        self._ghosts = ensemble.Ensemble(starts, self.params, self.dt, self.integrator)
+
+    def ghost_states(self):
+        """Return the ghosts' canonical states, shape (ghost_count, 4)."""
+        if self._ghosts is None:
+            return np.empty((0, 4))
+        return self._ghosts.states
+
+    def _restart_energy_baseline(self):
+        self.h0 = physics.hamiltonian(self.state, self.params)
+        self.work = 0.0
+
+    def energy_error(self):
+        """Return H - H0 - W (J): the integrator's error in the energy balance."""
+        return physics.hamiltonian(self.state, self.params) - self.h0 - self.work
+
+    def input_power(self):
+        """Return the power (W) that the torques in force put in at the current state."""
+        omega = physics.momentum_to_omega(self.state, self.params)
+        return physics.input_power(*omega, *self.commands.tau)
+
+    @property
+    def tau(self):
+        """Return the torques in force (N m)."""
+        return self.commands.tau
+
+    @property
+    def max_effort(self):
+        """Return the torque limits (N m) in force."""
+        return self.commands.max_effort
+
+    @property
+    def command_timeout(self):
+        """Return how long (s of simulated time, 0 = forever) a command holds."""
+        return self.commands.command_timeout
+
+    def clamp(self, tau):
+        """Return the :class:`~dpend_ros.core.commands.Command` of tau (N m), clamped."""
+        return self.commands.clamp(tau)
+
+    @property
+    def timeouts(self):
+        """Return how many times a command has lapsed after command_timeout."""
+        return self.commands.timeouts
+
+    @property
+    def time(self):
+        """Return the simulated time, in s, of the current state."""
+        return self._epoch_time + self._steps * self.dt
+
+    def _start_epoch(self, t):
+        self._epoch_time = t
+        self._steps = 0
+        self._steps_per_sample = 1.0 / (self.publish_rate * self.dt)
+        self._samples_in_epoch = 0
+        self._next_sample_step = self._due_step(1)
+
+    def _due_step(self, k):
+        return math.ceil(k * self._steps_per_sample - _SCHEDULE_SLACK)
+
+    def sample(self):
+        """Return the current state as a :class:`Sample`, counted as published."""
+        omega = physics.momentum_to_omega(self.state, self.params)
+        t = self.time
+        ghosts = () if self._ghosts is None else tuple(map(tuple, self._ghosts.angles()))
+        sample = Sample(t, self.state, omega, physics.hamiltonian(self.state, self.params),
+                        self.episode, self._samples_made, self.params, self.commands.tau,
+                        self.work,
+                        ghosts)
+        self._samples_made += 1
+        self._sampled_at = t
+        return sample
+
+    def at_published_sample(self):
+        """Return True when the current state has gone out as a sample."""
+        return self._sampled_at == self.time
+
+    def advance(self, until_time, max_steps):
+        """
+        Step while the next step ends at or before ``until_time`` (s).
+
+        Stops early after ``max_steps`` steps, so that a caller can keep its executor
+        responsive. Returns the samples due on the way, oldest first.
+        """
+        samples = []
+        if self._pending is not None:
+            # The current state went out with the torque in force for its next step.
+            if not self._run(until_time, 1, samples):
+                return samples
+            self._take(self._pending)
+            self._pending = None
+            max_steps -= 1
+        self._run(until_time, max_steps, samples)
+        return samples
+
+    def _run(self, until_time, max_steps, samples):
+        """Take up to ``max_steps`` steps ending by ``until_time``; return how many."""
+        step = self._step
+        forced_step = self._forced_step
+        dt = self.dt
+        slack = 1e-9 * dt
+        taken = 0
+        ghosts = self._ghosts
+        commands = self.commands
+        while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
+                until_time + slack:
+            if ghosts is not None:
+                # The same step as this pendulum's: forced with its torque, or free.
+                if self._forced:
+                    ghosts.step(*commands.tau)
+                else:
+                    ghosts.step()
+            if self._forced:
+                self.state, done = forced_step(self.state, *commands.tau)
+                self.work += done
+                self._steps += 1
+                # Lapse before a sample is taken, so the sample tells the torque to come.
+                if self._epoch_time + self._steps * dt >= commands.lapses_at - slack:
+                    commands.lapse()
+                    self._update_forced()
+            else:
+                self.state = step(self.state)
+                self._steps += 1
+            taken += 1
+            if self._steps >= self._next_sample_step:
+                self._samples_in_epoch += 1
+                self._next_sample_step = self._due_step(self._samples_in_epoch + 1)
+                samples.append(self.sample())
+        return taken
+
+    def set_effort(self, tau):
+        """
+        Apply the joint torques tau = (tau1, tau2), N m, from the next step on.
+
+        They are clamped to max_effort and held until the next command, or for
+        command_timeout s of simulated time. When the current state has been published
+        already, with the torque in force then, the command waits one step, so that
+        every sample tells the torque applied over the step that follows it.
+        Returns the :class:`~dpend_ros.core.commands.Command`, which says whether the
+        clamp changed it.
+        """
+        command = self.clamp(tau)
+        if self.at_published_sample():
+            self._pending = command
+        else:
+            self._take(command)
+        return command
+
+    def apply_effort(self, command):
+        """
+        Apply a :class:`~dpend_ros.core.commands.Command` from the current state (lockstep).
+
+        Unlike :meth:`set_effort` there is no wait for a published state: in lockstep the
+        command answers the sample at the current state and drives the period after it.
+        """
+        self._pending = None
+        self._take(command)
+
+    def _take(self, command):
+        self.commands.take(command, self.time)
+        self._update_forced()
+
+    def hold_commands(self, forever):
+        """Hold each command until the next one (lockstep), or honour command_timeout."""
+        self.commands.hold_forever(forever)
+
+    def set_max_effort(self, max_effort):
+        """Change the torque limits (N m, >= 0); the torque in force is clamped again."""
+        self.commands.set_max_effort(max_effort, self.time)
+        self._update_forced()
+
+    def set_command_timeout(self, timeout):
+        """Change how long (s of simulated time, 0 = forever) a command holds."""
+        self.commands.set_command_timeout(timeout)
+
+    def next_sample_time(self):
+        """Return the simulated time (s) of the next sample to be published."""
+        return self._epoch_time + self._next_sample_step * self.dt
+
+    def set_params(self, params):
+        """
+        Change the physical parameters from the next step on.
+
+        The angles and angular velocities stay continuous: the momenta are recomputed for
+        the new parameters. When H itself changes (m, l or g), the energy baseline H0
+        restarts at the new H and W at 0; a change of damping or friction keeps both.
+        """
+        omega = physics.momentum_to_omega(self.state, self.params)
+        self.state = physics.state_from_omega(*self.state[:2], *omega, params)
+        baseline_moves = params.conservative != self.params.conservative
+        if self._ghosts is not None:
+            self._ghosts.configure(params=params)
+        self.params = params
+        self._build_steps()
+        if baseline_moves:
+            self._restart_energy_baseline()
+
+    def set_integrator(self, name):
+        """Switch the integrator by name (see :data:`physics.INTEGRATORS`)."""
+        self.integrator = physics.check_integrator(name)
+        self._build_steps()
+
+    def set_initial(self, initial):
+        """Store the :class:`InitialConditions` that the next reset starts from."""
+        self.initial = initial
+
+    def retime(self, dt, publish_rate):
+        """Change the step dt (s) and publish_rate (samples per simulated second)."""
+        dt = check_dt(dt)
+        publish_rate = check_publish_rate(publish_rate, dt)
+        t = self.time
+        self._build_steps(dt)
+        self.dt = dt
+        self.publish_rate = publish_rate
+        self._start_epoch(t)
+
+    def reset(self, initial=None):
+        """
+        Restart from ``initial`` (default: the stored one), keeping simulated time.
+
+        Starts a new episode and returns its first sample, which the caller publishes.
+        """
+        if initial is not None:
+            self.initial = initial
+        self._start_from_initial()
+        self.episode += 1
+        self._start_epoch(self.time)
+        return self.sample()

@@ -1,0 +1,174 @@
+"""
+Swing-up and balance of the double pendulum: energy pumping, then LQR at the top. ROS-free.
+
+Modes: ``full`` (both joints actuated), ``pendubot`` (shoulder only) and ``acrobot``
+(elbow only). The joint angles are q1 = phi1 at the shoulder and q2 = phi2 - phi1 at the
+elbow, as in physics.py.
+
+Swing-up. The energy H rises at the rate of the input power, dH/dt = tau . w (no losses),
+where w are the joint speeds. So a torque ``tau_a = k_E (H_top - H) w_a`` on each actuated
+joint a is passivity-based energy pumping: it feeds energy in while H < H_top, takes it
+out above, and drives H to the energy of the upright, H_top = (m1 + m2) g l1 + m2 g l2
+(Spong 1995 for the acrobot; Fantoni and Lozano 2002 for the pendubot's energy shaping).
+For the acrobot an elbow stiffness ``-k_q q2`` keeps the rods aligned, so that the
+pendulum with H = H_top swings through the upright as one rod. The forms with partial
+feedback linearisation were tried too: from rest they hold the actuated joint still
+(its acceleration is imposed to be zero when w_a = 0), and they were less robust here.
+
+Balance. The LQR gain comes from this package's own physics: the forced vector field of
+physics.py is linearised at the upright (pi, pi, 0, 0) by central differences, in the
+canonical coordinates x = (phi1 - pi, phi2 - pi, p1, p2), discretised for a zero-order
+hold over the control period (matrix exponential), and the discrete Riccati equation is
+solved by scipy.linalg. The LQR takes over when its cost-to-go x' S x falls below
+``catch_cost``.
+
+Every torque is clamped to the limits of the mode's actuated joints.
+"""
+
+from dataclasses import dataclass
+import math
+
+from dpend_ros.core import commands, physics
+from dpend_ros.core.validate import (
+    check_choice, check_nonnegative, check_nonnegative_list, check_positive)
+import numpy as np
+
+MODES = ('full', 'pendubot', 'acrobot')
+#: Actuated joints (0 = shoulder, 1 = elbow) of each mode.
+ACTUATED = {'full': (0, 1), 'pendubot': (0,), 'acrobot': (1,)}
+UPRIGHT = (math.pi, math.pi, 0.0, 0.0)
+#: Central-difference step of the linearisation (rad, kg m^2/s, N m).
+_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class Gains:
+    """
+    The tuning of the controller; each has a ROS parameter of the same name.
+
+    :param energy_gain: k_E, N m per (J rad/s), > 0
+    :param elbow_stiffness: k_q of the acrobot's elbow, N m/rad, >= 0
+    :param catch_cost: LQR cost-to-go below which the LQR balances, > 0
+    :param lqr_q: weights of (phi1 - pi, phi2 - pi, p1, p2) in the LQR cost, >= 0
+    :param lqr_r: weight of each torque (per N m squared) in the LQR cost, > 0
+    """
+
+    energy_gain: float = 1.0
+    elbow_stiffness: float = 2.0
+    catch_cost: float = 1e5
+    lqr_q: tuple = (10.0, 10.0, 1.0, 1.0)
+    lqr_r: float = 1.0
+
+    def __post_init__(self):
+        for name in ('energy_gain', 'catch_cost', 'lqr_r'):
+            check_positive(name, getattr(self, name))
+        check_nonnegative('elbow_stiffness', self.elbow_stiffness, 'N m/rad')
+        object.__setattr__(self, 'lqr_q', check_nonnegative_list(
+            'lqr_q', self.lqr_q, 4, '', '(phi1 - pi, phi2 - pi, p1, p2)'))
+
+
+def check_mode(mode):
+    """Return ``mode`` if it is one of MODES, else raise ValueError naming them."""
+    return check_choice('mode', mode, MODES)
+
+
+def linearise(params):
+    """
+    Return (A, B): d(dx/dt)/dx (4 x 4) and d(dx/dt)/dtau (4 x 2) at the upright.
+
+    x = (phi1 - pi, phi2 - pi, p1, p2) in rad and kg m^2/s; tau in N m. From the forced
+    vector field of physics.py, damping and friction included, by central differences.
+    """
+    f = physics.make_forced_vector_field(params)
+    x0 = np.array(UPRIGHT)
+
+    def rate(x, tau):
+        return np.array(f(*x, *tau)[:4])
+
+    a = np.empty((4, 4))
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = _STEP
+        a[:, j] = (rate(x0 + e, (0.0, 0.0)) - rate(x0 - e, (0.0, 0.0))) / (2.0 * _STEP)
+    b = np.empty((4, 2))
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = _STEP
+        b[:, j] = (rate(x0, e) - rate(x0, -e)) / (2.0 * _STEP)
+    return a, b
+
+
+def discretise(a, b, period):
+    """Return (Ad, Bd) of dx/dt = A x + B u with u held over ``period`` (s)."""
+    from scipy.linalg import expm
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = a
+    block[:n, n:] = b
+    exp = expm(block * period)
+    return exp[:n, :n], exp[:n, n:]
+
+
+def lqr(params, mode, period, gains):
+    """
+    Return (K, S): the discrete LQR gain for the actuated joints and the Riccati solution.
+
+    u = -K x, with u the torques (N m) of ACTUATED[mode], held over ``period`` (s).
+    """
+    from scipy.linalg import solve_discrete_are
+    a, b = linearise(params)
+    ad, bd = discretise(a, b[:, list(ACTUATED[mode])], period)
+    q = np.diag(gains.lqr_q)
+    r = np.eye(bd.shape[1]) * gains.lqr_r
+    s = solve_discrete_are(ad, bd, q, r)
+    k = np.linalg.solve(r + bd.T @ s @ bd, bd.T @ s @ ad)
+    return k, s
+
+
+def upright_error(state):
+    """Return x = (phi1 - pi, phi2 - pi, p1, p2), angles wrapped to (-pi, pi]."""
+    return np.array([math.remainder(state[0] - math.pi, 2.0 * math.pi),
+                     math.remainder(state[1] - math.pi, 2.0 * math.pi), state[2], state[3]])
+
+
+class Controller:
+    """
+    Energy-pumping swing-up with an LQR catch, for one plant, mode and control period.
+
+    :param params: physics.Params of the plant
+    :param mode: one of MODES
+    :param period: control period (s), the sim's 1 / publish_rate
+    :param max_effort: torque limits (N m) of the shoulder and the elbow
+    :param gains: :class:`Gains`
+    """
+
+    def __init__(self, params, mode, period, max_effort, gains=Gains()):
+        self.mode = check_mode(mode)
+        self.params = params
+        self.period = period
+        self.gains = gains
+        self.limits = tuple(float(v) if i in ACTUATED[mode] else 0.0
+                            for i, v in enumerate(max_effort))
+        self.h_top = physics.hamiltonian(UPRIGHT, params)
+        self._k, self._s = lqr(params, mode, period, gains)
+        #: True while the LQR balances (for the log).
+        self.balancing = False
+
+    def torques(self, phi1, phi2, omega1, omega2):
+        """Return (tau1, tau2), N m, for angles phi (rad) and velocities omega (rad/s)."""
+        state = physics.state_from_omega(phi1, phi2, omega1, omega2, self.params)
+        x = upright_error(state)
+        tau = [0.0, 0.0]
+        self.balancing = float(x @ self._s @ x) < self.gains.catch_cost
+        if self.balancing:
+            for joint, value in zip(ACTUATED[self.mode], -(self._k @ x)):
+                tau[joint] = float(value)
+        else:
+            pump = self.gains.energy_gain * (self.h_top - physics.hamiltonian(state, self.params))
+            speeds = (omega1, omega2 - omega1)
+            for joint in ACTUATED[self.mode]:
+                tau[joint] = pump * speeds[joint]
+            if self.mode == 'acrobot':
+                elbow = math.remainder(phi2 - phi1, 2.0 * math.pi)
+                tau[1] -= self.gains.elbow_stiffness * elbow
+        return commands.clamp(tau, self.limits).tau

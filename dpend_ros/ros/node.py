@@ -1,0 +1,283 @@
+"""
+What every dpend_ros node shares: its base class and ``main``, parameters and signals.
+
+Each node is one class, a :class:`DpendNode`, and each executable's ``main`` is
+:func:`main` with that class: init without rclpy's signal handlers, build the node (a
+user's mistake found there is one line and exit 1), spin, and on KeyboardInterrupt or
+ExternalShutdownException destroy the node and try_shutdown, as Jazzy's demos do.
+"""
+
+import os
+import signal
+import sys
+import threading
+import time
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.signals import SignalHandlerOptions
+
+
+class StartupError(Exception):
+    """A user's mistake found at start-up: printed as one line, then a non-zero exit."""
+
+
+def descriptor(description, low=None, high=None, read_only=False, additional=''):
+    """Build a ParameterDescriptor, with a closed FloatingPointRange when ``low`` is given."""
+    desc = ParameterDescriptor(description=description, read_only=read_only,
+                               additional_constraints=additional)
+    if low is not None:
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return desc
+
+
+#: Private rclpy state that accept_integers_for relies on (rclpy 7.x, Jazzy);
+#: test/ros/test_node.py fails loudly if it moves.
+OVERRIDES_ATTRIBUTE = '_parameter_overrides'
+
+
+def _as_double(parameter):
+    if parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in parameter.value])
+    return parameter
+
+
+def accept_integers_for(node, float_names):
+    """
+    Let integers stand for the float (and float array) parameters ``float_names``.
+
+    People type ``ros2 param set /dpend_sim m2 2``, ``-p m2:=2`` and
+    ``max_effort:=[0, 5]``; ROS would refuse them as the wrong type. Converting in the
+    pre-set callback keeps the parameters statically typed as doubles. Call this before
+    declaring the parameters.
+    """
+    float_names = frozenset(float_names)
+
+    def convert(parameters):
+        return [_as_double(p) if p.name in float_names else p for p in parameters]
+
+    node.add_pre_set_parameters_callback(convert)
+    # Overrides from the command line and params files bypass the pre-set callback at
+    # declaration; rclpy keeps them in this dict (rclpy 7.x, Jazzy).
+    overrides = getattr(node, OVERRIDES_ATTRIBUTE, None)
+    if isinstance(overrides, dict):
+        for name in float_names & overrides.keys():
+            overrides[name] = _as_double(overrides[name])
+    else:
+        node.get_logger().warning(
+            f'rclpy has no dict {OVERRIDES_ATTRIBUTE}: integers given on the command line '
+            'for float parameters will be refused')
+
+
+def declare_all(node, specs):
+    """
+    Declare ``{name: (default, descriptor)}`` and return ``{name: value}``.
+
+    :raises StartupError: when an override has the wrong type or is out of range
+    """
+    values = {}
+    for name, (default, desc) in specs.items():
+        try:
+            values[name] = node.declare_parameter(name, default, desc).value
+        except ParameterException as error:
+            raise StartupError(f'parameter {name}: {error.args[0]}') from None
+    return values
+
+
+class InterruptOnce:
+    """
+    A SIGINT and SIGTERM handler that raises KeyboardInterrupt the first time only.
+
+    `ros2 launch` forwards a terminal's Ctrl-C to nodes that the terminal has already
+    signalled (they share its process group), so each node gets SIGINT twice. A second
+    KeyboardInterrupt raised inside destroy_node would print a traceback and cut the
+    clean-up short; later signals are therefore only counted.
+    """
+
+    def __init__(self):
+        self.received = 0
+
+    def __call__(self, _signum, _frame):
+        self.received += 1
+        if self.received == 1:
+            raise KeyboardInterrupt
+
+
+def handle_signals(node, handler):
+    """
+    Run ``handler`` on SIGINT and SIGTERM, and wake the node's executor at once.
+
+    A Python signal handler runs only when the main thread runs Python code again, and
+    rcl_wait does not return for a signal. The wakeup fd is written by the C-level handler
+    the moment the signal arrives; a small thread relays that to a guard condition, so the
+    executor wakes without polling. rclpy's own handlers are not used: they shut the
+    context down from another thread, racing the executor into an RCLError traceback.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    guard = node.create_guard_condition(lambda: None)
+
+    def relay():
+        try:
+            while os.read(read_fd, 1):
+                guard.trigger()
+        except Exception:  # the node is gone: there is nothing left to wake
+            pass
+
+    threading.Thread(target=relay, name='signal_relay', daemon=True).start()
+
+
+class DpendNode(Node):
+    """
+    A node that :func:`main` runs: it may change how it spins, stops and exits.
+
+    The defaults suit a node that only reacts to callbacks: rclpy.spin, and SIGINT or
+    SIGTERM raising KeyboardInterrupt once (:class:`InterruptOnce`).
+    """
+
+    def signal_handler(self):
+        """Return the SIGINT and SIGTERM handler (see :func:`handle_signals`)."""
+        return InterruptOnce()
+
+    def spin(self):
+        """Run until a signal or an external shutdown ends the node."""
+        rclpy.spin(self)
+
+    def exit_code(self):
+        """Return the process's exit code once the node is destroyed (0: success)."""
+        return 0
+
+
+def main(node_class, name, args=None):
+    """
+    Run one ``node_class`` (a :class:`DpendNode`) as an executable's main, Jazzy's way.
+
+    A :class:`StartupError` while the node is built is the user's mistake: one line on
+    stderr and exit code 1, no traceback.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # A signal that comes while the node is being built (it may have printed that it is
+    # ready already) is kept, and handed to the node's own handler once there is one.
+    early = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: early.append(signum))
+    try:
+        node = node_class()
+    except StartupError as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)
+    handler = node.signal_handler()
+    handle_signals(node, handler)
+    try:
+        for signum in early:
+            handler(signum, None)
+        node.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    code = node.exit_code()
+    if code:
+        sys.exit(code)
+
+
+def resolve_node_name(node, name):
+    """Return the node name ``name``, relative to ``node``'s namespace unless it starts /."""
+    if name.startswith('/'):
+        return name
+    return f"{node.get_namespace().rstrip('/')}/{name}"
+
+
+class RemoteParameters:
+    """
+    Read some parameters of another node, asking until they come, then follow them.
+
+    ``on_read(values)`` gets ``{name: value}`` (None for a name the node lacks) when the
+    GetParameters answer comes, and may return False to refuse it, to be asked again.
+    After that, ``on_change(changed)`` gets ``{name: value}`` of each change that
+    /parameter_events reports for the node. A request unanswered for ``ask_timeout`` s
+    is sent again: one sent just as the service is discovered can be lost before the
+    reply reader has matched, and its future would never complete. The requests go
+    through rclpy's AsyncParameterClient, which :meth:`set` uses too.
+    """
+
+    def __init__(self, node, target, names, on_read, on_change, retry_period, ask_timeout,
+                 say_waiting=False):
+        self.target = target
+        self._node = node
+        self._names = list(names)
+        self._on_read = on_read
+        self._on_change = on_change
+        self._ask_timeout = ask_timeout
+        self._say_waiting = say_waiting
+        self._asked = None  # monotonic time of the request that is out, if one is
+        self._read = False
+        self._client = AsyncParameterClient(node, target)
+        node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
+        self._retry = node.create_timer(retry_period, self.ask)
+        self.ask()
+
+    def ready(self):
+        """Return True when the target's parameter services are there."""
+        return self._client.services_are_ready()
+
+    def set_parameter(self, name, value):
+        """Ask the target to set one parameter; return the future of the SetParameters."""
+        return self._client.set_parameters([Parameter(name, value=value)])
+
+    def ask(self):
+        """Send a GetParameters if none is out (or the last one went unanswered)."""
+        if self._read:
+            self._retry.cancel()
+            return
+        logger = self._node.get_logger()
+        if self._asked is not None:
+            if time.monotonic() - self._asked < self._ask_timeout:
+                return
+            # The lost request's future stays with the client; only a few are ever lost.
+            self._asked = None
+            logger.info(f'no answer from {self.target} yet; asking again')
+        if not self.ready():
+            if self._say_waiting:
+                logger.info(f'waiting for {self.target}', throttle_duration_sec=5.0)
+            return
+        self._asked = time.monotonic()
+        self._client.get_parameters(self._names).add_done_callback(self._on_answer)
+
+    def _on_answer(self, future):
+        self._asked = None
+        logger = self._node.get_logger()
+        if future.exception() is not None:
+            logger.warning(f'GetParameters on {self.target} failed: {future.exception()}; '
+                           'trying again')
+            return
+        values = [parameter_value_to_python(v) for v in future.result().values]
+        if len(values) != len(self._names):
+            logger.error(f'{self.target} did not answer for all of ' + ', '.join(self._names))
+            return
+        if self._on_read(dict(zip(self._names, values))) is not False:
+            self._read = True
+            self._retry.cancel()
+
+    def _on_event(self, event):
+        if not self._read or event.node != self.target:
+            return
+        changed = {p.name: parameter_value_to_python(p.value)
+                   for p in list(event.new_parameters) + list(event.changed_parameters)
+                   if p.name in self._names}
+        if changed:
+            self._on_change(changed)

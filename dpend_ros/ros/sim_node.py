@@ -1,0 +1,390 @@
+"""
+The dpend_sim node: a double pendulum stepped in real time and published over ROS.
+
+A thin adapter: the parameters become a :class:`~dpend_ros.core.config.SimConfig`, and
+the :class:`~dpend_ros.core.realtime.RealTimeLoop` that it builds is the one path to the
+simulation; the samples it publishes are encoded by :mod:`dpend_ros.ros.topics`.
+"""
+
+from concurrent.futures import CancelledError
+import functools
+import logging
+import math
+import time
+from typing import NamedTuple
+
+from dpend_ros.core import physics
+from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
+from dpend_ros.core.config import NAMES as CORE_NAMES, SimConfig
+from dpend_ros.core.realtime import DEFAULT_LOCKSTEP_TIMEOUT, RealTimeLoop
+from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET
+from dpend_ros.core.validate import (
+    check_names, check_nonempty, check_trail_length, MAX_GHOSTS)
+from dpend_ros.ros import node
+from dpend_ros.ros.node import accept_integers_for, declare_all, descriptor, StartupError
+from dpend_ros.ros.topics import effort, ghost_states, markers, phase_state
+from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+NODE_NAME = 'dpend_sim'
+JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: How long (s) a reset waits for the stepping thread.
+CALL_TIMEOUT = 5.0
+#: How often (s) the publishers are asked whether anyone subscribes.
+AUDIENCE_PERIOD = 0.1
+#: Least wall time (s) between two warnings about bad or clamped effort commands.
+WARNING_PERIOD = 2.0
+
+
+def _ghosts_descriptor():
+    desc = descriptor(
+        'Ghost pendulums stepped beside this one, ghost k starting offset by k * '
+        'ghost_offset in phi2, with the same torques and losses; published on '
+        f'ghost_states and drawn in markers (0 to {MAX_GHOSTS})')
+    desc.integer_range = [IntegerRange(from_value=0, to_value=MAX_GHOSTS, step=1)]
+    return desc
+
+
+#: name: (default, descriptor). Every float default is a float, so each is typed DOUBLE.
+PARAMETERS = {
+    'm1': (physics.DEFAULT_M1, descriptor('Mass of the upper bob, kg (> 0)', 0.0, 1e3)),
+    'm2': (physics.DEFAULT_M2, descriptor('Mass of the lower bob, kg (> 0)', 0.0, 1e3)),
+    'l1': (physics.DEFAULT_L1, descriptor('Length of the upper rod, m (> 0)', 0.0, 1e3)),
+    'l2': (physics.DEFAULT_L2, descriptor('Length of the lower rod, m (> 0)', 0.0, 1e3)),
+    'g': (physics.DEFAULT_G, descriptor('Gravitational acceleration, m/s^2 (>= 0)', 0.0, 1e3)),
+    'b1': (physics.DEFAULT_DAMPING, descriptor(
+        'Viscous damping at the shoulder, N m s/rad (>= 0)', 0.0, 1e3)),
+    'b2': (physics.DEFAULT_DAMPING, descriptor(
+        'Viscous damping at the elbow, N m s/rad (>= 0)', 0.0, 1e3)),
+    'cf1': (physics.DEFAULT_FRICTION, descriptor(
+        'Coulomb friction torque at the shoulder, N m (>= 0), smoothed as '
+        'cf1 tanh(w / friction_velocity)', 0.0, 1e3)),
+    'cf2': (physics.DEFAULT_FRICTION, descriptor(
+        'Coulomb friction torque at the elbow, N m (>= 0)', 0.0, 1e3)),
+    'friction_velocity': (physics.DEFAULT_FRICTION_VELOCITY, descriptor(
+        'Joint speed over which Coulomb friction is smoothed, rad/s (> 0)', 0.0, 1e3)),
+    'initial_phi1': (2.0, descriptor(
+        'Initial angle of the upper rod from the downward vertical, rad, CCW positive; '
+        'applies at the next reset')),
+    'initial_phi2': (2.5, descriptor(
+        'Initial angle of the lower rod from the downward vertical, rad, CCW positive; '
+        'applies at the next reset')),
+    'initial_omega1': (0.0, descriptor(
+        'Initial angular velocity of the upper rod, rad/s; applies at the next reset')),
+    'initial_omega2': (0.0, descriptor(
+        'Initial angular velocity of the lower rod, rad/s; applies at the next reset')),
+    'dt': (1e-3, descriptor('Integration step, s (> 0)', 0.0, 0.1)),
+    'publish_rate': (100.0, descriptor(
+        'Published samples per simulated second, Hz (> 0, at most 1/dt); equals '
+        'wall-clock Hz at real_time_factor 1', 0.0, 1e4)),
+    'real_time_factor': (1.0, descriptor(
+        'Simulated seconds per wall-clock second; 0 runs as fast as possible', 0.0, 1e3)),
+    'integrator': (physics.DEFAULT_INTEGRATOR, descriptor(
+        'Integrator: rk4 (classical Runge-Kutta) or gl4 (symplectic Gauss-Legendre)',
+        additional='one of: ' + ', '.join(sorted(physics.INTEGRATORS)))),
+    'publish_clock': (True, descriptor(
+        'Publish the simulated time on /clock, for nodes with use_sim_time')),
+    'joint_names': (['joint1', 'joint2'], descriptor(
+        'Names of the upper and lower joints in joint_states', additional='two names')),
+    'frame_id': ('', descriptor('header.frame_id of joint_states')),
+    'max_effort': (list(DEFAULT_MAX_EFFORT), descriptor(
+        'Torque limits [tau1_max, tau2_max] at the shoulder and the elbow, N m (>= 0); '
+        'commands beyond them are clamped, and 0 makes a joint passive',
+        additional='two finite numbers >= 0')),
+    'lockstep': (False, descriptor(
+        'Wait at each published sample for one effort_commands message, which drives the '
+        'period to the next sample (1 / publish_rate); real_time_factor still caps the '
+        'pace, and command_timeout does not apply')),
+    'lockstep_timeout': (DEFAULT_LOCKSTEP_TIMEOUT, descriptor(
+        'Wall time without a command in lockstep before a "waiting for effort_commands" '
+        'warning, s (> 0); the sim keeps waiting and never guesses a torque', 0.0, 1e3)),
+    'paused': (False, descriptor(
+        'Freeze simulated time and publishing; resuming goes on from the same state and '
+        'time without catching up the pause. Resets and parameter sets still apply')),
+    'fixed_frame': (markers.DEFAULT_FIXED_FRAME, descriptor(
+        'Frame of the markers topic (the pivot is at its origin, z up)')),
+    'trail_length': (markers.DEFAULT_TRAIL_LENGTH, descriptor(
+        'Simulated time covered by the trail of the lower bob in markers, s (>= 0; 0 '
+        'draws none)', 0.0, 600.0)),
+    'ghosts': (0, _ghosts_descriptor()),
+    'ghost_offset': (DEFAULT_GHOST_OFFSET, descriptor(
+        'Offset in phi2 between two ghosts at their start, rad; they restart from the '
+        'state in force when either ghost parameter changes, and from the initial '
+        'conditions at each reset', -1.0, 1.0)),
+    'command_timeout': (DEFAULT_COMMAND_TIMEOUT, descriptor(
+        'Simulated time without an effort command after which the torques return to '
+        'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
+}
+#: Parameters that take integers for doubles (``-p m2:=2``), see accept_integers_for.
+FLOATS = tuple(name for name, (default, _desc) in PARAMETERS.items()
+               if isinstance(default, float)) + ('max_effort',)
+#: The parameters that only this node uses: how the samples are labelled and drawn.
+LABELS = tuple(name for name in PARAMETERS if name not in CORE_NAMES)
+
+
+def check_config(values):
+    """
+    Validate a full set of parameter values; raise ValueError naming the problem.
+
+    Returns the :class:`~dpend_ros.core.config.SimConfig` they describe.
+    """
+    config = SimConfig.from_values(values)
+    check_names('joint_names', values['joint_names'])
+    check_trail_length(values['trail_length'])
+    check_nonempty('fixed_frame', values['fixed_frame'], 'frame name')
+    return config
+
+
+class Audience(NamedTuple):
+    """Which topics have someone to read them, refreshed every AUDIENCE_PERIOD."""
+
+    joint_states: bool
+    hamiltonian: bool
+    clock: bool
+    markers: bool
+
+
+def stamp_parts(t):
+    """Return (sec, nanosec) of builtin_interfaces/Time for a simulated time t (s) >= 0."""
+    return divmod(round(t * 1e9), 1_000_000_000)
+
+
+class SimNode(node.DpendNode):
+    """Adapter between ROS and :class:`dpend_ros.core.realtime.RealTimeLoop`."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        accept_integers_for(self, FLOATS)
+        self._values = declare_all(self, PARAMETERS)
+        try:
+            config = check_config(self._values)
+        except ValueError as error:
+            raise StartupError(f'invalid parameter: {error}') from None
+        v = self._values
+
+        # Transient local, so that a controller joining a sim that waits in lockstep gets
+        # the sample it is to answer; volatile subscribers (robot_state_publisher,
+        # `ros2 topic echo`) still match.
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
+        self._energy_pub = self.create_publisher(Float64, 'hamiltonian', 10)
+        self._phase_pub = self.create_publisher(
+            Float64MultiArray, phase_state.TOPIC, phase_state.qos())
+        self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self._marker_pub = self.create_publisher(MarkerArray, markers.TOPIC, markers.qos())
+        self._ghost_pub = self.create_publisher(
+            Float64MultiArray, ghost_states.TOPIC, ghost_states.qos())
+        self._ghost_msg = ghost_states.make_message()
+        self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
+        self._markers_sent = -math.inf
+        # The messages are reused, and only the loop's thread touches them.
+        self._joint_msg = JointState()
+        self._energy_msg = Float64()
+        self._clock_msg = Clock()
+        self._phase_msg = phase_state.make_message()
+        self._label(v)
+        self._audience = Audience(False, False, False, False)
+        self._audience_checked = -1.0
+        self._clamps = 0
+        self._bad_commands = 0
+        self._last_warned = {}
+
+        self._loop = RealTimeLoop.from_config(config, self._publish, self._log)
+        self.create_service(Trigger, 'reset', self._on_reset)
+        self._effort_subs = effort.subscribe(self, self._on_effort)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._crash = self.create_guard_condition(self._raise_crash)
+        self._loop.start(on_crash=lambda _error: self._crash.trigger())
+        params = config.params
+        self.get_logger().info(
+            f'simulating m1={params.m1} kg, m2={params.m2} kg, l1={params.l1} m, '
+            f'l2={params.l2} m, g={params.g} m/s^2 with {config.integrator} at '
+            f'dt={config.dt} s, {config.publish_rate} samples/s, real_time_factor '
+            f'{config.real_time_factor}')
+
+    def destroy_node(self):
+        self._loop.stop()
+        super().destroy_node()
+
+    def _raise_crash(self):
+        raise RuntimeError('the stepping thread failed') from self._loop.error
+
+    def _log(self, level, text):
+        # One call site per severity: rclpy refuses a call site whose severity changes.
+        logger = self.get_logger()
+        if level >= logging.ERROR:
+            logger.error(text)
+        elif level >= logging.WARNING:
+            logger.warning(text)
+        else:
+            logger.info(text)
+
+    # Publishing, on the loop's thread -----------------------------------------------
+
+    def _label(self, values):
+        self._joint_msg.name = values['joint_names']
+        self._joint_msg.header.frame_id = values['frame_id']
+        self._publish_clock = values['publish_clock']
+
+    def _refresh_audience(self):
+        # Building and sending messages that no one subscribes to is most of the cost of a
+        # sample at real_time_factor 0. A subscriber that has just matched is served within
+        # AUDIENCE_PERIOD; it could not have had the samples before its match anyway.
+        # phase_state goes out always: its transient-local history is how a recorder that
+        # joins late still gets the run from sample 0.
+        self._audience = Audience(
+            joint_states=(self._loop.lockstep
+                          or self._joint_pub.get_subscription_count() > 0),
+            hamiltonian=self._energy_pub.get_subscription_count() > 0,
+            clock=self._publish_clock and self._clock_pub.get_subscription_count() > 0,
+            markers=self._marker_pub.get_subscription_count() > 0)
+        if not self._audience.markers:
+            self._painter.clear()
+
+    def _publish(self, sample):
+        now = time.monotonic()
+        if now - self._audience_checked >= AUDIENCE_PERIOD:
+            self._audience_checked = now
+            self._refresh_audience()
+        sec, nanosec = stamp_parts(sample.t)
+        audience = self._audience
+        if audience.joint_states:
+            msg = self._joint_msg
+            msg.header.stamp.sec = sec
+            msg.header.stamp.nanosec = nanosec
+            msg.position = sample.state[:2]
+            msg.velocity = sample.omega
+            msg.effort = sample.tau
+            self._joint_pub.publish(msg)
+        if audience.hamiltonian:
+            self._energy_msg.data = sample.hamiltonian
+            self._energy_pub.publish(self._energy_msg)
+        self._phase_pub.publish(phase_state.encode(self._phase_msg, sample))
+        if sample.ghosts:
+            self._ghost_pub.publish(
+                ghost_states.encode(self._ghost_msg, sample.t, sample.ghosts))
+        if audience.clock:
+            self._clock_msg.clock.sec = sec
+            self._clock_msg.clock.nanosec = nanosec
+            self._clock_pub.publish(self._clock_msg)
+        if audience.markers:
+            # Every sample feeds the trail; the markers go out at a display rate.
+            self._painter.add(sample)
+            if now - self._markers_sent >= 1.0 / markers.RATE:
+                self._markers_sent = now
+                self._marker_pub.publish(self._painter.paint(sample, sec, nanosec))
+
+    # Effort commands ----------------------------------------------------------------
+
+    def _on_effort(self, msg):
+        try:
+            tau = effort.parse_effort(msg)
+        except ValueError as error:
+            self._bad_commands += 1
+            if self._should_warn(str(error)):
+                self.get_logger().warning(
+                    f'ignoring an effort command on {self._effort_subs[0].topic_name}: '
+                    f'{error}; the torques in force go on ({self._bad_commands} ignored '
+                    'so far)')
+            return
+        future = self._loop.call(functools.partial(self._loop.effort, tau))
+        future.add_done_callback(self._warn_if_clamped)
+
+    def _warn_if_clamped(self, future):
+        # On the loop's thread, with the command as the loop clamped it.
+        if future.cancelled() or future.exception() is not None:
+            return
+        command = future.result()
+        if command.clamped:
+            self._clamps += 1
+            self.get_logger().warning(
+                f'effort command {list(command.received)} N m clamped to '
+                f'{list(command.tau)} by max_effort {list(command.limits)} '
+                f'({self._clamps} clamped so far)', throttle_duration_sec=WARNING_PERIOD)
+
+    def _should_warn(self, problem):
+        """Throttle warnings per problem, so that one noisy mistake hides no other."""
+        now = time.monotonic()
+        if now - self._last_warned.get(problem, -math.inf) < WARNING_PERIOD:
+            return False
+        if len(self._last_warned) > 100:
+            self._last_warned.clear()  # bounded: problems can carry numbers
+        self._last_warned[problem] = now
+        return True
+
+    # Parameters and services --------------------------------------------------------
+
+    def _validate_parameters(self, parameters):
+        candidate = dict(self._values)
+        candidate.update((p.name, p.value) for p in parameters if p.name in PARAMETERS)
+        try:
+            check_config(candidate)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters):
+        changed = {p.name for p in parameters if p.name in PARAMETERS}
+        if not changed:
+            return
+        self._values.update((p.name, p.value) for p in parameters if p.name in PARAMETERS)
+        values = dict(self._values)
+        text = ', '.join(f'{n}={values[n]!r}' for n in sorted(changed))
+        future = self._loop.call(functools.partial(self._apply, changed, values))
+        future.add_done_callback(functools.partial(self._report_applied, text))
+
+    def _report_applied(self, text, future):
+        # Runs once the loop's thread has applied (or failed to apply) the values.
+        if future.cancelled():
+            return
+        error = future.exception()
+        if error is None:
+            self.get_logger().info(f'parameters set: {text}')
+        else:
+            self.get_logger().error(f'could not apply {text}: {error!r}')
+
+    def _apply(self, changed, values):
+        """Apply validated parameter values, on the loop's thread, from the next step."""
+        self._loop.configure(check_config(values), changed)
+        if changed & set(LABELS):
+            self._label(values)
+            self._painter.configure(values['fixed_frame'], values['trail_length'])
+        self._audience_checked = -1.0
+
+    def _reset(self):
+        sample, initial = self._loop.reset()
+        self._publish(sample)
+        return sample, initial
+
+    def _on_reset(self, _request, response):
+        try:
+            sample, i = self._loop.call(self._reset).result(timeout=CALL_TIMEOUT)
+        except (TimeoutError, CancelledError):
+            response.success = False
+            response.message = f'the simulation did not answer within {CALL_TIMEOUT} s'
+            return response
+        p1, p2 = sample.state[2:]
+        response.success = True
+        response.message = (
+            f'reset at t={sample.t!r} s (episode {sample.episode}): '
+            f'phi1={i.phi1!r} rad, phi2={i.phi2!r} rad, '
+            f'omega1={i.omega1!r} rad/s, omega2={i.omega2!r} rad/s, '
+            f'p1={p1!r} kg m^2/s, p2={p2!r} kg m^2/s, H={sample.hamiltonian!r} J')
+        self.get_logger().info(response.message)
+        return response
+
+
+def main(args=None):
+    """Run dpend_sim (``ros2 run dpend_ros sim``)."""
+    node.main(SimNode, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,57 @@
+"""
+The `phase_state` topic: its name, QoS and message encoding (the fields are core).
+
+std_msgs/Float64MultiArray carries one whole sample of dpend_sim per message, with
+:data:`dpend_ros.core.fields.PHASE_FIELDS` as its values. Its single layout dimension's
+label names the fields, comma-separated, so that a reader checks what it reads instead
+of trusting an index.
+"""
+
+from dpend_ros.core.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+#: Topic name, relative so that it follows the node's namespace.
+TOPIC = 'phase_state'
+
+#: History kept by the publisher: 2 s at 1 kHz, 20 s at the default 100 Hz. A reliable
+#: reader that stalls for less still gets every sample resent, and a reader that joins
+#: late (or matches slowly on a lossy network) still gets the run from sample 0.
+DEPTH = 2000
+
+
+def qos(depth=DEPTH):
+    """
+    Return the QoS of phase_state: reliable, transient local, keep the last ``depth``.
+
+    Transient local makes the publisher keep its history for late-joining readers that
+    ask for it, as the recorder does. Readers with the default QoS (volatile) still
+    match; they get only what is published after they join.
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def make_message():
+    """Return a Float64MultiArray whose layout names the fields, to be filled by encode."""
+    msg = Float64MultiArray()
+    size = len(PHASE_FIELDS)
+    msg.layout.dim = [MultiArrayDimension(label=PHASE_LABEL, size=size, stride=size)]
+    return msg
+
+
+def encode(msg, sample):
+    """Fill ``msg`` (from :func:`make_message`) with ``sample``; return it."""
+    msg.data = phase_row(sample)
+    return msg
+
+
+def decode(msg):
+    """
+    Return ``{field: value}`` of a phase_state message (see core.fields.phase_values).
+
+    :raises ValueError: naming what does not fit
+    """
+    names = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+    return phase_values(names, msg.data)

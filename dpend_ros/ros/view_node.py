@@ -1,0 +1,270 @@
+"""
+The dpend_view node: the sim in a browser, with controls that go through its ROS interfaces.
+
+A thin adapter. phase_state samples feed a :class:`~dpend_ros.web.protocol.FrameBuilder`;
+:class:`~dpend_ros.web.server.WebServer` sends its frames to each browser at the display
+rate; a browser's requests become SetParameters and ``reset`` calls on dpend_sim and
+messages on ``effort_commands``, and /parameter_events keeps every page in step with
+changes made anywhere. :mod:`dpend_ros.web.protocol` builds and checks every message; the
+page (share/dpend_ros/web) only draws.
+"""
+
+import functools
+import os
+import threading
+import time
+
+from ament_index_python.packages import get_package_share_directory
+from dpend_ros.core.validate import check_frame_rate
+from dpend_ros.ros import node
+from dpend_ros.ros.node import (
+    accept_integers_for, declare_all, descriptor, RemoteParameters, resolve_node_name,
+    StartupError)
+from dpend_ros.ros.topics import effort, ghost_states, phase_state
+from dpend_ros.web import protocol
+from dpend_ros.web.server import is_loopback, WebServer
+from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+NODE_NAME = 'dpend_view'
+#: Wall time (s) between two sends of a torque a page holds. The sim drops a command
+#: after command_timeout (0.5 s of simulated time by default), so a held torque is sent
+#: again well within it, and stops when the page lets go or goes away.
+HOLD_PERIOD = 0.1
+#: Seconds between two attempts to read the sim's parameters while it is not there.
+RETRY_PERIOD = 0.5
+#: Seconds a GetParameters request may stay unanswered before it is asked again.
+ASK_TIMEOUT = 2.0
+#: Best effort: a view wants the newest samples and must not make the sim resend.
+SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _port_descriptor():
+    desc = descriptor('TCP port of the page; 0 takes any free port (printed at start-up)',
+                      read_only=True)
+    desc.integer_range = [IntegerRange(from_value=0, to_value=65535, step=1)]
+    return desc
+
+
+PARAMETERS = {
+    'host': ('127.0.0.1', descriptor(
+        'Address the page is served on; 127.0.0.1 keeps it to this machine (0.0.0.0 lets '
+        'anyone who reaches the port drive the sim)', read_only=True)),
+    'port': (8080, _port_descriptor()),
+    'frame_rate': (60.0, descriptor(
+        'Frames per second sent to each browser, Hz (a display rate, not the sample rate)',
+        1.0, 240.0)),
+    'sim_node': ('dpend_sim', descriptor(
+        "Name of the sim node, relative to this node's namespace unless it starts with /",
+        read_only=True)),
+}
+
+
+class ViewNode(node.DpendNode):
+    """Serves the page and relays between browsers and dpend_sim."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        accept_integers_for(self, ('frame_rate',))
+        values = declare_all(self, PARAMETERS)
+        try:
+            check_frame_rate(values['frame_rate'])
+        except ValueError as error:
+            raise StartupError(f'invalid parameter: {error}') from None
+        self._sim = resolve_node_name(self, values['sim_node'])
+        self._lock = threading.Lock()
+        self._frames = protocol.FrameBuilder()
+        self._params = {}
+        self._effort = None  # (client number, (tau1, tau2)) held by a page
+        self._effort_pub = self.create_publisher(Float64MultiArray, effort.TOPIC, 10)
+        self._reset = self.create_client(Trigger, 'reset')
+        self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
+                                 SAMPLES_QOS)
+        self.create_subscription(Float64MultiArray, ghost_states.TOPIC, self._on_ghosts,
+                                 SAMPLES_QOS)
+        self.create_timer(HOLD_PERIOD, self._hold_effort)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self._server = WebServer(
+            values['host'], values['port'],
+            os.path.join(get_package_share_directory('dpend_ros'), 'web'),
+            self._next_frame, self._on_message, self._on_connect, self._on_close,
+            values['frame_rate'])
+        try:
+            self._server.start()
+        except OSError as error:
+            raise StartupError(
+                f'cannot serve on {values["host"]}:{values["port"]}: {error.strerror or error}'
+                ' (set host and port, e.g. -p port:=8081)') from None
+        if not is_loopback(values['host']):
+            self.get_logger().warning(
+                f'host is {values["host"]}: anyone who can reach port {self._server.port} '
+                "can change the sim's parameters, reset it and push it")
+        self.get_logger().info(f'view of {self._sim}: open {self._server.url}')
+        self._remote = RemoteParameters(self, self._sim, protocol.SHOWN, self._on_params,
+                                        self._on_params_change, RETRY_PERIOD, ASK_TIMEOUT)
+
+    def destroy_node(self):
+        self._server.stop()
+        super().destroy_node()
+
+    # The sim's parameters -----------------------------------------------------------
+
+    def _on_params(self, values):
+        with self._lock:
+            self._params = {n: v for n, v in values.items() if v is not None}
+        self.get_logger().info(f'following {self._sim}')
+        self._send_params()
+
+    def _on_params_change(self, changed):
+        with self._lock:
+            self._params.update(changed)
+        self._send_params()
+
+    def _send_params(self, client=None):
+        with self._lock:
+            text = protocol.params(self._params)
+        if client is None:
+            self._server.broadcast(text)
+        else:
+            client.send(text)
+
+    # Samples and frames -------------------------------------------------------------
+
+    def _on_sample(self, msg, info):
+        try:
+            values = phase_state.decode(msg)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a phase_state message: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self._frames.add(values, info['source_timestamp'] * 1e-9)
+
+    def _on_ghosts(self, msg):
+        try:
+            _t, ghosts = ghost_states.decode(msg)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a ghost_states message: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self._frames.set_ghosts(ghosts, time.time())
+
+    def _next_frame(self):
+        # On the server's thread, at the display rate.
+        with self._lock:
+            frame = self._frames.frame(time.time())
+        return None if frame is None else protocol.encode(frame)
+
+    # Browsers -----------------------------------------------------------------------
+
+    def _on_connect(self, client):
+        client.send(protocol.hello(self.get_namespace(), self._sim))
+        self._send_params(client)
+
+    def _on_close(self, client):
+        with self._lock:
+            held = self._effort is not None and self._effort[0] == client.number
+            if held:
+                self._effort = None
+        if held:
+            self._effort_pub.publish(effort.make_command(0.0, 0.0))
+
+    def _on_message(self, client, data):
+        # On the server's thread: decode, then hand to ROS (service clients and
+        # publishers may be used from any thread; their answers come on the executor).
+        try:
+            op, fields = protocol.decode_message(data)
+        except protocol.RequestError as error:
+            client.send(protocol.error(str(error)))
+            return
+        if op == 'set':
+            self._request_set(client, fields)
+        elif op == 'reset':
+            self._request_reset(client, fields)
+        else:
+            self._request_effort(client, fields['tau'])
+
+    def _unavailable(self, client, op, request_id, ready, service):
+        if ready:
+            return False
+        client.send(protocol.result(op, request_id, False,
+                                    f'{self._sim} is not running (no {service})'))
+        return True
+
+    def _request_set(self, client, fields):
+        if self._unavailable(client, 'set', fields['id'], self._remote.ready(),
+                             f'{self._sim}/set_parameters'):
+            return
+        future = self._remote.set_parameter(fields['name'], fields['value'])
+        future.add_done_callback(functools.partial(self._on_set, client, fields))
+
+    def _on_set(self, client, fields, future):
+        name = fields['name']
+        if future.exception() is not None:
+            ok, reason = False, f'SetParameters failed: {future.exception()}'
+        else:
+            answer = future.result().results[0]
+            ok, reason = answer.successful, answer.reason
+        with self._lock:
+            if ok:
+                self._params[name] = fields['value']
+            value = self._params.get(name)
+        client.send(protocol.result('set', fields['id'], ok, reason, name=name, value=value))
+
+    def _request_reset(self, client, fields):
+        if self._unavailable(client, 'reset', fields['id'], self._reset.service_is_ready(),
+                             self._reset.srv_name):
+            return
+        future = self._reset.call_async(Trigger.Request())
+        future.add_done_callback(functools.partial(self._on_reset, client, fields['id']))
+
+    def _on_reset(self, client, request_id, future):
+        if future.exception() is not None:
+            ok, reason = False, f'reset failed: {future.exception()}'
+        else:
+            response = future.result()
+            ok, reason = response.success, response.message
+        client.send(protocol.result('reset', request_id, ok, reason))
+
+    def _request_effort(self, client, tau):
+        with self._lock:
+            if any(tau):
+                self._effort = (client.number, tau)
+            elif self._effort is not None and self._effort[0] == client.number:
+                self._effort = None
+        self._effort_pub.publish(effort.make_command(*tau))
+
+    def _hold_effort(self):
+        with self._lock:
+            held = self._effort
+        if held is not None:
+            self._effort_pub.publish(effort.make_command(*held[1]))
+
+    # Own parameters -----------------------------------------------------------------
+
+    def _validate(self, parameters):
+        for p in parameters:
+            if p.name == 'frame_rate':
+                try:
+                    check_frame_rate(p.value)
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters):
+        for p in parameters:
+            if p.name == 'frame_rate':
+                self._server.set_frame_rate(p.value)
+
+
+def main(args=None):
+    """Run dpend_view (``ros2 run dpend_ros view``)."""
+    node.main(ViewNode, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,25 @@
+"""The rclpy internals that dpend_ros.ros.node relies on are where it expects them."""
+
+from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE
+import rclpy
+from rclpy.parameter import Parameter
+
+
+def test_parameter_overrides_are_still_a_dict_that_declare_parameter_reads(ros):
+    """If rclpy moves this, integers on the command line would silently stop working."""
+    node = rclpy.create_node(
+        'dpend_overrides_probe', context=ros.context,
+        parameter_overrides=[Parameter('m2', value=2), Parameter('max_effort', value=[0, 5])])
+    try:
+        overrides = getattr(node, OVERRIDES_ATTRIBUTE, None)
+        assert isinstance(overrides, dict), f'rclpy Node has no dict {OVERRIDES_ATTRIBUTE}'
+        assert overrides['m2'].type_ == Parameter.Type.INTEGER
+        accept_integers_for(node, ('m2', 'max_effort'))
+        assert node.declare_parameter('m2', 1.0).value == 2.0
+        assert node.declare_parameter('max_effort', [10.0, 10.0]).value == [0.0, 5.0]
+        assert node.get_parameter('m2').type_ == Parameter.Type.DOUBLE
+        # And at runtime, through the pre-set callback.
+        assert node.set_parameters([Parameter('m2', value=3)])[0].successful
+        assert node.get_parameter('m2').value == 3.0
+    finally:
+        node.destroy_node()

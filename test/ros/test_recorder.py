@@ -1,0 +1,258 @@
+"""The installed `recorder` beside the real `sim`: every sample, exact, on every stop."""
+
+import csv
+import os
+import signal
+import time
+
+from dpend_ros.core import physics
+from processes import run_tool
+import pytest
+from sim_helpers import (
+    check_consecutive, check_row_consistent, find_change, phase_rows, row_params, row_state,
+    rows_in, set_parameters, sim_args, wait_until)
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+HEADER = ['t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H']
+UNEQUAL = {'m1': 1.0, 'm2': 2.0, 'l1': 1.0, 'l2': 0.7,
+           'initial_phi1': 1.0, 'initial_phi2': -0.5}
+
+
+def read_csv(path):
+    with open(path, newline='') as f:
+        text = f.read()
+    assert text.endswith('\n'), 'the last line is complete'
+    reader = csv.reader(text.splitlines())
+    header = next(reader)
+    rows = [dict(zip(header, map(float, r))) for r in reader]
+    assert all(len(r) == len(header) for r in rows)
+    return header, rows
+
+
+def start_pair(launch, namespace, path, ros, **params):
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    launch('sim', *sim_args(namespace, **UNEQUAL, **params))
+    seen.wait_for(5)
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={path}')
+    wait_for_rows(path, 2)
+    return seen, recorder
+
+
+def wait_for_rows(path, count, timeout=20.0):
+    """Wait until the recorder, matched and writing, has flushed ``count`` more rows."""
+    target = rows_in(path) + count
+    wait_until(lambda: rows_in(path) >= target, timeout, what=f'{count} rows in {path}')
+
+
+def check_file_against_physics(rows, dt=1e-3):
+    """Each row is consistent, and follows from the one before it by the physics."""
+    for a, b in zip(rows, rows[1:]):
+        check_row_consistent(b)
+        assert b['sample'] == a['sample'] + 1, 'no gaps'
+        if b['episode'] != a['episode']:
+            assert b['episode'] == a['episode'] + 1
+            i = physics.momentum_to_omega(row_state(b), row_params(b))
+            assert (b['phi1'], b['phi2'], b['omega1'], b['omega2']) == pytest.approx(
+                (UNEQUAL['initial_phi1'], UNEQUAL['initial_phi2'], 0.0, 0.0), abs=1e-12)
+            assert i == pytest.approx((b['omega1'], b['omega2']), abs=1e-12)
+        elif row_params(a) != row_params(b):
+            find_change(a, b, row_params(a), row_params(b), dt)
+        else:
+            check_consecutive(a, b, dt)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_stop_keeps_every_sample(ros, launch, namespace, tmp_path, sig):
+    path = tmp_path / 'run.csv'
+    seen, recorder = start_pair(launch, namespace, path, ros, publish_rate=500.0)
+    time.sleep(3.0)
+    seen_before_stop = {r['sample'] for r in phase_rows(seen.snapshot())}
+    assert recorder.stop(sig) == 0
+    assert 'Traceback' not in recorder.output()
+
+    header, rows = read_csv(path)
+    assert header[:8] == HEADER
+    assert len(rows) > 1000
+    check_file_against_physics(rows)
+    recorded = {r['sample'] for r in rows}
+    missing = set(seen_before_stop) - recorded
+    assert not missing, f'{len(missing)} samples the test saw are not in the file'
+    # The recorder joined after the sim, and still has the run from sample 0, t = 0.
+    assert (rows[0]['sample'], rows[0]['t'], rows[0]['episode']) == (0.0, 0.0, 0.0)
+    assert f'recorded {len(rows)} samples to {path} from sample 0, no gaps' \
+        in recorder.output()
+
+
+def test_param_set_and_reset_during_recording(ros, launch, namespace, tmp_path):
+    path = tmp_path / 'events.csv'
+    seen, recorder = start_pair(launch, namespace, path, ros)
+    time.sleep(1.0)
+    result, = set_parameters(ros, f'{namespace}/dpend_sim', m2=3)
+    assert result.successful
+    time.sleep(0.5)
+    assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
+    time.sleep(0.5)
+    result, = set_parameters(ros, f'{namespace}/dpend_sim', l1=2)
+    assert result.successful
+    time.sleep(0.5)
+    assert recorder.stop(signal.SIGINT) == 0
+
+    _, rows = read_csv(path)
+    assert {r['m2'] for r in rows} == {2.0, 3.0}
+    assert {r['l1'] for r in rows} == {1.0, 2.0}
+    assert {r['episode'] for r in rows} == {0.0, 1.0}
+    check_file_against_physics(rows)
+    assert all(b['t'] >= a['t'] for a, b in zip(rows, rows[1:]))
+
+
+def test_hard_kill_loses_at_most_about_a_second(ros, launch, namespace, tmp_path):
+    path = tmp_path / 'killed.csv'
+    seen, recorder = start_pair(launch, namespace, path, ros)
+    time.sleep(3.0)
+    newest_seen = phase_rows(seen.snapshot()[-1:])[0]['t']
+    recorder.popen.kill()
+    recorder.popen.wait()
+    _, rows = read_csv(path)
+    assert rows, 'rows were flushed before the kill'
+    assert newest_seen - rows[-1]['t'] < 1.0
+    check_file_against_physics(rows)
+
+
+def test_refuses_to_overwrite_and_appends_on_request(ros, launch, namespace, tmp_path):
+    path = tmp_path / 'kept.csv'
+    path.write_text('precious\n')
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={path}')
+    assert recorder.popen.wait(30) == 1
+    out = recorder.output()
+    assert f'output_path {path} exists' in out and 'Traceback' not in out
+    assert path.read_text() == 'precious\n'
+
+    # Appending to a file that is not a recording is refused too.
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={path}', '-p', 'if_exists:=append')
+    assert recorder.popen.wait(30) == 1
+    assert 'cannot append' in recorder.output()
+    assert path.read_text() == 'precious\n'
+
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    launch('sim', *sim_args(namespace, **UNEQUAL))
+    seen.wait_for(5)
+    for mode in ('overwrite', 'append'):
+        recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                          '-p', f'output_path:={path}', '-p', f'if_exists:={mode}')
+        recorder.wait_for_output('recording')
+        try:
+            wait_for_rows(path, 50)
+        finally:
+            assert recorder.stop() == 0, recorder.output()
+        assert 'no gaps' in recorder.output(), recorder.output()
+    text = path.read_text()
+    assert 'precious' not in text
+    assert text.count('t,phi1') == 1, 'append writes no second header'
+    _, rows = read_csv(path)
+    first_run_end = next(i for i, (a, b) in enumerate(zip(rows, rows[1:]))
+                         if b['sample'] != a['sample'] + 1)
+    check_file_against_physics(rows[:first_run_end + 1])
+    check_file_against_physics(rows[first_run_end + 1:])
+
+
+@pytest.mark.parametrize('path, reason', [
+    ('{tmp}/no/such/dir/out.csv', 'No such file or directory'),
+    ('/proc/dpend_ros_out.csv', 'cannot write /proc/dpend_ros_out.csv'),
+    ('/dev/full', 'No space left on device'),
+    ('{tmp}', 'is a directory'),
+])
+def test_unwritable_path_fails_at_startup(launch, namespace, tmp_path, path, reason):
+    path = path.format(tmp=tmp_path)
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={path}', '-p', 'if_exists:=overwrite')
+    assert recorder.popen.wait(30) == 1
+    out = recorder.output()
+    assert path in out and reason in out and 'Traceback' not in out, out
+    assert len(out.strip().splitlines()) == 1
+
+
+def test_bad_if_exists_value(launch, namespace, tmp_path):
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={tmp_path}/x.csv', '-p', 'if_exists:=clobber')
+    assert recorder.popen.wait(30) == 1
+    assert 'if_exists must be one of error, overwrite, append' in recorder.output()
+
+
+def test_default_name_is_timestamped(ros, launch, namespace, tmp_path):
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}', cwd=tmp_path)
+    recorder.wait_for_output('recording')
+    assert recorder.stop() == 0
+    names = os.listdir(tmp_path)
+    assert len(names) == 1 and names[0].startswith('dpend_') and names[0].endswith('.csv')
+    # YYYY_MM_DD-HH_MM_SS, as rosbag2 names its bags.
+    assert time.strptime(names[0][len('dpend_'):-len('.csv')], '%Y_%m_%d-%H_%M_%S')
+    assert (tmp_path / names[0]).read_text().startswith(','.join(HEADER))
+
+
+def test_recorder_parameters_are_described(ros, launch, namespace, tmp_path):
+    from sim_helpers import describe
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={tmp_path}/d.csv')
+    recorder.wait_for_output('recording')
+    descriptors = describe(ros, f'{namespace}/dpend_recorder', 'output_path', 'if_exists',
+                           'flush_period', 'queue_depth', 'topic')
+    assert all(d.description for d in descriptors.values())
+    assert ', s' in descriptors['flush_period'].description
+    result, = set_parameters(ros, f'{namespace}/dpend_recorder', output_path='/tmp/other.csv')
+    assert not result.successful and 'read-only' in result.reason
+
+
+def test_gaps_are_reported(ros, launch, namespace, tmp_path):
+    """A sample index that jumps is counted and logged, not silently skipped."""
+    from dpend_ros.ros.topics import phase_state
+    from dpend_ros.core.simulation import Sample
+    path = tmp_path / 'gaps.csv'
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={path}')
+    recorder.wait_for_output('recording')
+    publisher = ros.node.create_publisher(
+        Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
+    wait_until(lambda: publisher.get_subscription_count() > 0)
+    params = physics.Params()
+    for index in (0, 1, 4):
+        state = physics.state_from_omega(0.1 * index, 0.0, 0.0, 0.0, params)
+        sample = Sample(0.01 * index, state, physics.momentum_to_omega(state, params),
+                        physics.hamiltonian(state, params), 0, index, params)
+        publisher.publish(phase_state.encode(phase_state.make_message(), sample))
+    wait_until(lambda: 'missed 2 sample(s) between sample 1 and 4' in recorder.output())
+    assert recorder.stop() == 0
+    assert 'recorded 3 samples' in recorder.output() and '2 missing' in recorder.output()
+    ros.node.destroy_publisher(publisher)
+    _, rows = read_csv(path)
+    assert [r['sample'] for r in rows] == [0.0, 1.0, 4.0]
+
+
+PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
+
+
+def test_plot_of_a_recording(launch, namespace, tmp_path):
+    csv_path = tmp_path / 'rec.csv'
+    launch('sim', *sim_args(namespace, m2=2.0, l2=0.7, real_time_factor=4.0))
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={csv_path}')
+    wait_until(lambda: csv_path.exists() and len(csv_path.read_text().splitlines()) > 400)
+    assert recorder.stop() == 0
+
+    out_path = tmp_path / 'portrait.png'
+    result = run_tool('plot', str(csv_path), '-o', str(out_path), '--ros-args', '-r', '__ns:=/x')
+    assert result.returncode == 0, result.stderr
+    assert f'wrote {out_path}' in result.stdout
+    data = out_path.read_bytes()
+    assert data.startswith(PNG_SIGNATURE)
+    from matplotlib import image
+    pixels = image.imread(str(out_path))
+    assert pixels.shape[0] == 1000 and pixels.shape[1] == 1200
+    assert pixels.std() > 0.01, 'something was drawn'
+
+    # Without -o the PNG goes beside the CSV.
+    assert run_tool('plot', str(csv_path)).returncode == 0
+    assert (tmp_path / 'rec.png').read_bytes().startswith(PNG_SIGNATURE)

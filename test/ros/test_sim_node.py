@@ -1,0 +1,327 @@
+"""The installed `sim` executable, driven over DDS as ros2 run / param / service do."""
+
+import logging
+import math
+import re
+import signal
+import time
+
+from dpend_ros.core import physics
+import pytest
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from sim_helpers import (
+    check_consecutive, check_row_consistent, describe, DOUBLE, find_change,
+    get_parameter_values,
+    get_parameters, phase_rows, row_params, row_state, set_parameters,
+    set_parameters_atomically, sim_args, wait_until)
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+
+UNEQUAL = {'m1': 1.0, 'm2': 2.0, 'l1': 1.0, 'l2': 0.7}
+START = {'initial_phi1': 1.0, 'initial_phi2': -0.5,
+         'initial_omega1': 0.3, 'initial_omega2': -0.2}
+
+
+def start_sim(launch, namespace, **params):
+    return launch('sim', *sim_args(namespace, **params))
+
+
+def watch_sim(ros, launch, namespace, count, **params):
+    """Start sim and wait for ``count`` phase_state samples; return its node name and them."""
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    start_sim(launch, namespace, **params)
+    phases.wait_for(count)
+    return f'{namespace}/dpend_sim', phases
+
+
+def subscribe_all(ros, namespace):
+    return (ros.subscribe(JointState, f'{namespace}/joint_states'),
+            ros.subscribe(Float64, f'{namespace}/hamiltonian'),
+            ros.subscribe(Float64MultiArray, f'{namespace}/phase_state'))
+
+
+def stamp_seconds(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def test_joint_states_and_hamiltonian_match_physics(ros, launch, namespace):
+    joints, energies, phases = subscribe_all(ros, namespace)
+    start_sim(launch, namespace, joint_names=['shoulder', 'elbow'], frame_id='base',
+              **UNEQUAL, **START)
+    msgs = joints.wait_for(150)
+    energy = [m.data for m in energies.wait_for(150)]
+
+    params = physics.Params(**UNEQUAL)
+    state = physics.state_from_omega(1.0, -0.5, 0.3, -0.2, params)
+    expected = {0: state}
+    step = physics.make_rk4_step(params, 1e-3)
+    last = round(stamp_seconds(msgs[-1]) / 1e-3)
+    for n in range(1, last + 1):
+        state = step(state)
+        expected[n] = state
+    for msg in msgs:
+        assert list(msg.name) == ['shoulder', 'elbow']
+        assert msg.header.frame_id == 'base'
+        n = round(stamp_seconds(msg) / 1e-3)
+        assert n % 10 == 0, 'publish_rate 100 Hz at dt 1 ms samples every 10 steps'
+        want = expected[n]
+        omega = physics.momentum_to_omega(want, params)
+        assert max(abs(a - b) for a, b in zip(msg.position, want[:2])) <= 1e-9
+        assert max(abs(a - b) for a, b in zip(msg.velocity, omega)) <= 1e-9
+    stamps = [round(stamp_seconds(m) / 1e-3) for m in msgs]
+    assert stamps == list(range(stamps[0], stamps[0] + 10 * len(stamps), 10)), 'no gaps'
+
+    # The hamiltonian messages are H of consecutive samples, in order.
+    by_step = {n: physics.hamiltonian(expected[n], params) for n in range(0, last + 1, 10)}
+    first = min(by_step, key=lambda n: abs(by_step[n] - energy[0]))
+    for i, h in enumerate(energy[:100]):
+        assert abs(h - by_step[first + 10 * i]) <= 1e-9
+
+    # phase_state carries the whole state of the same step, with its parameters.
+    rows = phase_rows(phases.wait_for(100))
+    for a, b in zip(rows, rows[1:]):
+        check_row_consistent(b)
+        check_consecutive(a, b, 1e-3)
+        assert b['sample'] == a['sample'] + 1
+
+
+def test_positions_are_absolute_and_not_wrapped(ros, launch, namespace):
+    joints = ros.subscribe(JointState, f'{namespace}/joint_states')
+    start_sim(launch, namespace, initial_phi1=0.0, initial_phi2=0.0, initial_omega1=0.0,
+              initial_omega2=12.0, publish_rate=1000.0)
+    wait_until(lambda: max(m.position[1] for m in joints.wait_for(1)) > math.pi + 0.5,
+               what='a spinning rod to keep counting past pi')
+
+
+def test_parameter_sets_as_ros2_param_does(ros, launch, namespace):
+    node, phases = watch_sim(ros, launch, namespace, 5, **UNEQUAL, **START)
+
+    # `ros2 param set /dpend_sim m2 2` sends an integer.
+    result, = set_parameters(ros, node, m2=3)
+    assert result.successful, result.reason
+    assert get_parameters(ros, node, 'm2')['m2'].type == DOUBLE
+    assert get_parameter_values(ros, node, 'm2') == {'m2': 3.0}
+
+    rejected = [
+        ({'m1': -1.0}, 'm1'), ({'m1': 0.0}, 'm1 must be a finite number > 0'),
+        ({'l2': 0}, 'l2 must be a finite number > 0'), ({'g': -1.0}, 'g'),
+        ({'m2': math.nan}, 'm2'), ({'l1': math.inf}, 'l1'),
+        ({'dt': 0.0}, 'dt'), ({'dt': -1e-3}, 'dt'),
+        ({'publish_rate': 5000.0}, '1/dt = 1000.0 Hz'),
+        ({'real_time_factor': -1.0}, 'real_time_factor'),
+        ({'integrator': 'euler'}, 'integrator must be one of gl4, rk4'),
+        ({'m1': 'heavy'}, 'Wrong parameter type'),
+        ({'initial_phi1': math.nan}, 'initial_phi1'),
+        ({'joint_names': ['only_one']}, 'joint_names'),
+    ]
+    for values, reason in rejected:
+        result, = set_parameters(ros, node, **values)
+        assert not result.successful, values
+        assert reason in result.reason, (values, result.reason)
+    names = ('m1', 'm2', 'l1', 'l2', 'g', 'dt', 'publish_rate', 'integrator')
+    assert get_parameter_values(ros, node, *names) == {
+        'm1': 1.0, 'm2': 3.0, 'l1': 1.0, 'l2': 0.7, 'g': physics.DEFAULT_G, 'dt': 1e-3,
+        'publish_rate': 100.0, 'integrator': 'rk4'}
+    # The simulation went on under the accepted parameters.
+    before = len(phases.messages)
+    rows = phase_rows(phases.wait_for(before + 20))[-20:]
+    assert all(r['m2'] == 3.0 for r in rows)
+    for a, b in zip(rows, rows[1:]):
+        check_consecutive(a, b, 1e-3)
+
+    descriptors = describe(ros, node, 'm1', 'dt', 'initial_phi1', 'real_time_factor')
+    assert 'kg' in descriptors['m1'].description
+    assert descriptors['m1'].floating_point_range[0].from_value == 0.0
+    assert ', s' in descriptors['dt'].description
+    assert 'rad' in descriptors['initial_phi1'].description
+    assert descriptors['dt'].type == DOUBLE
+
+
+def test_mass_change_keeps_angles_and_velocities_continuous(ros, launch, namespace):
+    node, phases = watch_sim(ros, launch, namespace, 20, **UNEQUAL, **START)
+    result = set_parameters_atomically(ros, node, m2=0.5, l2=1.3)
+    assert result.successful
+    wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['m2'] == 0.5)
+    rows = phase_rows(phases.wait_for(len(phases.messages) + 50))
+    index = next(i for i, r in enumerate(rows) if r['m2'] == 0.5)
+    before, after = rows[index - 1], rows[index]
+    assert row_params(after) == physics.Params(1.0, 0.5, 1.0, 1.3)
+    find_change(before, after, row_params(before), row_params(after), 1e-3)
+    for a, b in zip(rows[index:], rows[index + 1:]):
+        check_row_consistent(b)
+        check_consecutive(a, b, 1e-3)
+
+
+def test_reset_restores_initial_state_and_time_goes_on(ros, launch, namespace):
+    node, phases = watch_sim(ros, launch, namespace, 30, **UNEQUAL, **START)
+    result = set_parameters_atomically(ros, node, initial_phi1=0.25, initial_omega2=1.5)
+    assert result.successful
+    # initial_* wait for the reset.
+    rows = phase_rows(phases.wait_for(len(phases.messages) + 5))
+    assert rows[-1]['episode'] == 0.0
+    response = ros.call(Trigger, f'{namespace}/reset', Trigger.Request())
+    assert response.success
+    assert 'phi1=0.25 rad' in response.message and 'omega2=1.5 rad/s' in response.message
+    wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['episode'] == 1.0)
+    rows = phase_rows(phases.wait_for(len(phases.messages) + 20))
+    index = next(i for i, r in enumerate(rows) if r['episode'] == 1.0)
+    first = rows[index]
+    params = physics.Params(**UNEQUAL)
+    assert row_state(first) == physics.state_from_omega(0.25, -0.5, 0.3, 1.5, params)
+    assert first['t'] >= rows[index - 1]['t'], 'simulated time never runs backwards'
+    assert f't={first["t"]!r} s' in response.message
+    for a, b in zip(rows[index:], rows[index + 1:]):
+        assert b['t'] > a['t']
+        check_consecutive(a, b, 1e-3)
+
+
+def test_clock_is_simulated_time(ros, launch, namespace):
+    clocks = ros.subscribe(Clock, '/clock')
+    joints = ros.subscribe(JointState, f'{namespace}/joint_states')
+    start_sim(launch, namespace)
+    joints.wait_for(50)
+    ticks = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks.wait_for(50)]
+    assert all(b > a for a, b in zip(ticks, ticks[1:]))
+    stamps = {round(stamp_seconds(m), 6) for m in joints.snapshot()}
+    later = [round(t, 6) for t in ticks if t >= min(stamps) and t <= max(stamps)]
+    assert later and set(later) <= stamps
+
+
+def test_no_clock_when_switched_off(ros, launch, namespace):
+    clocks = ros.subscribe(Clock, '/clock')
+    joints = ros.subscribe(JointState, f'{namespace}/joint_states')
+    start_sim(launch, namespace, publish_clock=False)
+    joints.wait_for(100)
+    assert clocks.snapshot() == []
+
+
+def test_real_time_factor_within_two_percent(ros, launch, namespace):
+    joints = ros.subscribe(JointState, f'{namespace}/joint_states')
+    sim = start_sim(launch, namespace)
+    joints.wait_for(100)
+    time.sleep(10.0)
+    msgs = joints.snapshot()
+    sent = joints.sent[:len(msgs)]
+    first, last = 100, len(msgs) - 1
+    out = sim
+    sim = stamp_seconds(msgs[last]) - stamp_seconds(msgs[first])
+    wall = sent[last] - sent[first]
+    status = re.findall(r'sim time [0-9.]+ s, real-time factor [0-9.]+, H - H0 - W = \S+ J, '
+                        r'input power \S+ W', out.output())
+    assert len(status) >= 2, 'a status line every 5 s'
+    assert wall > 9.0, out.output()
+    assert abs(sim / wall - 1.0) < 0.02, f'real-time factor {sim / wall}: {out.output()}'
+
+
+def test_timing_parameters_retime_without_a_restart(ros, launch, namespace):
+    node, phases = watch_sim(ros, launch, namespace, 10, **UNEQUAL, **START)
+    result = set_parameters_atomically(ros, node, dt=0.002, publish_rate=25.0)
+    assert result.successful, result.reason
+    wait_until(lambda: _spaced(phases, 0.04), what='samples 40 ms apart')
+    rows = phase_rows(phases.wait_for(len(phases.messages) + 10))
+    tail = rows[-10:]
+    for a, b in zip(tail, tail[1:]):
+        assert round((b['t'] - a['t']) / 0.002) == 20
+        check_consecutive(a, b, 0.002)
+    # real_time_factor 3 triples the pace of simulated time (a loose bound, not a benchmark).
+    result, = set_parameters(ros, node, real_time_factor=3)
+    assert result.successful
+    time.sleep(0.5)
+    first = len(phases.messages)
+    time.sleep(3.0)
+    msgs = phases.snapshot()[first:]
+    sent = phases.sent[first:first + len(msgs)]
+    sim_span = phase_rows(msgs[-1:])[0]['t'] - phase_rows(msgs[:1])[0]['t']
+    assert sim_span / (sent[len(msgs) - 1] - sent[0]) == pytest.approx(3.0, rel=0.1)
+
+
+def _spaced(collector, spacing):
+    rows = phase_rows(collector.snapshot()[-2:])
+    return len(rows) == 2 and abs(rows[1]['t'] - rows[0]['t'] - spacing) < 1e-9
+
+
+def test_as_fast_as_possible_stays_responsive(ros, launch, namespace):
+    node, phases = watch_sim(ros, launch, namespace, 10, real_time_factor=0.0)
+    began = time.monotonic()
+    result, = set_parameters(ros, node, m1=2)
+    assert result.successful
+    response = ros.call(Trigger, f'{namespace}/reset', Trigger.Request())
+    assert response.success
+    assert time.monotonic() - began < 5.0
+    wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['episode'] == 1.0)
+    rows = phase_rows(phases.snapshot())
+    assert rows[-1]['t'] > 5.0, 'faster than real time'
+
+
+def test_two_runs_publish_identical_samples(ros, launch):
+    collectors = []
+    for run in range(2):
+        namespace = f'/determinism{run}'
+        collectors.append(ros.subscribe(Float64MultiArray, f'{namespace}/phase_state'))
+        start_sim(launch, namespace, integrator='gl4', **UNEQUAL, **START)
+        collectors[-1].wait_for(100)
+    first_of_run0 = phase_rows(collectors[0].snapshot()[:1])[0]['t']
+    wait_until(lambda: phase_rows(collectors[1].snapshot()[-1:])[0]['t'] > first_of_run0 + 1)
+    runs = [{r['t']: r for r in phase_rows(c.snapshot())} for c in collectors]
+    common = sorted(set(runs[0]) & set(runs[1]))
+    assert len(common) > 20
+    for t in common:
+        a, b = runs[0][t], runs[1][t]
+        assert {k: a[k] for k in a if k != 'sample'} == {k: b[k] for k in b if k != 'sample'}
+
+
+def test_namespace_moves_every_name(ros, launch):
+    joints = ros.subscribe(JointState, '/left/joint_states')
+    start_sim(launch, '/left')
+    joints.wait_for(5)
+    response = ros.call(Trigger, '/left/reset', Trigger.Request())
+    assert response.success
+    assert 'm1' in get_parameter_values(ros, '/left/dpend_sim', 'm1')
+
+
+def test_sigint_and_sigterm_exit_cleanly(ros, launch, namespace):
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        joints = ros.subscribe(JointState, f'{namespace}/{sig.name}/joint_states')
+        sim = launch('sim', '--ros-args', '-r', f'__ns:={namespace}/{sig.name}')
+        joints.wait_for(5)
+        assert sim.stop(sig) == 0
+        assert 'Traceback' not in sim.output()
+
+
+def test_bad_command_line_values_give_one_line(launch, namespace):
+    cases = [
+        (['-p', 'm1:=-1.0'], 'm1'),
+        (['-p', 'l2:=0.0'], 'l2 must be a finite number > 0'),
+        (['-p', 'm1:=heavy'], 'm1'),
+        (['-p', 'integrator:=euler'], 'integrator must be one of gl4, rk4'),
+        (['-p', 'publish_rate:=5000.0'], 'publish_rate'),
+    ]
+    for args, text in cases:
+        sim = launch('sim', '--ros-args', '-r', f'__ns:={namespace}', *args)
+        assert sim.popen.wait(30) != 0
+        out = sim.output()
+        assert text in out and 'Traceback' not in out, out
+        assert len(out.strip().splitlines()) == 1, out
+
+
+def test_integer_on_the_command_line_is_a_float(ros, launch, namespace):
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    start_sim(launch, namespace, m2=2, l2=1)
+    row = phase_rows(phases.wait_for(3))[-1]
+    assert (row['m2'], row['l2']) == (2.0, 1.0)
+
+
+def test_node_logs_every_severity_from_the_loop(launch, namespace):
+    """The loop's status, warning and error lines all reach the ROS log."""
+    import rclpy
+    from dpend_ros.ros.sim_node import SimNode
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '-r', f'__ns:={namespace}'])
+    node = SimNode(context=context)
+    try:
+        for level in (logging.INFO, logging.WARNING, logging.ERROR, logging.INFO):
+            node._log(level, f'severity {level}')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

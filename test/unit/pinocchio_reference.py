@@ -1,0 +1,85 @@
+"""
+An independent reference for the forced, damped dynamics: Pinocchio's rigid-body algorithms.
+
+The double pendulum is built as the serial chain a robotics user would write: two
+revolute joints about (0, -1, 0), rods along -z, point masses at the tips, and the elbow
+joint measured relative to rod 1. Then x and z of the chain are x and y of
+physics.positions, q = (phi1, phi2 - phi1), and the joint torques are the motor torques
+less damping and friction at each joint. Nothing here comes from dpend_ros.core.physics.
+"""
+
+import numpy as np
+import pinocchio
+from scipy.integrate import solve_ivp
+
+AXIS = np.array([0.0, -1.0, 0.0])
+#: The relative joint angles q from the absolute angles: q = A^-1 phi.
+A = np.array([[1.0, 0.0], [1.0, 1.0]])
+
+
+def build_model(m1, m2, l1, l2, g):
+    """Return the Pinocchio model of the chain; its gravity is g (m/s^2) along -z."""
+    model = pinocchio.Model()
+    model.gravity.linear = np.array([0.0, 0.0, -g])
+    shoulder = model.addJoint(0, pinocchio.JointModelRevoluteUnaligned(AXIS),
+                              pinocchio.SE3.Identity(), 'joint1')
+    model.appendBodyToJoint(shoulder, point_mass(m1, l1), pinocchio.SE3.Identity())
+    elbow_at = pinocchio.SE3(np.eye(3), np.array([0.0, 0.0, -l1]))
+    elbow = model.addJoint(shoulder, pinocchio.JointModelRevoluteUnaligned(AXIS), elbow_at,
+                           'joint2')
+    model.appendBodyToJoint(elbow, point_mass(m2, l2), pinocchio.SE3.Identity())
+    return model
+
+
+def point_mass(mass, length):
+    return pinocchio.Inertia(mass, np.array([0.0, 0.0, -length]), np.zeros((3, 3)))
+
+
+class Reference:
+    """Forced dynamics of the chain with joint damping and smoothed Coulomb friction."""
+
+    def __init__(self, m1, m2, l1, l2, g, b=(0.0, 0.0), cf=(0.0, 0.0), v_f=0.01):
+        self.model = build_model(m1, m2, l1, l2, g)
+        self.data = self.model.createData()
+        self.b = np.asarray(b, dtype=float)
+        self.cf = np.asarray(cf, dtype=float)
+        self.v_f = v_f
+
+    def joint_torques(self, v, tau):
+        """Motor torques less damping and friction, at joint velocities v (rad/s)."""
+        return np.asarray(tau, dtype=float) - self.b * v - self.cf * np.tanh(v / self.v_f)
+
+    def acceleration(self, q, v, tau):
+        """Return ddq (rad/s^2) by the articulated-body algorithm."""
+        return pinocchio.aba(self.model, self.data, q, v, self.joint_torques(v, tau))
+
+    def canonical_rates(self, phi, p, tau):
+        """
+        Hamilton's (dphi/dt, dp/dt) in absolute angles, from Pinocchio's quantities.
+
+        The momenta conjugate to q are p_q = M(q) v = A^T p. Their rate is
+        M ddq + Mdot v, with Mdot = C + C^T for Pinocchio's Coriolis matrix C.
+        """
+        q = np.linalg.solve(A, phi)
+        p_q = A.T @ p
+        mass = pinocchio.crba(self.model, self.data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        v = np.linalg.solve(mass, p_q)
+        ddq = self.acceleration(q, v, tau)
+        coriolis = pinocchio.computeCoriolisMatrix(self.model, self.data, q, v)
+        dp_q = mass @ ddq + (coriolis + coriolis.T) @ v
+        return A @ v, np.linalg.solve(A.T, dp_q)
+
+    def trajectory(self, phi0, omega0, tau, t_eval, rtol=1e-12, atol=1e-12):
+        """Absolute angles (rows phi1, phi2) at t_eval (s), by DOP853, torques constant."""
+        q0 = np.linalg.solve(A, phi0)
+        v0 = np.linalg.solve(A, omega0)
+
+        def rhs(_t, y):
+            return np.concatenate([y[2:], self.acceleration(y[:2], y[2:], tau)])
+
+        t_eval = np.asarray(t_eval, dtype=float)
+        sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), np.concatenate([q0, v0]),
+                        method='DOP853', t_eval=t_eval, rtol=rtol, atol=atol)
+        assert sol.success, sol.message
+        return A @ sol.y[:2]

@@ -1,0 +1,160 @@
+"""The ensemble core against the scalar core: the same numbers, bit for bit."""
+
+from dpend_ros.core import ensemble, ensemble_numba, physics
+from dpend_ros.core.ensemble import Ensemble, EnsembleParams
+import numpy as np
+import pytest
+
+LOSSY = physics.Params(m1=1.3, m2=0.7, l1=0.9, l2=1.2, b1=0.05, b2=0.02, cf1=0.1, cf2=0.05)
+
+
+def scalar_run(state, params, dt, n, integrator, tau=None):
+    if tau is None:
+        step = physics.make_step(integrator, params, dt)
+        for _ in range(n):
+            state = step(state)
+    else:
+        step = physics.make_forced_step(integrator, params, dt)
+        for _ in range(n):
+            state, _work = step(state, *tau)
+    return state
+
+
+def starts(count, params, seed=1):
+    rng = np.random.default_rng(seed)
+    angles = rng.uniform(-3.0, 3.0, size=(count, 2))
+    velocities = rng.uniform(-2.0, 2.0, size=(count, 2))
+    return [physics.state_from_omega(*a, *w, params) for a, w in zip(angles, velocities)]
+
+
+NUMBA = pytest.mark.skipif(not ensemble_numba.available(),
+                           reason='numba is not installed: pip install numba')
+BACKENDS = ['scalar', 'numpy', pytest.param('numba', marks=NUMBA)]
+
+
+@pytest.mark.parametrize('backend, integrator', [
+    ('scalar', 'rk4'), ('scalar', 'gl4'), ('numpy', 'rk4'), ('numpy', 'gl4'),
+    pytest.param('numba', 'rk4', marks=NUMBA)])  # numba steps rk4 only
+@pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
+def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
+    params = LOSSY if tau else physics.Params()
+    state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
+    one = Ensemble([state], params, 1e-3, integrator, backend=backend)
+    for _ in range(2000):
+        one.step(*(tau or ()))
+    expected = scalar_run(state, params, 1e-3, 2000, integrator, tau)
+    assert tuple(one.states[0]) == expected  # exact: == on floats, no tolerance
+
+
+@pytest.mark.parametrize('integrator, backend', [
+    ('rk4', 'numpy'), ('gl4', 'numpy'), pytest.param('rk4', 'numba', marks=NUMBA)])
+def test_every_pendulum_of_a_large_ensemble_is_its_scalar_trajectory(integrator, backend):
+    params = physics.Params()
+    states = starts(ensemble.SMALL * 3, params)
+    crowd = Ensemble(states, params, 2e-3, integrator, backend=backend)
+    for _ in range(500):
+        crowd.step()
+    got = crowd.states
+    for k in (0, 17, len(states) - 1):
+        assert tuple(got[k]) == scalar_run(states[k], params, 2e-3, 500, integrator)
+
+
+def test_per_pendulum_parameters_and_torques():
+    plist = [physics.Params(m1=1.0 + 0.1 * k, l2=0.5 + 0.05 * k, b1=0.01 * k, cf2=0.02)
+             for k in range(30)]
+    each = EnsembleParams.of(plist)
+    states = [starts(1, p, seed=k)[0] for k, p in enumerate(plist)]
+    tau1 = np.linspace(-1.0, 1.0, 30)
+    crowd = Ensemble(states, each, 1e-3)
+    for _ in range(300):
+        crowd.step(tau1, 0.2)
+    for k in (0, 11, 29):
+        expected = scalar_run(states[k], plist[k], 1e-3, 300, 'rk4', (tau1[k], 0.2))
+        assert tuple(crowd.states[k]) == expected
+    assert each[3] == plist[3]
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_new_parameters_keep_angles_and_velocities(backend):
+    params = physics.Params()
+    states = starts(5, params)
+    crowd = Ensemble(states, params, 1e-3, backend=backend)
+    before = crowd.omegas()
+    crowd.configure(params=physics.Params(m2=3.0, l1=0.5))
+    np.testing.assert_allclose(crowd.omegas(), before, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(crowd.angles(), np.array(states)[:, :2])
+
+
+def test_energy_and_velocities_match_the_scalar_functions():
+    params = physics.Params(m1=2.0, l2=0.6)
+    states = starts(50, params)
+    h = ensemble.hamiltonians(states, params)
+    w = ensemble.omegas(np.array(states), params)
+    for k in (0, 49):
+        assert h[k] == pytest.approx(physics.hamiltonian(states[k], params), rel=1e-14)
+        assert tuple(w[k]) == pytest.approx(physics.momentum_to_omega(states[k], params))
+
+
+@pytest.mark.parametrize('states, message', [
+    (np.zeros((3, 3)), r'shape \(N, 4\)'),
+    (np.zeros((0, 4)), r'shape \(N, 4\)'),
+    (np.full((2, 4), np.nan), 'finite'),
+])
+def test_bad_states_are_refused(states, message):
+    with pytest.raises(ValueError, match=message):
+        Ensemble(states, physics.Params(), 1e-3)
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match='integrator'):
+        Ensemble(np.zeros((2, 4)), physics.Params(), 1e-3, 'euler')
+    with pytest.raises(ValueError, match='dt'):
+        Ensemble(np.zeros((2, 4)), physics.Params(), 0.0)
+    each = EnsembleParams.of([physics.Params()] * 3)
+    with pytest.raises(ValueError, match='3 sets of parameters for 2 pendulums'):
+        Ensemble(np.zeros((2, 4)), each, 1e-3)
+    with pytest.raises(ValueError, match='scalar backend takes shared parameters only'):
+        Ensemble(np.zeros((3, 4)), each, 1e-3, backend='scalar')
+    with pytest.raises(ValueError, match='backend must be one of'):
+        Ensemble(np.zeros((3, 4)), physics.Params(), 1e-3, backend='gpu')
+    with pytest.raises(ValueError, match='at least one'):
+        EnsembleParams.of([])
+
+
+def test_gl4_that_cannot_converge_says_so():
+    state = physics.state_from_omega(2.0, 2.5, 30.0, -30.0, physics.Params())
+    crowd = Ensemble([state] * 30, physics.Params(), 0.5, 'gl4')
+    with pytest.raises(physics.ConvergenceError, match='smaller dt'):
+        crowd.step()
+
+
+def test_blocks_join_seamlessly():
+    params = LOSSY
+    n = ensemble.BLOCK + 5
+    rng = np.random.default_rng(3)
+    states = ensemble.states_from_omega(rng.uniform(-3, 3, n), rng.uniform(-3, 3, n),
+                                        0.0, 0.0, params)
+    tau1 = np.linspace(-1.0, 1.0, n)
+    crowd = Ensemble(states, params, 1e-3, backend='numpy')
+    for _ in range(20):
+        crowd.step(tau1, -0.1)
+    for k in (0, ensemble.BLOCK - 1, ensemble.BLOCK, n - 1):
+        expected = scalar_run(tuple(states[k]), params, 1e-3, 20, 'rk4', (tau1[k], -0.1))
+        assert tuple(crowd.states[k]) == expected
+
+
+@NUMBA
+def test_numba_takes_torques_per_pendulum_and_refuses_what_it_cannot_do():
+    params = LOSSY
+    states = starts(4, params)
+    tau1 = np.array([0.1, -0.2, 0.3, 0.0])
+    crowd = Ensemble(states, params, 1e-3, backend='numba')
+    for _ in range(100):
+        crowd.step(tau1, 0.05)
+    for k in range(4):
+        expected = scalar_run(states[k], params, 1e-3, 100, 'rk4', (tau1[k], 0.05))
+        assert tuple(crowd.states[k]) == expected
+    with pytest.raises(ValueError, match='rk4 only'):
+        Ensemble(states, params, 1e-3, 'gl4', backend='numba')
+    with pytest.raises(ValueError, match='numba backend takes shared parameters only'):
+        Ensemble(states, EnsembleParams.of([params] * 4), 1e-3, backend='numba')

@@ -1,0 +1,213 @@
+"""dpend_ros.core.simulation: the sample schedule, torques, losses, energy and ghosts."""
+
+import math
+
+from dpend_ros.core import ensemble_numba, physics
+from dpend_ros.core.simulation import InitialConditions, Simulation
+from dpend_ros.core.validate import check_publish_rate
+import pytest
+
+PARAMS = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)
+START = InitialConditions(1.0, -0.5, 0.3, -0.2)
+
+
+GHOST_START = InitialConditions(2.0, 2.5, 0.0, 0.0)
+GHOST_LOSSY = physics.Params(b1=0.05, cf2=0.02)
+
+
+def test_samples_fall_on_whole_steps():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    samples = sim.advance(1.0, 10**6)
+    assert [round(s.t / 1e-3) for s in samples] == list(range(10, 1001, 10))
+    assert samples[-1].t == 1.0
+    assert [s.index for s in samples] == list(range(100))
+
+
+def test_rates_that_do_not_divide_keep_their_average():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=30.0)
+    samples = sim.advance(10.0, 10**6)
+    assert len(samples) == 300
+    gaps = {round((b.t - a.t) / 1e-3) for a, b in zip(samples, samples[1:])}
+    assert gaps == {33, 34}
+
+
+def test_advance_stops_at_max_steps_and_at_the_target():
+    sim = Simulation(PARAMS, START, dt=1e-3)
+    sim.advance(math.inf, 25)
+    assert sim.time == pytest.approx(0.025)
+    sim.advance(0.0304, 10**6)
+    assert sim.time == pytest.approx(0.030)
+
+
+def test_state_matches_the_physics_module():
+    sim = Simulation(PARAMS, START, dt=1e-3, integrator='gl4')
+    sim.advance(0.5, 10**6)
+    initial = physics.state_from_omega(1.0, -0.5, 0.3, -0.2, PARAMS)
+    assert sim.state == physics.integrate(initial, PARAMS, 1e-3, 500, 'gl4')
+
+
+def test_parameter_change_keeps_angles_and_velocities():
+    sim = Simulation(PARAMS, START)
+    sim.advance(0.2, 10**6)
+    before = sim.sample()
+    sim.set_params(physics.Params(m1=3.0, m2=0.5, l1=1.2, l2=0.4))
+    after = sim.sample()
+    assert after.state[:2] == before.state[:2]
+    assert after.omega == pytest.approx(before.omega, abs=1e-12)
+    assert after.state[2:] != before.state[2:]
+    assert sim.h0 == after.hamiltonian
+
+
+def test_retime_and_reset_keep_time_running_forward():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    sim.advance(0.105, 10**6)
+    sim.retime(2e-3, 50.0)
+    samples = sim.advance(0.5, 10**6)
+    assert samples[0].t == pytest.approx(0.125)
+    assert all(round((b.t - a.t) / 2e-3) == 10 for a, b in zip(samples, samples[1:]))
+    t = sim.time
+    first = sim.reset(InitialConditions(0.25, 0.0, 0.0, 1.5))
+    assert first.t == t and first.episode == 1
+    assert first.omega == pytest.approx((0.0, 1.5), abs=1e-12)
+    assert sim.next_sample_time() == pytest.approx(t + 0.02)
+
+
+def test_publish_rate_limits():
+    assert check_publish_rate(1000.0, 1e-3) == 1000.0
+    for rate in (0.0, -1.0, math.nan, math.inf, 1000.1):
+        with pytest.raises(ValueError, match='publish_rate'):
+            check_publish_rate(rate, 1e-3)
+
+
+LOSSY = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.2, b2=0.1, cf1=0.05, cf2=0.05)
+
+
+def test_no_torque_and_no_loss_keep_w_exactly_zero():
+    sim = Simulation(PARAMS, START)
+    samples = sim.advance(2.0, 10**6)
+    assert all(s.work == 0.0 and s.tau == (0.0, 0.0) for s in samples)
+    initial = physics.state_from_omega(1.0, -0.5, 0.3, -0.2, PARAMS)
+    assert sim.state == physics.integrate(initial, PARAMS, 1e-3, 2000)
+
+
+def test_effort_applies_from_the_next_step_and_every_sample_tells_it():
+    sim = Simulation(LOSSY, START, command_timeout=0.0)
+    sim.advance(0.105, 10**6)  # between two samples: the command applies at once
+    state, work = sim.state, sim.work
+    sim.set_effort((2.0, -1.0))
+    samples = sim.advance(0.2, 10**6)
+    expected, work = physics.integrate_forced(state, LOSSY, 1e-3, 95, (2.0, -1.0), work)
+    assert sim.state == expected and sim.work == work
+    assert all(s.tau == (2.0, -1.0) for s in samples)
+    assert abs(sim.energy_error()) < 1e-10
+
+
+def test_a_command_on_a_published_state_waits_one_step():
+    sim = Simulation(LOSSY, START, command_timeout=0.0)
+    last = sim.advance(0.1, 10**6)[-1]
+    assert last.tau == (0.0, 0.0)
+    sim.set_effort((1.0, 1.0))
+    sim.advance(0.1, 10**6)
+    assert sim.time == last.t, 'no step due yet, so the command is still pending'
+    sim.advance(0.11, 10**6)
+    state, _ = physics.integrate_forced(last.state, LOSSY, 1e-3, 1, (0.0, 0.0))
+    state, _ = physics.integrate_forced(state, LOSSY, 1e-3, 9, (1.0, 1.0))
+    assert sim.state == state
+
+
+def test_clamp_passive_joint_and_new_limits():
+    sim = Simulation(PARAMS, START, max_effort=(0.0, 3.0), command_timeout=0.0)
+    sim.advance(0.005, 10**6)
+    command = sim.set_effort((5.0, -7.0))
+    assert command.tau == (0.0, -3.0) and command.clamped and command.limits == (0.0, 3.0)
+    assert sim.advance(0.01, 10**6)[-1].tau == (0.0, -3.0)
+    sim.set_max_effort((1.0, 10.0))
+    assert sim.advance(0.02, 10**6)[-1].tau == (1.0, -7.0)
+    with pytest.raises(ValueError, match='max_effort must be two finite numbers >= 0'):
+        sim.set_max_effort((1.0, -1.0))
+
+
+def test_command_times_out_in_simulated_time():
+    sim = Simulation(PARAMS, START, command_timeout=0.05)
+    sim.advance(0.0005, 10**6)
+    sim.set_effort((1.0, 0.0))
+    samples = sim.advance(0.2, 10**6)
+    held = [s.t for s in samples if s.tau == (1.0, 0.0)]
+    assert held == pytest.approx([0.01, 0.02, 0.03, 0.04])
+    assert samples[-1].tau == (0.0, 0.0) and sim.timeouts == 1
+    sim.set_command_timeout(0.0)
+    sim.set_effort((1.0, 0.0))
+    assert sim.advance(5.0, 10**6)[-1].tau == (1.0, 0.0) and sim.timeouts == 1
+
+
+def test_energy_baseline_moves_with_h_only():
+    sim = Simulation(LOSSY, START)
+    sim.advance(0.5, 10**6)
+    work = sim.work
+    assert work < 0.0, 'damping and friction take energy out'
+    sim.set_params(physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.4))
+    assert sim.work == work, 'a change of damping keeps the balance going'
+    sim.set_params(physics.Params(m1=1.0, m2=1.5, l1=1.0, l2=0.7, b1=0.4))
+    assert sim.work == 0.0 and sim.h0 == physics.hamiltonian(sim.state, sim.params)
+    sim.advance(1.0, 10**6)
+    assert abs(sim.energy_error()) < 1e-9
+
+
+# Lockstep ------------------------------------------------------------------------------
+
+
+def run(sim, seconds):
+    samples = []
+    while sim.time < seconds - 1e-12:
+        samples += sim.advance(seconds, 10 ** 6)
+    return samples
+
+
+@pytest.mark.parametrize('numba', ['1', '0'])
+@pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
+def test_a_ghost_at_no_offset_is_the_pendulum_bit_for_bit(integrator, numba, monkeypatch):
+    monkeypatch.setenv(ensemble_numba.SWITCH, numba)
+    sim = Simulation(GHOST_LOSSY, GHOST_START, integrator=integrator, command_timeout=0.0)
+    sim.set_ghosts(3, 0.0)
+    sim.set_effort((0.5, -0.2))
+    run(sim, 1.0)
+    sim.set_params(physics.Params(m2=2.0, l1=0.8, b2=0.01))
+    run(sim, 2.0)
+    sim.set_effort((0.0, 0.0))  # back to the free step
+    samples = run(sim, 3.0)
+    sim.retime(5e-4, 200.0)
+    samples += run(sim, 3.5)
+    for sample in samples:
+        assert all(g == sample.state[:2] for g in sample.ghosts)
+    assert all(tuple(g) == sim.state for g in sim.ghost_states())
+    # Reset restarts them from the initial conditions too.
+    first = sim.reset()
+    assert all(g == first.state[:2] for g in first.ghosts)
+
+
+def test_ghosts_follow_their_own_trajectories_and_separate():
+    offset = 1e-6
+    sim = Simulation(physics.Params(), GHOST_START)
+    sim.set_ghosts(10, offset)
+    samples = run(sim, 8.0)
+    params = physics.Params()
+    step = physics.make_rk4_step(params, 1e-3)
+    ghost = physics.state_from_omega(2.0, 2.5 + 4 * offset, 0.0, 0.0, params)
+    for _ in range(round(8.0 / 1e-3)):
+        ghost = step(ghost)
+    assert tuple(sim.ghost_states()[3]) == ghost  # ghost 4 is its own scalar run
+    first, last = samples[0], samples[-1]
+    spread = [max(abs(g[1] - s.state[1]) for g in s.ghosts) for s in (first, last)]
+    assert spread[0] < 2e-5 and spread[1] > 1e-2  # a micro-radian grows past 0.01 rad
+
+
+@pytest.mark.parametrize('count, offset, message', [
+    (-1, 1e-6, 'ghosts must be a whole number from 0 to 1000'),
+    (1001, 1e-6, 'ghosts must be a whole number'),
+    (2, math.nan, 'ghost_offset must be a finite number'),
+    (2, 2.0, 'within [-1, 1] rad'),
+])
+def test_bad_ghost_settings_are_refused(count, offset, message):
+    sim = Simulation(physics.Params(), GHOST_START)
+    with pytest.raises(ValueError, match=message.replace('[', r'\[')):
+        sim.set_ghosts(count, offset)
