@@ -5,7 +5,7 @@ The real command, in the same run: in this process (numba, and the numpy fallbac
 against a 2-worker LocalCluster.
 
 Run with `make bench`, or in the built environment `python bench/bench_chaos.py
-[--figures docs]`; with --figures it also writes the README's flip map and Poincare
+[--figures docs]`; with --figures it also writes the docs' flip map and Poincare
 section there. "command" is the whole command's wall time (Python start-up, cluster
 start and stop, figure); "tiles" is from the first tile sent to the last result. The
 grids are compared exactly.
@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from conftest import executable  # noqa: E402, I100
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from processes import executable  # noqa: E402
 
 FLIPMAP = ['flipmap', '--grid', '200', '--dt', '0.01']
 
@@ -79,4 +79,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('chaos'):
+        main()

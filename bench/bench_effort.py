@@ -7,7 +7,6 @@ sim runs at publish_rate 1000. The floor is rclpy's own round trip between two p
 less than one hop out and one hop back.
 """
 
-import os
 import subprocess
 import sys
 import threading
@@ -15,9 +14,10 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from conftest import RosProcess, TestNode  # noqa: E402, I100
-from dpend_ros.effort import make_command  # noqa: E402
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from dds import TestNode  # noqa: E402
+from dpend_ros.ros.topics.effort import make_command  # noqa: E402
+from processes import RosProcess  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -114,4 +114,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('effort'):
+        main()

@@ -3,7 +3,7 @@ Benchmark of the ensemble core against a plain C loop of the same RK4, in the sa
 
 Run with `make bench`, or in the built environment `python bench/bench_ensemble.py`. The C
 loop is compiled here with `cc -O2` (no -ffast-math, no -march, so no FMA contraction):
-the same operations in the same order as dpend_ros.physics, one pendulum after another.
+the same operations in the same order as dpend_ros.core.physics, one pendulum after another.
 Both run on one core; the final states are compared bit for bit. The ensemble core is
 measured twice: with numpy alone (the scalar core below ensemble.SMALL pendulums), and
 with the optional numba backend where it is installed.
@@ -16,7 +16,8 @@ import sys
 import tempfile
 import time
 
-from dpend_ros import ensemble, ensemble_numba, physics
+import benchlib
+from dpend_ros.core import ensemble, ensemble_numba, physics
 import numpy as np
 
 C_SOURCE = r"""
@@ -123,4 +124,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('ensemble'):
+        main()

@@ -9,13 +9,12 @@ the time to the first sample, to within that.
 
 import os
 import re
-import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from conftest import RosProcess  # noqa: E402, I100
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 import netns  # noqa: E402
+from processes import RosProcess  # noqa: E402
 from sim_helpers import rows_in  # noqa: E402
 
 LATE = 3.0
@@ -79,4 +78,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('faults'):
+        main()

@@ -7,13 +7,14 @@ after the other, with a subscriber on phase_state and ghost_states.
 """
 
 import os
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 from bench_sim import cpu_seconds  # noqa: E402, I100
-from conftest import RosProcess, TestNode  # noqa: E402
-from dpend_ros import ensemble_numba, ghost_states  # noqa: E402
+from dds import TestNode  # noqa: E402
+from dpend_ros.core import ensemble_numba  # noqa: E402
+from dpend_ros.ros.topics import ghost_states  # noqa: E402
+from processes import RosProcess  # noqa: E402
 from sim_helpers import sim_args  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -55,4 +56,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('ghosts'):
+        main()

@@ -12,10 +12,10 @@ import subprocess
 import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from bench_sim import cpu_seconds  # noqa: E402
-from conftest import RosProcess  # noqa: E402, I100
-from dpend_ros import physics  # noqa: E402, F401
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from bench_sim import cpu_seconds  # noqa: E402, I100
+from dpend_ros.core import physics  # noqa: E402, F401
+from processes import RosProcess  # noqa: E402
 
 SECONDS = 20.0
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
@@ -100,4 +100,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('lockstep'):
+        main()

@@ -6,14 +6,13 @@ It times the sim's own encode and publish of one sample on a transient-local pub
 with nobody subscribed, and prints the share of one core that takes at 100 Hz and 1 kHz.
 """
 
-import os
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from conftest import TestNode  # noqa: E402, I100
-from dpend_ros import phase_state, physics  # noqa: E402
-from dpend_ros.simulation import InitialConditions, Simulation  # noqa: E402
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from dds import TestNode  # noqa: E402
+from dpend_ros.core import physics  # noqa: E402
+from dpend_ros.core.simulation import InitialConditions, Simulation  # noqa: E402
+from dpend_ros.ros.topics import phase_state  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 COUNT = 20000
@@ -43,4 +42,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('phase_state'):
+        main()

@@ -1,5 +1,5 @@
 """
-Benchmark of dpend_ros.physics: speed, work-precision and long-run energy drift.
+Benchmark of dpend_ros.core.physics: speed, work-precision and long-run energy drift.
 
 Run with `make bench` or, in the built environment, `python bench/bench_physics.py`.
 Ratios are measured in the same run, so they hold on a noisy machine better than the
@@ -11,12 +11,12 @@ import os
 import sys
 import time
 
-from dpend_ros import physics
+from dpend_ros.core import physics
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from lagrange_reference import reference_solution  # noqa: E402, I100
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from lagrange_reference import reference_solution  # noqa: E402
 
 REGULAR = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)
 REGULAR_START = (1.0, -0.5, 0.0, 0.0)
@@ -133,7 +133,7 @@ def work_precision():
 def drift(integrator, dt, start, t_end=1000.0):
     state = physics.state_from_omega(*start, REGULAR)
     h0 = physics.hamiltonian(state, REGULAR)
-    step = physics.make_stepper(integrator, REGULAR, dt)
+    step = physics.make_step(integrator, REGULAR, dt)
     worst = 0.0
     every = max(1, int(round(0.1 / dt)))
     for i in range(int(round(t_end / dt))):
@@ -172,4 +172,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('physics'):
+        main()

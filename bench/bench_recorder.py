@@ -7,13 +7,12 @@ Starts the installed `sim` and `recorder` on loopback, in a domain of its own.
 
 import csv
 import os
-import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from bench_sim import cpu_seconds  # noqa: E402
-from conftest import RosProcess  # noqa: E402, I100
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from bench_sim import cpu_seconds  # noqa: E402, I100
+from processes import RosProcess  # noqa: E402
 from sim_helpers import rows_in  # noqa: E402
 
 SCAN_RATES = (1000.0, 2000.0, 5000.0, 10000.0)
@@ -74,4 +73,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('recorder'):
+        main()

@@ -7,14 +7,14 @@ own (the test suite's fixtures lock one).
 """
 
 import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from conftest import RosProcess, TestNode  # noqa: E402, I100
-from dpend_ros import physics  # noqa: E402
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from dds import TestNode  # noqa: E402
+from dpend_ros.core import physics  # noqa: E402
+from processes import RosProcess  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
@@ -135,4 +135,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('sim'):
+        main()

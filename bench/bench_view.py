@@ -11,15 +11,14 @@ sample (its DDS source timestamp) to the page's drawing of that frame.
 import argparse
 import os
 import shutil
-import sys
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, '..', 'test'))
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 from bench_sim import cpu_seconds  # noqa: E402, I100
-from conftest import RosProcess  # noqa: E402
+from processes import RosProcess  # noqa: E402
 from sim_helpers import sim_args  # noqa: E402
 from test_view_browser import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 from view_helpers import URL  # noqa: E402
@@ -82,4 +81,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('view'):
+        main()

@@ -9,14 +9,13 @@ least-squares line to the rest.
 
 import argparse
 import os
-import sys
 import tempfile
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'test'))
-from conftest import RosProcess  # noqa: E402, I100
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from processes import RosProcess  # noqa: E402
 
 PERIOD = 10.0
 
@@ -59,4 +58,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    with benchlib.report('soak'):
+        main()
