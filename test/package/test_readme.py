@@ -60,7 +60,8 @@ def test_every_executable_parameter_topic_and_launch_argument_exists():
                 values[words[4]] = int(value) if words[4] == 'ghosts' else value
                 sim_node.check_config(values)  # the value is one the sim accepts
         elif words[:2] == ['ros2', 'topic']:
-            assert words[3] in TOPICS, line
+            topic = next(w for w in words[3:] if w.startswith('/'))
+            assert topic in TOPICS, line
         elif words[:3] == ['ros2', 'launch', 'dpend_ros']:
             with open(os.path.join(share, 'launch', words[3])) as f:
                 tree = ast.parse(f.read())
