@@ -4,26 +4,26 @@
 # namespace argument keep these values. docs/parameters.md has the ranges.
 /**/dpend_sim:
   ros__parameters:
-    # Mass of the upper bob, kg (> 0)
+    # Mass of the upper bob, kg (> 0; within [1e-06, 1000])
     m1: 1.0
-    # Mass of the lower bob, kg (> 0)
+    # Mass of the lower bob, kg (> 0; within [1e-06, 1000])
     m2: 1.0
-    # Length of the upper rod, m (> 0)
+    # Length of the upper rod, m (> 0; within [1e-06, 1000])
     l1: 1.0
-    # Length of the lower rod, m (> 0)
+    # Length of the lower rod, m (> 0; within [1e-06, 1000])
     l2: 1.0
-    # Gravitational acceleration, m/s^2 (>= 0)
+    # Gravitational acceleration, m/s^2 (>= 0; within [0, 1000])
     g: 9.80665
-    # Viscous damping at the shoulder, N m s/rad (>= 0)
+    # Viscous damping at the shoulder, N m s/rad (>= 0; within [0, 1000])
     b1: 0.0
-    # Viscous damping at the elbow, N m s/rad (>= 0)
+    # Viscous damping at the elbow, N m s/rad (>= 0; within [0, 1000])
     b2: 0.0
-    # Coulomb friction torque at the shoulder, N m (>= 0), smoothed as cf1 tanh(w /
-    # friction_velocity)
+    # Coulomb friction torque at the shoulder, N m, smoothed as cf1 tanh(w / friction_velocity) (>=
+    # 0; within [0, 1000])
     cf1: 0.0
-    # Coulomb friction torque at the elbow, N m (>= 0)
+    # Coulomb friction torque at the elbow, N m (>= 0; within [0, 1000])
     cf2: 0.0
-    # Joint speed over which Coulomb friction is smoothed, rad/s (> 0)
+    # Joint speed over which Coulomb friction is smoothed, rad/s (> 0; within [1e-09, 1000])
     friction_velocity: 0.01
     # Initial angle of the upper rod from the downward vertical, rad, CCW positive; applies at the
     # next reset
@@ -35,10 +35,10 @@
     initial_omega1: 0.0
     # Initial angular velocity of the lower rod, rad/s; applies at the next reset
     initial_omega2: 0.0
-    # Integration step, s (> 0)
+    # Integration step, s (> 0; within [1e-09, 0.1])
     dt: 0.001
-    # Published samples per simulated second, Hz (> 0, at most 1/dt); equals wall-clock Hz at
-    # real_time_factor 1
+    # Published samples per simulated second, Hz (> 0, at most 1/dt; within [0.001, 10000]); equals
+    # wall-clock Hz at real_time_factor 1
     publish_rate: 100.0
     # Simulated seconds per wall-clock second; 0 runs as fast as possible
     real_time_factor: 1.0

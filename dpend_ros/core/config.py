@@ -8,21 +8,34 @@ callback, and hands the result to :meth:`dpend_ros.core.realtime.RealTimeLoop.co
 """
 
 from dataclasses import dataclass
+import math
 
 from dpend_ros.core import physics
-from dpend_ros.core.simulation import InitialConditions
+from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
+from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
-    check_command_timeout, check_dt, check_finite, check_ghost_offset, check_ghosts,
-    check_lockstep_timeout, check_max_effort, check_publish_rate, check_real_time_factor)
+    check_command_timeout, check_finite, check_ghost_offset, check_ghosts,
+    check_lockstep_timeout, check_max_effort, check_publish_rate, check_real_time_factor,
+    check_sim_dt, check_state)
 
 #: The names of the initial conditions, in InitialConditions' order.
 INITIAL_NAMES = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
 #: The names that set the schedule and the pace.
 TIMING_NAMES = ('dt', 'publish_rate', 'real_time_factor')
-#: Every name that :meth:`SimConfig.from_values` reads.
-NAMES = physics.PARAM_NAMES + INITIAL_NAMES + TIMING_NAMES + (
-    'integrator', 'max_effort', 'command_timeout', 'lockstep', 'lockstep_timeout', 'paused',
-    'ghosts', 'ghost_offset')
+#: Wall time (s) without a command, in lockstep, before "waiting for effort_commands".
+DEFAULT_LOCKSTEP_TIMEOUT = 1.0
+#: Every name that :meth:`SimConfig.from_values` reads, with its default: the sim node
+#: declares its parameters with these.
+DEFAULT_VALUES = {
+    **{name: getattr(physics.Params(), name) for name in physics.PARAM_NAMES},
+    'initial_phi1': 2.0, 'initial_phi2': 2.5, 'initial_omega1': 0.0, 'initial_omega2': 0.0,
+    'dt': 1e-3, 'publish_rate': 100.0, 'real_time_factor': 1.0,
+    'integrator': physics.DEFAULT_INTEGRATOR, 'max_effort': list(DEFAULT_MAX_EFFORT),
+    'command_timeout': DEFAULT_COMMAND_TIMEOUT, 'lockstep': False,
+    'lockstep_timeout': DEFAULT_LOCKSTEP_TIMEOUT, 'paused': False, 'ghosts': 0,
+    'ghost_offset': DEFAULT_GHOST_OFFSET,
+}
+NAMES = tuple(DEFAULT_VALUES)
 
 
 @dataclass(frozen=True)
@@ -69,7 +82,20 @@ class SimConfig:
         params = physics.Params(*(values[name] for name in physics.PARAM_NAMES))
         initial = InitialConditions(*(check_finite(name, values[name])
                                       for name in INITIAL_NAMES))
-        dt = check_dt(values['dt'])
+        # Sample 0 is published as it is: its momenta and its energy must be finite too.
+        try:
+            start = check_state(physics.state_from_omega(*(getattr(initial, n) for n in (
+                'phi1', 'phi2', 'omega1', 'omega2')), params))
+            sound = math.isfinite(physics.hamiltonian(start, params))
+        except (ValueError, OverflowError):
+            sound = False
+        if not sound:
+            raise ValueError(
+                f'initial_omega1 = {initial.omega1!r} rad/s and initial_omega2 = '
+                f'{initial.omega2!r} rad/s give momenta or an energy beyond the finite '
+                f'numbers with m1 = {params.m1!r} kg, m2 = {params.m2!r} kg, l1 = '
+                f'{params.l1!r} m and l2 = {params.l2!r} m')
+        dt = check_sim_dt(values['dt'])
         return cls(
             params, initial, dt, check_publish_rate(values['publish_rate'], dt),
             check_real_time_factor(values['real_time_factor']),

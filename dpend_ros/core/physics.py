@@ -20,7 +20,7 @@ import math
 from typing import NamedTuple
 
 from dpend_ros.core.validate import (
-    check_choice, check_dt, check_nonnegative, check_positive, check_state)
+    check_choice, check_dt, check_nonnegative, check_positive, check_state, check_within)
 
 #: Default bob masses (kg), rod lengths (m) and gravity (m/s^2).
 DEFAULT_M1 = 1.0
@@ -57,6 +57,18 @@ LOSS_NAMES = ('b1', 'b2', 'cf1', 'cf2')
 PARAM_NAMES = CONSERVATIVE_NAMES + LOSS_NAMES + ('friction_velocity',)
 #: The parameters that may be 0; the others must be > 0.
 NONNEGATIVE_NAMES = ('g',) + LOSS_NAMES
+#: The range (in each parameter's unit) that the equations are computed soundly within:
+#: beyond it, the inverse mass matrix or the energy leave the floating-point numbers
+#: (1e-171 m rods divide by zero; 1e153 m ones overflow). The sim's parameter descriptors
+#: take their upper bounds from here.
+PARAM_BOUNDS = {
+    'm1': (1e-6, 1e3), 'm2': (1e-6, 1e3), 'l1': (1e-6, 1e3), 'l2': (1e-6, 1e3),
+    'g': (0.0, 1e3), 'b1': (0.0, 1e3), 'b2': (0.0, 1e3), 'cf1': (0.0, 1e3), 'cf2': (0.0, 1e3),
+    'friction_velocity': (1e-9, 1e3),
+}
+#: Each parameter's unit, for messages and docs.
+PARAM_UNITS = {'m1': 'kg', 'm2': 'kg', 'l1': 'm', 'l2': 'm', 'g': 'm/s^2', 'b1': 'N m s/rad',
+               'b2': 'N m s/rad', 'cf1': 'N m', 'cf2': 'N m', 'friction_velocity': 'rad/s'}
 
 
 class ConvergenceError(ArithmeticError):
@@ -78,7 +90,8 @@ class Params:
     :param cf1: Coulomb friction torque at the shoulder (N m), >= 0
     :param cf2: Coulomb friction torque at the elbow (N m), >= 0
     :param friction_velocity: joint speed (rad/s) over which friction is smoothed, > 0
-    :raises ValueError: naming the offending quantity and its value
+    :raises ValueError: naming the offending quantity and its value; each must also lie
+        within :data:`PARAM_BOUNDS`
     """
 
     m1: float = DEFAULT_M1
@@ -95,7 +108,9 @@ class Params:
     def __post_init__(self):
         for name in PARAM_NAMES:
             check = check_nonnegative if name in NONNEGATIVE_NAMES else check_positive
-            object.__setattr__(self, name, check(name, getattr(self, name)))
+            value = check(name, getattr(self, name))
+            object.__setattr__(self, name, check_within(name, value, *PARAM_BOUNDS[name],
+                                                        PARAM_UNITS[name]))
 
     @property
     def conservative(self):

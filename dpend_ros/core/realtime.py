@@ -17,10 +17,11 @@ import math
 import queue
 import threading
 import time
+from typing import NamedTuple
 
 from dpend_ros.core import physics
-from dpend_ros.core.config import TIMING_NAMES
-from dpend_ros.core.simulation import Simulation
+from dpend_ros.core.config import DEFAULT_LOCKSTEP_TIMEOUT, TIMING_NAMES
+from dpend_ros.core.simulation import COARSE_STEP, Simulation
 from dpend_ros.core.validate import check_lockstep_timeout, check_real_time_factor
 
 #: Wall time (s) the thread steps in one go before it looks for calls, so that parameter
@@ -35,8 +36,56 @@ LAG_WARNING = 0.25
 MAX_LAG = 0.5
 #: Period (s) of the status line and of the can't-keep-up warning.
 STATUS_PERIOD = 5.0
-#: Wall time (s) without a command, in lockstep, before "waiting for effort_commands".
-DEFAULT_LOCKSTEP_TIMEOUT = 1.0
+#: Commands that may wait in lockstep, each for a period of its own. One controller
+#: answers each sample with one command, so a longer queue means a second publisher; its
+#: oldest commands are dropped rather than delaying every answer for good.
+LOCKSTEP_QUEUE = 4
+#: Period (s) of the health report (/diagnostics).
+HEALTH_PERIOD = 1.0
+#: Wall time (s) between two warnings that dt is coarse for the motion.
+COARSE_WARNING_PERIOD = 10.0
+
+
+class Health(NamedTuple):
+    """
+    How the loop did over the last HEALTH_PERIOD: what /diagnostics reports.
+
+    :param level: 'OK', 'WARN' or 'ERROR'
+    :param message: why, in a few words
+    :param real_time_factor: achieved simulated s per wall s over the period
+    :param requested: the real_time_factor asked for (0: as fast as possible)
+    :param jitter_us: the wake-ups' lateness against their deadlines, (mean, p50, p99,
+        max) in microseconds, or None when the loop slept to no deadline
+    :param missed: samples published more than one period after their due wall time, in
+        the period, and in all
+    :param energy_error: H - H0 - W (J) at the end of the period
+    :param clamps: commands the clamp changed, in all
+    :param timeouts: commands that lapsed after command_timeout, in all
+    :param lockstep_waits: periods that lockstep waited for their command, in all
+    :param dropped: lockstep commands dropped from a full queue, in all
+    :param sim_time: simulated time (s) at the end of the period
+    """
+
+    level: str
+    message: str
+    real_time_factor: float
+    requested: float
+    jitter_us: tuple
+    missed: tuple
+    energy_error: float
+    clamps: int
+    timeouts: int
+    lockstep_waits: int
+    dropped: int
+    sim_time: float
+
+
+def _summary(values):
+    """Return (mean, p50, p99, max) of ``values`` (nearest-rank percentiles)."""
+    ordered = sorted(values)
+    n = len(ordered)
+    return (sum(ordered) / n, ordered[(n - 1) // 2],
+            ordered[min(n - 1, math.ceil(0.99 * n) - 1)], ordered[-1])
 
 
 class Pacer:
@@ -106,16 +155,32 @@ class RealTimeLoop:
         # _stalled: stopped by a failed step until a parameter changes; _paused: paused by
         # the user (the paused parameter).
         self._stalled = False
+        self._stall_reason = ''
         self._paused = False
         # Lockstep: the commands not yet used (clamped as they came), the simulated time
         # stepping is released to, and since when (wall) the thread has waited for one.
         self._lockstep = False
         self.lockstep_timeout = DEFAULT_LOCKSTEP_TIMEOUT
-        self._commands = collections.deque()
+        self._commands = collections.deque(maxlen=LOCKSTEP_QUEUE)
         self._release = sim.time
         self._waiting_since = None
         self._next_wait_log = math.inf
         self._calls = queue.SimpleQueue()
+        # Held while a call is queued and while stop() drains the queue: no call is left
+        # with a future that never completes.
+        self._call_lock = threading.Lock()
+        self._stopped = False
+        # For /diagnostics: the counts, and this period's wake-up lateness (s).
+        self._on_health = None
+        self._next_health = now + HEALTH_PERIOD
+        self._health_window = (now, sim.time)
+        self._lateness = []
+        self._missed = 0
+        self._missed_total = 0
+        self._clamps = 0
+        self._lockstep_waits = 0
+        self._dropped = 0
+        self._last_coarse_warning = -math.inf
         # A plain lock as a binary semaphore: held while the thread sleeps on it, released
         # to wake it. An Event costs twice the CPU per wake-up here, at 100 wake-ups a second.
         self._wake = threading.Lock()
@@ -124,14 +189,17 @@ class RealTimeLoop:
         self.error = None
         self._thread = threading.Thread(target=self._run, name='dpend_loop', daemon=True)
 
-    def start(self, on_crash):
+    def start(self, on_crash, on_health=None):
         """
         Publish sample 0 and start the thread; ``on_crash(error)`` runs in it on failure.
+
+        ``on_health(health)`` gets a :class:`Health` every HEALTH_PERIOD s, in the thread.
 
         Sample 0 is the initial state: published first, it is the start of the run in
         phase_state's history, and in lockstep the first sample to be answered.
         """
         self._on_crash = on_crash
+        self._on_health = on_health
         self._publish(self._sim.sample())
         if self._lockstep:
             self._release_at_next_sample()
@@ -143,14 +211,24 @@ class RealTimeLoop:
         self._wake_up()
         if self._thread.is_alive():
             self._thread.join()
-        while not self._calls.empty():
-            _function, future = self._calls.get()
-            future.cancel()
+        with self._call_lock:
+            self._stopped = True
+            while not self._calls.empty():
+                _function, future = self._calls.get()
+                future.cancel()
 
     def call(self, function):
-        """Run ``function()`` on the stepping thread, after it has caught up with now."""
+        """
+        Run ``function()`` on the stepping thread, after it has caught up with now.
+
+        Returns its Future; after :meth:`stop` the future is already cancelled.
+        """
         future = Future()
-        self._calls.put((function, future))
+        with self._call_lock:
+            if self._stopped:
+                future.cancel()
+                return future
+            self._calls.put((function, future))
         self._wake_up()
         return future
 
@@ -171,8 +249,9 @@ class RealTimeLoop:
         does not jump either way.
         """
         self.lockstep_timeout = check_lockstep_timeout(timeout)
+        if bool(on) != self._lockstep:
+            self._commands.clear()  # commands for the other mode answer no sample
         if on and not self._lockstep:
-            self._commands.clear()
             self._release_at_next_sample()
         if not on and self._lockstep:
             self.restart_pacing()
@@ -198,6 +277,9 @@ class RealTimeLoop:
         Returns the episode's first sample and the initial conditions it started from.
         """
         sample = self._sim.reset()
+        self._unstall()
+        # Commands sent for the last episode answer none of this one's samples.
+        self._commands.clear()
         if self._lockstep:
             self._release_at_next_sample()
         return sample, self._sim.initial
@@ -212,10 +294,24 @@ class RealTimeLoop:
         whether the clamp changed it.
         """
         if not self._lockstep:
-            return self._sim.set_effort(tau)
-        command = self._sim.clamp(tau)
-        self._commands.append(command)
+            command = self._sim.set_effort(tau)
+        else:
+            command = self._sim.clamp(tau)
+            if len(self._commands) == LOCKSTEP_QUEUE:
+                self._dropped += 1
+                if self._dropped == 1:
+                    self._log(logging.WARNING, (
+                        f'lockstep: {LOCKSTEP_QUEUE} effort commands are waiting for the '
+                        'sim, so more than one node publishes on effort_commands; the '
+                        'oldest are dropped (logged once, counted on /diagnostics)'))
+            self._commands.append(command)
+        if command.clamped:
+            self._clamps += 1
         return command
+
+    def queued(self):
+        """Return how many lockstep commands wait for a period of their own."""
+        return len(self._commands)
 
     def configure(self, config, changed):
         """
@@ -247,6 +343,7 @@ class RealTimeLoop:
             sim.retime(config.dt, config.publish_rate)
         if changed & set(TIMING_NAMES):
             self.set_real_time_factor(config.real_time_factor)
+        self._unstall()
 
     def set_paused(self, on):
         """
@@ -279,6 +376,7 @@ class RealTimeLoop:
         now = self._clock()
         self.pacer.anchor(now, self._sim.time)
         self._window = (now, self._sim.time)
+        self._health_window = (now, self._sim.time)
         self._stalled = False
 
     def achieved(self, wall):
@@ -294,23 +392,24 @@ class RealTimeLoop:
                 self._advance()
                 self._serve_calls()
                 self._report()
+                self._report_health()
                 self._sleep()
         except Exception as error:  # a bug: say so, and let the node shut down
             self.error = error
             self._on_crash(error)
 
     def _serve_calls(self):
-        served = False
         while not self._calls.empty():
             function, future = self._calls.get()
-            served = True
             if future.set_running_or_notify_cancel():
                 try:
                     future.set_result(function())
                 except Exception as error:
                     future.set_exception(error)
-        if served and self._stalled and not self._paused:
-            # The call may have fixed what stopped the integrator (dt, the integrator).
+
+    def _unstall(self):
+        """Try stepping again after a failure: a parameter or a reset may have fixed it."""
+        if self._stalled:
             self.restart_pacing()
 
     def _at_release(self):
@@ -325,6 +424,7 @@ class RealTimeLoop:
         if not self._commands:
             if self._waiting_since is None:
                 self._waiting_since = wall
+                self._lockstep_waits += 1
                 self._next_wait_log = wall + self.lockstep_timeout
             elif wall >= self._next_wait_log:
                 self._next_wait_log = wall + max(self.lockstep_timeout, STATUS_PERIOD)
@@ -351,24 +451,48 @@ class RealTimeLoop:
         elif math.isfinite(target) and self._behind(target, wall):
             target = self._sim.time
         deadline = wall + BUDGET
+        paced = math.isfinite(self.pacer.target(wall)) and not self._lockstep
+        period = 1.0 / self._sim.publish_rate
+        last = None
         try:
             while True:
                 for sample in self._sim.advance(target, CHUNK_STEPS):
                     self._publish(sample)
+                    last = sample
+                    if paced and self._clock() - self.pacer.wall_at(sample.t) > period:
+                        self._missed += 1
                 if self._sim.time + self._sim.dt > target or self._clock() > deadline:
                     break
-        except physics.ConvergenceError as error:
-            # Keep the last good state and wait for the user to lower dt.
+        except ArithmeticError as error:
+            # A step that did not converge, or a state that blew up: the last sound state
+            # is kept, and nothing unsound is published. Wait for the user to change it.
+            for sample in getattr(error, 'samples', ()):
+                self._publish(sample)
+                last = sample
             self._stalled = True
+            self._stall_reason = str(error)
             self._log(logging.ERROR, f'{error}; the simulation is paused until a parameter '
-                      'changes')
+                      'changes or a reset')
+        if last is not None:
+            self._watch_coarseness(last, wall)
         self._watch_timeouts()
+
+    def _watch_coarseness(self, sample, wall):
+        """Warn, now and then, when dt is large for the motion (before it blows up)."""
+        turn = self._sim.coarseness(sample)
+        if turn > COARSE_STEP and wall - self._last_coarse_warning >= COARSE_WARNING_PERIOD:
+            self._last_coarse_warning = wall
+            self._log(logging.WARNING, (
+                f'dt = {self._sim.dt!r} s is large for this motion: a rod turns '
+                f'{turn:.2f} rad in one step at t = {sample.t:.3f} s (more than '
+                f'{COARSE_STEP} rad loses accuracy); set a smaller dt'))
 
     def _watch_timeouts(self):
         timeouts = self._sim.timeouts
         if timeouts != self._timeouts_seen:
             if self._timeouts_seen == 0:
-                self._log(logging.WARNING, (
+                # The documented behaviour (as turtlesim's), not a problem: INFO.
+                self._log(logging.INFO, (
                     f'no effort command for {self._sim.command_timeout} s of simulated time: '
                     'the torques are back to zero (logged once; later timeouts are counted '
                     'in the status line)'))
@@ -399,21 +523,68 @@ class RealTimeLoop:
         pace = 'paused' if self._paused else f'real-time factor {self.achieved(wall):.3f}'
         self._log(logging.INFO,
                   f'sim time {sim.time:.3f} s, {pace}, '
-                  f'H - H0 - W = {sim.energy_error():.3e} J, '
-                  f'input power {sim.input_power():.3e} W (episode {sim.episode}{timeouts})')
+                  f'H - H0 - W = {sim.energy_error() + 0.0:.3e} J, '
+                  f'input power {sim.input_power() + 0.0:.3e} W '
+                  f'(episode {sim.episode}{timeouts})')
         self._window = (wall, sim.time)
         self._next_status = wall + STATUS_PERIOD
+
+    def _report_health(self):
+        """Every HEALTH_PERIOD, hand a :class:`Health` to ``on_health``."""
+        wall = self._clock()
+        if self._on_health is None or wall < self._next_health:
+            return
+        sim = self._sim
+        wall0, sim0 = self._health_window
+        achieved = (sim.time - sim0) / (wall - wall0) if wall > wall0 else 0.0
+        requested = self.pacer.real_time_factor
+        missed = self._missed
+        self._missed_total += missed
+        jitter = (tuple(round(v * 1e6, 1) for v in _summary(self._lateness))
+                  if self._lateness else None)
+        waiting = self._waiting_since is not None and wall - self._waiting_since >= \
+            self.lockstep_timeout
+        if self._stalled:
+            level, message = 'ERROR', 'stopped: ' + self._stall_reason.split(':')[0]
+        elif self._paused:
+            level, message = 'OK', 'paused'
+        elif waiting:
+            level, message = 'WARN', (f'lockstep: waiting {wall - self._waiting_since:.1f} s '
+                                      'for effort_commands')
+        elif self._lockstep:
+            level, message = 'OK', 'lockstep'
+        elif missed:
+            level, message = 'WARN', f'{missed} sample(s) published late by over a period'
+        elif requested > 0.0 and achieved < 0.9 * requested:
+            level, message = 'WARN', (f'real-time factor {achieved:.3f} of {requested:g} '
+                                      'requested')
+        else:
+            level, message = 'OK', 'running'
+        self._on_health(Health(
+            level, message, achieved, requested, jitter, (missed, self._missed_total),
+            sim.energy_error(), self._clamps, sim.timeouts, self._lockstep_waits,
+            self._dropped, sim.time))
+        self._health_window = (wall, sim.time)
+        self._lateness = []
+        self._missed = 0
+        self._next_health = wall + HEALTH_PERIOD
 
     def _sleep(self):
         wall = self._clock()
         if self._at_release() and self._commands:
             return  # a command is here for the period to come
+        wake_for_health = self._next_health if self._on_health is not None else math.inf
+        deadline = None
         if self._stalled or self._paused:
-            due = self._next_status
+            due = min(self._next_status, wake_for_health)
         elif self._at_release():
-            due = min(self._next_wait_log, self._next_status)
+            due = min(self._next_wait_log, self._next_status, wake_for_health)
         else:
-            due = min(self.pacer.wall_at(self._sim.next_sample_time()), self._next_status)
+            deadline = self.pacer.wall_at(self._sim.next_sample_time())
+            due = min(deadline, self._next_status, wake_for_health)
         if due > wall:
             # Returns early, holding the lock again, when a call or stop() releases it.
-            self._wake.acquire(timeout=due - wall)
+            woken = self._wake.acquire(timeout=due - wall)
+            if not woken and deadline is not None and due == deadline:
+                # How late the thread woke for its sample: the jitter on /diagnostics.
+                self._lateness.append(max(0.0, self._clock() - deadline))

@@ -25,6 +25,13 @@ _SCHEDULE_SLACK = 1e-9
 
 #: The default offset (rad) in phi2 between two ghost pendulums.
 DEFAULT_GHOST_OFFSET = 1e-6
+#: A step that turns either rod by more than this (rad) is coarse for RK4 and GL4: their
+#: error is of order (omega dt)^5 per step, and beyond about 0.2 rad it stops being small.
+COARSE_STEP = 0.2
+
+
+class BlowUpError(ArithmeticError):
+    """The state is no longer finite, or its energy balance is lost: dt is too large."""
 
 
 @dataclass(frozen=True)
@@ -97,11 +104,16 @@ class Simulation:
         self._samples_made = 0
         self._sampled_at = None
         self._start_epoch(0.0)
+        self._mark_good()
 
     def _build_steps(self, dt=None):
         dt = self.dt if dt is None else dt
         self._step = physics.make_step(self.integrator, self.params, dt)
         self._forced_step = physics.make_forced_step(self.integrator, self.params, dt)
+        p = self.params
+        #: The energy (J) of lifting both bobs through their rods' lengths: a scale that
+        #: a sound run's energy balance error stays far below.
+        self._energy_scale = p.g * ((p.m1 + p.m2) * p.l1 + p.m2 * p.l2)
         if self._ghosts is not None:
             self._ghosts.configure(dt=dt, integrator=self.integrator)
         self._update_forced()
@@ -131,6 +143,7 @@ class Simulation:
         self.ghost_count = check_ghosts(count)
         self.ghost_offset = check_ghost_offset(offset)
         self._start_ghosts()
+        self._mark_good()
 
     def _start_ghosts(self):
         if self.ghost_count == 0:
@@ -224,20 +237,35 @@ class Simulation:
 
         Stops early after ``max_steps`` steps, so that a caller can keep its executor
         responsive. Returns the samples due on the way, oldest first.
+
+        :raises ArithmeticError: a :class:`BlowUpError`, or physics.ConvergenceError, when
+            a step fails; the state is then the last sound one, and the error's
+            ``samples`` are the sound samples due before the failure, to be published
         """
         samples = []
-        if self._pending is not None:
-            # The current state went out with the torque in force for its next step.
-            if not self._run(until_time, 1, samples):
-                return samples
-            self._take(self._pending)
-            self._pending = None
-            max_steps -= 1
-        self._run(until_time, max_steps, samples)
+        try:
+            if self._pending is not None:
+                # The current state went out with the torque in force for its next step.
+                if not self._run(until_time, 1, samples):
+                    return samples
+                self._take(self._pending)
+                self._pending = None
+                max_steps -= 1
+            self._run(until_time, max_steps, samples)
+        except ArithmeticError as error:
+            error.samples = samples
+            raise
         return samples
 
     def _run(self, until_time, max_steps, samples):
         """Take up to ``max_steps`` steps ending by ``until_time``; return how many."""
+        try:
+            return self._steps_to(until_time, max_steps, samples)
+        except (OverflowError, ValueError, ZeroDivisionError) as error:
+            # math.sin(inf) and the like: the state has left the finite numbers.
+            raise self._blown_up(f'a step failed ({error})') from None
+
+    def _steps_to(self, until_time, max_steps, samples):
         step = self._step
         forced_step = self._forced_step
         dt = self.dt
@@ -247,29 +275,83 @@ class Simulation:
         commands = self.commands
         while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
                 until_time + slack:
-            if ghosts is not None:
-                # The same step as this pendulum's: forced with its torque, or free.
-                if self._forced:
-                    ghosts.step(*commands.tau)
-                else:
-                    ghosts.step()
+            tau = commands.tau
+            before = self.state
             if self._forced:
-                self.state, done = forced_step(self.state, *commands.tau)
+                self.state, done = forced_step(before, *tau)
+            else:
+                self.state = step(before)
+            if ghosts is not None:
+                # The same step as this pendulum's, forced with its torque or free; if it
+                # fails, neither has moved, so the ghosts never fall out of step.
+                try:
+                    if self._forced:
+                        ghosts.step(*tau)
+                    else:
+                        ghosts.step()
+                except physics.ConvergenceError:
+                    self.state = before
+                    raise
+            self._steps += 1
+            if self._forced:
                 self.work += done
-                self._steps += 1
                 # Lapse before a sample is taken, so the sample tells the torque to come.
                 if self._epoch_time + self._steps * dt >= commands.lapses_at - slack:
                     commands.lapse()
                     self._update_forced()
-            else:
-                self.state = step(self.state)
-                self._steps += 1
             taken += 1
             if self._steps >= self._next_sample_step:
                 self._samples_in_epoch += 1
                 self._next_sample_step = self._due_step(self._samples_in_epoch + 1)
-                samples.append(self.sample())
+                sample = self.sample()
+                problem = self._problem(sample)
+                if problem is not None:
+                    raise self._blown_up(problem)
+                self._mark_good()
+                samples.append(sample)
         return taken
+
+    def _problem(self, sample):
+        """Return what makes ``sample`` unfit to publish, or None when it is sound."""
+        if not (all(map(math.isfinite, sample.state)) and math.isfinite(sample.hamiltonian)
+                and math.isfinite(self.work)):
+            return 'the state is no longer finite'
+        if self._ghosts is not None and not np.isfinite(self._ghosts.states).all():
+            return "a ghost's state is no longer finite"
+        error = sample.hamiltonian - self.h0 - self.work
+        scale = max(1.0, abs(self.h0), abs(self.work), self._energy_scale)
+        if abs(error) > scale:
+            return (f'the energy balance is lost: H - H0 - W = {error:.3g} J, beyond the '
+                    f'energy scale of {scale:.3g} J')
+        return None
+
+    def _mark_good(self):
+        """Remember the current state as sound: a blow-up returns to it."""
+        ghosts = None if self._ghosts is None else self._ghosts.states
+        self._good = (self.state, self.work, self._epoch_time, self._steps,
+                      self._samples_in_epoch, self._next_sample_step, self._samples_made,
+                      self._sampled_at, ghosts)
+
+    def _blown_up(self, problem):
+        """Go back to the last sound state; return the BlowUpError that says why."""
+        p = self.params
+        phi1, phi2, p1, p2 = self.state
+        t = self.time
+        (self.state, self.work, self._epoch_time, self._steps, self._samples_in_epoch,
+         self._next_sample_step, self._samples_made, self._sampled_at, ghosts) = self._good
+        if ghosts is not None:
+            self._ghosts.set_states(ghosts)
+        return BlowUpError(
+            f'{problem} at t = {t:.6g} s (phi1 = {phi1:.6g} rad, phi2 = {phi2:.6g} rad, '
+            f'p1 = {p1:.6g}, p2 = {p2:.6g} kg m^2/s) with {self.integrator} at dt = '
+            f'{self.dt!r} s, m1 = {p.m1!r} kg, m2 = {p.m2!r} kg, l1 = {p.l1!r} m, l2 = '
+            f'{p.l2!r} m, g = {p.g!r} m/s^2: the step is too large for this motion. The '
+            f'last sound state, at t = {self.time:.6g} s, is kept; set a smaller dt, or '
+            'reset')
+
+    def coarseness(self, sample):
+        """Return the largest angle (rad) either rod turns in one step at ``sample``."""
+        return max(abs(sample.omega[0]), abs(sample.omega[1])) * self.dt
 
     def set_effort(self, tau):
         """
@@ -337,6 +419,7 @@ class Simulation:
         self._build_steps()
         if baseline_moves:
             self._restart_energy_baseline()
+        self._mark_good()
 
     def set_integrator(self, name):
         """Switch the integrator by name (see :data:`physics.INTEGRATORS`)."""
@@ -356,6 +439,7 @@ class Simulation:
         self.dt = dt
         self.publish_rate = publish_rate
         self._start_epoch(t)
+        self._mark_good()
 
     def reset(self, initial=None):
         """
@@ -368,4 +452,6 @@ class Simulation:
         self._start_from_initial()
         self.episode += 1
         self._start_epoch(self.time)
-        return self.sample()
+        sample = self.sample()
+        self._mark_good()
+        return sample

@@ -14,6 +14,9 @@ import numpy as np
 
 #: Ghost pendulums at most (each is a row of the ensemble core's arrays).
 MAX_GHOSTS = 1000
+#: The step dt (s) and the publish rate (Hz) that the schedule is computed soundly within.
+DT_RANGE = (1e-9, 0.1)
+PUBLISH_RATE_RANGE = (1e-3, 1e4)
 
 
 def _is_real(value):
@@ -102,14 +105,23 @@ def check_states(states, count=None):
 
 
 def check_dt(dt):
-    """Return the step dt (s) as a float if it is finite and > 0."""
-    return check_positive('dt', dt)
+    """Return a step dt (s) as a float if it is finite and > 0 (the sim's: check_sim_dt)."""
+    return check_positive('dt', dt, 's')
+
+
+def check_sim_dt(dt):
+    """Return the sim's step dt (s) as a float if it is > 0 and within DT_RANGE."""
+    return check_within('dt', check_dt(dt), *DT_RANGE, 's')
 
 
 def check_publish_rate(publish_rate, dt):
     """Return publish_rate (Hz) as a float if it is > 0 and at most one sample per step."""
     if not (_is_real(publish_rate) and math.isfinite(publish_rate) and publish_rate > 0.0):
         raise ValueError(f'publish_rate must be a finite number > 0 Hz, got {publish_rate!r}')
+    check_within('publish_rate', publish_rate, *PUBLISH_RATE_RANGE, 'Hz')
+    if publish_rate * dt < 1e-12:
+        raise ValueError(f'publish_rate {publish_rate!r} Hz at dt = {dt!r} s is a sample '
+                         'every more than 1e12 steps')
     if publish_rate * dt > 1.0 + 1e-12:
         raise ValueError(
             f'publish_rate {publish_rate!r} Hz exceeds one sample per step, '

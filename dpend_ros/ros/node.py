@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 
+from dpend_ros.ros import describe
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -144,8 +145,12 @@ class DpendNode(Node):
     A node that :func:`main` runs: it may change how it spins, stops and exits.
 
     The defaults suit a node that only reacts to callbacks: rclpy.spin, and SIGINT or
-    SIGTERM raising KeyboardInterrupt once (:class:`InterruptOnce`).
+    SIGTERM raising KeyboardInterrupt once (:class:`InterruptOnce`). Each subclass names
+    its ``EXECUTABLE`` and its ``PARAMETERS`` (``{name: (default, descriptor)}``).
     """
+
+    EXECUTABLE = ''
+    PARAMETERS = {}
 
     def signal_handler(self):
         """Return the SIGINT and SIGTERM handler (see :func:`handle_signals`)."""
@@ -164,9 +169,18 @@ def main(node_class, name, args=None):
     """
     Run one ``node_class`` (a :class:`DpendNode`) as an executable's main, Jazzy's way.
 
-    A :class:`StartupError` while the node is built is the user's mistake: one line on
-    stderr and exit code 1, no traceback.
+    ``-h`` or ``--help`` before any ``--ros-args`` prints the usage and the node's
+    parameters (``node_class.PARAMETERS``, ``node_class.EXECUTABLE``) and exits 0, with no
+    node started. A :class:`StartupError` while the node is built is the user's mistake:
+    one line on stderr and exit code 1, no traceback.
     """
+    argv = sys.argv if args is None else args
+    own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if '-h' in own or '--help' in own:
+        summary = (sys.modules[node_class.__module__].__doc__ or '').strip().split('\n')[0]
+        print(describe.usage(node_class.EXECUTABLE, name, summary, node_class.PARAMETERS),
+              end='')
+        sys.exit(0)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # A signal that comes while the node is being built (it may have printed that it is
     # ready already) is kept, and handed to the node's own handler once there is one.

@@ -106,6 +106,9 @@ def write_all(fd, data):
 class RecorderNode(node.DpendNode):
     """Subscribes to the sim's phase_state and appends each sample to the CSV file."""
 
+    EXECUTABLE = 'recorder'
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         values = declare_all(self, PARAMETERS)
@@ -178,18 +181,20 @@ class RecorderNode(node.DpendNode):
             return
         self._buffer.seek(0)
         self._buffer.truncate()
-        end = os.lseek(self._fd, 0, os.SEEK_END)
+        end = None
         try:
+            end = os.lseek(self._fd, 0, os.SEEK_END)
             write_all(self._fd, data.encode())
         except OSError as error:
             self.failure = f'cannot write {self.path}: {error.strerror}'
             self.get_logger().error(self.failure)
             self.request_stop()
             # A full disk can take part of the chunk: cut back to the last whole line.
-            try:
-                os.ftruncate(self._fd, end)
-            except OSError:
-                pass  # nothing more can be done for the file; the error is reported
+            if end is not None:
+                try:
+                    os.ftruncate(self._fd, end)
+                except OSError:
+                    pass  # nothing more can be done for the file; the error is reported
 
     def request_stop(self, *_signal_args):
         """Ask spin() to drain and stop; safe to call from a signal handler."""

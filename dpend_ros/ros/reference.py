@@ -7,10 +7,10 @@ config/params.yaml (``make docs``; test/package checks that both are current), a
 Gymnasium's docs are generated from its environments' docstrings.
 """
 
-import json
 import textwrap
 
 from dpend_ros.ros import recorder_node, sim_node, swingup_node, view_node
+from dpend_ros.ros.describe import range_text, type_name, value_text
 
 #: The nodes, in the order the reference lists them: (executable, node name, module).
 NODES = (
@@ -23,46 +23,14 @@ NODES = (
 PARAMS_YAML_NODES = ('sim', 'recorder')
 
 
-def _value(value):
-    """Return a parameter value as YAML and Markdown show it (JSON is valid YAML)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_value(v) for v in value) + ']'
-    text = repr(value)
-    if isinstance(value, float) and 'e' in text and '.' not in text:
-        # YAML 1.1 readers (PyYAML, rcl's) take 1e-06 for a string; 1.0e-06 is a float.
-        mantissa, exponent = text.split('e')
-        text = f'{mantissa}.0e{exponent}'
-    return text
-
-
-def _type(value):
-    if isinstance(value, bool):
-        return 'bool'
-    if isinstance(value, (list, tuple)):
-        return _type(value[0]) + '[]'
-    return {int: 'int', float: 'double', str: 'string'}[type(value)]
-
-
-def _range(desc):
-    for ranges in (desc.floating_point_range, desc.integer_range):
-        if ranges:
-            r = ranges[0]
-            return f'[{r.from_value:g}, {r.to_value:g}]'
-    return desc.additional_constraints or ''
-
-
 def parameter_table(parameters):
     """Return the Markdown table of one node's ``PARAMETERS``."""
     lines = ['| name | type | default | range | read-only | description |',
              '|---|---|---|---|---|---|']
     for name, (default, desc) in parameters.items():
         description = desc.description.replace('|', '\\|')
-        lines.append(f'| `{name}` | {_type(default)} | `{_value(default)}` | '
-                     f'{_range(desc)} | {"yes" if desc.read_only else ""} | {description} |')
+        lines.append(f'| `{name}` | {type_name(default)} | `{value_text(default)}` | '
+                     f'{range_text(desc)} | {"yes" if desc.read_only else ""} | {description} |')
     return '\n'.join(lines)
 
 
@@ -97,5 +65,5 @@ def params_yaml():
         for name, (default, desc) in module.PARAMETERS.items():
             for line in textwrap.wrap(desc.description, 93):
                 lines.append(f'    # {line}')
-            lines.append(f'    {name}: {_value(default)}')
+            lines.append(f'    {name}: {value_text(default)}')
     return '\n'.join(lines) + '\n'

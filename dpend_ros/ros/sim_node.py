@@ -14,15 +14,13 @@ import time
 from typing import NamedTuple
 
 from dpend_ros.core import physics
-from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
-from dpend_ros.core.config import NAMES as CORE_NAMES, SimConfig
-from dpend_ros.core.realtime import DEFAULT_LOCKSTEP_TIMEOUT, RealTimeLoop
-from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET
+from dpend_ros.core.config import DEFAULT_VALUES as DEFAULTS, NAMES as CORE_NAMES, SimConfig
+from dpend_ros.core.realtime import RealTimeLoop
 from dpend_ros.core.validate import (
-    check_names, check_nonempty, check_trail_length, MAX_GHOSTS)
+    check_names, check_nonempty, check_trail_length, DT_RANGE, MAX_GHOSTS, PUBLISH_RATE_RANGE)
 from dpend_ros.ros import node
 from dpend_ros.ros.node import accept_integers_for, declare_all, descriptor, StartupError
-from dpend_ros.ros.topics import effort, ghost_states, markers, phase_state
+from dpend_ros.ros.topics import diagnostics, effort, ghost_states, markers, phase_state
 from rcl_interfaces.msg import IntegerRange, SetParametersResult
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -32,7 +30,11 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'dpend_sim'
-JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+#: Transient local and depth 1, published at every sample whoever listens: a subscriber
+#: that joins late gets the current sample and nothing older (a controller joining a sim
+#: that waits in lockstep gets the sample it is to answer). The whole run, every sample,
+#: is phase_state's job (depth 2000).
+JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: How long (s) a reset waits for the stepping thread.
@@ -52,41 +54,53 @@ def _ghosts_descriptor():
     return desc
 
 
+#: The physical parameters, as the descriptors describe them (their ranges are physics').
+PHYSICAL = {
+    'm1': 'Mass of the upper bob, kg',
+    'm2': 'Mass of the lower bob, kg',
+    'l1': 'Length of the upper rod, m',
+    'l2': 'Length of the lower rod, m',
+    'g': 'Gravitational acceleration, m/s^2',
+    'b1': 'Viscous damping at the shoulder, N m s/rad',
+    'b2': 'Viscous damping at the elbow, N m s/rad',
+    'cf1': 'Coulomb friction torque at the shoulder, N m, smoothed as '
+           'cf1 tanh(w / friction_velocity)',
+    'cf2': 'Coulomb friction torque at the elbow, N m',
+    'friction_velocity': 'Joint speed over which Coulomb friction is smoothed, rad/s',
+}
+
+
+def _physical(name, text):
+    low, high = physics.PARAM_BOUNDS[name]
+    # The declared range starts at 0 whatever the bound: a value at or below it reaches
+    # the on-set callback, whose refusal names the bound ("must be a finite number > 0").
+    return descriptor(f'{text} ({"> 0" if low else ">= 0"}; within [{low:g}, {high:g}])',
+                      0.0, high)
+
+
 #: name: (default, descriptor). Every float default is a float, so each is typed DOUBLE.
 PARAMETERS = {
-    'm1': (physics.DEFAULT_M1, descriptor('Mass of the upper bob, kg (> 0)', 0.0, 1e3)),
-    'm2': (physics.DEFAULT_M2, descriptor('Mass of the lower bob, kg (> 0)', 0.0, 1e3)),
-    'l1': (physics.DEFAULT_L1, descriptor('Length of the upper rod, m (> 0)', 0.0, 1e3)),
-    'l2': (physics.DEFAULT_L2, descriptor('Length of the lower rod, m (> 0)', 0.0, 1e3)),
-    'g': (physics.DEFAULT_G, descriptor('Gravitational acceleration, m/s^2 (>= 0)', 0.0, 1e3)),
-    'b1': (physics.DEFAULT_DAMPING, descriptor(
-        'Viscous damping at the shoulder, N m s/rad (>= 0)', 0.0, 1e3)),
-    'b2': (physics.DEFAULT_DAMPING, descriptor(
-        'Viscous damping at the elbow, N m s/rad (>= 0)', 0.0, 1e3)),
-    'cf1': (physics.DEFAULT_FRICTION, descriptor(
-        'Coulomb friction torque at the shoulder, N m (>= 0), smoothed as '
-        'cf1 tanh(w / friction_velocity)', 0.0, 1e3)),
-    'cf2': (physics.DEFAULT_FRICTION, descriptor(
-        'Coulomb friction torque at the elbow, N m (>= 0)', 0.0, 1e3)),
-    'friction_velocity': (physics.DEFAULT_FRICTION_VELOCITY, descriptor(
-        'Joint speed over which Coulomb friction is smoothed, rad/s (> 0)', 0.0, 1e3)),
-    'initial_phi1': (2.0, descriptor(
+    **{name: (DEFAULTS[name], _physical(name, text)) for name, text in PHYSICAL.items()},
+    'initial_phi1': (DEFAULTS['initial_phi1'], descriptor(
         'Initial angle of the upper rod from the downward vertical, rad, CCW positive; '
         'applies at the next reset')),
-    'initial_phi2': (2.5, descriptor(
+    'initial_phi2': (DEFAULTS['initial_phi2'], descriptor(
         'Initial angle of the lower rod from the downward vertical, rad, CCW positive; '
         'applies at the next reset')),
-    'initial_omega1': (0.0, descriptor(
+    'initial_omega1': (DEFAULTS['initial_omega1'], descriptor(
         'Initial angular velocity of the upper rod, rad/s; applies at the next reset')),
-    'initial_omega2': (0.0, descriptor(
+    'initial_omega2': (DEFAULTS['initial_omega2'], descriptor(
         'Initial angular velocity of the lower rod, rad/s; applies at the next reset')),
-    'dt': (1e-3, descriptor('Integration step, s (> 0)', 0.0, 0.1)),
-    'publish_rate': (100.0, descriptor(
-        'Published samples per simulated second, Hz (> 0, at most 1/dt); equals '
-        'wall-clock Hz at real_time_factor 1', 0.0, 1e4)),
-    'real_time_factor': (1.0, descriptor(
+    'dt': (DEFAULTS['dt'], descriptor(
+        f'Integration step, s (> 0; within [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}])', 0.0,
+        DT_RANGE[1])),
+    'publish_rate': (DEFAULTS['publish_rate'], descriptor(
+        'Published samples per simulated second, Hz (> 0, at most 1/dt; within '
+        f'[{PUBLISH_RATE_RANGE[0]:g}, {PUBLISH_RATE_RANGE[1]:g}]); equals wall-clock Hz '
+        'at real_time_factor 1', 0.0, PUBLISH_RATE_RANGE[1])),
+    'real_time_factor': (DEFAULTS['real_time_factor'], descriptor(
         'Simulated seconds per wall-clock second; 0 runs as fast as possible', 0.0, 1e3)),
-    'integrator': (physics.DEFAULT_INTEGRATOR, descriptor(
+    'integrator': (DEFAULTS['integrator'], descriptor(
         'Integrator: rk4 (classical Runge-Kutta) or gl4 (symplectic Gauss-Legendre)',
         additional='one of: ' + ', '.join(sorted(physics.INTEGRATORS)))),
     'publish_clock': (True, descriptor(
@@ -94,18 +108,18 @@ PARAMETERS = {
     'joint_names': (['joint1', 'joint2'], descriptor(
         'Names of the upper and lower joints in joint_states', additional='two names')),
     'frame_id': ('', descriptor('header.frame_id of joint_states')),
-    'max_effort': (list(DEFAULT_MAX_EFFORT), descriptor(
+    'max_effort': (DEFAULTS['max_effort'], descriptor(
         'Torque limits [tau1_max, tau2_max] at the shoulder and the elbow, N m (>= 0); '
         'commands beyond them are clamped, and 0 makes a joint passive',
         additional='two finite numbers >= 0')),
-    'lockstep': (False, descriptor(
+    'lockstep': (DEFAULTS['lockstep'], descriptor(
         'Wait at each published sample for one effort_commands message, which drives the '
         'period to the next sample (1 / publish_rate); real_time_factor still caps the '
         'pace, and command_timeout does not apply')),
-    'lockstep_timeout': (DEFAULT_LOCKSTEP_TIMEOUT, descriptor(
+    'lockstep_timeout': (DEFAULTS['lockstep_timeout'], descriptor(
         'Wall time without a command in lockstep before a "waiting for effort_commands" '
         'warning, s (> 0); the sim keeps waiting and never guesses a torque', 0.0, 1e3)),
-    'paused': (False, descriptor(
+    'paused': (DEFAULTS['paused'], descriptor(
         'Freeze simulated time and publishing; resuming goes on from the same state and '
         'time without catching up the pause. Resets and parameter sets still apply')),
     'fixed_frame': (markers.DEFAULT_FIXED_FRAME, descriptor(
@@ -113,12 +127,12 @@ PARAMETERS = {
     'trail_length': (markers.DEFAULT_TRAIL_LENGTH, descriptor(
         'Simulated time covered by the trail of the lower bob in markers, s (>= 0; 0 '
         'draws none)', 0.0, 600.0)),
-    'ghosts': (0, _ghosts_descriptor()),
-    'ghost_offset': (DEFAULT_GHOST_OFFSET, descriptor(
+    'ghosts': (DEFAULTS['ghosts'], _ghosts_descriptor()),
+    'ghost_offset': (DEFAULTS['ghost_offset'], descriptor(
         'Offset in phi2 between two ghosts at their start, rad; they restart from the '
         'state in force when either ghost parameter changes, and from the initial '
         'conditions at each reset', -1.0, 1.0)),
-    'command_timeout': (DEFAULT_COMMAND_TIMEOUT, descriptor(
+    'command_timeout': (DEFAULTS['command_timeout'], descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
@@ -145,7 +159,6 @@ def check_config(values):
 class Audience(NamedTuple):
     """Which topics have someone to read them, refreshed every AUDIENCE_PERIOD."""
 
-    joint_states: bool
     hamiltonian: bool
     clock: bool
     markers: bool
@@ -159,6 +172,9 @@ def stamp_parts(t):
 class SimNode(node.DpendNode):
     """Adapter between ROS and :class:`dpend_ros.core.realtime.RealTimeLoop`."""
 
+    EXECUTABLE = 'sim'
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         accept_integers_for(self, FLOATS)
@@ -169,9 +185,7 @@ class SimNode(node.DpendNode):
             raise StartupError(f'invalid parameter: {error}') from None
         v = self._values
 
-        # Transient local, so that a controller joining a sim that waits in lockstep gets
-        # the sample it is to answer; volatile subscribers (robot_state_publisher,
-        # `ros2 topic echo`) still match.
+        # Volatile subscribers (robot_state_publisher, `ros2 topic echo`) match too.
         self._joint_pub = self.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
         self._energy_pub = self.create_publisher(Float64, 'hamiltonian', 10)
         self._phase_pub = self.create_publisher(
@@ -181,6 +195,9 @@ class SimNode(node.DpendNode):
         self._ghost_pub = self.create_publisher(
             Float64MultiArray, ghost_states.TOPIC, ghost_states.qos())
         self._ghost_msg = ghost_states.make_message()
+        self._diagnostics_pub = self.create_publisher(
+            diagnostics.TYPE, diagnostics.TOPIC, diagnostics.qos())
+        self._diagnostics_msg = diagnostics.make_message()
         self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
         self._markers_sent = -math.inf
         # The messages are reused, and only the loop's thread touches them.
@@ -189,9 +206,8 @@ class SimNode(node.DpendNode):
         self._clock_msg = Clock()
         self._phase_msg = phase_state.make_message()
         self._label(v)
-        self._audience = Audience(False, False, False, False)
+        self._audience = Audience(False, False, False)
         self._audience_checked = -1.0
-        self._clamps = 0
         self._bad_commands = 0
         self._last_warned = {}
 
@@ -201,7 +217,8 @@ class SimNode(node.DpendNode):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
-        self._loop.start(on_crash=lambda _error: self._crash.trigger())
+        self._loop.start(on_crash=lambda _error: self._crash.trigger(),
+                         on_health=self._publish_health)
         params = config.params
         self.get_logger().info(
             f'simulating m1={params.m1} kg, m2={params.m2} kg, l1={params.l1} m, '
@@ -237,11 +254,10 @@ class SimNode(node.DpendNode):
         # Building and sending messages that no one subscribes to is most of the cost of a
         # sample at real_time_factor 0. A subscriber that has just matched is served within
         # AUDIENCE_PERIOD; it could not have had the samples before its match anyway.
-        # phase_state goes out always: its transient-local history is how a recorder that
-        # joins late still gets the run from sample 0.
+        # phase_state and joint_states go out always: their transient-local histories are
+        # how a late recorder gets the run from sample 0, and a late subscriber the
+        # current state (never a stale one, kept from when it was last published).
         self._audience = Audience(
-            joint_states=(self._loop.lockstep
-                          or self._joint_pub.get_subscription_count() > 0),
             hamiltonian=self._energy_pub.get_subscription_count() > 0,
             clock=self._publish_clock and self._clock_pub.get_subscription_count() > 0,
             markers=self._marker_pub.get_subscription_count() > 0)
@@ -255,14 +271,13 @@ class SimNode(node.DpendNode):
             self._refresh_audience()
         sec, nanosec = stamp_parts(sample.t)
         audience = self._audience
-        if audience.joint_states:
-            msg = self._joint_msg
-            msg.header.stamp.sec = sec
-            msg.header.stamp.nanosec = nanosec
-            msg.position = sample.state[:2]
-            msg.velocity = sample.omega
-            msg.effort = sample.tau
-            self._joint_pub.publish(msg)
+        msg = self._joint_msg
+        msg.header.stamp.sec = sec
+        msg.header.stamp.nanosec = nanosec
+        msg.position = sample.state[:2]
+        msg.velocity = sample.omega
+        msg.effort = sample.tau
+        self._joint_pub.publish(msg)
         if audience.hamiltonian:
             self._energy_msg.data = sample.hamiltonian
             self._energy_pub.publish(self._energy_msg)
@@ -280,6 +295,12 @@ class SimNode(node.DpendNode):
             if now - self._markers_sent >= 1.0 / markers.RATE:
                 self._markers_sent = now
                 self._marker_pub.publish(self._painter.paint(sample, sec, nanosec))
+
+    def _publish_health(self, health):
+        # On the loop's thread, once a second.
+        self._diagnostics_pub.publish(diagnostics.encode(
+            self._diagnostics_msg, health, f'{self.get_fully_qualified_name()}: simulation',
+            self.get_clock().now().to_msg()))
 
     # Effort commands ----------------------------------------------------------------
 
@@ -303,11 +324,10 @@ class SimNode(node.DpendNode):
             return
         command = future.result()
         if command.clamped:
-            self._clamps += 1
             self.get_logger().warning(
                 f'effort command {list(command.received)} N m clamped to '
-                f'{list(command.tau)} by max_effort {list(command.limits)} '
-                f'({self._clamps} clamped so far)', throttle_duration_sec=WARNING_PERIOD)
+                f'{list(command.tau)} by max_effort {list(command.limits)} (counted on '
+                '/diagnostics)', throttle_duration_sec=WARNING_PERIOD)
 
     def _should_warn(self, problem):
         """Throttle warnings per problem, so that one noisy mistake hides no other."""

@@ -58,6 +58,9 @@ def gains_of(values):
 class SwingUpNode(node.DpendNode):
     """Answers every joint_states sample of the sim with one effort command."""
 
+    EXECUTABLE = 'swingup'
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         accept_integers_for(self, ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_r',

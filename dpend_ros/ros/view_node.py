@@ -11,6 +11,7 @@ page (share/dpend_ros/web) only draws.
 
 import functools
 import os
+import secrets
 import threading
 import time
 
@@ -22,7 +23,7 @@ from dpend_ros.ros.node import (
     StartupError)
 from dpend_ros.ros.topics import effort, ghost_states, phase_state
 from dpend_ros.web import protocol
-from dpend_ros.web.server import is_loopback, WebServer
+from dpend_ros.web.server import DEFAULT_MAX_CLIENTS, is_loopback, WebServer
 from rcl_interfaces.msg import IntegerRange, SetParametersResult
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
@@ -41,6 +42,12 @@ ASK_TIMEOUT = 2.0
 SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
+def _count_descriptor(description, low, high):
+    desc = descriptor(description, read_only=True)
+    desc.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+    return desc
+
+
 def _port_descriptor():
     desc = descriptor('TCP port of the page; 0 takes any free port (printed at start-up)',
                       read_only=True)
@@ -50,8 +57,8 @@ def _port_descriptor():
 
 PARAMETERS = {
     'host': ('127.0.0.1', descriptor(
-        'Address the page is served on; 127.0.0.1 keeps it to this machine (0.0.0.0 lets '
-        'anyone who reaches the port drive the sim)', read_only=True)),
+        'Address the page is served on; 127.0.0.1 keeps it to this machine. Beyond '
+        'loopback (0.0.0.0: every interface) a browser needs the token', read_only=True)),
     'port': (8080, _port_descriptor()),
     'frame_rate': (60.0, descriptor(
         'Frames per second sent to each browser, Hz (a display rate, not the sample rate)',
@@ -59,11 +66,20 @@ PARAMETERS = {
     'sim_node': ('dpend_sim', descriptor(
         "Name of the sim node, relative to this node's namespace unless it starts with /",
         read_only=True)),
+    'token': ('', descriptor(
+        'Secret a WebSocket must carry (?token=, in the printed URL); empty: none on '
+        'loopback, and one generated at start-up beyond it, as Jupyter does',
+        read_only=True)),
+    'max_clients': (DEFAULT_MAX_CLIENTS, _count_descriptor(
+        'Browsers served at once; one more is refused with 503', 1, 1000)),
 }
 
 
 class ViewNode(node.DpendNode):
     """Serves the page and relays between browsers and dpend_sim."""
+
+    EXECUTABLE = 'view'
+    PARAMETERS = PARAMETERS
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
@@ -87,11 +103,14 @@ class ViewNode(node.DpendNode):
         self.create_timer(HOLD_PERIOD, self._hold_effort)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        token = values['token']
+        if not token and not is_loopback(values['host']):
+            token = secrets.token_urlsafe(24)  # printed in the URL, as Jupyter's
         self._server = WebServer(
             values['host'], values['port'],
             os.path.join(get_package_share_directory('dpend_ros'), 'web'),
             self._next_frame, self._on_message, self._on_connect, self._on_close,
-            values['frame_rate'])
+            values['frame_rate'], token, values['max_clients'])
         try:
             self._server.start()
         except OSError as error:
@@ -101,7 +120,8 @@ class ViewNode(node.DpendNode):
         if not is_loopback(values['host']):
             self.get_logger().warning(
                 f'host is {values["host"]}: anyone who can reach port {self._server.port} '
-                "can change the sim's parameters, reset it and push it")
+                "and has the URL's token can change the sim's parameters, reset it and "
+                'push it')
         self.get_logger().info(f'view of {self._sim}: open {self._server.url}')
         self._remote = RemoteParameters(self, self._sim, protocol.SHOWN, self._on_params,
                                         self._on_params_change, RETRY_PERIOD, ASK_TIMEOUT)
@@ -121,6 +141,8 @@ class ViewNode(node.DpendNode):
     def _on_params_change(self, changed):
         with self._lock:
             self._params.update(changed)
+            if changed.get('lockstep') is True:
+                self._effort = None  # held into lockstep, it would crowd the queue
         self._send_params()
 
     def _send_params(self, client=None):
@@ -136,12 +158,11 @@ class ViewNode(node.DpendNode):
     def _on_sample(self, msg, info):
         try:
             values = phase_state.decode(msg)
+            with self._lock:
+                self._frames.add(values, info['source_timestamp'] * 1e-9)
         except ValueError as error:
             self.get_logger().warning(f'ignoring a phase_state message: {error}',
                                       throttle_duration_sec=5.0)
-            return
-        with self._lock:
-            self._frames.add(values, info['source_timestamp'] * 1e-9)
 
     def _on_ghosts(self, msg):
         try:
@@ -231,6 +252,13 @@ class ViewNode(node.DpendNode):
         client.send(protocol.result('reset', request_id, ok, reason))
 
     def _request_effort(self, client, tau):
+        with self._lock:
+            lockstep = self._params.get('lockstep') is True
+        if lockstep:
+            client.send(protocol.error(
+                'the sim is in lockstep: its controller answers every sample, so the page '
+                'sends no torques'))
+            return
         with self._lock:
             if any(tau):
                 self._effort = (client.number, tau)

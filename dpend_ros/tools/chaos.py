@@ -278,6 +278,9 @@ def _run_on_dask(function, tiles, options, run, bar):
     except (OSError, TimeoutError) as error:
         if cluster is not None:
             cluster.close()
+        if options.workers:
+            raise ChaosError(f'cannot start a LocalCluster of {options.workers} workers on '
+                             f'127.0.0.1: {error}') from None
         raise ChaosError(f'cannot reach the Dask scheduler at {options.scheduler}: '
                          f'{error}') from None
     run.start_up_s = time.monotonic() - began

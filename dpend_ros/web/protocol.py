@@ -34,10 +34,13 @@ import math
 NUMBERS = ('m1', 'm2', 'l1', 'l2', 'g',
            'initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
 CONTROLS = NUMBERS + ('paused',)
-#: Parameters the page shows but does not set.
-SHOWN = CONTROLS + ('max_effort', 'publish_rate', 'real_time_factor', 'integrator')
+#: Parameters the page shows but does not set (in lockstep it sends no torques).
+SHOWN = CONTROLS + ('max_effort', 'publish_rate', 'real_time_factor', 'integrator',
+                    'lockstep')
 #: Largest request (bytes) a page may send; anything longer is refused by the server.
 MAX_REQUEST = 4096
+#: Largest request id: JavaScript's largest safe integer, so the page reads it back exact.
+MAX_ID = 2 ** 53 - 1
 #: Wall time (s) over which the achieved real-time factor is measured.
 RATE_WINDOW = 2.0
 #: Samples per frame at most: a page far behind gets the newest, not a flood.
@@ -76,6 +79,8 @@ def decode_request(text):
     """
     try:
         request = json.loads(text)
+    except RecursionError:
+        raise RequestError('not JSON this view reads: nested too deeply') from None
     except (ValueError, TypeError) as error:
         raise RequestError(f'not JSON: {error}') from None
     if not isinstance(request, dict):
@@ -83,19 +88,21 @@ def decode_request(text):
     op = request.get('op')
     request_id = request.get('id')
     if request_id is not None and (not isinstance(request_id, int)
-                                   or isinstance(request_id, bool)):
-        raise RequestError(f'id must be an integer, got {request_id!r}')
+                                   or isinstance(request_id, bool)
+                                   or abs(request_id) > MAX_ID):
+        raise RequestError(f'id must be an integer within +-{MAX_ID}, got '
+                           f'{_short(request_id)}')
     if op == 'set':
         name = request.get('name')
         value = request.get('value')
         if name not in CONTROLS:
-            raise RequestError(f'cannot set {name!r}: the page may set only '
+            raise RequestError(f'cannot set {_short(name)}: the page may set only '
                                + ', '.join(CONTROLS))
         if name == 'paused':
             if not isinstance(value, bool):
-                raise RequestError(f'paused must be true or false, got {value!r}')
+                raise RequestError(f'paused must be true or false, got {_short(value)}')
         elif not _is_number(value):
-            raise RequestError(f'{name} must be a finite number, got {value!r}')
+            raise RequestError(f'{name} must be a finite number, got {_short(value)}')
         else:
             value = float(value)
         return 'set', {'name': name, 'value': value, 'id': request_id}
@@ -105,14 +112,27 @@ def decode_request(text):
         tau = request.get('tau')
         if not (isinstance(tau, list) and len(tau) == 2 and all(map(_is_number, tau))):
             raise RequestError(f'tau must be two finite numbers [tau1, tau2] in N m, '
-                               f'got {tau!r}')
+                               f'got {_short(tau)}')
         return 'effort', {'tau': (float(tau[0]), float(tau[1]))}
-    raise RequestError(f'unknown op {op!r}: expected set, reset or effort')
+    raise RequestError(f'unknown op {_short(op)}: expected set, reset or effort')
+
+
+def _short(value, limit=80):
+    """Return repr(value), cut to ``limit`` characters: replies quote, never echo, input."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer beyond Python's digit limit for str()
+        return 'an integer too long to print'
+    return text if len(text) <= limit else text[:limit - 3] + '...'
 
 
 def _is_number(value):
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value))
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an integer of hundreds of digits
+        return False
 
 
 def encode(message):
@@ -170,7 +190,13 @@ class FrameBuilder:
 
         :param values: ``{field: value}`` from :func:`dpend_ros.ros.topics.phase_state.decode`
         :param sent: the publisher's wall time of the sample (s since the epoch)
+        :raises ValueError: for a sample with a value that is not finite, which no page
+            could be sent (the frames are strict JSON); the builder keeps what it had
         """
+        bad = [name for name, value in values.items()
+               if isinstance(value, float) and not math.isfinite(value)]
+        if bad:
+            raise ValueError(f"not finite: {', '.join(bad)}")
         key = (values['episode'],) + tuple(values[n] for n in ('m1', 'm2', 'l1', 'l2', 'g'))
         if key != self._baseline_key:
             self._baseline_key = key

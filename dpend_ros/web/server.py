@@ -18,9 +18,11 @@ parameters) are few and queued, so none is lost.
 
 import asyncio
 import collections
+import hmac
 import ipaddress
 import itertools
 import os
+import socket
 import threading
 
 from aiohttp import web, WSMsgType
@@ -34,6 +36,17 @@ MAX_REPLIES = 1000
 #: Seconds a start-up may take.
 START_TIMEOUT = 10.0
 LOOPBACK_NAMES = frozenset(('localhost', '127.0.0.1', '::1'))
+#: Browsers served at once; one more is refused (503) rather than slowing the rest.
+DEFAULT_MAX_CLIENTS = 32
+
+
+def is_address(host):
+    """Return True if ``host`` is an IP address literal (no name to rebind)."""
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        return False
+    return True
 
 
 def is_loopback(host):
@@ -99,9 +112,20 @@ class WebServer:
     """Serve ``static_dir`` at / and the WebSocket at /ws on ``host``:``port``."""
 
     def __init__(self, host, port, static_dir, frame, on_message, on_connect, on_close,
-                 frame_rate=60.0):
+                 frame_rate=60.0, token='', max_clients=DEFAULT_MAX_CLIENTS):
+        """
+        Serve on ``host``:``port`` (0: any free port).
+
+        :param token: when not empty, a WebSocket must carry it as ``?token=``
+        :param max_clients: browsers at once; one more gets 503
+        """
         self.host = host
         self.port = port
+        self.token = token
+        self.max_clients = max_clients
+        # The names this server answers to beyond loopback: a Host of another name is a
+        # DNS-rebinding page's, whatever the Origin says.
+        self._names = LOOPBACK_NAMES | {host, socket.gethostname(), socket.getfqdn()}
         self._static_dir = static_dir
         self._frame = frame
         self._on_message = on_message
@@ -109,6 +133,7 @@ class WebServer:
         self._on_close = on_close
         self.frame_rate = frame_rate
         self._clients = {}
+        self._admitted = 0
         self._numbers = itertools.count(1)
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._loop.run_forever, name='dpend_view_web',
@@ -118,9 +143,10 @@ class WebServer:
 
     @property
     def url(self):
-        """Return the page's address."""
+        """Return the page's address, with the token when there is one."""
         host = f'[{self.host}]' if ':' in self.host else self.host
-        return f'http://{host}:{self.port}/'
+        query = f'?token={self.token}' if self.token else ''
+        return f'http://{host}:{self.port}/{query}'
 
     def set_frame_rate(self, value):
         """Send frames at ``value`` Hz from the next one on."""
@@ -203,11 +229,17 @@ class WebServer:
     def _refusal(self, request):
         """Return why a WebSocket request is refused, or None to accept it."""
         host = request.host
-        # DNS rebinding: a foreign page whose name resolves to 127.0.0.1 comes with its
+        name = host_name(host)
+        # DNS rebinding: a foreign page whose name resolves to this server comes with its
         # own name as Host (and a matching Origin). Served on loopback, only loopback
-        # names are this server.
-        if is_loopback(self.host) and not is_loopback(host_name(host)):
+        # names are this server; beyond it, an address or one of this machine's names.
+        if is_loopback(self.host) and not is_loopback(name):
             return f'Host {host!r} is not this loopback server'
+        if not is_loopback(self.host) and not (is_address(name) or name in self._names):
+            return f'Host {host!r} is not a name of this server'
+        if self.token and not hmac.compare_digest(
+                request.query.get('token', '').encode(), self.token.encode()):
+            return 'no valid token (open the URL the view printed, which carries it)'
         origin = request.headers.get('Origin')
         # Browsers always send Origin with a WebSocket; scripts and ROS tools send none.
         if origin is not None and origin != f'{request.scheme}://{host}':
@@ -218,6 +250,18 @@ class WebServer:
         refusal = self._refusal(request)
         if refusal is not None:
             raise web.HTTPForbidden(text=f'WebSocket refused: {refusal}\n')
+        if self._admitted >= self.max_clients:
+            raise web.HTTPServiceUnavailable(
+                text=f'WebSocket refused: {self.max_clients} browsers are connected, the '
+                'most this view serves\n')
+        # Counted before the first await, so that two at once cannot both take the last.
+        self._admitted += 1
+        try:
+            return await self._serve(request)
+        finally:
+            self._admitted -= 1
+
+    async def _serve(self, request):
         ws = web.WebSocketResponse(heartbeat=HEARTBEAT, max_msg_size=MAX_MESSAGE)
         await ws.prepare(request)
         client = Client(next(self._numbers), ws, self._loop)

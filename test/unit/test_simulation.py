@@ -3,7 +3,7 @@
 import math
 
 from dpend_ros.core import ensemble_numba, physics
-from dpend_ros.core.simulation import InitialConditions, Simulation
+from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
 from dpend_ros.core.validate import check_publish_rate
 import pytest
 
@@ -211,3 +211,59 @@ def test_bad_ghost_settings_are_refused(count, offset, message):
     sim = Simulation(physics.Params(), GHOST_START)
     with pytest.raises(ValueError, match=message.replace('[', r'\[')):
         sim.set_ghosts(count, offset)
+
+
+# Blow-ups: nothing unsound is ever published ---------------------------------------------
+
+@pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
+@pytest.mark.parametrize('omega1', [1000.0, 1e150])
+def test_a_state_that_blows_up_is_refused_and_the_last_sound_one_kept(integrator, omega1):
+    # The case: dt = 0.1 and initial_omega1 = 1000 are each allowed, and RK4 gave
+    # NaN by the third step; 1e150 overflows inside the step itself.
+    sim = Simulation(physics.Params(), InitialConditions(2.0, 2.5, omega1, 0.0), dt=0.1,
+                     publish_rate=10.0, integrator=integrator)
+    start = sim.state
+    with pytest.raises((BlowUpError, physics.ConvergenceError)) as caught:
+        sim.advance(1.0, 10 ** 6)
+    assert caught.value.samples == []
+    assert sim.state == start and sim.time == 0.0 and sim.work == 0.0
+    if isinstance(caught.value, BlowUpError):
+        text = str(caught.value)
+        assert 'dt = 0.1 s' in text and 'm1 = 1.0 kg' in text and 'smaller dt' in text
+        assert 'phi1 = ' in text and 'last sound state, at t = 0 s, is kept' in text
+
+
+def test_a_lost_energy_balance_is_a_blow_up_and_the_samples_before_it_go_out():
+    sim = Simulation(physics.Params(), InitialConditions(2.0, 2.5, 20.0, 0.0), dt=0.1,
+                     publish_rate=10.0)
+    with pytest.raises(BlowUpError, match='the energy balance is lost') as caught:
+        sim.advance(5.0, 10 ** 6)
+    sound = caught.value.samples
+    assert len(sound) == 2 and [s.t for s in sound] == pytest.approx([0.1, 0.2])
+    assert sim.state == sound[-1].state and sim.time == sound[-1].t
+    assert sim.at_published_sample(), 'the state kept is the last one published'
+    for sample in sound:
+        assert all(map(math.isfinite, sample.state))
+
+
+def test_a_reset_with_a_smaller_dt_recovers_from_a_blow_up():
+    sim = Simulation(physics.Params(), InitialConditions(2.0, 2.5, 20.0, 0.0), dt=0.1,
+                     publish_rate=10.0)
+    with pytest.raises(BlowUpError):
+        sim.advance(5.0, 10 ** 6)
+    sim.retime(1e-3, 100.0)
+    sim.reset()
+    samples = sim.advance(sim.time + 1.0, 10 ** 6)
+    assert len(samples) == 100 and abs(sim.energy_error()) < 1e-4
+
+
+def test_ghosts_and_the_pendulum_stay_in_step_when_a_step_fails():
+    # gl4 at a dt its iteration cannot solve: the pendulum's step fails first, and the
+    # ghosts (stepped after it) never move ahead of it.
+    sim = Simulation(physics.Params(), GHOST_START, dt=1e-3, integrator='gl4')
+    sim.set_ghosts(2, 0.0)
+    sim.advance(0.05, 10 ** 6)
+    sim._step = physics.make_gl4_step(sim.params, 2.0)  # far too large to converge
+    with pytest.raises(physics.ConvergenceError):
+        sim.advance(1.0, 10 ** 6)
+    assert [tuple(g) for g in sim.ghost_states()] == [sim.state, sim.state]

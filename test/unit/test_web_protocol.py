@@ -1,10 +1,12 @@
 """The view's frames and the decoding of a page's requests, without ROS or a browser."""
 
 import json
+import math
 
 from dpend_ros.core.fields import PHASE_FIELDS as FIELDS
 from dpend_ros.web import protocol
 from dpend_ros.web.protocol import decode_request, FrameBuilder, RequestError
+from hypothesis import given, settings, strategies as st
 import pytest
 
 
@@ -87,3 +89,48 @@ def test_ghosts_go_with_the_frames_while_they_are_published():
     assert frames.frame(now=10.1)['ghosts'] == [(0.1, 0.2), (0.3, 0.4)]
     frames.add(sample(0.01, H=1.0), sent=11.0)
     assert frames.frame(now=11.0)['ghosts'] == []  # none for longer than their lifetime
+
+
+# Every message that is not a valid request gets an error reply, never another exception.
+
+@settings(max_examples=400, deadline=None)
+@given(st.one_of(st.text(max_size=protocol.MAX_REQUEST), st.binary(max_size=200),
+                 st.recursive(st.none() | st.booleans() | st.integers() | st.floats()
+                              | st.text(max_size=10),
+                              lambda inner: st.lists(inner, max_size=4)
+                              | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+                              max_leaves=12).map(lambda v: json.dumps(v))))
+def test_any_message_is_a_request_or_a_clean_refusal(data):
+    try:
+        op, fields = protocol.decode_message(data)
+    except RequestError as error:
+        assert str(error) and len(str(error)) < 400, 'the reason names the problem briefly'
+    else:
+        assert op in ('set', 'reset', 'effort')
+        protocol.encode({'type': 'result', **fields})  # whatever it took, it can answer
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from(['set', 'effort']), st.one_of(
+    st.integers(min_value=-10 ** 400, max_value=10 ** 400), st.floats(),
+    st.lists(st.integers(min_value=-10 ** 400, max_value=10 ** 400), max_size=3)))
+def test_any_value_in_a_request_is_taken_or_refused(op, value):
+    text = json.dumps({'op': op, 'name': 'm1', 'value': value, 'tau': value, 'id': 1})
+    try:
+        _op, fields = protocol.decode_message(text)
+    except RequestError:
+        return
+    for v in ([fields['value']] if op == 'set' else fields['tau']):
+        assert math.isfinite(v)
+
+
+@pytest.mark.parametrize('text', [
+    '{"op": "set", "name": "m1", "value": ' + '9' * 400 + '}',
+    '[' * 2000 + ']' * 2000,
+    '{"op": "reset", "id": ' + '1' * 5000 + '}',
+    '{"op": "reset", "id": ' + str(2 ** 60) + '}',
+    '{"op": ' + '9' * 4000 + '}',
+])
+def test_the_messages_that_once_killed_the_handler_are_refused(text):
+    with pytest.raises(RequestError):
+        protocol.decode_message(text)

@@ -42,7 +42,10 @@ let drawsAtLastFps = 0;
 // ---- The WebSocket ----------------------------------------------------------------
 
 function connect() {
-  const url = (location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/ws';
+  // A view served beyond loopback needs its token; the printed URL carries it.
+  const token = new URLSearchParams(location.search).get('token');
+  const url = (location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/ws' +
+    (token ? '?token=' + encodeURIComponent(token) : '');
   socket = new WebSocket(url);
   socket.onopen = () => { view.connected = true; showConnection('connected', true); };
   socket.onclose = () => {
@@ -198,9 +201,14 @@ function showParams() {
       const slider = $('tau' + (i + 1));
       slider.min = -limit;
       slider.max = limit;
-      slider.disabled = limit === 0;  // a passive joint
+      // A passive joint takes no torque; in lockstep the controller owns the commands.
+      slider.disabled = limit === 0 || p.lockstep === true;
     });
   }
+  $('release').disabled = p.lockstep === true;
+  $('torques_note').textContent = p.lockstep === true ?
+    'the sim is in lockstep: its controller answers every sample, so the page sends no ' +
+    'torques' : '';
 }
 
 function say(text, refused) {
