@@ -6,24 +6,8 @@ The suite's floors: unit/ (the core, no rclpy), tools/ (plot and chaos, no rclpy
 package/ (lint, the installed package, the layer contracts, the generated docs).
 """
 
-import os
-
 from processes import RosProcess
 import pytest
-
-
-def need(condition, reason):
-    """
-    Skip the calling test unless ``condition``, saying why; under CI=true, fail instead.
-
-    CI installs every tool that the tests need (.ci/run), so a missing one there is a
-    broken install, not a reason to pass quietly.
-    """
-    if condition:
-        return
-    if os.environ.get('CI') == 'true':
-        pytest.fail(f'CI=true, and {reason}', pytrace=False)
-    pytest.skip(reason)
 
 
 @pytest.fixture

@@ -322,6 +322,11 @@ class Ensemble:
         self._set(check_states(states, _count(params)))
 
     @property
+    def backend(self):
+        """Return the backend that steps this ensemble: scalar, numpy or numba."""
+        return self._kind
+
+    @property
     def states(self):
         """Return a copy of the canonical states, shape (N, 4)."""
         if self._kind == 'scalar':

@@ -63,6 +63,7 @@ class Health(NamedTuple):
     :param timeouts: commands that lapsed after command_timeout, in all
     :param lockstep_waits: periods that lockstep waited for their command, in all
     :param dropped: lockstep commands dropped from a full queue, in all
+    :param queued: lockstep commands waiting for a period of their own, now
     :param sim_time: simulated time (s) at the end of the period
     """
 
@@ -77,6 +78,7 @@ class Health(NamedTuple):
     timeouts: int
     lockstep_waits: int
     dropped: int
+    queued: int
     sim_time: float
 
 
@@ -563,7 +565,7 @@ class RealTimeLoop:
         self._on_health(Health(
             level, message, achieved, requested, jitter, (missed, self._missed_total),
             sim.energy_error(), self._clamps, sim.timeouts, self._lockstep_waits,
-            self._dropped, sim.time))
+            self._dropped, len(self._commands), sim.time))
         self._health_window = (wall, sim.time)
         self._lateness = []
         self._missed = 0

@@ -156,6 +156,11 @@ class Simulation:
                   for k in range(1, self.ghost_count + 1)]
         self._ghosts = ensemble.Ensemble(starts, self.params, self.dt, self.integrator)
 
+    @property
+    def ghost_backend(self):
+        """Return the ensemble backend that steps the ghosts, or None without ghosts."""
+        return None if self._ghosts is None else self._ghosts.backend
+
     def ghost_states(self):
         """Return the ghosts' canonical states, shape (ghost_count, 4)."""
         if self._ghosts is None:

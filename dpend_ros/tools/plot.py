@@ -49,6 +49,11 @@ def read_columns(path):
                     values = [float(v) for v in row]
                 except ValueError as error:
                     raise PlotError(f'{path}:{line}: {error}') from None
+                bad = [name for name, value in zip(header, values) if not math.isfinite(value)]
+                if bad:
+                    raise PlotError(f"{path}:{line}: {', '.join(bad)} not finite; the recorder "
+                                    'never writes NaN or inf')
+                check_row_parameters(path, line, dict(zip(header, values)))
                 for name, value in zip(header, values):
                     columns[name].append(value)
     except OSError as error:
@@ -58,6 +63,16 @@ def read_columns(path):
     if not columns['t']:
         raise PlotError(f'{path} has a header but no samples')
     return columns
+
+
+def check_row_parameters(path, line, row):
+    """Refuse a row whose parameters (those it has) are not a pendulum's."""
+    given = {name: row[name] for name in physics.PARAM_NAMES if name in row}
+    if given:
+        try:
+            physics.Params(**given)
+        except ValueError as error:
+            raise PlotError(f'{path}:{line}: {error}') from None
 
 
 def segments(columns):

@@ -16,7 +16,7 @@ from recordings import recorded_rows
 SOURCE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 #: Topics the tour may name, as the sim offers them.
 TOPICS = {'/joint_states', '/hamiltonian', '/effort_commands', '/phase_state', '/markers',
-          '/ghost_states', '/clock'}
+          '/ghost_states', '/clock', '/diagnostics'}
 
 
 def readme():
@@ -76,9 +76,9 @@ def test_every_executable_parameter_topic_and_launch_argument_exists():
     assert checked >= 12, "the tour names the package's commands"
 
 
-@pytest.mark.parametrize('tool', ['plot', 'chaos'])
+@pytest.mark.parametrize('tool', ['plot', 'chaos', 'sim'])
 def test_the_tools_run_as_typed(tmp_path, tool):
-    """The tour's plot and chaos commands, as typed, on a run.csv the recorder's shape."""
+    """The tour's plot, chaos and sim --help commands, as typed (run.csv: a recording)."""
     with open(tmp_path / 'run.csv', 'w', newline='') as f:
         writer = csv.writer(f)
         writer.writerow(fields.PHASE_FIELDS)

@@ -52,17 +52,21 @@ class TestNode:
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
-        self._subscriptions = []
+        self._subscriptions = {}  # collector: its subscription
 
     def subscribe(self, msg_type, topic, qos=1000):
         collector = Collector()
-        self._subscriptions.append(
-            self.node.create_subscription(msg_type, topic, collector, qos))
+        self._subscriptions[collector] = self.node.create_subscription(
+            msg_type, topic, collector, qos)
         return collector
+
+    def unsubscribe(self, collector):
+        """End the subscription that fills ``collector``."""
+        self.node.destroy_subscription(self._subscriptions.pop(collector))
 
     def unsubscribe_all(self):
         # Left over, they would keep this process busy with topics of tests long done.
-        for subscription in self._subscriptions:
+        for subscription in self._subscriptions.values():
             self.node.destroy_subscription(subscription)
         self._subscriptions.clear()
 

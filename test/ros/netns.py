@@ -75,3 +75,27 @@ def dropped(namespace):
                            '-n', '-x'], capture_output=True, text=True, check=True)
     return sum(int(line.split()[0]) for line in done.stdout.splitlines()
                if 'DROP' in line and line.split()[0].isdigit())
+
+
+@contextlib.contextmanager
+def sealed_host():
+    """
+    Yield the prefix that runs a program in a namespace with loopback only (root only).
+
+    A server bound to 0.0.0.0 there has no interface beyond lo, so a test of what a view
+    does off loopback exposes nothing; the namespace is deleted on leaving.
+    """
+    if os.geteuid() != 0:
+        raise Unavailable('network namespaces need root')
+    if shutil.which('ip') is None:
+        raise Unavailable('no ip command: apt-get install iproute2')
+    name = f'dps{os.getpid() % 100000}'
+    done = ip('netns', 'add', name)
+    if done.returncode != 0:
+        raise Unavailable(f'cannot create a network namespace: {done.stderr.strip()}')
+    try:
+        done = ip('-n', name, 'link', 'set', 'lo', 'up')
+        assert done.returncode == 0, done.stderr
+        yield ['ip', 'netns', 'exec', name]
+    finally:
+        ip('netns', 'del', name)

@@ -8,14 +8,14 @@ import time
 from ament_index_python.packages import get_package_share_directory
 from dpend_ros.core import physics
 from dpend_ros.ros.topics.effort import make_command
+from hypothesis import given, settings, strategies as st
 import pytest
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from sim_helpers import (
     check_consecutive, check_row_consistent, phase_rows, row_params, set_parameters,
     sim_args, wait_until)
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from std_srvs.srv import Trigger
 
 LOSSY = {'m1': 1.0, 'm2': 2.0, 'l1': 1.0, 'l2': 0.7, 'b1': 0.3, 'b2': 0.2, 'cf1': 0.1,
          'cf2': 0.05}
@@ -163,7 +163,12 @@ def test_reliable_and_best_effort_publishers_both_drive_it(ros, launch, namespac
 
 
 class UprightController:
-    """PD plus gravity compensation around (pi, pi), run on every joint_states sample."""
+    """
+    PD plus gravity compensation around (pi, pi), run on every joint_states sample.
+
+    Transient local, depth 1, as a lockstep controller subscribes: it gets the sample the
+    sim waits on even when it matches after the sim has started.
+    """
 
     KP = 60.0
     KD = 12.0
@@ -175,7 +180,9 @@ class UprightController:
         self.commands = 0
         self._lock = threading.Lock()
         self.subscription = ros.node.create_subscription(
-            JointState, f'{namespace}/joint_states', self.on_state, 10)
+            JointState, f'{namespace}/joint_states', self.on_state, QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
     def torques(self, phi, omega):
         p = self.params
@@ -198,19 +205,14 @@ def test_closed_loop_pd_holds_the_pendulum_upright(ros, launch, namespace):
     params = physics.Params(m1=1.0, m2=1.0, l1=1.0, l2=1.0)
     controller = UprightController(ros, namespace, params)
     phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    # In lockstep the loop closes over DDS whatever the machine's load: the sim waits for
+    # every answer (a real-time loop in this process lost samples under load).
     launch('sim', *sim_args(namespace, publish_rate=200.0, initial_phi1=math.pi - 0.03,
-                            initial_phi2=math.pi + 0.03, max_effort=[40.0, 40.0]))
-    # The sim may run before the controller has matched it: wait for the loop to close,
-    # then reset, so that the controlled episode starts at the initial state.
-    wait_until(lambda: controller.commands > 20, what='the controller to run')
-    response = ros.call(Trigger, f'{namespace}/reset', Trigger.Request())
-    assert response.success
-    wait_until(lambda: last_row(phases)['episode'] == 1, what='the reset')
-    start_t = last_row(phases)['t']
-    wait_until(lambda: last_row(phases)['t'] > start_t + 10.5, timeout=40.0,
+                            initial_phi2=math.pi + 0.03, max_effort=[40.0, 40.0],
+                            lockstep=True, real_time_factor=2.0))
+    wait_until(lambda: phases.messages and last_row(phases)['t'] > 10.5, timeout=60.0,
                what='10 s of simulated time under control')
-    rows = [r for r in phase_rows(phases.snapshot())
-            if r['episode'] == 1 and r['t'] > start_t + 0.5]
+    rows = [r for r in phase_rows(phases.snapshot()) if r['t'] > 0.5]
     worst = max(max(abs(r['phi1'] - math.pi), abs(r['phi2'] - math.pi)) for r in rows)
     assert worst < 0.05, f'{worst} rad from upright'
     assert rows[-1]['t'] - rows[0]['t'] >= 10.0
@@ -240,3 +242,21 @@ def test_effort_subscription_hears_each_command_once(ros, namespace, qos):
     ros.node.destroy_publisher(publisher)
     for subscription in subscriptions:
         ros.node.destroy_subscription(subscription)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats() | st.sampled_from([1e308, -1e308, 5e-324]), max_size=5),
+       st.integers(0, 3), st.integers(0, 3), st.text(max_size=12), st.integers(0, 2))
+def test_any_command_is_two_finite_torques_or_a_reason(data, dims, size, label, offset):
+    """Arbitrary lengths, NaN, inf and huge values: parse_effort passes or names why."""
+    from dpend_ros.ros.topics import effort
+    msg = Float64MultiArray(data=data)
+    msg.layout.data_offset = offset
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size)
+                      for _ in range(dims)]
+    try:
+        tau = effort.parse_effort(msg)
+    except ValueError as error:
+        assert str(error)
+        return
+    assert len(tau) == 2 and all(map(math.isfinite, tau))

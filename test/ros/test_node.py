@@ -1,6 +1,8 @@
-"""The rclpy internals that dpend_ros.ros.node relies on are where it expects them."""
+"""dpend_ros.ros.node: the rclpy internals it relies on, and the one main() of every node."""
 
 from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE
+from processes import run_tool
+import pytest
 import rclpy
 from rclpy.parameter import Parameter
 
@@ -23,3 +25,17 @@ def test_parameter_overrides_are_still_a_dict_that_declare_parameter_reads(ros):
         assert node.get_parameter('m2').value == 3.0
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('executable, node, parameter', [
+    ('sim', 'dpend_sim', 'real_time_factor'), ('recorder', 'dpend_recorder', 'output_path'),
+    ('view', 'dpend_view', 'token'), ('swingup', 'dpend_swingup', 'energy_gain')])
+@pytest.mark.parametrize('flag', ['-h', '--help'])
+def test_help_prints_the_usage_and_starts_nothing(tmp_path, executable, node, parameter,
+                                                  flag):
+    done = run_tool(executable, flag, cwd=tmp_path, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f'usage: ros2 run dpend_ros {executable} ')
+    assert f'parameters of {node}' in done.stdout and f'\n  {parameter} (' in done.stdout
+    assert list(tmp_path.iterdir()) == [], 'no node ran: the recorder wrote no CSV'
+    assert done.stderr == ''

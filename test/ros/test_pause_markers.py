@@ -13,6 +13,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 #: Wall time (s) over which a paused sim must publish nothing.
 QUIET = 1.0
+#: Wall time (s) without a sample after which what was under way has arrived.
+SETTLE = 0.3
 
 
 def stamp(msg):
@@ -25,13 +27,16 @@ def test_paused_freezes_time_and_resumes_without_catching_up(ros, launch, namesp
     node = f'{namespace}/dpend_sim'
     phases.wait_for(30)
     assert set_parameters(ros, node, paused=True)[0].successful
-    # Whatever was on its way when the pause applied has arrived once the count stands
-    # still; then nothing more may come for QUIET seconds.
-    last = [-1]
+    # Whatever was on its way when the pause applied has arrived once the count has stood
+    # still for SETTLE s (far longer than a sample's way over loopback, and than a poll);
+    # then nothing more may come for QUIET seconds.
+    still = {'count': -1, 'since': time.monotonic()}
 
     def settled():
-        count, last[0] = last[0], len(phases.messages)
-        return count == last[0]
+        count = len(phases.messages)
+        if count != still['count']:
+            still.update(count=count, since=time.monotonic())
+        return time.monotonic() - still['since'] >= SETTLE
     wait_until(settled, what='the paused sim to stop publishing')
     frozen = len(phases.messages)
     deadline = time.monotonic() + QUIET

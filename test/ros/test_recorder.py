@@ -1,6 +1,7 @@
 """The installed `recorder` beside the real `sim`: every sample, exact, on every stop."""
 
 import csv
+import math
 import os
 import signal
 import time
@@ -25,8 +26,11 @@ def read_csv(path):
     assert text.endswith('\n'), 'the last line is complete'
     reader = csv.reader(text.splitlines())
     header = next(reader)
-    rows = [dict(zip(header, map(float, r))) for r in reader]
-    assert all(len(r) == len(header) for r in rows)
+    lines = list(reader)
+    # Checked before zip(), which would cut a long row to the header's length.
+    assert all(len(line) == len(header) for line in lines), 'every row has every column'
+    rows = [dict(zip(header, map(float, line))) for line in lines]
+    assert all(all(map(math.isfinite, row.values())) for row in rows), 'no NaN, no inf'
     return header, rows
 
 

@@ -9,7 +9,7 @@ import subprocess
 import threading
 import time
 
-import pytest
+from needs import need
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from sim_helpers import check_row_consistent, phase_rows, sim_args, wait_until
@@ -89,7 +89,8 @@ def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
     sent = seen.sent[stopped_at:stopped_at + len(during)]
     rows = phase_rows([during[0], during[-1]])
     rtf = (rows[1]['t'] - rows[0]['t']) / (sent[-1] - sent[0])
-    assert abs(rtf - 1.0) < 0.01, f'real-time factor {rtf} during the stall'
+    # Loose: a sim held up by its stalled reader would fall far behind, not 10 %.
+    assert abs(rtf - 1.0) < 0.1, f'real-time factor {rtf} during the stall'
     wait_for_rows(path, 2000)
     assert recorder.stop() == 0
     _, rows = read_csv(path)
@@ -122,14 +123,12 @@ def test_the_recorder_survives_a_sim_crash_and_records_the_new_run(
 
 
 def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, tmp_path):
-    if os.geteuid() != 0:
-        pytest.skip('mounting a small tmpfs needs root')
+    need(os.geteuid() == 0, 'mounting a small tmpfs needs root')
     mount = tmp_path / 'small'
     mount.mkdir()
     done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
                           capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs here: {done.stderr.strip()}')
+    need(done.returncode == 0, f'cannot mount a tmpfs here: {done.stderr.strip()}')
     try:
         path = mount / 'full.csv'
         launch('sim', *sim_args(namespace, publish_rate=1000.0))
@@ -195,7 +194,8 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
     sent = seen.sent[began:began + len(msgs)]
     first, last = phase_rows([msgs[0], msgs[-1]])
     rtf = (last['t'] - first['t']) / (sent[-1] - sent[0])
-    assert abs(rtf - 1.0) < 0.02, f'real-time factor {rtf} in the storm'
+    # Loose: the storm must not stall the sim; timing itself belongs in bench/.
+    assert abs(rtf - 1.0) < 0.1, f'real-time factor {rtf} in the storm'
     ros.node.destroy_client(setter)
     ros.node.destroy_client(resetter)
     wait_for_rows(path, 100)

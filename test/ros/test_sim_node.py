@@ -1,6 +1,5 @@
 """The installed `sim` executable, driven over DDS as ros2 run / param / service do."""
 
-import logging
 import math
 import re
 import signal
@@ -8,6 +7,7 @@ import time
 
 from dpend_ros.core import physics
 import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_helpers import (
@@ -17,6 +17,7 @@ from sim_helpers import (
     set_parameters_atomically, sim_args, wait_until)
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
+from test_recorder import read_csv
 
 UNEQUAL = {'m1': 1.0, 'm2': 2.0, 'l1': 1.0, 'l2': 0.7}
 START = {'initial_phi1': 1.0, 'initial_phi2': -0.5,
@@ -72,14 +73,19 @@ def test_joint_states_and_hamiltonian_match_physics(ros, launch, namespace):
     stamps = [round(stamp_seconds(m) / 1e-3) for m in msgs]
     assert stamps == list(range(stamps[0], stamps[0] + 10 * len(stamps), 10)), 'no gaps'
 
-    # The hamiltonian messages are H of consecutive samples, in order.
-    by_step = {n: physics.hamiltonian(expected[n], params) for n in range(0, last + 1, 10)}
-    first = min(by_step, key=lambda n: abs(by_step[n] - energy[0]))
-    for i, h in enumerate(energy[:100]):
-        assert abs(h - by_step[first + 10 * i]) <= 1e-9
+    # The hamiltonian messages are H of consecutive samples, in order: each is exactly
+    # (==) the H that phase_state carries for its sample, matched from the first one.
+    rows = phase_rows(phases.wait_for(200))
+    hs = [row['H'] for row in rows]
+    assert hs.count(energy[0]) == 1, "the first hamiltonian is one sample's H exactly"
+    first = hs.index(energy[0])
+    assert energy[:100] == hs[first:first + 100]
+    for row in rows[first:first + 100]:
+        n = round(row['t'] / 1e-3)
+        if n in expected:
+            assert abs(row['H'] - physics.hamiltonian(expected[n], params)) <= 1e-9
 
     # phase_state carries the whole state of the same step, with its parameters.
-    rows = phase_rows(phases.wait_for(100))
     for a, b in zip(rows, rows[1:]):
         check_row_consistent(b)
         check_consecutive(a, b, 1e-3)
@@ -312,16 +318,87 @@ def test_integer_on_the_command_line_is_a_float(ros, launch, namespace):
     assert (row['m2'], row['l2']) == (2.0, 1.0)
 
 
-def test_node_logs_every_severity_from_the_loop(launch, namespace):
-    """The loop's status, warning and error lines all reach the ROS log."""
-    import rclpy
-    from dpend_ros.ros.sim_node import SimNode
-    context = rclpy.Context()
-    rclpy.init(context=context, args=['--ros-args', '-r', f'__ns:={namespace}'])
-    node = SimNode(context=context)
-    try:
-        for level in (logging.INFO, logging.WARNING, logging.ERROR, logging.INFO):
-            node._log(level, f'severity {level}')
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+def test_the_loop_logs_info_warnings_and_errors_with_their_severities(ros, launch, namespace):
+    """INFO, WARN and ERROR from the loop's thread, each with its own severity."""
+    # 30 rad/s at dt = 0.01 s: a rod turns 0.3 rad a step, which is warned about.
+    sim = start_sim(launch, namespace, dt=0.01, initial_phi1=0.0, initial_phi2=0.0,
+                    initial_omega1=30.0, initial_omega2=30.0)
+    sim.wait_for_output('[WARN]')
+    node = f'{namespace}/dpend_sim'
+    assert all(r.successful for r in set_parameters(ros, node, publish_rate=10.0, dt=0.1,
+                                                    initial_omega1=1000.0))
+    assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
+    sim.wait_for_output('[ERROR]')
+    out = sim.output()
+    assert re.search(r'\[INFO\] .*simulating m1=', out)
+    assert re.search(r'\[WARN\] .*dt = 0.01 s is large for this motion', out)
+    assert re.search(r'\[ERROR\] .*the energy balance is lost.*smaller dt', out)
+    assert 'Traceback' not in out and sim.popen.poll() is None
+
+
+def test_a_blow_up_is_never_published_shows_on_diagnostics_and_is_recovered(
+        ros, launch, namespace, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    csv_path = tmp_path / 'run.csv'
+    health = ros.subscribe(DiagnosticArray, '/diagnostics')
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    sim = start_sim(launch, namespace, real_time_factor=4.0)
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}', '-p',
+                      f'output_path:={csv_path}', '-p', 'flush_period:=0.05')
+    name = f'{namespace}/dpend_sim: simulation'
+
+    def statuses():
+        return [s for m in health.snapshot() for s in m.status if s.name == name]
+
+    wait_until(lambda: statuses(), what='/diagnostics from the sim')
+    first = statuses()[-1]
+    keys = {kv.key for kv in first.values}
+    assert first.level == DiagnosticStatus.OK and first.hardware_id
+    assert {'achieved real-time factor', 'wake-up jitter p99 (us)',
+            'energy balance error H - H0 - W (J)', 'commands clamped to max_effort',
+            'lockstep periods that waited for a command'} <= keys
+
+    # The issue's case: dt = 0.1 and initial_omega1 = 1000 are each allowed.
+    node = f'{namespace}/dpend_sim'
+    assert all(r.successful for r in set_parameters(ros, node, publish_rate=10.0, dt=0.1,
+                                                    initial_omega1=1000.0))
+    assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
+    wait_until(lambda: statuses()[-1].level == DiagnosticStatus.ERROR,
+               what='an ERROR on /diagnostics')
+    assert 'stopped' in statuses()[-1].message
+    held = len(phases.snapshot())
+    # A smaller dt and a reset recover it.
+    assert all(r.successful for r in set_parameters(ros, node, dt=1e-3, publish_rate=100.0,
+                                                    initial_omega1=0.0))
+    assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
+    wait_until(lambda: len(phases.snapshot()) > held + 50, what='samples after the cure')
+    wait_until(lambda: statuses()[-1].level == DiagnosticStatus.OK, what='OK again')
+    assert recorder.stop() == 0
+    _header, rows = read_csv(csv_path)  # every value finite
+    assert len(rows) > 50
+    for msg in phases.snapshot():
+        assert all(map(math.isfinite, msg.data))
+    errors = re.findall(r'\[ERROR\].*', sim.output())
+    assert len(errors) == 1 and 'smaller dt' in errors[0]
+
+
+def test_a_late_subscriber_gets_the_current_joint_state_never_a_stale_one(
+        ros, launch, namespace):
+    # The issue's case: a subscriber that came and went left joint_states' history behind;
+    # a late `ros2 topic echo --once` then printed a state 30 s old.
+    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    early = ros.subscribe(JointState, f'{namespace}/joint_states', qos=latched)
+    start_sim(launch, namespace, publish_rate=100.0)
+    early.wait_for(5)
+    ros.unsubscribe(early)
+    # The sim runs on with no joint_states subscriber for a while.
+    wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['t'] > 2.0,
+               what='2 s more of simulated time')
+    now = phase_rows(phases.snapshot()[-1:])[0]['t']
+    late = ros.subscribe(JointState, f'{namespace}/joint_states', qos=latched)
+    first = late.wait_for(1)[0]
+    assert stamp_seconds(first) >= now - 1e-9, (
+        f'a late subscriber got the state at t = {stamp_seconds(first)} s, the sim was at '
+        f'{now} s')

@@ -1,5 +1,6 @@
 """The sim and the recorder on two hosts: network namespaces joined by a veth pair."""
 
+from needs import need
 import netns
 import pytest
 from sim_helpers import sim_args
@@ -13,7 +14,7 @@ def hosts():
         with netns.two_hosts() as made:
             yield made
     except netns.Unavailable as reason:
-        pytest.skip(str(reason))
+        need(False, str(reason))
 
 
 @pytest.mark.parametrize('loss', [0.0, 0.2], ids=['clean', '20pc_loss'])
@@ -24,7 +25,7 @@ def test_every_sample_crosses_from_sample_0(launch, hosts, tmp_path, loss):
             for name, link in zip(names, links):
                 netns.drop(name, link, loss)
         except netns.Unavailable as reason:
-            pytest.skip(str(reason))
+            need(False, str(reason))
     path = tmp_path / 'remote.csv'
     launch('sim', *sim_args('/remote', **UNEQUAL), prefix=on_a)
     recorder = launch('recorder', '--ros-args', '-r', '__ns:=/remote', '-p',

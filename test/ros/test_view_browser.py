@@ -5,14 +5,13 @@ import math
 import os
 import shutil
 
+from needs import need
 import pytest
 from sim_helpers import get_parameter_values, set_parameters, wait_until
 from std_msgs.msg import Float64MultiArray
 from view_helpers import start_stack
 
 CHROMIUM = shutil.which('chromium') or shutil.which('chromium-browser')
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason='no Chromium: apt-get install chromium to run the browser tests')
 #: As the machine's notes say: no sandbox as root, and none of Chromium's own traffic.
 CHROMIUM_ARGS = ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
                  '--disable-background-networking', '--disable-component-update',
@@ -22,6 +21,7 @@ TIMEOUT_MS = 20000
 
 @pytest.fixture(scope='module')
 def browser():
+    need(CHROMIUM is not None, 'no Chromium: apt-get install chromium to run the browser tests')
     from playwright.sync_api import sync_playwright
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)

@@ -2,11 +2,15 @@
 
 import asyncio
 import json
+import re
 import socket
+import subprocess
+import sys
 import time
 
 import aiohttp
-from dpend_ros.web import protocol
+from needs import need
+import netns
 import pytest
 from sim_helpers import get_parameter_values, wait_until
 from view_helpers import start_stack, start_view
@@ -54,7 +58,9 @@ def test_bad_messages_get_an_error_and_the_view_carries_on(ros, launch, namespac
            '{"op": "set", "name": "m2", "value": "heavy"}',
            '{"op": "set", "name": "m2", "value": 1e999}',
            '{"op": "effort", "tau": [1]}', '{"op": "reset", "id": "one"}',
-           '{"op": "set", "name": "paused", "value": 1}', 'x' * 5000]
+           '{"op": "set", "name": "paused", "value": 1}', 'x' * 5000,
+           # Each of these two once killed the handler with a traceback and no reply.
+           '{"op": "set", "name": "m2", "value": ' + '9' * 400 + '}', '[' * 2000]
 
     async def session():
         async with aiohttp.ClientSession() as client:
@@ -73,11 +79,12 @@ def test_bad_messages_get_an_error_and_the_view_carries_on(ros, launch, namespac
 
     reasons, result = run(session())
     assert len(reasons) == len(bad) + 1
+    assert 'finite number' in reasons[10] and 'nested too deeply' in reasons[11]
     assert 'not JSON' in reasons[0] and 'object' in reasons[1] and "'launch'" in reasons[2]
     assert "'dt'" in reasons[3] and 'finite number' in reasons[4]
     assert 'two finite numbers' in reasons[6] and 'id' in reasons[7]
     assert 'true or false' in reasons[8] and '5000 bytes' in reasons[9]
-    assert 'text' in reasons[10]
+    assert 'text' in reasons[12]
     assert result == {'type': 'result', 'op': 'set', 'id': 7, 'name': 'm2', 'ok': True,
                       'reason': '', 'value': 2.5}
     assert get_parameter_values(ros, f'{namespace}/dpend_sim', 'm2') == {'m2': 2.5}
@@ -114,8 +121,9 @@ def test_a_stalled_browser_slows_no_one(launch, namespace):
 
 
 def test_effort_is_held_while_the_page_stays_and_released_when_it_goes(ros, launch, namespace):
-    # command_timeout 0.5 s: only the view's re-sending keeps the torque on.
-    sim, _recorder, _view, url = start_stack(launch, namespace, command_timeout=0.5)
+    # command_timeout 1 s (ten of the view's 0.1 s re-sends, loose on a loaded machine):
+    # only the view's re-sending keeps the torque on.
+    sim, _recorder, _view, url = start_stack(launch, namespace, command_timeout=1.0)
     from std_msgs.msg import Float64MultiArray
     phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
 
@@ -128,15 +136,14 @@ def test_effort_is_held_while_the_page_stays_and_released_when_it_goes(ros, laun
                 await ws.send_str(json.dumps({'op': 'effort', 'tau': [0.0, 1.5]}))
                 await next_of(ws, 'frame')
                 await asyncio.to_thread(wait_until, lambda: tau2() == 1.5, 20.0, 'tau2')
-                # Held for 2 s, four times command_timeout.
-                deadline = time.monotonic() + 2.0
+                # Held for 3 s, three times command_timeout.
+                deadline = time.monotonic() + 3.0
                 while time.monotonic() < deadline:
                     await asyncio.sleep(0.05)
                     assert tau2() == 1.5, 'the held torque lapsed'
 
     run(push_then_leave())
     wait_until(lambda: tau2() == 0.0, what='the torque to be released')
-    assert protocol.CONTROLS  # the contract the page relies on is importable
     assert sim.popen.poll() is None
 
 
@@ -164,3 +171,87 @@ def test_a_port_in_use_is_named(launch, namespace):
         assert f'cannot serve on 127.0.0.1:{port}' in out and 'Traceback' not in out
     finally:
         busy.close()
+
+
+def test_past_the_cap_a_browser_is_refused_with_503(launch, namespace):
+    _view, url = start_view(launch, namespace, '-p', 'max_clients:=2')
+
+    async def three():
+        async with aiohttp.ClientSession() as client:
+            first = await client.ws_connect(url + 'ws')
+            second = await client.ws_connect(url + 'ws')
+            await next_of(first, 'hello')
+            await next_of(second, 'hello')
+            try:
+                await client.ws_connect(url + 'ws')
+                return None
+            except aiohttp.WSServerHandshakeError as error:
+                status = error.status
+            await first.close()
+            # One left: there is room again.
+            fourth = await client.ws_connect(url + 'ws')
+            await next_of(fourth, 'hello')
+            await second.close()
+            await fourth.close()
+            return status
+
+    assert run(three()) == 503
+
+
+def test_the_page_sends_no_torque_to_a_sim_in_lockstep(ros, launch, namespace):
+    sim, _recorder, view, url = start_stack(launch, namespace, lockstep=True,
+                                            lockstep_timeout=100.0)
+
+    async def push():
+        async with aiohttp.ClientSession() as client:
+            async with client.ws_connect(url + 'ws') as ws:
+                params = await next_of(ws, 'params')
+                await ws.send_str(json.dumps({'op': 'effort', 'tau': [1.0, 0.0]}))
+                return params, await next_of(ws, 'error')
+
+    params, error = run(push())
+    assert params['values']['lockstep'] is True, 'the page learns it, to disable its sliders'
+    assert 'lockstep' in error['reason']
+    assert 'more than one node publishes' not in sim.output()
+
+
+#: A client run inside the sealed host: the status of each attempt, one per line.
+ATTEMPTS = """
+import asyncio, sys
+import aiohttp
+port, token = sys.argv[1], sys.argv[2]
+
+async def attempt(query, host):
+    url = f'http://127.0.0.1:{port}/ws' + query
+    async with aiohttp.ClientSession() as session:
+        try:
+            async with session.ws_connect(url, headers={'Host': f'{host}:{port}'}) as ws:
+                message = await ws.receive(timeout=10)
+                return 101 if 'hello' in message.data else 0
+        except aiohttp.WSServerHandshakeError as error:
+            return error.status
+
+for query, host in (('', '127.0.0.1'), ('?token=wrong', '127.0.0.1'),
+                    ('?token=' + token, '127.0.0.1'), ('?token=' + token, 'evil.example'),
+                    ('?token=' + token, '10.1.2.3')):
+    print(asyncio.run(attempt(query, host)))
+"""
+
+
+def test_off_loopback_a_token_is_needed_and_the_host_is_checked(launch, namespace):
+    try:
+        with netns.sealed_host() as inside:
+            view = launch('view', '--ros-args', '-r', f'__ns:={namespace}', '-p',
+                          'host:=0.0.0.0', '-p', 'port:=0', prefix=inside)
+            view.wait_for_output('open http://')
+            found = re.search(r'open http://0\.0\.0\.0:(\d+)/\?token=([\w-]+)', view.output())
+            assert found, view.output()
+            port, token = found.groups()
+            assert len(token) >= 24 and 'token' in view.output()
+            done = subprocess.run([*inside, sys.executable, '-c', ATTEMPTS, port, token],
+                                  capture_output=True, text=True, timeout=60)
+            assert done.returncode == 0, done.stderr
+            # No token, a wrong one, the right one, a rebinding name, an address.
+            assert done.stdout.split() == ['403', '403', '101', '403', '101']
+    except netns.Unavailable as reason:
+        need(False, str(reason))

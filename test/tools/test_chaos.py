@@ -8,6 +8,7 @@ import subprocess
 import time
 
 from dpend_ros.core import analysis, fields, physics
+from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 from processes import executable
 import pytest
@@ -136,3 +137,20 @@ def test_an_unreachable_scheduler_is_named(tmp_path):
 def test_every_subcommand_has_help(tmp_path, command):
     run = chaos(command, '--help', cwd=tmp_path)
     assert run.returncode == 0 and '--output' in run.stdout and '--dt' in run.stdout
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=400) | st.lists(
+    st.lists(st.floats() | st.sampled_from([0.0, 1.0, -1.0, 1e308]),
+             min_size=len(fields.PHASE_FIELDS), max_size=len(fields.PHASE_FIELDS)),
+    max_size=6).map(lambda rows: '\n'.join(
+        [','.join(fields.PHASE_FIELDS)] + [','.join(map(repr, r)) for r in rows]).encode()))
+def test_poincare_of_any_file_is_a_section_or_exit_1_or_2(tmp_path, content):
+    from dpend_ros.tools import chaos as chaos_tool
+    path = tmp_path / 'any.csv'
+    path.write_bytes(content)
+    with pytest.raises(SystemExit) as ended:
+        chaos_tool.main(['chaos', 'poincare', '--csv', str(path), '--output',
+                         str(tmp_path / 'section')])
+    assert ended.value.code in (0, 1, 2)

@@ -1,8 +1,12 @@
 """The installed `plot` command on bad input, and its helpers (a recording: test_recorder)."""
 
+import csv
 import math
 
+from dpend_ros.core import fields
+from dpend_ros.tools import plot
 from dpend_ros.tools.plot import energy_drift, wrap
+from hypothesis import given, HealthCheck, settings, strategies as st
 from processes import run_tool
 import pytest
 
@@ -48,3 +52,34 @@ def test_wrap_and_energy_segments():
     assert wrap(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
     columns = {'t': [0, 1, 2, 3], 'H': [5.0, 5.5, 9.0, 8.0], 'episode': [0, 0, 1, 1]}
     assert energy_drift(columns) == [0.0, 0.5, 0.0, -1.0]
+
+
+@settings(max_examples=200, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=600) | st.text(max_size=600).map(str.encode))
+def test_any_file_is_read_or_refused_cleanly(tmp_path, content):
+    """The CSV reader on arbitrary bytes: the columns, or a PlotError that names the file."""
+    path = tmp_path / 'any.csv'
+    path.write_bytes(content)
+    try:
+        columns = plot.read_columns(str(path))
+    except plot.PlotError as error:
+        assert str(path) in str(error)
+        return
+    assert all(isinstance(v, float) for column in columns.values() for v in column)
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.lists(st.floats() | st.sampled_from([0.0, 1.0, -1.0, 1e308]),
+                         min_size=len(fields.PHASE_FIELDS),
+                         max_size=len(fields.PHASE_FIELDS)), max_size=6))
+def test_a_recorder_shaped_file_of_any_numbers_plots_or_fails_with_exit_1(tmp_path, rows):
+    path = tmp_path / 'run.csv'
+    with open(path, 'w', newline='') as f:
+        writer = csv.writer(f)
+        writer.writerow(fields.PHASE_FIELDS)
+        writer.writerows([repr(v) for v in row] for row in rows)
+    with pytest.raises(SystemExit) as ended:
+        plot.main(['plot', str(path), '-o', str(tmp_path / 'out.png')])
+    assert ended.value.code in (None, 0, 1)

@@ -2,6 +2,7 @@
 
 from dpend_ros.core import ensemble, ensemble_numba, physics
 from dpend_ros.core.ensemble import Ensemble, EnsembleParams
+from needs import need
 import numpy as np
 import pytest
 
@@ -27,14 +28,25 @@ def starts(count, params, seed=1):
     return [physics.state_from_omega(*a, *w, params) for a, w in zip(angles, velocities)]
 
 
-NUMBA = pytest.mark.skipif(not ensemble_numba.available(),
-                           reason='numba is not installed: pip install numba')
-BACKENDS = ['scalar', 'numpy', pytest.param('numba', marks=NUMBA)]
+BACKENDS = ['scalar', 'numpy', 'numba']
+
+
+def need_numba():
+    need(ensemble_numba.available(), 'numba is not installed (pip install numba), or '
+         'DPEND_ROS_NUMBA=0')
+
+
+@pytest.fixture(autouse=True)
+def _numba_where_asked(request):
+    """Need numba in a test of the numba backend: under CI=true it fails without it."""
+    callspec = getattr(request.node, 'callspec', None)
+    if callspec is not None and callspec.params.get('backend') == 'numba':
+        need_numba()
 
 
 @pytest.mark.parametrize('backend, integrator', [
     ('scalar', 'rk4'), ('scalar', 'gl4'), ('numpy', 'rk4'), ('numpy', 'gl4'),
-    pytest.param('numba', 'rk4', marks=NUMBA)])  # numba steps rk4 only
+    ('numba', 'rk4')])  # numba steps rk4 only
 @pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
 def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
     params = LOSSY if tau else physics.Params()
@@ -47,7 +59,7 @@ def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
 
 
 @pytest.mark.parametrize('integrator, backend', [
-    ('rk4', 'numpy'), ('gl4', 'numpy'), pytest.param('rk4', 'numba', marks=NUMBA)])
+    ('rk4', 'numpy'), ('gl4', 'numpy'), ('rk4', 'numba')])
 def test_every_pendulum_of_a_large_ensemble_is_its_scalar_trajectory(integrator, backend):
     params = physics.Params()
     states = starts(ensemble.SMALL * 3, params)
@@ -143,8 +155,8 @@ def test_blocks_join_seamlessly():
         assert tuple(crowd.states[k]) == expected
 
 
-@NUMBA
 def test_numba_takes_torques_per_pendulum_and_refuses_what_it_cannot_do():
+    need_numba()
     params = LOSSY
     states = starts(4, params)
     tau1 = np.array([0.1, -0.2, 0.3, 0.0])

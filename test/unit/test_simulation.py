@@ -5,6 +5,7 @@ import math
 from dpend_ros.core import ensemble_numba, physics
 from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
 from dpend_ros.core.validate import check_publish_rate
+from needs import need
 import pytest
 
 PARAMS = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)
@@ -163,12 +164,16 @@ def run(sim, seconds):
     return samples
 
 
-@pytest.mark.parametrize('numba', ['1', '0'])
-@pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
-def test_a_ghost_at_no_offset_is_the_pendulum_bit_for_bit(integrator, numba, monkeypatch):
-    monkeypatch.setenv(ensemble_numba.SWITCH, numba)
+@pytest.mark.parametrize('integrator, backend', [
+    ('rk4', 'numba'), ('rk4', 'scalar'), ('gl4', 'scalar')])  # numba steps rk4 only
+def test_a_ghost_at_no_offset_is_the_pendulum_bit_for_bit(integrator, backend, monkeypatch):
+    if backend == 'numba':
+        need(ensemble_numba.available(), 'numba is not installed: pip install numba')
+    monkeypatch.setenv(ensemble_numba.SWITCH, '1' if backend == 'numba' else '0')
     sim = Simulation(GHOST_LOSSY, GHOST_START, integrator=integrator, command_timeout=0.0)
     sim.set_ghosts(3, 0.0)
+    # The ghosts run on the backend asked for (a few ghosts: numba, or the scalar core).
+    assert sim.ghost_backend == backend
     sim.set_effort((0.5, -0.2))
     run(sim, 1.0)
     sim.set_params(physics.Params(m2=2.0, l1=0.8, b2=0.01))

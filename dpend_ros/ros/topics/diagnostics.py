@@ -48,6 +48,7 @@ def values(health):
         ('commands timed out', str(health.timeouts)),
         ('lockstep periods that waited for a command', str(health.lockstep_waits)),
         ('lockstep commands dropped from a full queue', str(health.dropped)),
+        ('lockstep commands queued', str(health.queued)),
         ('simulated time (s)', _number(health.sim_time)),
     ]
     return pairs
