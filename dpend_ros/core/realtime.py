@@ -532,16 +532,25 @@ class RealTimeLoop:
         self._next_status = wall + STATUS_PERIOD
 
     def _report_health(self):
-        """Every HEALTH_PERIOD, hand a :class:`Health` to ``on_health``."""
+        """Every HEALTH_PERIOD, hand a :class:`Health` to ``on_health``, and start anew."""
         wall = self._clock()
-        if self._on_health is None or wall < self._next_health:
+        if wall < self._next_health:
             return
+        self._missed_total += self._missed
+        if self._on_health is not None:
+            self._on_health(self._health(wall))
+        self._health_window = (wall, self._sim.time)
+        self._lateness = []
+        self._missed = 0
+        self._next_health = wall + HEALTH_PERIOD
+
+    def _health(self, wall):
+        """Return the :class:`Health` of the period that ends at wall time ``wall``."""
         sim = self._sim
         wall0, sim0 = self._health_window
         achieved = (sim.time - sim0) / (wall - wall0) if wall > wall0 else 0.0
         requested = self.pacer.real_time_factor
         missed = self._missed
-        self._missed_total += missed
         jitter = (tuple(round(v * 1e6, 1) for v in _summary(self._lateness))
                   if self._lateness else None)
         waiting = self._waiting_since is not None and wall - self._waiting_since >= \
@@ -562,20 +571,16 @@ class RealTimeLoop:
                                       'requested')
         else:
             level, message = 'OK', 'running'
-        self._on_health(Health(
+        return Health(
             level, message, achieved, requested, jitter, (missed, self._missed_total),
             sim.energy_error(), self._clamps, sim.timeouts, self._lockstep_waits,
-            self._dropped, len(self._commands), sim.time))
-        self._health_window = (wall, sim.time)
-        self._lateness = []
-        self._missed = 0
-        self._next_health = wall + HEALTH_PERIOD
+            self._dropped, len(self._commands), sim.time)
 
     def _sleep(self):
         wall = self._clock()
         if self._at_release() and self._commands:
             return  # a command is here for the period to come
-        wake_for_health = self._next_health if self._on_health is not None else math.inf
+        wake_for_health = self._next_health
         deadline = None
         if self._stalled or self._paused:
             due = min(self._next_status, wake_for_health)
