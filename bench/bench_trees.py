@@ -1,10 +1,12 @@
 """
-The tree before the house issue against this one, in one run, as ratios: no regression.
+Trees against each other, in one run, as ratios: what the house and the hardening cost.
 
 The house issue moved every module into floors (core, web, ros, tools) and changed the
-path from the sim node to its simulation. This script builds the tree as it was before
-(git archive of BASE, colcon build with the same venv) and measures both trees,
-alternating A B A B, on:
+path from the sim node to its simulation; the hardening added checks to every sample and
+publishes joint_states at every sample. This script builds the trees as they were
+(git archive of a commit, colcon build with the same venv) and measures, in pairs,
+alternating A B A B, before the house against the house (BASE, HOUSE), and the house
+against this tree:
 
 - the scalar core's RK4: steps per second in pure CPython;
 - the sim at real_time_factor 0 with no subscriber: the speed-up its status line reports;
@@ -29,8 +31,9 @@ import benchlib  # noqa: I100  (first: it puts the test helpers on sys.path)
 from bench_sim import cpu_seconds  # noqa: I100
 import domain  # noqa: F401  (a DDS domain of this run's own, kept on loopback)
 
-#: The last commit before the house issue's layout.
+#: The last commit before the house issue's layout, and the house's last commit.
 BASE = 'fac2885'
+HOUSE = 'eaa1a25'
 ROUNDS = 2
 RK4 = """
 import time
@@ -140,8 +143,8 @@ MEASURES = (
 )
 
 
-def build_base(rev, work):
-    root = os.path.join(work, 'base')
+def build(rev, work):
+    root = os.path.join(work, rev)
     os.makedirs(root)
     archive = subprocess.run(['git', 'archive', rev], cwd=benchlib.SOURCE, check=True,
                              capture_output=True).stdout
@@ -151,30 +154,34 @@ def build_base(rev, work):
     return root
 
 
+def compare(old, new):
+    print(f'## {old.name} against {new.name}, alternating, {ROUNDS} rounds each (median)')
+    print()
+    print(f'| measure | {old.name} | {new.name} | new / old | better is |')
+    print('|---|---:|---:|---:|---|')
+    for index, (label, measure, form, better) in enumerate(MEASURES):
+        figures = {old.name: [], new.name: []}
+        for turn in range(ROUNDS):
+            for tree in (old, new):
+                namespace = f'/bench_trees_{index}_{turn}_{len(figures[tree.name])}'
+                args = (tree,) if measure is rk4_rate else (tree, namespace)
+                figures[tree.name].append(measure(*args))
+        a = statistics.median(figures[old.name])
+        b = statistics.median(figures[new.name])
+        print(f'| {label} | {form.format(a)} | {form.format(b)} | {b / a:.2f} | {better} |')
+    print()
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('--base', default=BASE, help='the old tree (default: %(default)s)')
+    parser.add_argument('--base', default=BASE, help='before the house (%(default)s)')
+    parser.add_argument('--house', default=HOUSE, help="the house's tree (%(default)s)")
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as work:
-        old = Tree(f'before ({options.base})', build_base(options.base, work))
-        new = Tree('this tree', benchlib.SOURCE)
-        print(f'## {old.name} against {new.name}, alternating, {ROUNDS} rounds each '
-              '(median)')
-        print()
-        print(f'| measure | {old.name} | {new.name} | new / old | better is |')
-        print('|---|---:|---:|---:|---|')
-        for index, (label, measure, form, better) in enumerate(MEASURES):
-            figures = {old.name: [], new.name: []}
-            for turn in range(ROUNDS):
-                for tree in (old, new):
-                    namespace = f'/bench_trees_{index}_{turn}_{len(figures[tree.name])}'
-                    args = (tree,) if measure is rk4_rate else (tree, namespace)
-                    figures[tree.name].append(measure(*args))
-            a = statistics.median(figures[old.name])
-            b = statistics.median(figures[new.name])
-            print(f'| {label} | {form.format(a)} | {form.format(b)} | {b / a:.2f} | '
-                  f'{better} |')
-    print()
+        before = Tree(f'before ({options.base})', build(options.base, work))
+        house = Tree(f'the house ({options.house})', build(options.house, work))
+        compare(before, house)
+        compare(house, Tree('this tree', benchlib.SOURCE))
 
 
 if __name__ == '__main__':

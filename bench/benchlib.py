@@ -54,6 +54,17 @@ def versions():
     return ', '.join(found)
 
 
+def spaced(text):
+    """Return Markdown ``text`` with a blank line before and after each table."""
+    out = []
+    for line in text.splitlines():
+        table, before = line.startswith('|'), out[-1] if out else ''
+        if out and before and table != before.startswith('|'):
+            out.append('')
+        out.append(line)
+    return '\n'.join(out)
+
+
 class _Tee(io.TextIOBase):
     """Write to the terminal and keep a copy."""
 
@@ -109,7 +120,7 @@ def report(name):
             f.write('\n')
     path = os.path.join(TABLES, f'{name}.md')
     script = os.path.relpath(os.path.abspath(sys.argv[0]), SOURCE)
-    body = tee.copy.getvalue().rstrip('\n')
+    body = spaced(tee.copy.getvalue().rstrip('\n'))
     # The docs include these files under their own headings: one level down.
     body = '\n'.join('###' + line if line.startswith('#') else line
                      for line in body.splitlines())

@@ -280,9 +280,10 @@ class Simulation:
         commands = self.commands
         while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
                 until_time + slack:
-            tau = commands.tau
             before = self.state
-            if self._forced:
+            forced = self._forced
+            if forced:
+                tau = commands.tau
                 self.state, done = forced_step(before, *tau)
             else:
                 self.state = step(before)
@@ -290,7 +291,7 @@ class Simulation:
                 # The same step as this pendulum's, forced with its torque or free; if it
                 # fails, neither has moved, so the ghosts never fall out of step.
                 try:
-                    if self._forced:
+                    if forced:
                         ghosts.step(*tau)
                     else:
                         ghosts.step()
@@ -298,7 +299,7 @@ class Simulation:
                     self.state = before
                     raise
             self._steps += 1
-            if self._forced:
+            if forced:
                 self.work += done
                 # Lapse before a sample is taken, so the sample tells the torque to come.
                 if self._epoch_time + self._steps * dt >= commands.lapses_at - slack:

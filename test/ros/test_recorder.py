@@ -71,7 +71,7 @@ def check_file_against_physics(rows, dt=1e-3):
 def test_stop_keeps_every_sample(ros, launch, namespace, tmp_path, sig):
     path = tmp_path / 'run.csv'
     seen, recorder = start_pair(launch, namespace, path, ros, publish_rate=500.0)
-    time.sleep(3.0)
+    wait_for_rows(path, 1200)
     seen_before_stop = {r['sample'] for r in phase_rows(seen.snapshot())}
     assert recorder.stop(sig) == 0
     assert 'Traceback' not in recorder.output()
@@ -92,15 +92,19 @@ def test_stop_keeps_every_sample(ros, launch, namespace, tmp_path, sig):
 def test_param_set_and_reset_during_recording(ros, launch, namespace, tmp_path):
     path = tmp_path / 'events.csv'
     seen, recorder = start_pair(launch, namespace, path, ros)
-    time.sleep(1.0)
+
+    def seen_row(**values):
+        return lambda: any(all(r[k] == v for k, v in values.items())
+                           for r in phase_rows(seen.snapshot()[-5:]))
     result, = set_parameters(ros, f'{namespace}/dpend_sim', m2=3)
     assert result.successful
-    time.sleep(0.5)
+    wait_until(seen_row(m2=3.0), what='a sample with m2 = 3')
     assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
-    time.sleep(0.5)
+    wait_until(seen_row(episode=1.0), what='the reset')
     result, = set_parameters(ros, f'{namespace}/dpend_sim', l1=2)
     assert result.successful
-    time.sleep(0.5)
+    wait_until(seen_row(l1=2.0), what='a sample with l1 = 2')
+    wait_for_rows(path, 50)  # and the recorder has written past it
     assert recorder.stop(signal.SIGINT) == 0
 
     _, rows = read_csv(path)
@@ -114,7 +118,7 @@ def test_param_set_and_reset_during_recording(ros, launch, namespace, tmp_path):
 def test_hard_kill_loses_at_most_about_a_second(ros, launch, namespace, tmp_path):
     path = tmp_path / 'killed.csv'
     seen, recorder = start_pair(launch, namespace, path, ros)
-    time.sleep(3.0)
+    wait_for_rows(path, 200)
     newest_seen = phase_rows(seen.snapshot()[-1:])[0]['t']
     recorder.popen.kill()
     recorder.popen.wait()
