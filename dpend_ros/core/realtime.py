@@ -44,6 +44,8 @@ LOCKSTEP_QUEUE = 4
 HEALTH_PERIOD = 1.0
 #: Wall time (s) between two warnings that dt is coarse for the motion.
 COARSE_WARNING_PERIOD = 10.0
+#: Least wall time (s) between two warnings about clamped commands.
+CLAMP_WARNING_PERIOD = 2.0
 
 
 class Health(NamedTuple):
@@ -183,6 +185,7 @@ class RealTimeLoop:
         self._lockstep_waits = 0
         self._dropped = 0
         self._last_coarse_warning = -math.inf
+        self._last_clamp_warning = -math.inf
         # A plain lock as a binary semaphore: held while the thread sleeps on it, released
         # to wake it. An Event costs twice the CPU per wake-up here, at 100 wake-ups a second.
         self._wake = threading.Lock()
@@ -293,7 +296,7 @@ class RealTimeLoop:
         Outside lockstep it applies from the next step (Simulation.set_effort). In
         lockstep it is queued and released one period at a time. Either way it is
         clamped once, now; the :class:`~dpend_ros.core.commands.Command` returned says
-        whether the clamp changed it.
+        whether the clamp changed it, and a clamp is warned about (every 2 s at most).
         """
         if not self._lockstep:
             command = self._sim.set_effort(tau)
@@ -309,6 +312,13 @@ class RealTimeLoop:
             self._commands.append(command)
         if command.clamped:
             self._clamps += 1
+            wall = self._clock()
+            if wall - self._last_clamp_warning >= CLAMP_WARNING_PERIOD:
+                self._last_clamp_warning = wall
+                self._log(logging.WARNING, (
+                    f'effort command {list(command.received)} N m clamped to '
+                    f'{list(command.tau)} by max_effort {list(command.limits)} '
+                    f'({self._clamps} clamped so far, counted on /diagnostics)'))
         return command
 
     def queued(self):

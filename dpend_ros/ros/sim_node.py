@@ -41,7 +41,7 @@ JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 CALL_TIMEOUT = 5.0
 #: How often (s) the publishers are asked whether anyone subscribes.
 AUDIENCE_PERIOD = 0.1
-#: Least wall time (s) between two warnings about bad or clamped effort commands.
+#: Least wall time (s) between two warnings about the same bad effort command.
 WARNING_PERIOD = 2.0
 
 
@@ -315,19 +315,8 @@ class SimNode(node.DpendNode):
                     f'{error}; the torques in force go on ({self._bad_commands} ignored '
                     'so far)')
             return
-        future = self._loop.call(functools.partial(self._loop.effort, tau))
-        future.add_done_callback(self._warn_if_clamped)
-
-    def _warn_if_clamped(self, future):
-        # On the loop's thread, with the command as the loop clamped it.
-        if future.cancelled() or future.exception() is not None:
-            return
-        command = future.result()
-        if command.clamped:
-            self.get_logger().warning(
-                f'effort command {list(command.received)} N m clamped to '
-                f'{list(command.tau)} by max_effort {list(command.limits)} (counted on '
-                '/diagnostics)', throttle_duration_sec=WARNING_PERIOD)
+        # The loop clamps it once, warns about a clamp and counts it.
+        self._loop.call(functools.partial(self._loop.effort, tau))
 
     def _should_warn(self, problem):
         """Throttle warnings per problem, so that one noisy mistake hides no other."""
