@@ -194,8 +194,10 @@ def main(node_class, name, args=None):
         rclpy.try_shutdown()
         sys.exit(1)
     handler = node.signal_handler()
-    handle_signals(node, handler)
     try:
+        # Inside the try: a signal that comes as the handler is being installed raises
+        # there, and is caught like any other.
+        handle_signals(node, handler)
         for signum in early:
             handler(signum, None)
         node.spin()

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import json
 import math
 import os
+import signal
 import sys
 import time
 
@@ -556,6 +557,9 @@ def divergence(options, parser):
 
 
 def main(args=None):
+    # Ctrl-C keeps what is done, even when started by a parent that ignores SIGINT (a
+    # background job), as the nodes take it too.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     argv = without_ros_args(args if args is not None else sys.argv)[1:]
     parser = make_parser()
     options = parser.parse_args(argv)
