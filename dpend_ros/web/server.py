@@ -124,8 +124,9 @@ class WebServer:
         self.token = token
         self.max_clients = max_clients
         # The names this server answers to beyond loopback: a Host of another name is a
-        # DNS-rebinding page's, whatever the Origin says.
-        self._names = LOOPBACK_NAMES | {host, socket.gethostname(), socket.getfqdn()}
+        # DNS-rebinding page's, whatever the Origin says. No name is looked up (getfqdn
+        # would ask a resolver, off this machine).
+        self._names = LOOPBACK_NAMES | {host, socket.gethostname()}
         self._static_dir = static_dir
         self._frame = frame
         self._on_message = on_message
