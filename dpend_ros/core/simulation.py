@@ -110,10 +110,9 @@ class Simulation:
         dt = self.dt if dt is None else dt
         self._step = physics.make_step(self.integrator, self.params, dt)
         self._forced_step = physics.make_forced_step(self.integrator, self.params, dt)
-        p = self.params
-        #: The energy (J) of lifting both bobs through their rods' lengths: a scale that
-        #: a sound run's energy balance error stays far below.
-        self._energy_scale = p.g * ((p.m1 + p.m2) * p.l1 + p.m2 * p.l2)
+        #: The energy (J) of lifting both bobs from rest through their rods' lengths, -U at
+        #: rest: a scale that a sound run's energy balance error stays far below.
+        self._energy_scale = -physics.potential_energy(0.0, 0.0, self.params)
         if self._ghosts is not None:
             self._ghosts.configure(dt=dt, integrator=self.integrator)
         self._update_forced()

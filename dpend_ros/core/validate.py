@@ -70,7 +70,7 @@ def check_nonnegative_list(name, values, count, unit, meaning):
             _is_real(v) and math.isfinite(v) and v >= 0.0 for v in values):
         words = {2: 'two', 4: 'four'}.get(count, str(count))
         raise ValueError(f'{name} must be {words} finite numbers >= 0{_unit(unit)} '
-                         f'{meaning}, got {list(values)!r}'.replace('  ', ' '))
+                         f'{meaning}, got {list(values)!r}')
     return tuple(float(v) for v in values)
 
 
