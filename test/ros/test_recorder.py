@@ -34,13 +34,23 @@ def read_csv(path):
     return header, rows
 
 
-def start_pair(launch, namespace, path, ros, **params):
+def start_pair(launch, namespace, path, ros, publish_rate=None, **params):
+    """
+    Start the sim, then the recorder, which must get the run from sample 0.
+
+    The sim starts at its default rate, whose history (20 s) outlasts a recorder's start
+    on a loaded machine; ``publish_rate`` is set once the recorder writes. At 500 Hz from
+    the start, a recorder 4 s late to match would have lost the first samples.
+    """
     seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
     launch('sim', *sim_args(namespace, **UNEQUAL, **params))
     seen.wait_for(5)
     recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
                       '-p', f'output_path:={path}')
     wait_for_rows(path, 2)
+    if publish_rate is not None:
+        result, = set_parameters(ros, f'{namespace}/dpend_sim', publish_rate=publish_rate)
+        assert result.successful, result.reason
     return seen, recorder
 
 
