@@ -13,6 +13,8 @@ setup(
     name=package_name,
     version=version,
     packages=find_packages(exclude=['test']),
+    # The identified designs, read by dpend_ros.core.plant without ament.
+    package_data={'dpend_ros.core': ['designs/*.yml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

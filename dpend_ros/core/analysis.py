@@ -11,7 +11,7 @@ wherever each tile is computed.
 from dataclasses import dataclass
 import math
 
-from dpend_ros.core import ensemble, physics
+from dpend_ros.core import ensemble, fields, physics
 from dpend_ros.core.validate import check_states
 import numpy as np
 
@@ -305,14 +305,15 @@ def section_of_samples(rows):
     """
     found = []
     for a, b in zip(rows, rows[1:]):
-        if a['episode'] != b['episode'] or any(
-                a[n] != b[n] for n in physics.PARAM_NAMES) or b['t'] <= a['t']:
+        if a['episode'] != b['episode'] or b['t'] <= a['t']:
             continue
         y0 = np.array([[a['phi1'], a['phi2'], a['p1'], a['p2']]])
         y1 = np.array([[b['phi1'], b['phi2'], b['p1'], b['p2']]])
         if math.floor(y1[0, 0] / (2 * math.pi)) <= math.floor(y0[0, 0] / (2 * math.pi)):
             continue
-        params = physics.Params(**{n: a[n] for n in physics.PARAM_NAMES})
+        params = fields.row_params(a)
+        if params != fields.row_params(b):
+            continue
         f = physics.make_forced_vector_field(params)
         f0 = np.array([f(*y0[0], a['tau1'], a['tau2'])[:4]])
         f1 = np.array([f(*y1[0], a['tau1'], a['tau2'])[:4]])

@@ -9,7 +9,7 @@ shape (N,)).
 Every arithmetic operation is the scalar core's, in the same order, so that a pendulum of
 an ensemble follows exactly the trajectory that :mod:`dpend_ros.core.physics` gives it: IEEE
 754 makes each operation exact to the same rounding, and numpy's float64 sin, cos and
-tanh here are the C library's, as math's are (test_ensemble checks it bit for bit).
+tanh and arctan here are the C library's, as math's are (test_ensemble checks it bit for bit).
 
 Internally the state is kept as four contiguous columns (q1, q2, p1, p2), since numpy's
 loops run fastest over contiguous memory; the (N, 4) arrays are the interface.
@@ -41,6 +41,13 @@ class EnsembleParams:
     cf1: np.ndarray
     cf2: np.ndarray
     friction_velocity: np.ndarray
+    r1: np.ndarray
+    r2: np.ndarray
+    I1: np.ndarray
+    I2: np.ndarray
+    Ir: np.ndarray
+    gr: np.ndarray
+    friction_shape: np.ndarray  #: the index of each one's shape in physics.FRICTION_SHAPES
 
     @classmethod
     def of(cls, params_list):
@@ -51,11 +58,43 @@ class EnsembleParams:
         for params in params_list:
             if not isinstance(params, physics.Params):
                 raise ValueError(f'expected physics.Params, got {params!r}')
-        return cls(*(np.array([getattr(p, name) for p in params_list], dtype=float)
+        shapes = {p.friction_shape for p in params_list}
+        if len(shapes) > 1:
+            raise ValueError('the pendulums of an ensemble share one friction_shape, got '
+                             + ', '.join(sorted(shapes)))
+        return cls(*(np.array([_number(p, name) for p in params_list], dtype=float)
                      for name in physics.PARAM_NAMES))
 
     def __len__(self):
         return len(self.m1)
+
+    # The properties of physics.Params, over arrays (physics.field_constants reads them).
+    @property
+    def com1(self):
+        """Return each link 1's centre-of-mass distance from the shoulder (m)."""
+        return np.where(self.r1 != 0.0, self.r1, self.l1)
+
+    @property
+    def com2(self):
+        """Return each link 2's centre-of-mass distance from the elbow (m)."""
+        return np.where(self.r2 != 0.0, self.r2, self.l2)
+
+    @property
+    def inertia1(self):
+        """Return each link 1's inertia about the shoulder (kg m^2)."""
+        com = self.com1
+        return np.where(self.I1 != 0.0, self.I1, self.m1 * com * com)
+
+    @property
+    def inertia2(self):
+        """Return each link 2's inertia about the elbow (kg m^2)."""
+        com = self.com2
+        return np.where(self.I2 != 0.0, self.I2, self.m2 * com * com)
+
+    @property
+    def shape_index(self):
+        """Return the index of the friction shape the pendulums share."""
+        return int(self.friction_shape[0])
 
     def part(self, index):
         """Return the parameters of the pendulums ``index`` (a slice) selects."""
@@ -64,6 +103,11 @@ class EnsembleParams:
     def __getitem__(self, k):
         """Return pendulum k's parameters as a :class:`dpend_ros.core.physics.Params`."""
         return physics.Params(*(float(getattr(self, name)[k]) for name in physics.PARAM_NAMES))
+
+
+def _number(params, name):
+    """Return a parameter as a number: the friction shape as its index."""
+    return params.shape_index if name == 'friction_shape' else getattr(params, name)
 
 
 def _count(params):
@@ -121,7 +165,7 @@ def make_forced_vector_field(params):
     The scalar core's forced field over columns, without the work rate: tau1 and tau2
     (N m) are scalars or arrays of shape (N,).
     """
-    forced = physics.make_forced_vector_field(params, np.sin, np.cos, np.tanh)
+    forced = physics.make_forced_vector_field(params, np.sin, np.cos, np.tanh, np.arctan)
 
     def f(phi1, phi2, p1, p2, tau1, tau2):
         return forced(phi1, phi2, p1, p2, tau1, tau2)[:4]
@@ -152,36 +196,29 @@ class InPlaceRK4:
         mul, sub, sin = np.multiply, np.subtract, np.sin
         q1, q2, p1, p2 = y
         w1, w2, dp1, dp2 = out
-        d, s, c, inv, t0, t1 = self._t
+        d, s, c, inv, m12, t0 = self._t
         sub(q1, q2, out=d)
         sin(d, out=s)
         np.cos(d, out=c)
-        mul(k.m2, s, out=t0)
+        mul(k.beta, c, out=m12)
+        m12 += k.gamma
+        mul(k.beta2, s, out=t0)
         t0 *= s
-        t0 += k.m1
+        t0 += k.det0
+        mul(k.two_beta_gamma, c, out=inv)
+        t0 -= inv
         np.divide(1.0, t0, out=inv)
-        mul(k.l2, p1, out=w1)
-        mul(k.l1, c, out=t0)
-        t0 *= p2
+        mul(k.delta, p1, out=w1)
+        mul(m12, p2, out=t0)
         w1 -= t0
-        w1 *= k.k_w1
         w1 *= inv
-        mul(k.total_l1, p2, out=w2)
-        mul(k.m2_l2, c, out=t0)
-        t0 *= p1
+        mul(k.alpha, p2, out=w2)
+        mul(m12, p1, out=t0)
         w2 -= t0
-        w2 *= k.k_w2
         w2 *= inv
-        mul(p1, p2, out=d)  # d is free again: a - b builds up in it
-        d *= k.k_a
-        mul(p1, w1, out=t0)
-        mul(p2, w2, out=t1)
-        t0 += t1
-        mul(k.m2, c, out=t1)
-        t1 *= t0
-        d -= t1
-        d *= s
-        d *= inv
+        mul(k.beta, s, out=d)  # d is free again: the coupling builds up in it
+        d *= w1
+        d *= w2
         sin(q1, out=dp1)
         dp1 *= k.neg_grav1
         dp1 -= d
@@ -192,15 +229,16 @@ class InPlaceRK4:
             self._losses(w1, w2, dp1, dp2, tau1, tau2)
 
     def _losses(self, w1, w2, dp1, dp2, tau1, tau2):
-        # e1 = tau1 - b1 w1 - cf1 tanh(w1 / v); e2 likewise at the elbow; dp += (e1 - e2, e2)
+        # e1 = tau1 - b1 w1 - cf1 shape(w1 / v); e2 likewise at the elbow; dp += (e1 - e2, e2)
         k = self._c
+        shape = np.arctan if k.atan else np.tanh
         elbow, e1, e2, t = self._t[0], self._t[1], self._t[2], self._t[3]
         np.subtract(w2, w1, out=elbow)
         for e, tau, b, cf, w in ((e1, tau1, k.b1, k.cf1, w1), (e2, tau2, k.b2, k.cf2, elbow)):
             np.multiply(b, w, out=t)
             np.subtract(tau, t, out=e)
-            np.multiply(w, self._c.inv_v, out=t)
-            np.tanh(t, out=t)
+            np.multiply(w, k.inv_v, out=t)
+            shape(t, out=t)
             t *= cf
             e -= t
         dp1 += e1

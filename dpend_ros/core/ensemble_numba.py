@@ -7,7 +7,7 @@ which give the same numbers.
 With it, RK4 over pendulums that share their parameters runs as one compiled loop: the
 same operations in the same order as :mod:`dpend_ros.core.physics`, with numba's default
 strict floating point (no fast-math, so no reassociation and no fused multiply-add) and
-the C library's sin, cos and tanh, so that the results stay bit for bit the scalar
+the C library's sin, cos, tanh and atan, so that the results stay bit for bit the scalar
 core's (test_ensemble checks it). It pays where numpy's cost per call dominates: a few
 pendulums stepped every millisecond (the sim's ghosts), and large grids.
 
@@ -39,16 +39,21 @@ def _field(q1, q2, p1, p2, c, forced, tau1, tau2):
     d = q1 - q2
     s = math.sin(d)
     co = math.cos(d)
-    inv = 1.0 / (c[0] + c[1] * s * s)
-    w1 = (c[3] * p1 - c[2] * co * p2) * c[4] * inv
-    w2 = (c[7] * p2 - c[8] * co * p1) * c[5] * inv
-    a_minus_b = (p1 * p2 * c[6] - c[1] * co * (p1 * w1 + p2 * w2)) * s * inv
-    dp1 = c[9] * math.sin(q1) - a_minus_b
-    dp2 = c[10] * math.sin(q2) + a_minus_b
+    m12 = c[2] * co + c[3]
+    inv = 1.0 / (c[4] + c[5] * s * s - c[6] * co)
+    w1 = (c[1] * p1 - m12 * p2) * inv
+    w2 = (c[0] * p2 - m12 * p1) * inv
+    coupling = c[2] * s * w1 * w2
+    dp1 = c[7] * math.sin(q1) - coupling
+    dp2 = c[8] * math.sin(q2) + coupling
     if forced:
         elbow = w2 - w1
-        e1 = tau1 - c[11] * w1 - c[13] * math.tanh(w1 * c[15])
-        e2 = tau2 - c[12] * elbow - c[14] * math.tanh(elbow * c[15])
+        if c[14]:
+            e1 = tau1 - c[9] * w1 - c[11] * math.atan(w1 * c[13])
+            e2 = tau2 - c[10] * elbow - c[12] * math.atan(elbow * c[13])
+        else:
+            e1 = tau1 - c[9] * w1 - c[11] * math.tanh(w1 * c[13])
+            e2 = tau2 - c[10] * elbow - c[12] * math.tanh(elbow * c[13])
         return w1, w2, dp1 + e1 - e2, dp2 + e2
     return w1, w2, dp1, dp2
 

@@ -11,7 +11,9 @@ fields, are known to ``plot`` and ``chaos`` without rclpy.
   contract; new fields are only ever appended. Units: t in s; phi1, phi2 in rad; omega1,
   omega2 in rad/s; p1, p2 in kg m^2/s; H and W in J; episode and sample are counts; m1,
   m2 in kg; l1, l2 in m; g in m/s^2; tau1, tau2 in N m; b1, b2 in N m s/rad; cf1, cf2 in
-  N m; friction_velocity in rad/s.
+  N m; friction_velocity in rad/s; r1, r2 in m; I1, I2, Ir in kg m^2; gr a ratio;
+  friction_shape the index of the shape in physics.FRICTION_SHAPES (0 tanh, 1 atan). The
+  link fields are the values in force (r1 is l1 when the parameter r1 is 0, and so on).
 - ghost_states: rows labelled :data:`GHOST_ROWS`, one per ghost, of :data:`GHOST_COLUMNS`
   (the sample's t in s, and the ghost's phi1 and phi2 in rad).
 - effort_commands: [tau1, tau2] in N m, optionally labelled :data:`EFFORT_LABEL`.
@@ -19,12 +21,17 @@ fields, are known to ``plot`` and ``chaos`` without rclpy.
 
 import math
 
+from dpend_ros.core import physics
+
 #: phase_state's fields in message order, which is also the recorder's CSV header.
 PHASE_FIELDS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
                 'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g',
-                'tau1', 'tau2', 'W', 'b1', 'b2', 'cf1', 'cf2', 'friction_velocity')
-#: Fields that count things; the message carries them as float64 like the rest.
-INTEGER_FIELDS = frozenset(('episode', 'sample'))
+                'tau1', 'tau2', 'W', 'b1', 'b2', 'cf1', 'cf2', 'friction_velocity',
+                'r1', 'r2', 'I1', 'I2', 'Ir', 'gr', 'friction_shape')
+#: Fields that count or index things; the message carries them as float64 like the rest.
+INTEGER_FIELDS = frozenset(('episode', 'sample', 'friction_shape'))
+#: The fields a recording made before the rigid links lacks; such a run had point masses.
+LINK_FIELDS = physics.LINK_NAMES + ('friction_shape',)
 PHASE_LABEL = ','.join(PHASE_FIELDS)
 
 GHOST_ROWS = 'ghost'
@@ -39,7 +46,20 @@ def phase_row(sample):
     return ((sample.t,) + sample.state[:2] + sample.omega + sample.state[2:]
             + (sample.hamiltonian, float(sample.episode), float(sample.index),
                p.m1, p.m2, p.l1, p.l2, p.g)
-            + sample.tau + (sample.work, p.b1, p.b2, p.cf1, p.cf2, p.friction_velocity))
+            + sample.tau + (sample.work, p.b1, p.b2, p.cf1, p.cf2, p.friction_velocity,
+                            p.com1, p.com2, p.inertia1, p.inertia2, p.Ir, p.gr,
+                            float(p.shape_index)))
+
+
+def row_params(row):
+    """
+    Return the :class:`dpend_ros.core.physics.Params` of one sample or CSV row.
+
+    :param row: ``{field: value}`` with the parameter fields; those of :data:`LINK_FIELDS`
+        may be missing (a recording from before them), and then take their defaults
+    :raises ValueError: from Params, naming a value that is not a pendulum's
+    """
+    return physics.Params(**{name: row[name] for name in physics.PARAM_NAMES if name in row})
 
 
 def phase_values(names, data):

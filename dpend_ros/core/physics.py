@@ -4,11 +4,15 @@ Planar double pendulum: Hamiltonian, Hamilton's equations and fixed-step integra
 The single source of truth for the physics of dpend_ros. numpy-free and ROS-free; the
 ensemble core (:mod:`dpend_ros.core.ensemble`) runs these same functions over arrays.
 
-Model: point masses m1 and m2 (kg) on massless rigid rods of lengths l1 and l2 (m),
-gravity g (m/s^2), viscous damping b (N m s/rad) and smoothed Coulomb friction cf (N m)
-at the joints, motor torques tau (N m) held over each step. The angles phi1 and phi2
-(rad) are absolute, from the downward vertical, counter-clockwise positive. The canonical
-state is ``(phi1, phi2, p1, p2)`` with p1 and p2 (kg m^2/s) the momenta conjugate to them.
+Model: two rigid links of masses m1 and m2 (kg) and lengths l1 and l2 (m), the joint to
+centre-of-mass distances r1 and r2 (m), inertias I1 and I2 about their joints (kg m^2),
+a motor inertia Ir (kg m^2) behind a gear ratio gr entering the mass matrix as the dfki
+double_pendulum plant has it, gravity g (m/s^2), viscous damping b (N m s/rad) and
+smoothed Coulomb friction cf (N m) at the joints, motor torques tau (N m) held over each
+step. The defaults are point masses at the rods' ends (r = l, I = m r^2, Ir = 0). The
+angles phi1 and phi2 (rad) are absolute, from the downward vertical, counter-clockwise
+positive. The canonical state is ``(phi1, phi2, p1, p2)`` with p1 and p2 (kg m^2/s) the
+momenta conjugate to them, and H = 1/2 p^T M(phi1 - phi2)^-1 p + V(phi1, phi2).
 
 The derivation (the mass matrix and its inverse, Hamilton's equations, the generalised
 forces of joint torques and losses, why W balances H - H0 exactly, and why friction is
@@ -35,6 +39,18 @@ DEFAULT_DAMPING = 0.0
 DEFAULT_FRICTION = 0.0
 DEFAULT_FRICTION_VELOCITY = 0.01
 
+#: Link geometry: 0 stands for the point mass's value, r = l (m) and I = m r^2 (kg m^2).
+DEFAULT_COM = 0.0
+DEFAULT_INERTIA = 0.0
+#: Motor inertia (kg m^2) and gear ratio, as the dfki plant's defaults (Ir = 0: no motor).
+DEFAULT_MOTOR_INERTIA = 0.0
+DEFAULT_GEAR_RATIO = 6.0
+#: The shapes of smoothed Coulomb friction, cf shape(w / friction_velocity): tanh (ours,
+#: saturating at cf) and atan (the dfki plant's cf atan(100 w) at friction_velocity 0.01,
+#: saturating at cf pi / 2). A phase_state sample carries a shape as its index here.
+FRICTION_SHAPES = ('tanh', 'atan')
+DEFAULT_FRICTION_SHAPE = 'tanh'
+
 #: Name of the default integrator.
 DEFAULT_INTEGRATOR = 'rk4'
 
@@ -52,11 +68,15 @@ GL4_MAX_ITERATIONS = 100
 
 
 #: The parameters that H depends on, and those of the losses, in Params' field order.
-CONSERVATIVE_NAMES = ('m1', 'm2', 'l1', 'l2', 'g')
+#: The first ten are the point-mass model's; the rigid-link ones were appended after them.
+POINT_MASS_NAMES = ('m1', 'm2', 'l1', 'l2', 'g')
+LINK_NAMES = ('r1', 'r2', 'I1', 'I2', 'Ir', 'gr')
+CONSERVATIVE_NAMES = POINT_MASS_NAMES + LINK_NAMES
 LOSS_NAMES = ('b1', 'b2', 'cf1', 'cf2')
-PARAM_NAMES = CONSERVATIVE_NAMES + LOSS_NAMES + ('friction_velocity',)
-#: The parameters that may be 0; the others must be > 0.
-NONNEGATIVE_NAMES = ('g',) + LOSS_NAMES
+PARAM_NAMES = (POINT_MASS_NAMES + LOSS_NAMES + ('friction_velocity',) + LINK_NAMES
+               + ('friction_shape',))
+#: The numeric parameters that may be 0; the others must be > 0.
+NONNEGATIVE_NAMES = ('g',) + LOSS_NAMES + LINK_NAMES
 #: The range (in each parameter's unit) that the equations are computed soundly within:
 #: beyond it, the inverse mass matrix or the energy leave the floating-point numbers
 #: (1e-171 m rods divide by zero; 1e153 m ones overflow). The sim's parameter descriptors
@@ -65,10 +85,17 @@ PARAM_BOUNDS = {
     'm1': (1e-6, 1e3), 'm2': (1e-6, 1e3), 'l1': (1e-6, 1e3), 'l2': (1e-6, 1e3),
     'g': (0.0, 1e3), 'b1': (0.0, 1e3), 'b2': (0.0, 1e3), 'cf1': (0.0, 1e3), 'cf2': (0.0, 1e3),
     'friction_velocity': (1e-9, 1e3),
+    'r1': (0.0, 1e3), 'r2': (0.0, 1e3), 'I1': (0.0, 1e9), 'I2': (0.0, 1e9),
+    'Ir': (0.0, 1e3), 'gr': (0.0, 1e3),
 }
 #: Each parameter's unit, for messages and docs.
 PARAM_UNITS = {'m1': 'kg', 'm2': 'kg', 'l1': 'm', 'l2': 'm', 'g': 'm/s^2', 'b1': 'N m s/rad',
-               'b2': 'N m s/rad', 'cf1': 'N m', 'cf2': 'N m', 'friction_velocity': 'rad/s'}
+               'b2': 'N m s/rad', 'cf1': 'N m', 'cf2': 'N m', 'friction_velocity': 'rad/s',
+               'r1': 'm', 'r2': 'm', 'I1': 'kg m^2', 'I2': 'kg m^2', 'Ir': 'kg m^2', 'gr': ''}
+#: The least determinant of the mass matrix over all angles, relative to the product of
+#: its diagonal: below it the plant is not a body (I2 far below m2 r2^2, say), and its
+#: inverse would amplify round-off without bound.
+MIN_DETERMINANT = 1e-9
 
 
 class ConvergenceError(ArithmeticError):
@@ -90,8 +117,16 @@ class Params:
     :param cf1: Coulomb friction torque at the shoulder (N m), >= 0
     :param cf2: Coulomb friction torque at the elbow (N m), >= 0
     :param friction_velocity: joint speed (rad/s) over which friction is smoothed, > 0
+    :param r1: distance from the shoulder to link 1's centre of mass (m), >= 0; 0 for l1
+    :param r2: distance from the elbow to link 2's centre of mass (m), >= 0; 0 for l2
+    :param I1: inertia of link 1 about the shoulder (kg m^2), >= 0; 0 for m1 r1^2
+    :param I2: inertia of link 2 about the elbow (kg m^2), >= 0; 0 for m2 r2^2
+    :param Ir: motor (rotor) inertia (kg m^2), >= 0
+    :param gr: gear ratio between each motor and its joint, >= 0
+    :param friction_shape: a name of :data:`FRICTION_SHAPES`, or its index
     :raises ValueError: naming the offending quantity and its value; each must also lie
-        within :data:`PARAM_BOUNDS`
+        within :data:`PARAM_BOUNDS`, and the mass matrix must be positive definite at
+        every angle
     """
 
     m1: float = DEFAULT_M1
@@ -104,17 +139,53 @@ class Params:
     cf1: float = DEFAULT_FRICTION
     cf2: float = DEFAULT_FRICTION
     friction_velocity: float = DEFAULT_FRICTION_VELOCITY
+    r1: float = DEFAULT_COM
+    r2: float = DEFAULT_COM
+    I1: float = DEFAULT_INERTIA
+    I2: float = DEFAULT_INERTIA
+    Ir: float = DEFAULT_MOTOR_INERTIA
+    gr: float = DEFAULT_GEAR_RATIO
+    friction_shape: str = DEFAULT_FRICTION_SHAPE
 
     def __post_init__(self):
-        for name in PARAM_NAMES:
+        for name in PARAM_BOUNDS:
             check = check_nonnegative if name in NONNEGATIVE_NAMES else check_positive
             value = check(name, getattr(self, name))
             object.__setattr__(self, name, check_within(name, value, *PARAM_BOUNDS[name],
                                                         PARAM_UNITS[name]))
+        object.__setattr__(self, 'friction_shape', check_friction_shape(self.friction_shape))
+        # Computed once: the energies and conversions of every sample need them.
+        object.__setattr__(self, '_constants', _field_constants(self))
+        check_mass_matrix(self)
+
+    @property
+    def com1(self):
+        """Return link 1's centre-of-mass distance from the shoulder (m), r1 or l1."""
+        return self.r1 or self.l1
+
+    @property
+    def com2(self):
+        """Return link 2's centre-of-mass distance from the elbow (m), r2 or l2."""
+        return self.r2 or self.l2
+
+    @property
+    def inertia1(self):
+        """Return link 1's inertia about the shoulder (kg m^2), I1 or m1 com1^2."""
+        return self.I1 or self.m1 * self.com1 * self.com1
+
+    @property
+    def inertia2(self):
+        """Return link 2's inertia about the elbow (kg m^2), I2 or m2 com2^2."""
+        return self.I2 or self.m2 * self.com2 * self.com2
+
+    @property
+    def shape_index(self):
+        """Return the friction shape's index in :data:`FRICTION_SHAPES`."""
+        return FRICTION_SHAPES.index(self.friction_shape)
 
     @property
     def conservative(self):
-        """Return (m1, m2, l1, l2, g): the parameters that H depends on."""
+        """Return the values of :data:`CONSERVATIVE_NAMES`: those that H depends on."""
         return tuple(getattr(self, name) for name in CONSERVATIVE_NAMES)
 
     @property
@@ -122,32 +193,71 @@ class Params:
         """Return True when there is no damping and no friction."""
         return not (self.b1 or self.b2 or self.cf1 or self.cf2)
 
+    @property
+    def point_mass(self):
+        """Return True for the point-mass model: r = l, I = m r^2 and no motor inertia."""
+        return not (self.r1 or self.r2 or self.I1 or self.I2 or self.Ir)
+
+
+def check_friction_shape(value):
+    """Return the name of a friction shape given by name or by index (a phase_state field)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value in (0, 1):
+        return FRICTION_SHAPES[int(value)]
+    return check_choice('friction_shape', value, FRICTION_SHAPES)
+
+
+def check_mass_matrix(params):
+    """
+    Raise ValueError unless the mass matrix of ``params`` is positive definite at every angle.
+
+    Its determinant, det0 + beta^2 sin^2 d - 2 beta gamma cos d (:class:`FieldConstants`),
+    is least at cos d = sign(beta gamma).
+    """
+    k = field_constants(params)
+    least = k.det0 - abs(k.two_beta_gamma)
+    if not least > MIN_DETERMINANT * k.alpha * k.delta:
+        raise ValueError(
+            f'the mass matrix of r1 = {params.com1!r} m, r2 = {params.com2!r} m, '
+            f'I1 = {params.inertia1!r} kg m^2, I2 = {params.inertia2!r} kg m^2, Ir = '
+            f'{params.Ir!r} kg m^2 and gr = {params.gr!r} (with m2 = {params.m2!r} kg, '
+            f'l1 = {params.l1!r} m) is not positive definite at every angle: no rigid '
+            'body has these (I2 below about m2 r2^2?)')
+
+
+def mass_matrix(phi1, phi2, params, lib=math):
+    """
+    Return the mass matrix ((M11, M12), (M12, M22)) in kg m^2 on the absolute angles (rad).
+
+    T = 1/2 omega^T M omega. M11 and M22 are constant; M12 = beta cos(phi1 - phi2) + gamma
+    (:class:`FieldConstants`). ``lib`` gives cos.
+    """
+    k = field_constants(params)
+    m12 = k.beta * lib.cos(phi1 - phi2) + k.gamma
+    return (k.alpha, m12), (m12, k.delta)
+
 
 def momentum_to_omega(state, params, lib=math):
     """
-    Angular velocities (rad/s) ``(omega1, omega2)`` of a canonical state.
+    Angular velocities (rad/s) ``(omega1, omega2)`` of a canonical state: M^-1 p.
 
     ``lib`` gives sin and cos: numpy's make this (and the functions below that take it)
     the ensemble core's, over arrays, operation for operation.
     """
     phi1, phi2, p1, p2 = state
-    m2, l1, l2 = params.m2, params.l1, params.l2
+    k = field_constants(params)
     d = phi1 - phi2
     c = lib.cos(d)
     s = lib.sin(d)
-    den = params.m1 + m2 * s * s
-    omega1 = (l2 * p1 - l1 * c * p2) / (l1 * l1 * l2 * den)
-    omega2 = ((params.m1 + m2) * l1 * p2 - m2 * l2 * c * p1) / (m2 * l1 * l2 * l2 * den)
-    return omega1, omega2
+    m12 = k.beta * c + k.gamma
+    inv = 1.0 / (k.det0 + k.beta2 * s * s - k.two_beta_gamma * c)
+    return (k.delta * p1 - m12 * p2) * inv, (k.alpha * p2 - m12 * p1) * inv
 
 
 def omega_to_momentum(phi1, phi2, omega1, omega2, params, lib=math):
-    """Canonical momenta (kg m^2/s) ``(p1, p2)`` for angles (rad) and velocities (rad/s)."""
-    m2, l1, l2 = params.m2, params.l1, params.l2
-    coupling = m2 * l1 * l2 * lib.cos(phi1 - phi2)
-    p1 = (params.m1 + m2) * l1 * l1 * omega1 + coupling * omega2
-    p2 = m2 * l2 * l2 * omega2 + coupling * omega1
-    return p1, p2
+    """Canonical momenta (kg m^2/s) ``(p1, p2)`` = M omega for angles (rad) and rad/s."""
+    k = field_constants(params)
+    m12 = k.beta * lib.cos(phi1 - phi2) + k.gamma
+    return k.alpha * omega1 + m12 * omega2, m12 * omega1 + k.delta * omega2
 
 
 def state_from_omega(phi1, phi2, omega1, omega2, params):
@@ -156,17 +266,16 @@ def state_from_omega(phi1, phi2, omega1, omega2, params):
 
 
 def kinetic_energy_omega(phi1, phi2, omega1, omega2, params):
-    """Kinetic energy T (J) from angles (rad) and angular velocities (rad/s)."""
-    m2, l1, l2 = params.m2, params.l1, params.l2
-    return (0.5 * (params.m1 + m2) * l1 * l1 * omega1 * omega1
-            + 0.5 * m2 * l2 * l2 * omega2 * omega2
-            + m2 * l1 * l2 * omega1 * omega2 * math.cos(phi1 - phi2))
+    """Kinetic energy T = 1/2 omega^T M omega (J) from angles (rad) and velocities (rad/s)."""
+    k = field_constants(params)
+    return (0.5 * k.alpha * omega1 * omega1 + 0.5 * k.delta * omega2 * omega2
+            + (k.beta * math.cos(phi1 - phi2) + k.gamma) * omega1 * omega2)
 
 
 def potential_energy(phi1, phi2, params, lib=math):
-    """Potential energy U (J), zero with both rods horizontal at the pivot's height."""
-    return -params.g * ((params.m1 + params.m2) * params.l1 * lib.cos(phi1)
-                        + params.m2 * params.l2 * lib.cos(phi2))
+    """Potential energy V (J), zero with both links horizontal at the pivot's height."""
+    k = field_constants(params)
+    return k.neg_grav1 * lib.cos(phi1) + k.neg_grav2 * lib.cos(phi2)
 
 
 def kinetic_energy(state, params, lib=math):
@@ -176,7 +285,7 @@ def kinetic_energy(state, params, lib=math):
 
 
 def hamiltonian(state, params, lib=math):
-    """Hamiltonian H = T + U (J) of a canonical state."""
+    """Hamiltonian H = T + V (J) of a canonical state."""
     return (kinetic_energy(state, params, lib)
             + potential_energy(state[0], state[1], params, lib))
 
@@ -192,58 +301,86 @@ class FieldConstants(NamedTuple):
     """
     The constants of Hamilton's equations for one set of parameters, computed once.
 
+    The mass matrix on the absolute angles is ((alpha, m12), (m12, delta)) with
+    m12 = beta cos d + gamma and d = phi1 - phi2 (docs/physics.md derives it from the dfki
+    plant's matrix on the relative angle). Its determinant is
+    det0 + beta^2 sin^2 d - 2 beta gamma cos d, with det0 = alpha delta - beta^2 - gamma^2
+    computed without the cancellation that alpha delta - beta^2 suffers for point masses.
     Every integrator of the package (this module's, the ensemble core's numpy and numba
     loops) takes them from :func:`field_constants`, so that all compute the same numbers.
     """
 
-    m1: float
-    m2: float
-    l1: float
-    l2: float
-    k_w1: float  #: 1 / (l1^2 l2), 1/m^3
-    k_w2: float  #: 1 / (m2 l1 l2^2), 1/(kg m^3)
-    k_a: float  #: 1 / (l1 l2), 1/m^2
-    total_l1: float  #: (m1 + m2) l1, kg m
-    m2_l2: float  #: m2 l2, kg m
-    neg_grav1: float  #: -(m1 + m2) g l1, N m
-    neg_grav2: float  #: -m2 g l2, N m
+    alpha: float  #: I1 + m2 l1^2 + (2 gr^2 + 2 gr + 1) Ir, kg m^2
+    delta: float  #: I2 + gr^2 Ir, kg m^2
+    beta: float  #: m2 l1 r2, kg m^2
+    gamma: float  #: -gr (gr + 1) Ir, kg m^2
+    det0: float  #: alpha delta - beta^2 - gamma^2, kg^2 m^4
+    beta2: float  #: beta^2, kg^2 m^4
+    two_beta_gamma: float  #: 2 beta gamma, kg^2 m^4
+    neg_grav1: float  #: -(m1 r1 + m2 l1) g, N m
+    neg_grav2: float  #: -m2 r2 g, N m
     b1: float
     b2: float
     cf1: float
     cf2: float
     inv_v: float  #: 1 / friction_velocity, s/rad
+    atan: float  #: 1.0 when friction is cf atan(w / v), 0.0 when cf tanh(w / v)
 
 
 def field_constants(params):
-    """Return the :class:`FieldConstants` of ``params`` (Params, or per-pendulum arrays)."""
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
-    total = m1 + m2
+    """
+    Return the :class:`FieldConstants` of ``params``.
+
+    :param params: a :class:`Params`, or anything with its fields and properties as
+        per-pendulum arrays (:class:`dpend_ros.core.ensemble.EnsembleParams`)
+    """
+    if isinstance(params, Params):
+        return params._constants
+    return _field_constants(params)
+
+
+def _field_constants(params):
+    m1, m2, l1, g, ir, gr = params.m1, params.m2, params.l1, params.g, params.Ir, params.gr
+    r1, r2, i1, i2 = params.com1, params.com2, params.inertia1, params.inertia2
+    motor1 = ir * (2.0 * gr * gr + 2.0 * gr + 1.0)
+    motor2 = gr * gr * ir
+    alpha = i1 + m2 * l1 * l1 + motor1
+    delta = i2 + motor2
+    beta = m2 * l1 * r2
+    gamma = -(gr * (gr + 1.0) * ir)
+    # alpha delta - beta^2 = (I1 + motor1) delta + m2 l1^2 (I2 - m2 r2^2 + motor2): the
+    # second term is exactly 0 for a point mass rather than a difference of near equals.
+    det0 = ((i1 + motor1) * delta + m2 * l1 * l1 * ((i2 - m2 * r2 * r2) + motor2)
+            - gamma * gamma)
     return FieldConstants(
-        m1, m2, l1, l2, 1.0 / (l1 * l1 * l2), 1.0 / (m2 * l1 * l2 * l2), 1.0 / (l1 * l2),
-        total * l1, m2 * l2, -(total * g * l1), -(m2 * g * l2), params.b1, params.b2,
-        params.cf1, params.cf2, 1.0 / params.friction_velocity)
+        alpha, delta, beta, gamma, det0, beta * beta, 2.0 * beta * gamma,
+        -((m1 * r1 + m2 * l1) * g), -(m2 * r2 * g), params.b1, params.b2, params.cf1,
+        params.cf2, 1.0 / params.friction_velocity, params.shape_index * 1.0)
 
 
 def make_vector_field(params, sin=math.sin, cos=math.cos):
     """
     Return ``f(phi1, phi2, p1, p2) -> (dphi1, dphi2, dp1, dp2)`` for ``params``.
 
-    The constants are bound once, because the integrators call f millions of times.
-    ``sin`` and ``cos`` may be numpy's: f is then the ensemble core's, over arrays, with
-    the same operations in the same order (:mod:`dpend_ros.core.ensemble`).
+    omega = M^-1 p, and dp/dt = -dV/dphi -+ beta sin(d) omega1 omega2 (the derivative of
+    1/2 p^T M^-1 p in d = phi1 - phi2). The constants are bound once, because the
+    integrators call f millions of times. ``sin`` and ``cos`` may be numpy's: f is then
+    the ensemble core's, over arrays, with the same operations in the same order
+    (:mod:`dpend_ros.core.ensemble`).
     """
     k = field_constants(params)
-    m1, m2, l1, l2, k_w1, k_w2, k_a, total_l1, m2_l2, neg_grav1, neg_grav2 = k[:11]
+    alpha, delta, beta, gamma, det0, beta2, two_bg, neg_grav1, neg_grav2 = k[:9]
 
     def f(phi1, phi2, p1, p2):
         d = phi1 - phi2
         s = sin(d)
         c = cos(d)
-        inv = 1.0 / (m1 + m2 * s * s)
-        w1 = (l2 * p1 - l1 * c * p2) * k_w1 * inv
-        w2 = (total_l1 * p2 - m2_l2 * c * p1) * k_w2 * inv
-        a_minus_b = (p1 * p2 * k_a - m2 * c * (p1 * w1 + p2 * w2)) * s * inv
-        return w1, w2, neg_grav1 * sin(phi1) - a_minus_b, neg_grav2 * sin(phi2) + a_minus_b
+        m12 = beta * c + gamma
+        inv = 1.0 / (det0 + beta2 * s * s - two_bg * c)
+        w1 = (delta * p1 - m12 * p2) * inv
+        w2 = (alpha * p2 - m12 * p1) * inv
+        coupling = beta * s * w1 * w2
+        return w1, w2, neg_grav1 * sin(phi1) - coupling, neg_grav2 * sin(phi2) + coupling
 
     return f
 
@@ -259,9 +396,10 @@ def joint_torques(omega1, omega2, tau1, tau2, params):
     :param tau2: motor torque at the elbow (N m)
     """
     elbow = omega2 - omega1
-    v = params.friction_velocity
-    return (tau1 - params.b1 * omega1 - params.cf1 * math.tanh(omega1 / v),
-            tau2 - params.b2 * elbow - params.cf2 * math.tanh(elbow / v))
+    inv_v = 1.0 / params.friction_velocity
+    shape = math.atan if params.friction_shape == 'atan' else math.tanh
+    return (tau1 - params.b1 * omega1 - params.cf1 * shape(omega1 * inv_v),
+            tau2 - params.b2 * elbow - params.cf2 * shape(elbow * inv_v))
 
 
 def generalised_forces(omega1, omega2, tau1, tau2, params):
@@ -279,7 +417,8 @@ def input_power(omega1, omega2, tau1, tau2):
     return tau1 * omega1 + tau2 * (omega2 - omega1)
 
 
-def make_forced_vector_field(params, sin=math.sin, cos=math.cos, tanh=math.tanh):
+def make_forced_vector_field(params, sin=math.sin, cos=math.cos, tanh=math.tanh,
+                             atan=math.atan):
     """
     Return ``f(phi1, phi2, p1, p2, tau1, tau2) -> (dphi1, dphi2, dp1, dp2, dW)``.
 
@@ -289,13 +428,14 @@ def make_forced_vector_field(params, sin=math.sin, cos=math.cos, tanh=math.tanh)
     functions may be numpy's.
     """
     conservative = make_vector_field(params, sin, cos)
-    b1, b2, cf1, cf2, inv_v = field_constants(params)[11:]
+    b1, b2, cf1, cf2, inv_v, use_atan = field_constants(params)[9:]
+    shape = atan if use_atan else tanh
 
     def f(phi1, phi2, p1, p2, tau1, tau2):
         w1, w2, dp1, dp2 = conservative(phi1, phi2, p1, p2)
         elbow = w2 - w1
-        e1 = tau1 - b1 * w1 - cf1 * tanh(w1 * inv_v)
-        e2 = tau2 - b2 * elbow - cf2 * tanh(elbow * inv_v)
+        e1 = tau1 - b1 * w1 - cf1 * shape(w1 * inv_v)
+        e2 = tau2 - b2 * elbow - cf2 * shape(elbow * inv_v)
         return w1, w2, dp1 + e1 - e2, dp2 + e2, e1 * w1 + e2 * elbow
 
     return f

@@ -21,7 +21,7 @@ import signal
 import sys
 import time
 
-from dpend_ros.core import analysis, ensemble, physics
+from dpend_ros.core import analysis, ensemble, fields, physics
 from dpend_ros.tools.cli import without_ros_args
 import numpy as np
 
@@ -506,7 +506,8 @@ def poincare_section(options, parser):
 
 def _csv_section(path):
     from dpend_ros.tools import plot
-    needed = ('p1', 'p2', 'episode', 'tau1', 'tau2') + physics.PARAM_NAMES
+    needed = ('p1', 'p2', 'episode', 'tau1', 'tau2') + tuple(
+        n for n in physics.PARAM_NAMES if n not in fields.LINK_FIELDS)
     try:
         columns = plot.read_columns(path)
     except plot.PlotError as error:

@@ -77,7 +77,7 @@ def check_row_parameters(path, line, row):
 
 def segments(columns):
     """Index ranges over which episode and parameters stay the same."""
-    keys = [c for c in ('episode',) + PARAMETER_COLUMNS if c in columns]
+    keys = [c for c in ('episode',) + physics.CONSERVATIVE_NAMES if c in columns]
     n = len(columns['t'])
     start = 0
     for i in range(1, n + 1):

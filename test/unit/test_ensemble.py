@@ -1,12 +1,14 @@
 """The ensemble core against the scalar core: the same numbers, bit for bit."""
 
-from dpend_ros.core import ensemble, ensemble_numba, physics
+from dpend_ros.core import ensemble, ensemble_numba, physics, plant
 from dpend_ros.core.ensemble import Ensemble, EnsembleParams
 from needs import need
 import numpy as np
 import pytest
 
 LOSSY = physics.Params(m1=1.3, m2=0.7, l1=0.9, l2=1.2, b1=0.05, b2=0.02, cf1=0.1, cf2=0.05)
+#: A rigid plant with a motor inertia and the dfki friction shape.
+RIGID = plant.load_params('design_C.1/model_1.0', b1=0.01, b2=0.02)
 
 
 def scalar_run(state, params, dt, n, integrator, tau=None):
@@ -56,6 +58,36 @@ def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
         one.step(*(tau or ()))
     expected = scalar_run(state, params, 1e-3, 2000, integrator, tau)
     assert tuple(one.states[0]) == expected  # exact: == on floats, no tolerance
+
+
+@pytest.mark.parametrize('backend, integrator', [
+    ('scalar', 'rk4'), ('scalar', 'gl4'), ('numpy', 'rk4'), ('numpy', 'gl4'),
+    ('numba', 'rk4')])
+@pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
+def test_a_rigid_plant_with_motor_and_atan_friction_is_the_scalar_core_bit_for_bit(
+        backend, integrator, tau):
+    states = starts(ensemble.SMALL + 3, RIGID)
+    crowd = Ensemble(states, RIGID, 2e-3, integrator, backend=backend)
+    for _ in range(1000):
+        crowd.step(*(tau or ()))
+    got = crowd.states
+    for k in (0, len(states) - 1):
+        assert tuple(got[k]) == scalar_run(states[k], RIGID, 2e-3, 1000, integrator, tau)
+
+
+def test_per_pendulum_rigid_plants_share_one_friction_shape():
+    plist = [plant.load_params(design) for design in plant.DESIGNS]
+    each = EnsembleParams.of(plist)
+    states = [starts(1, p, seed=k)[0] for k, p in enumerate(plist)]
+    crowd = Ensemble(states, each, 2e-3)
+    for _ in range(300):
+        crowd.step(0.3, -0.2)
+    for k, params in enumerate(plist):
+        assert tuple(crowd.states[k]) == scalar_run(states[k], params, 2e-3, 300, 'rk4',
+                                                    (0.3, -0.2))
+        assert each[k] == params
+    with pytest.raises(ValueError, match='share one friction_shape, got atan, tanh'):
+        EnsembleParams.of([RIGID, physics.Params()])
 
 
 @pytest.mark.parametrize('integrator, backend', [

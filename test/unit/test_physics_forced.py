@@ -12,8 +12,11 @@ LOSSY = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.3, b2=0.2, cf1=0.1, 
 
 
 def reference(params):
-    return Reference(*params.conservative, b=(params.b1, params.b2),
-                     cf=(params.cf1, params.cf2), v_f=params.friction_velocity)
+    return Reference(*params.conservative[:5], r=(params.com1, params.com2),
+                     inertia=(params.inertia1, params.inertia2), ir=params.Ir, gr=params.gr,
+                     b=(params.b1, params.b2), cf=(params.cf1, params.cf2),
+                     v_f=params.friction_velocity,
+                     shape=np.arctan if params.friction_shape == 'atan' else np.tanh)
 
 
 def test_generalised_forces_are_the_documented_ones():

@@ -11,18 +11,24 @@ import pytest
 PLANT = physics.Params(m1=1.0, m2=1.0, l1=1.0, l2=1.0)
 
 
-def test_linearisation_matches_the_hand_derived_one_at_the_top():
-    params = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.3, b2=0.1)
+@pytest.mark.parametrize('params, i1, i2, r1, r2', [
+    (physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7, b1=0.3, b2=0.1), 1.0, 0.98, 1.0, 0.7),
+    (physics.Params(m1=0.5, m2=0.6, l1=0.2, l2=0.3, r1=0.15, r2=0.25, I1=0.02, I2=0.05,
+                    b1=0.3, b2=0.1), 0.02, 0.05, 0.15, 0.25),
+])
+def test_linearisation_matches_the_hand_derived_one_at_the_top(params, i1, i2, r1, r2):
     a, b = linearise(params)
-    m1, m2, l1, l2, g = params.conservative
-    mass = np.array([[(m1 + m2) * l1 ** 2, m2 * l1 * l2], [m2 * l1 * l2, m2 * l2 ** 2]])
+    m1, m2, l1, l2, g = params.conservative[:5]
+    # On the absolute angles: T = 1/2 (I1 + m2 l1^2) w1^2 + m2 l1 r2 cos(d) w1 w2
+    # + 1/2 I2 w2^2, with cos(d) = 1 at the top.
+    mass = np.array([[i1 + m2 * l1 ** 2, m2 * l1 * r2], [m2 * l1 * r2, i2]])
     inverse = np.linalg.inv(mass)
     # dphi/dt = K^-1 p; dp/dt = -dU/dphi linearised (+ at the top) + Q, with
     # Q = (tau1 - tau2 - b1 w1 + b2 (w2 - w1), tau2 - b2 (w2 - w1)) and w = K^-1 p.
     damping = np.array([[-(params.b1 + params.b2), params.b2], [params.b2, -params.b2]])
     want = np.zeros((4, 4))
     want[:2, 2:] = inverse
-    want[2:, :2] = np.diag([(m1 + m2) * g * l1, m2 * g * l2])
+    want[2:, :2] = np.diag([(m1 * r1 + m2 * l1) * g, m2 * g * r2])
     want[2:, 2:] = damping @ inverse
     assert np.allclose(a, want, atol=1e-7)
     assert np.allclose(b[2:], [[1.0, -1.0], [0.0, 1.0]], atol=1e-9)
