@@ -25,11 +25,12 @@ C_SOURCE = r"""
 static void f(const double *k, double q1, double q2, double p1, double p2, double *o) {
     /* k: m1, m2, l1, l2, k_w1, k_w2, k_a, total_l1, m2_l2, -grav1, -grav2 */
     double d = q1 - q2, s = sin(d), c = cos(d);
-    double inv = 1.0 / (k[0] + k[1] * s * s);
-    double w1 = (k[3] * p1 - k[2] * c * p2) * k[4] * inv;
-    double w2 = (k[7] * p2 - k[8] * c * p1) * k[5] * inv;
-    double amb = (p1 * p2 * k[6] - k[1] * c * (p1 * w1 + p2 * w2)) * s * inv;
-    o[0] = w1; o[1] = w2; o[2] = k[9] * sin(q1) - amb; o[3] = k[10] * sin(q2) + amb;
+    double m12 = k[2] * c + k[3];
+    double inv = 1.0 / (k[4] + k[5] * s * s - k[6] * c);
+    double w1 = (k[1] * p1 - m12 * p2) * inv;
+    double w2 = (k[0] * p2 - m12 * p1) * inv;
+    double coupling = k[2] * s * w1 * w2;
+    o[0] = w1; o[1] = w2; o[2] = k[7] * sin(q1) - coupling; o[3] = k[8] * sin(q2) + coupling;
 }
 void rk4(double *y, long n, long steps, double dt, const double *k) {
     double half = 0.5 * dt, sixth = dt / 6.0;
@@ -78,8 +79,8 @@ def best_of(repeats, run):
 
 def main():
     params = physics.Params()
-    # The first 11 field constants, as the C loop's k[] takes them.
-    k = np.array(physics.field_constants(params)[:11])
+    # The first 9 field constants (the conservative ones), as the C loop's k[] takes them.
+    k = np.array(physics.field_constants(params)[:9])
     with tempfile.TemporaryDirectory() as directory:
         lib = compile_c(directory)
         print(f'RK4 pendulum-steps per second, one core, dt {DT} s '

@@ -25,6 +25,31 @@
     cf2: 0.0
     # Joint speed over which Coulomb friction is smoothed, rad/s (> 0; within [1e-09, 1000])
     friction_velocity: 0.01
+    # Distance from the shoulder to link 1's centre of mass, m; 0 puts it at the rod's end (l1),
+    # the point mass (>= 0; within [0, 1000])
+    r1: 0.0
+    # Distance from the elbow to link 2's centre of mass, m; 0 puts it at l2 (>= 0; within [0,
+    # 1000])
+    r2: 0.0
+    # Inertia of link 1 about the shoulder, kg m^2; 0 for the point mass m1 r1^2 (>= 0; within [0,
+    # 1e+09])
+    I1: 0.0
+    # Inertia of link 2 about the elbow, kg m^2; 0 for the point mass m2 r2^2 (>= 0; within [0,
+    # 1e+09])
+    I2: 0.0
+    # Motor (rotor) inertia, kg m^2, entering the mass matrix behind the gear ratio gr as the dfki
+    # double_pendulum plant has it; 0 for none (>= 0; within [0, 1000])
+    Ir: 0.0
+    # Gear ratio of the motors (only Ir depends on it) (>= 0; within [0, 1000])
+    gr: 6.0
+    # Shape of the smoothed Coulomb friction: tanh, cf tanh(w / friction_velocity), or atan, cf
+    # atan(w / friction_velocity), the dfki plant's cf atan(100 w) at friction_velocity 0.01
+    friction_shape: "tanh"
+    # A dfki double_pendulum model_parameters.yml, or a shipped design: design_A.0/model_2.0,
+    # design_C.0/model_3.0, design_C.1/model_1.0. At startup its values (with the atan friction
+    # shape, and max_effort from tl1, tl2) replace the defaults of the plant parameters; parameters
+    # given with -p or a params file still win
+    plant_file: ""
     # Initial angle of the upper rod from the downward vertical, rad, CCW positive; applies at the
     # next reset
     initial_phi1: 2.0

@@ -10,16 +10,25 @@
   The pendulum swings in the x-z plane of the root link (world, the sim's default
   fixed_frame), z up, joint axes along -y: the bob at angle phi hangs at
   (l sin phi, 0, -l cos phi), which is physics.positions' (x, y) as (x, z), the same as
-  the markers topic. The bobs are point masses on massless rods, as in the physics.
+  the markers topic. Each rod carries its link's inertial, as the physics has it: the mass
+  at r from its joint, with the inertia about the joint I less m r^2 about the centre of
+  mass (the parallel-axis theorem). r = 0 and I = 0 mean what the sim's parameters of the
+  same names mean: the point mass at the rod's end, r = l and I = m r^2. A URDF cannot
+  hold an inertia about the centre of mass below 0 (the identified design C.0 model 3.0
+  has I2 < m2 r2^2); it is then the tiny one below, and only the URDF differs.
 
-  xacro urdf/dpend.urdf.xacro m1:=1.0 m2:=1.0 l1:=1.0 l2:=1.0 joint1_name:=joint1
-        joint2_name:=joint2 root_link:=world
+  xacro urdf/dpend.urdf.xacro m1:=1.0 m2:=1.0 l1:=1.0 l2:=1.0 r1:=0 r2:=0 I1:=0 I2:=0
+        joint1_name:=joint1 joint2_name:=joint2 root_link:=world
 -->
 <robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="dpend">
   <xacro:arg name="m1" default="1.0"/>
   <xacro:arg name="m2" default="1.0"/>
   <xacro:arg name="l1" default="1.0"/>
   <xacro:arg name="l2" default="1.0"/>
+  <xacro:arg name="r1" default="0.0"/>
+  <xacro:arg name="r2" default="0.0"/>
+  <xacro:arg name="I1" default="0.0"/>
+  <xacro:arg name="I2" default="0.0"/>
   <xacro:arg name="joint1_name" default="joint1"/>
   <xacro:arg name="joint2_name" default="joint2"/>
   <xacro:arg name="root_link" default="world"/>
@@ -34,8 +43,17 @@
   <!-- A point mass: a tiny inertia, so that tools that refuse a zero one accept it. -->
   <xacro:property name="tiny_inertia" value="1e-9"/>
 
-  <xacro:macro name="rod" params="name length">
+  <xacro:macro name="rod" params="name length mass com inertia">
+    <xacro:property name="r" value="${length if com == 0 else com}"/>
+    <xacro:property name="about_com"
+                    value="${tiny_inertia if inertia == 0 else max(inertia - mass * r * r, tiny_inertia)}"/>
     <link name="${name}">
+      <inertial>
+        <origin xyz="0 0 ${-r}"/>
+        <mass value="${mass}"/>
+        <inertia ixx="${about_com}" iyy="${about_com}" izz="${about_com}"
+                 ixy="0" ixz="0" iyz="0"/>
+      </inertial>
       <visual>
         <origin xyz="0 0 ${-length / 2}"/>
         <geometry><cylinder radius="${rod_radius}" length="${length}"/></geometry>
@@ -44,6 +62,7 @@
     </link>
   </xacro:macro>
 
+  <!-- The bob at the rod's end, as the markers draw it; the mass is the rod link's. -->
   <xacro:macro name="bob" params="name parent length mass rgba">
     <joint name="${name}_joint" type="fixed">
       <parent link="${parent}"/>
@@ -51,11 +70,6 @@
       <origin xyz="0 0 ${-length}"/>
     </joint>
     <link name="${name}">
-      <inertial>
-        <mass value="${mass}"/>
-        <inertia ixx="${tiny_inertia}" iyy="${tiny_inertia}" izz="${tiny_inertia}"
-                 ixy="0" ixz="0" iyz="0"/>
-      </inertial>
       <visual>
         <geometry><sphere radius="${bob_radius_per_kg * mass ** (1.0 / 3.0)}"/></geometry>
         <material name="${name}"><color rgba="${rgba}"/></material>
@@ -70,7 +84,7 @@
     <child link="rod1"/>
     <axis xyz="0 -1 0"/>
   </joint>
-  <xacro:rod name="rod1" length="${l1}"/>
+  <xacro:rod name="rod1" length="${l1}" mass="${m1}" com="$(arg r1)" inertia="$(arg I1)"/>
   <xacro:bob name="bob1" parent="rod1" length="${l1}" mass="${m1}" rgba="0.12 0.47 0.71 1"/>
 
   <!-- Undo rod 1's rotation, so that joint2 reads the absolute phi2. -->
@@ -87,6 +101,6 @@
     <child link="rod2"/>
     <axis xyz="0 -1 0"/>
   </joint>
-  <xacro:rod name="rod2" length="${l2}"/>
+  <xacro:rod name="rod2" length="${l2}" mass="${m2}" com="$(arg r2)" inertia="$(arg I2)"/>
   <xacro:bob name="bob2" parent="rod2" length="${l2}" mass="${m2}" rgba="0.84 0.15 0.16 1"/>
 </robot>

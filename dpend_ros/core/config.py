@@ -91,6 +91,7 @@ class SimConfig:
             sound = False
         if not sound:
             raise ValueError(
+                f'initial_phi1 = {initial.phi1!r} rad, initial_phi2 = {initial.phi2!r} rad, '
                 f'initial_omega1 = {initial.omega1!r} rad/s and initial_omega2 = '
                 f'{initial.omega2!r} rad/s give momenta or an energy beyond the finite '
                 f'numbers with m1 = {params.m1!r} kg, m2 = {params.m2!r} kg, l1 = '

@@ -102,10 +102,10 @@ class ConvergenceError(ArithmeticError):
     """The implicit solve of a symplectic step did not converge (dt too large)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Params:
     """
-    Physical parameters, validated when built.
+    Physical parameters, validated when built; equal when they describe the same plant.
 
     :param m1: mass of the upper bob (kg), > 0
     :param m2: mass of the lower bob (kg), > 0
@@ -185,18 +185,31 @@ class Params:
 
     @property
     def conservative(self):
-        """Return the values of :data:`CONSERVATIVE_NAMES`: those that H depends on."""
-        return tuple(getattr(self, name) for name in CONSERVATIVE_NAMES)
+        """
+        Return the values of :data:`CONSERVATIVE_NAMES`, those that H depends on.
+
+        The link values are those in force: r1 = 0 reads as l1, and so on.
+        """
+        return (self.m1, self.m2, self.l1, self.l2, self.g, self.com1, self.com2,
+                self.inertia1, self.inertia2, self.Ir, self.gr)
+
+    def _key(self):
+        return self.conservative + (self.b1, self.b2, self.cf1, self.cf2,
+                                    self.friction_velocity, self.friction_shape)
+
+    def __eq__(self, other):
+        """Return True when ``other`` is the same plant (r1 = 0 equals r1 = l1, ...)."""
+        if not isinstance(other, Params):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
 
     @property
     def lossless(self):
         """Return True when there is no damping and no friction."""
         return not (self.b1 or self.b2 or self.cf1 or self.cf2)
-
-    @property
-    def point_mass(self):
-        """Return True for the point-mass model: r = l, I = m r^2 and no motor inertia."""
-        return not (self.r1 or self.r2 or self.I1 or self.I2 or self.Ir)
 
 
 def check_friction_shape(value):

@@ -51,6 +51,8 @@ class Gains:
     :param catch_cost: LQR cost-to-go below which the LQR balances, > 0
     :param lqr_q: weights of (phi1 - pi, phi2 - pi, p1, p2) in the LQR cost, >= 0
     :param lqr_r: weight of each torque (per N m squared) in the LQR cost, > 0
+    :param start_torque: least torque (N m) of the pump below the top's energy, >= 0;
+        from rest the pump's torque k_E (H_top - H) w is 0, and this starts the swing
     """
 
     energy_gain: float = 1.0
@@ -58,11 +60,13 @@ class Gains:
     catch_cost: float = 1e5
     lqr_q: tuple = (10.0, 10.0, 1.0, 1.0)
     lqr_r: float = 1.0
+    start_torque: float = 0.0
 
     def __post_init__(self):
         for name in ('energy_gain', 'catch_cost', 'lqr_r'):
             check_positive(name, getattr(self, name))
         check_nonnegative('elbow_stiffness', self.elbow_stiffness, 'N m/rad')
+        check_nonnegative('start_torque', self.start_torque, 'N m')
         object.__setattr__(self, 'lqr_q', check_nonnegative_list(
             'lqr_q', self.lqr_q, 4, '', '(phi1 - pi, phi2 - pi, p1, p2)'))
 
@@ -164,10 +168,15 @@ class Controller:
             for joint, value in zip(ACTUATED[self.mode], -(self._k @ x)):
                 tau[joint] = float(value)
         else:
-            pump = self.gains.energy_gain * (self.h_top - physics.hamiltonian(state, self.params))
+            gap = self.h_top - physics.hamiltonian(state, self.params)
+            pump = self.gains.energy_gain * gap
             speeds = (omega1, omega2 - omega1)
+            least = self.gains.start_torque if gap > 0.0 else 0.0
             for joint in ACTUATED[self.mode]:
                 tau[joint] = pump * speeds[joint]
+                if abs(tau[joint]) < least:
+                    # From rest the pump's torque is 0: push with the motion (or forward).
+                    tau[joint] = math.copysign(least, speeds[joint])
             if self.mode == 'acrobot':
                 elbow = math.remainder(phi2 - phi1, 2.0 * math.pi)
                 tau[1] -= self.gains.elbow_stiffness * elbow

@@ -13,7 +13,7 @@ import math
 import time
 from typing import NamedTuple
 
-from dpend_ros.core import physics
+from dpend_ros.core import physics, plant
 from dpend_ros.core.config import DEFAULT_VALUES as DEFAULTS, NAMES as CORE_NAMES, SimConfig
 from dpend_ros.core.realtime import RealTimeLoop
 from dpend_ros.core.validate import (
@@ -67,6 +67,14 @@ PHYSICAL = {
            'cf1 tanh(w / friction_velocity)',
     'cf2': 'Coulomb friction torque at the elbow, N m',
     'friction_velocity': 'Joint speed over which Coulomb friction is smoothed, rad/s',
+    'r1': "Distance from the shoulder to link 1's centre of mass, m; 0 puts it at the "
+          "rod's end (l1), the point mass",
+    'r2': "Distance from the elbow to link 2's centre of mass, m; 0 puts it at l2",
+    'I1': 'Inertia of link 1 about the shoulder, kg m^2; 0 for the point mass m1 r1^2',
+    'I2': 'Inertia of link 2 about the elbow, kg m^2; 0 for the point mass m2 r2^2',
+    'Ir': 'Motor (rotor) inertia, kg m^2, entering the mass matrix behind the gear ratio '
+          'gr as the dfki double_pendulum plant has it; 0 for none',
+    'gr': 'Gear ratio of the motors (only Ir depends on it)',
 }
 
 
@@ -81,6 +89,15 @@ def _physical(name, text):
 #: name: (default, descriptor). Every float default is a float, so each is typed DOUBLE.
 PARAMETERS = {
     **{name: (DEFAULTS[name], _physical(name, text)) for name, text in PHYSICAL.items()},
+    'friction_shape': (DEFAULTS['friction_shape'], descriptor(
+        'Shape of the smoothed Coulomb friction: tanh, cf tanh(w / friction_velocity), or '
+        "atan, cf atan(w / friction_velocity), the dfki plant's cf atan(100 w) at "
+        'friction_velocity 0.01', additional='one of: ' + ', '.join(physics.FRICTION_SHAPES))),
+    'plant_file': ('', descriptor(
+        'A dfki double_pendulum model_parameters.yml, or a shipped design: '
+        + ', '.join(plant.DESIGNS) + '. At startup its values (with the atan friction '
+        'shape, and max_effort from tl1, tl2) replace the defaults of the plant '
+        'parameters; parameters given with -p or a params file still win', read_only=True)),
     'initial_phi1': (DEFAULTS['initial_phi1'], descriptor(
         'Initial angle of the upper rod from the downward vertical, rad, CCW positive; '
         'applies at the next reset')),
@@ -143,6 +160,27 @@ FLOATS = tuple(name for name, (default, _desc) in PARAMETERS.items()
 LABELS = tuple(name for name in PARAMETERS if name not in CORE_NAMES)
 
 
+def with_plant_file(node_, specs):
+    """
+    Return ``specs`` with the defaults that the node's plant_file sets, declaring it.
+
+    The file's values become defaults, so that an override of one parameter (``-p
+    Ir:=0.0``, as the leaderboards' plants are the design less some losses) still wins.
+
+    :raises StartupError: naming the file and what is wrong with it
+    """
+    default, desc = specs['plant_file']
+    source = declare_all(node_, {'plant_file': (default, desc)})['plant_file']
+    if not source:
+        return {name: spec for name, spec in specs.items() if name != 'plant_file'}
+    try:
+        values = plant.plant_values(source)
+    except ValueError as error:
+        raise StartupError(f'plant_file: {error}') from None
+    return {name: (values.get(name, default), desc)
+            for name, (default, desc) in specs.items() if name != 'plant_file'}
+
+
 def check_config(values):
     """
     Validate a full set of parameter values; raise ValueError naming the problem.
@@ -178,7 +216,7 @@ class SimNode(node.DpendNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         accept_integers_for(self, FLOATS)
-        self._values = declare_all(self, PARAMETERS)
+        self._values = declare_all(self, with_plant_file(self, PARAMETERS))
         try:
             config = check_config(self._values)
         except ValueError as error:

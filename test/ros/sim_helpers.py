@@ -3,7 +3,7 @@
 import os
 import time
 
-from dpend_ros.core import physics
+from dpend_ros.core import fields, physics
 from dpend_ros.core.fields import PHASE_FIELDS as FIELDS
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import (
@@ -70,7 +70,7 @@ def phase_rows(messages):
 
 
 def row_params(row):
-    return physics.Params(**{name: row[name] for name in physics.PARAM_NAMES})
+    return fields.row_params(row)
 
 
 def row_state(row):

@@ -5,7 +5,7 @@ import re
 import signal
 import time
 
-from dpend_ros.core import physics
+from dpend_ros.core import physics, plant
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -120,6 +120,10 @@ def test_parameter_sets_as_ros2_param_does(ros, launch, namespace):
         ({'m1': 'heavy'}, 'Wrong parameter type'),
         ({'initial_phi1': math.nan}, 'initial_phi1'),
         ({'joint_names': ['only_one']}, 'joint_names'),
+        ({'friction_shape': 'coulomb'}, 'friction_shape must be one of tanh, atan'),
+        ({'r2': -0.1}, 'r2 out of range'),
+        ({'I2': 0.5}, 'is not positive definite at every angle'),
+        ({'plant_file': 'design_C.1/model_1.0'}, 'read-only'),
     ]
     for values, reason in rejected:
         result, = set_parameters(ros, node, **values)
@@ -302,6 +306,9 @@ def test_bad_command_line_values_give_one_line(launch, namespace):
         (['-p', 'm1:=heavy'], 'm1'),
         (['-p', 'integrator:=euler'], 'integrator must be one of gl4, rk4'),
         (['-p', 'publish_rate:=5000.0'], 'publish_rate'),
+        (['-p', 'plant_file:=/nonexistent/model_parameters.yml'],
+         'plant_file: cannot read the plant file /nonexistent/model_parameters.yml'),
+        (['-p', 'Ir:=-1.0'], 'Ir'),
     ]
     for args, text in cases:
         sim = launch('sim', '--ros-args', '-r', f'__ns:={namespace}', *args)
@@ -309,6 +316,33 @@ def test_bad_command_line_values_give_one_line(launch, namespace):
         out = sim.output()
         assert text in out and 'Traceback' not in out, out
         assert len(out.strip().splitlines()) == 1, out
+
+
+def test_a_plant_file_sets_the_design_and_overrides_win(ros, launch, namespace, tmp_path):
+    """The simulation v2 leaderboards' plant: design C.1 model 1.0 less Ir, b and cf."""
+    node, phases = watch_sim(ros, launch, namespace, 20, plant_file='design_C.1/model_1.0',
+                             Ir=0.0, b1=0.0, b2=0.0, cf1=0.0, cf2=0.0, **START)
+    want = plant.load_params('design_C.1/model_1.0', Ir=0.0, b1=0.0, b2=0.0, cf1=0.0,
+                             cf2=0.0)
+    names = ('m1', 'm2', 'l1', 'l2', 'r1', 'r2', 'I1', 'I2', 'Ir', 'gr', 'g', 'b1', 'cf2',
+             'friction_shape', 'friction_velocity', 'max_effort')
+    got = get_parameter_values(ros, node, *names)
+    assert got == {**{n: getattr(want, n) for n in names[:-1]}, 'max_effort': [10.0, 10.0]}
+    rows = phase_rows(phases.snapshot())[-20:]
+    for a, b in zip(rows, rows[1:]):
+        assert row_params(b) == want
+        check_row_consistent(b)
+        check_consecutive(a, b, 1e-3)
+    # A file of one's own: what it lacks keeps the sim's defaults.
+    path = tmp_path / 'model_parameters.yml'
+    path.write_text('m1: 0.5\nm2: 0.6\nl1: 0.2\nl2: 0.3\nr2: 0.25\nI2: 0.05\n')
+    other = f'{namespace}_own'
+    phases = ros.subscribe(Float64MultiArray, f'{other}/phase_state')
+    start_sim(launch, other, plant_file=str(path))
+    row = phase_rows(phases.wait_for(3))[-1]
+    assert (row['m1'], row['r1'], row['r2'], row['I2'], row['friction_shape']) == (
+        0.5, 0.2, 0.25, 0.05, physics.FRICTION_SHAPES.index('atan'))
+    assert row['I1'] == 0.5 * 0.2 * 0.2 and row['Ir'] == 0.0
 
 
 def test_integer_on_the_command_line_is_a_float(ros, launch, namespace):

@@ -4,7 +4,7 @@ import math
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from dpend_ros.core import physics
+from dpend_ros.core import physics, plant
 from dpend_ros.ros import sim_node
 from dpend_ros.ros.topics import markers
 import numpy as np
@@ -56,6 +56,33 @@ def test_bob_frames_are_physics_positions_at_random_absolute_angles(args):
             assert np.max(np.abs(got - (x, 0.0, y))) < 1e-12, (phi1, phi2, got, (x, y))
     total = sum(inertia.mass for inertia in model.inertias)
     assert math.isclose(total, params.m1 + params.m2, rel_tol=1e-12)
+
+
+@pytest.mark.parametrize('args', [
+    {},
+    {'m1': 0.5, 'm2': 0.6, 'l1': 0.2, 'l2': 0.3, 'r1': 0.15, 'r2': 0.25, 'I1': 0.02,
+     'I2': 0.05},
+    {'design': 'design_C.1/model_1.0'},
+])
+def test_inertials_give_the_physics_mass_matrix(args):
+    """The URDF's links, through Pinocchio's crba, are the plant's M on absolute angles."""
+    if 'design' in args:
+        params = plant.load_params(args['design'], Ir=0.0)  # no motor in a URDF
+        args = {name: getattr(params, name) for name in ('m1', 'm2', 'l1', 'l2', 'r1', 'r2',
+                                                         'I1', 'I2')}
+    else:
+        params = physics.Params(**args)
+    model = pinocchio.buildModelFromXML(expand(**args), mimic=True)
+    rng = np.random.default_rng(9)
+    for phi1, phi2 in rng.uniform(-10.0, 10.0, size=(50, 2)):
+        # A fresh Data each time: with a mimic joint, pin 4.1's crba adds the coupling
+        # into a reused one instead of overwriting it.
+        mass = pinocchio.crba(model, model.createData(),
+                              configuration(model, {'joint1': phi1, 'joint2': phi2}))
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        # The URDF's point masses carry a tiny inertia (1e-9 kg m^2) that tools insist on.
+        np.testing.assert_allclose(mass, physics.mass_matrix(phi1, phi2, params), rtol=0,
+                                   atol=3e-9)
 
 
 def test_defaults_match_the_sim_and_the_markers():

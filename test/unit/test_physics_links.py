@@ -223,4 +223,6 @@ def test_zero_link_values_stand_for_the_point_mass():
     explicit = physics.Params(m1=1.3, m2=0.7, l1=0.9, l2=1.2, r1=0.9, r2=1.2,
                               I1=1.3 * 0.9 * 0.9, I2=0.7 * 1.2 * 1.2)
     assert physics.field_constants(point) == physics.field_constants(explicit)
+    assert point == explicit and hash(point) == hash(explicit)
+    assert point != physics.Params(m1=1.3, m2=0.7, l1=0.9, l2=1.2, r2=1.0)
     assert (point.com1, point.inertia2) == (0.9, 0.7 * 1.2 * 1.2)

@@ -1,0 +1,296 @@
+"""
+The RealAIGym leaderboards' protocols, run on this package's plant, and their scores.
+
+The dfki-ric-underactuated-lab double_pendulum project ranks swing-up controllers for
+the acrobot and the pendubot on identified models of its robots (its leaderboard/
+folders, and analysis/leaderboard.py for the criteria). This module holds their
+simulation protocols as data (:data:`PROTOCOLS`), runs a controller through one
+(:func:`run_trial`) with this package's physics, and scores the trajectory by the
+leaderboard's rules (:func:`criteria`, :func:`score`). Nothing here is their code: the
+numbers and rules are theirs, with their source named.
+
+Coordinates: a controller sees and commands this package's absolute angles (rad, rad/s)
+and joint torques (N m). The trajectory, its CSV and the criteria are in the dfki
+project's coordinates, pos2 and vel2 relative to link 1, so that its tools read our runs
+and ours read theirs (:data:`TRAJECTORY_COLUMNS`).
+
+The loop is the dfki simulator's: at each control step of dt (s) the sensor measures, the
+controller answers, the actuator applies, and one RK4 step of dt follows with the torque
+held. The trajectory rows are the states at the start of each step, with the torque
+applied over it, the measurement and the controller's command, as the dfki
+``save_trajectory`` writes them (the final state is not a row).
+"""
+
+from dataclasses import dataclass, field
+import math
+
+from dpend_ros.core import hardware, physics, plant
+import numpy as np
+
+#: The criteria of analysis/leaderboard.py, in its order, with their CSV headers.
+CRITERIA = ('swingup_time', 'max_tau', 'energy', 'integ_tau', 'tau_cost',
+            'tau_smoothness', 'velocity_cost')
+HEADERS = {
+    'swingup_time': 'Swingup Time [s]', 'energy': 'Energy [J]',
+    'max_tau': 'Max. Torque [Nm]', 'integ_tau': 'Integrated Torque [Nms]',
+    'tau_cost': 'Torque Cost[N²m²]', 'tau_smoothness': 'Torque Smoothness [Nm]',
+    'velocity_cost': 'Velocity Cost [m²/s²]',
+}
+#: The order in which leaderboard_entry.csv lists the criteria (leaderboard.py's).
+ENTRY_ORDER = ('swingup_time', 'energy', 'max_tau', 'integ_tau', 'tau_cost',
+               'tau_smoothness', 'velocity_cost')
+#: The dfki trajectory CSV's columns (utils/csv_trajectory.py's save_trajectory).
+TRAJECTORY_COLUMNS = ('time', 'pos1', 'pos2', 'vel1', 'vel2', 'tau1', 'tau2', 'pos_meas1',
+                      'pos_meas2', 'vel_meas1', 'vel_meas2', 'tau_con1', 'tau_con2')
+#: The end effector counts as up above this fraction of l1 + l2 (leaderboard.py).
+HEIGHT = 0.9
+
+#: The weights and norms of each score version (the leaderboards' calculate_leaderboard_
+#: score.py): v1 weights the criteria linearly, v2 through tanh.
+V1_WEIGHTS = {'swingup_time': 0.2, 'max_tau': 0.1, 'energy': 0.1, 'integ_tau': 0.1,
+              'tau_cost': 0.1, 'tau_smoothness': 0.2, 'velocity_cost': 0.2}
+V1_NORMS = {'swingup_time': 10.0, 'max_tau': 6.0, 'energy': 100.0, 'integ_tau': 60.0,
+            'tau_cost': 360.0, 'tau_smoothness': 12.0, 'velocity_cost': 1000.0}
+V2_WEIGHTS = {'swingup_time': 1.0, 'max_tau': 0.0, 'energy': 1.0, 'integ_tau': 0.0,
+              'tau_cost': 1.0, 'tau_smoothness': 1.0, 'velocity_cost': 1.0}
+V2_NORMS = {'swingup_time': 20.0, 'max_tau': 1.0, 'energy': 60.0, 'integ_tau': 1.0,
+            'tau_cost': 20.0, 'tau_smoothness': 0.1, 'velocity_cost': 400.0}
+ROBOTS = ('acrobot', 'pendubot')
+VERSIONS = ('v1', 'v2')
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """
+    One leaderboard's simulation: the plant, the torque limits, the run and the score.
+
+    :param design: a name of :data:`dpend_ros.core.plant.DESIGNS`
+    :param robot: acrobot (elbow actuated) or pendubot (shoulder actuated)
+    :param version: v1 or v2, the score's formula
+    :param dt: control period and RK4 step (s)
+    :param t_final: the run's length (s)
+    :param max_tau: torque limit of the actuated joint (N m); the other is 0
+    """
+
+    design: str
+    robot: str
+    version: str
+    dt: float = 0.002
+    t_final: float = 10.0
+    max_tau: float = 6.0
+    #: The leaderboards take the identified design less its motor inertia and losses.
+    overrides: dict = field(default_factory=lambda: {'Ir': 0.0, 'b1': 0.0, 'b2': 0.0,
+                                                     'cf1': 0.0, 'cf2': 0.0})
+
+    @property
+    def params(self):
+        """Return the plant as :class:`physics.Params`."""
+        return plant.load_params(self.design, **self.overrides)
+
+    @property
+    def limits(self):
+        """Return the torque limits in N m: 0 on the passive joint."""
+        return (0.0, self.max_tau) if self.robot == 'acrobot' else (self.max_tau, 0.0)
+
+    @property
+    def steps(self):
+        """Return the number of control steps of a run."""
+        return round(self.t_final / self.dt)
+
+    @property
+    def weights(self):
+        """Return the score's weights."""
+        return V1_WEIGHTS if self.version == 'v1' else V2_WEIGHTS
+
+    @property
+    def norms(self):
+        """Return the score's norms."""
+        return V1_NORMS if self.version == 'v1' else V2_NORMS
+
+
+#: The simulation leaderboards (leaderboard/{robot}/simulation_v{1,2}/sim_parameters.py):
+#: v1 on design A.0 model 2.0 (pendubot) and C.0 model 3.0 (acrobot), v2 on C.1 model 1.0.
+PROTOCOLS = {
+    ('v1', 'pendubot'): Protocol('design_A.0/model_2.0', 'pendubot', 'v1'),
+    ('v1', 'acrobot'): Protocol('design_C.0/model_3.0', 'acrobot', 'v1'),
+    ('v2', 'pendubot'): Protocol('design_C.1/model_1.0', 'pendubot', 'v2'),
+    ('v2', 'acrobot'): Protocol('design_C.1/model_1.0', 'acrobot', 'v2'),
+}
+
+#: The published simulation scores to compare with (real_ai_gym_leaderboard), v2.
+PUBLISHED_V2 = {
+    'pendubot': {'TVLQR': 0.526, 'History SAC': 0.682},
+    'acrobot': {'TVLQR': 0.504, 'History SAC': 0.655},
+}
+
+
+def protocol(version, robot):
+    """Return the :class:`Protocol` of a simulation leaderboard; ValueError names the choices."""
+    if (version, robot) not in PROTOCOLS:
+        raise ValueError(f'no simulation leaderboard {version} for {robot!r}; there are '
+                         f"{', '.join(VERSIONS)} for {', '.join(ROBOTS)}")
+    return PROTOCOLS[(version, robot)]
+
+
+@dataclass
+class Trajectory:
+    """
+    A run in the dfki project's coordinates: arrays of shape (N,), (N, 4) and (N, 2).
+
+    ``x`` the true states and ``x_meas`` the measured ones, (q1, q2, dq1, dq2) in rad and
+    rad/s with q2 relative; ``u`` the torques applied over each step and ``u_con`` the
+    controller's, N m; ``t`` the times (s).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    x_meas: np.ndarray
+    u_con: np.ndarray
+
+    def rows(self):
+        """Return the (N, 13) array of :data:`TRAJECTORY_COLUMNS`."""
+        return np.column_stack([self.t, self.x, self.u, self.x_meas, self.u_con])
+
+    def save(self, path):
+        """Write the dfki trajectory CSV (full precision, their header, no comment mark)."""
+        np.savetxt(path, self.rows(), delimiter=',', header=','.join(TRAJECTORY_COLUMNS),
+                   comments='', fmt='%.17g')
+
+    @classmethod
+    def load(cls, path):
+        """
+        Read a dfki trajectory CSV, ours or theirs: the columns are found by name.
+
+        :raises ValueError: naming the file and the missing columns
+        """
+        with open(path, encoding='utf-8') as f:
+            header = f.readline().strip().lstrip('#').strip().split(',')
+        missing = [c for c in TRAJECTORY_COLUMNS if c not in header]
+        if missing:
+            raise ValueError(f"{path} lacks the column(s) {', '.join(missing)} of a dfki "
+                             'trajectory CSV')
+        data = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+        col = {name: data[:, header.index(name)] for name in TRAJECTORY_COLUMNS}
+
+        def stack(*names):
+            return np.column_stack([col[n] for n in names])
+        return cls(col['time'], stack('pos1', 'pos2', 'vel1', 'vel2'), stack('tau1', 'tau2'),
+                   stack('pos_meas1', 'pos_meas2', 'vel_meas1', 'vel_meas2'),
+                   stack('tau_con1', 'tau_con2'))
+
+
+def run_trial(controller, proto, sensor=None, actuator=None, params=None, start=None):
+    """
+    Run ``controller`` through protocol ``proto``; return its :class:`Trajectory`.
+
+    :param controller: anything with ``torques(phi1, phi2, omega1, omega2) -> (tau1,
+        tau2)`` on absolute angles (rad, rad/s) and N m, as the shipped swing-up
+        controller (:class:`dpend_ros.core.swingup.Controller`)
+    :param sensor: a :class:`hardware.Sensor` (default: ideal)
+    :param actuator: a :class:`hardware.Actuator` (default: ideal, the protocol's limits)
+    :param params: the plant, when it differs from the protocol's (robustness)
+    :param start: absolute (phi1, phi2, omega1, omega2); default hanging at rest
+    """
+    params = params or proto.params
+    dt = proto.dt
+    sensor = sensor or hardware.Sensor(period=dt)
+    actuator = actuator or hardware.Actuator(proto.limits)
+    step = physics.make_forced_step('rk4', params, dt)
+    state = physics.state_from_omega(*(start or (0.0, 0.0, 0.0, 0.0)), params)
+    n = proto.steps
+    t = np.arange(n) * dt
+    x = np.empty((n, 4))
+    x_meas = np.empty((n, 4))
+    u = np.empty((n, 2))
+    u_con = np.empty((n, 2))
+    for i in range(n):
+        omega = physics.momentum_to_omega(state, params)
+        x[i] = hardware.to_joint(state[0], state[1], *omega)
+        seen = sensor.measure(state[0], state[1], *omega)
+        x_meas[i] = hardware.to_joint(*seen)
+        command = controller.torques(*seen)
+        u_con[i] = command
+        applied = actuator.apply(command, t[i])
+        u[i] = applied
+        state, _work = step(state, *applied)
+    return Trajectory(t, x, u, x_meas, u_con)
+
+
+def end_effector_height(x, params):
+    """Return the end effector's height (m) above the shoulder for joint states (N, 4)."""
+    return -params.l1 * np.cos(x[:, 0]) - params.l2 * np.cos(x[:, 0] + x[:, 1])
+
+
+def swingup_time(traj, params, t_final):
+    """
+    Return the swing-up time (s) by leaderboard.py's height method, has_to_stay on.
+
+    The time from which the measured end effector stays above HEIGHT (l1 + l2) to the
+    end; it scans back from the second-to-last sample and stops at the second one, as
+    theirs does. T[-1] when it is not up at the end (no success); inf for a run shorter
+    than 0.99 t_final.
+    """
+    t = traj.t
+    if t[-1] < 0.99 * t_final:
+        return math.inf
+    up = end_effector_height(traj.x_meas, params) > HEIGHT * (params.l1 + params.l2)
+    index = len(t) - 1
+    for i in range(len(up) - 2, 0, -1):
+        if not up[i]:
+            break
+        index = i
+    return float(t[index])
+
+
+def criteria(traj, params, t_final):
+    """Return ``{criterion: value}`` of :data:`CRITERIA` for a trajectory (leaderboard.py's)."""
+    t, x, u = traj.t, traj.x_meas, traj.u_con
+    dt = np.diff(t)
+    u0, v = u[:-1], x[:-1, 2:]
+    return {
+        'swingup_time': swingup_time(traj, params, t_final),
+        'max_tau': float(np.max(np.abs(u))),
+        'energy': float(np.sum(np.abs(np.diff(x[:, 0]) * u0[:, 0]))
+                        + np.sum(np.abs(np.diff(x[:, 1]) * u0[:, 1]))),
+        'integ_tau': float(np.sum(np.abs(u0[:, 0]) * dt) + np.sum(np.abs(u0[:, 1]) * dt)),
+        'tau_cost': float(np.sum((u0[:, 0] ** 2 + u0[:, 1] ** 2) * dt)),
+        'tau_smoothness': float(np.std(np.diff(u[:, 0])) + np.std(np.diff(u[:, 1]))),
+        'velocity_cost': float(np.sum((v[:, 0] ** 2 + v[:, 1] ** 2) * dt)),
+    }
+
+
+def success(traj, values):
+    """Return True when the swing-up time is before the last sample (leaderboard.py's)."""
+    return values['swingup_time'] < traj.t[-1]
+
+
+def score(values, succeeded, version, weights=None, norms=None):
+    """
+    Return the RealAI score of criteria ``values``: 0 without success.
+
+    v1: 1 - sum(w m / n). v2: 1 - mean over the nonzero weights of tanh(pi w m / n).
+    """
+    weights = weights or (V1_WEIGHTS if version == 'v1' else V2_WEIGHTS)
+    norms = norms or (V1_NORMS if version == 'v1' else V2_NORMS)
+    if not succeeded:
+        return 0.0
+    if version == 'v1':
+        return 1.0 - sum(weights[c] * values[c] / norms[c] for c in CRITERIA)
+    used = [c for c in CRITERIA if weights[c] != 0.0]
+    return 1.0 - sum(math.tanh(math.pi * weights[c] * values[c] / norms[c])
+                     for c in used) / len(used)
+
+
+def entry_row(name, description, values, succeeded, result, username='dpend_ros',
+              version='v2'):
+    """Return (header, row) of leaderboard_entry.csv, in leaderboard.py's columns."""
+    weights = V1_WEIGHTS if version == 'v1' else V2_WEIGHTS
+    shown = [c for c in ENTRY_ORDER if weights[c] != 0.0]
+    header = (['Controller', 'Short Controller Description', 'Swingup Success']
+              + [HEADERS[c] for c in shown] + ['RealAI Score', 'Username'])
+    digits = {'tau_smoothness': 3}
+    row = ([name, description, f'{int(succeeded)}/1']
+           + [str(round(values[c], digits.get(c, 2))) for c in shown]
+           + [str(round(result, 3)), username])
+    return header, row

@@ -1,0 +1,106 @@
+"""core.leaderboard: the protocols, the dfki-style loop, the trajectory CSV and the scores."""
+
+import math
+
+from dpend_ros.core import hardware, leaderboard, physics, swingup
+import numpy as np
+import pytest
+from realaigym_reference import criteria, read_trajectory, score_v1, score_v2
+
+GAINS = {
+    'pendubot': swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=0.5),
+    'acrobot': swingup.Gains(energy_gain=0.5, catch_cost=100.0, start_torque=2.0,
+                             elbow_stiffness=0.0),
+}
+
+
+def controller(proto):
+    return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
+                              GAINS[proto.robot])
+
+
+def test_the_protocols_are_the_leaderboards():
+    v2 = leaderboard.protocol('v2', 'pendubot')
+    assert (v2.design, v2.dt, v2.t_final, v2.steps, v2.limits) == (
+        'design_C.1/model_1.0', 0.002, 10.0, 5000, (6.0, 0.0))
+    params = v2.params
+    assert (params.Ir, params.b1, params.b2, params.cf1, params.cf2) == (0.0,) * 5
+    assert params.m1 == 0.5234602302310271 and params.friction_shape == 'atan'
+    assert leaderboard.protocol('v1', 'acrobot').design == 'design_C.0/model_3.0'
+    assert leaderboard.protocol('v1', 'acrobot').limits == (0.0, 6.0)
+    with pytest.raises(ValueError, match="no simulation leaderboard v3 for 'pendubot'"):
+        leaderboard.protocol('v3', 'pendubot')
+
+
+@pytest.mark.parametrize('version, robot', sorted(leaderboard.PROTOCOLS))
+def test_a_recorded_run_scores_as_the_published_formula(tmp_path, version, robot):
+    proto = leaderboard.protocol(version, robot)
+    traj = leaderboard.run_trial(controller(proto), proto)
+    path = tmp_path / 'sim_swingup.csv'
+    traj.save(path)
+    columns = read_trajectory(path)
+    assert list(columns) == list(leaderboard.TRAJECTORY_COLUMNS)
+    values = leaderboard.criteria(leaderboard.Trajectory.load(path), proto.params,
+                                  proto.t_final)
+    want = criteria(columns, proto.params.l1, proto.params.l2)
+    for name in leaderboard.CRITERIA:
+        assert values[name] == pytest.approx(want[name], rel=1e-9, abs=1e-12), name
+    succeeded = leaderboard.success(traj, values)
+    assert succeeded == (want['swingup_time'] < columns['time'][-1])
+    ours = leaderboard.score(values, succeeded, version)
+    theirs = (score_v1 if version == 'v1' else score_v2)(want, succeeded)
+    assert abs(ours - theirs) < 1e-6
+    if version == 'v2':
+        assert succeeded and ours > 0.1, 'the shipped swing-up reaches the top'
+
+
+def test_the_trajectory_follows_the_physics_and_the_dfki_row_convention():
+    proto = leaderboard.protocol('v2', 'acrobot')
+    traj = leaderboard.run_trial(controller(proto), proto)
+    assert len(traj.t) == 5000 and traj.t[0] == 0.0 and traj.t[-1] == pytest.approx(9.998)
+    assert np.all(traj.u[:, 0] == 0.0), 'the acrobot shoulder is passive'
+    assert np.max(np.abs(traj.u[:, 1])) <= 6.0
+    # Row i's state, held torque i, and one RK4 step give row i + 1 (joint coordinates).
+    params = proto.params
+    step = physics.make_forced_step('rk4', params, proto.dt)
+    for i in (0, 1234, 4998):
+        state = physics.state_from_omega(*hardware.to_absolute(*traj.x[i]), params)
+        after, _ = step(state, *traj.u[i])
+        omega = physics.momentum_to_omega(after, params)
+        np.testing.assert_allclose(hardware.to_joint(after[0], after[1], *omega),
+                                   traj.x[i + 1], rtol=0, atol=1e-12)
+    # With an ideal sensor the measurement is the state; the controller's torque is applied.
+    np.testing.assert_array_equal(traj.x_meas, traj.x)
+    np.testing.assert_array_equal(traj.u_con, traj.u)
+
+
+def test_a_noisy_delayed_run_is_reproducible_bit_for_bit():
+    proto = leaderboard.protocol('v2', 'pendubot')
+
+    def run(seed):
+        sensor = hardware.Sensor((0.0, 0.0, 0.2, 0.2), delay=0.01, period=proto.dt, seed=seed)
+        actuator = hardware.Actuator(proto.limits, response=0.7, noise=(0.1, 0.0),
+                                     pulses=[(2.0, 0.05, 1.0, 0)], seed=seed + 1)
+        return leaderboard.run_trial(controller(proto), proto, sensor, actuator)
+    a, b, c = run(3), run(3), run(4)
+    assert np.array_equal(a.rows(), b.rows())
+    assert not np.array_equal(a.rows(), c.rows())
+    # The measurement lags the truth by 5 control periods (0.01 s at 0.002 s).
+    assert np.all(a.x_meas[10:, :2] != a.x[10:, :2])
+
+
+def test_scores_are_zero_without_success_and_v2_is_bounded():
+    values = dict.fromkeys(leaderboard.CRITERIA, 1.0)
+    assert leaderboard.score(values, False, 'v2') == 0.0
+    assert 0.0 < leaderboard.score(values, True, 'v2') < 1.0
+    assert leaderboard.score(dict.fromkeys(leaderboard.CRITERIA, 0.0), True, 'v2') == 1.0
+    assert math.isclose(leaderboard.score(values, True, 'v1'),
+                        1.0 - sum(leaderboard.V1_WEIGHTS[c] / leaderboard.V1_NORMS[c]
+                                  for c in leaderboard.CRITERIA))
+
+
+def test_a_trajectory_csv_lacking_columns_is_named(tmp_path):
+    path = tmp_path / 'short.csv'
+    path.write_text('time,pos1,pos2\n0,0,0\n')
+    with pytest.raises(ValueError, match='lacks the column.*vel1'):
+        leaderboard.Trajectory.load(path)
