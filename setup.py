@@ -44,7 +44,7 @@ setup(
             'swingup = dpend_ros.ros.swingup_node:main',
             'view = dpend_ros.ros.view_node:main',
             'chaos = dpend_ros.tools.chaos:main',
-            'benchmark = dpend_ros.tools.benchmark:main',
+            'benchmark = dpend_ros.ros.benchmark:main',
         ],
     },
 )

@@ -25,7 +25,8 @@ RETRY_PERIOD = 1.0
 #: Seconds a GetParameters request may stay unanswered before it is asked again.
 ASK_TIMEOUT = 3.0
 
-GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r')
+GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r',
+              'start_torque')
 PARAMETERS = {
     'mode': ('pendubot', descriptor(
         'Actuated joints: full (both), pendubot (shoulder only) or acrobot (elbow only)',
@@ -46,13 +47,17 @@ PARAMETERS = {
         '(kg m^2/s)^2 (>= 0)', additional='four finite numbers >= 0')),
     'lqr_r': (Gains.lqr_r, descriptor(
         'LQR weight of each joint torque, per (N m)^2 (> 0)', 0.0, 1e6)),
+    'start_torque': (Gains.start_torque, descriptor(
+        'Least torque of the swing-up below the energy of the top, N m (>= 0): from rest '
+        'the pump k_E (H_top - H) w gives 0, and this starts the swing; 0 for none',
+        0.0, 1e3)),
 }
 
 
 def gains_of(values):
     """Return the Gains that parameter ``values`` describe (ValueError names a bad one)."""
     return Gains(values['energy_gain'], values['elbow_stiffness'], values['catch_cost'],
-                 tuple(values['lqr_q']), values['lqr_r'])
+                 tuple(values['lqr_q']), values['lqr_r'], values['start_torque'])
 
 
 class SwingUpNode(node.DpendNode):
@@ -64,7 +69,7 @@ class SwingUpNode(node.DpendNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         accept_integers_for(self, ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_r',
-                                   'lqr_q'))
+                                   'lqr_q', 'start_torque'))
         self._values = declare_all(self, PARAMETERS)
         try:
             check_mode(self._values['mode'])

@@ -1,0 +1,310 @@
+"""
+`benchmark`: the RealAIGym simulation leaderboards, run on a controller and scored.
+
+``ros2 run dpend_ros benchmark simulation --version v2 --robot pendubot --output DIR``
+runs the shipped controller in process through the leaderboard's protocol
+(:mod:`dpend_ros.core.leaderboard`), and writes
+
+- ``DIR/sim_swingup.csv``: the trajectory in the dfki project's trajectory format;
+- ``DIR/leaderboard_entry.csv``: the criteria and the score in its leaderboard's columns;
+- ``DIR/timeseries.png``: the swing-up's angles, velocities and torques;
+
+and prints the criteria and a line ``score: X``. ``--node NAME`` runs a ROS controller
+instead: a node that answers each ``joint_states`` sample with one ``effort_commands``
+message, as the shipped ``swingup`` node does. The benchmark then starts a ``dpend_sim``
+in lockstep with the protocol's plant in the controller's namespace (``--namespace``),
+records its ``phase_state`` and the commands, and scores the run as it scores an
+in-process one; ``--start`` starts the shipped swing-up node under NAME first. For a
+deterministic controller the two ways give the same trajectory, bit for bit.
+
+Exit codes: 0 done (whatever the score), 1 an error named on stderr, 2 a usage error,
+130 interrupted. The in-process mode needs no rclpy; only ``--node`` imports it.
+"""
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from dpend_ros.core import fields, hardware, leaderboard, swingup
+import numpy as np
+
+INTERRUPTED = 130
+#: The controllers shipped to run in process, by name.
+CONTROLLERS = ('swingup',)
+
+
+class BenchmarkError(Exception):
+    """A problem with the benchmark's inputs or outputs, named for the user."""
+
+
+#: The shipped swing-up's gains for the leaderboards' plant (design C.1 and the v1
+#: designs, 6 N m on one joint), found by bench/bench_leaderboard.py's search.
+LEADERBOARD_GAINS = {
+    'pendubot': swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=0.5),
+    'acrobot': swingup.Gains(energy_gain=0.5, catch_cost=100.0, start_torque=2.0,
+                             elbow_stiffness=0.0),
+}
+
+
+def make_controller(name, proto):
+    """Return the in-process controller ``name`` for protocol ``proto``."""
+    if name == 'swingup':
+        return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
+                                  LEADERBOARD_GAINS[proto.robot])
+    raise BenchmarkError(f'no controller {name!r}; the shipped ones are '
+                         f"{', '.join(CONTROLLERS)}")
+
+
+def draw(traj, path, title):
+    """Write the swing-up's time series (angles, velocities, torques) to ``path``."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for k, label in enumerate(('q1', 'q2 (relative)')):
+        axes[0].plot(traj.t, traj.x[:, k], label=label)
+        axes[1].plot(traj.t, traj.x[:, 2 + k], label=f'd{label}')
+        axes[2].plot(traj.t, traj.u[:, k], label=f'tau{k + 1} applied')
+    axes[0].set_ylabel('angle (rad)')
+    axes[1].set_ylabel('velocity (rad/s)')
+    axes[2].set_ylabel('torque (N m)')
+    axes[2].set_xlabel('t (s)')
+    for ax in axes:
+        ax.legend(loc='upper right')
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def without_ros_args(argv):
+    """Return ``argv`` less its ``--ros-args ... [--]`` sections, as rclpy's remove_ros_args."""
+    kept, inside = [], False
+    for arg in argv:
+        if inside:
+            inside = arg != '--'
+        elif arg == '--ros-args':
+            inside = True
+        else:
+            kept.append(arg)
+    return kept
+
+
+def executable(name):
+    """Return the path of an installed executable of dpend_ros, as `ros2 run` finds it."""
+    from ament_index_python.packages import get_package_prefix, PackageNotFoundError
+    try:
+        prefix = get_package_prefix('dpend_ros')
+    except PackageNotFoundError:
+        raise BenchmarkError('--node needs dpend_ros installed in a ROS environment '
+                             '(source install/setup.bash)') from None
+    return os.path.join(prefix, 'lib', 'dpend_ros', name)
+
+
+def sim_arguments(proto, namespace):
+    """Return the dpend_sim command line that runs ``proto`` in lockstep in ``namespace``."""
+    values = {'plant_file': proto.design, **proto.overrides, 'dt': proto.dt,
+              'publish_rate': 1.0 / proto.dt, 'integrator': 'rk4', 'lockstep': True,
+              'real_time_factor': 0.0, 'lockstep_timeout': 10.0, 'command_timeout': 0.0,
+              'publish_clock': False, 'initial_phi1': 0.0, 'initial_phi2': 0.0,
+              'initial_omega1': 0.0, 'initial_omega2': 0.0,
+              'max_effort': list(proto.limits)}
+    return ['--ros-args', '-r', f'__ns:={namespace}'] + [
+        arg for name, value in values.items() for arg in ('-p', f'{name}:={_ros_value(value)}')]
+
+
+def _ros_value(value):
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list):
+        return '[' + ','.join(repr(float(v)) for v in value) + ']'
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def swingup_arguments(proto, namespace, name):
+    """Return the swingup command line with the leaderboard's gains, named ``name``."""
+    gains = LEADERBOARD_GAINS[proto.robot]
+    values = {'mode': proto.robot, 'energy_gain': gains.energy_gain,
+              'elbow_stiffness': gains.elbow_stiffness, 'catch_cost': gains.catch_cost,
+              'lqr_q': list(gains.lqr_q), 'lqr_r': gains.lqr_r,
+              'start_torque': gains.start_torque}
+    return ['--ros-args', '-r', f'__ns:={namespace}', '-r', f'__node:={name}'] + [
+        arg for key, value in values.items() for arg in ('-p', f'{key}:={_ros_value(value)}')]
+
+
+def stop(process, timeout=10.0):
+    """Stop a started process: SIGINT, then SIGKILL; never raise."""
+    if process.poll() is None:
+        try:
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout)
+        except (subprocess.TimeoutExpired, OSError):
+            process.kill()
+            process.wait()
+
+
+def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
+    """
+    Run ``proto`` with the ROS controller ``node_name``; return its :class:`Trajectory`.
+
+    The sim publishes sample k, the controller's command k drives the step to sample
+    k + 1, and sample k + 1 carries that command as its torque: so the trajectory's row k
+    is sample k with the torque of sample k + 1, and the controller's command k.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from dpend_ros.ros.topics import effort, phase_state
+    from std_msgs.msg import Float64MultiArray
+
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    processes = []
+    try:
+        node = rclpy.create_node('dpend_benchmark', namespace=namespace, context=context)
+        samples, commands = {}, []
+
+        def on_sample(msg):
+            values = phase_state.decode(msg)
+            if values['episode'] == 0:
+                samples[values['sample']] = values
+
+        def on_command(msg):
+            commands.append(tuple(msg.data[:2]))
+        node.create_subscription(Float64MultiArray, phase_state.TOPIC, on_sample,
+                                 phase_state.qos(proto.steps + 10))
+        effort.subscribe(node, on_command, depth=proto.steps)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        if start:
+            processes.append(subprocess.Popen(
+                [executable('swingup')] + swingup_arguments(proto, namespace, node_name)))
+        processes.append(subprocess.Popen([executable('sim')]
+                                          + sim_arguments(proto, namespace)))
+        last, progress_at = -1, time.monotonic()
+        while len(samples) <= proto.steps or len(commands) < proto.steps:
+            executor.spin_once(timeout_sec=0.1)
+            for process in processes:
+                if process.poll() is not None:
+                    raise BenchmarkError(f'{os.path.basename(process.args[0])} exited with '
+                                         f'{process.returncode} during the run')
+            if len(samples) != last:
+                last, progress_at = len(samples), time.monotonic()
+            elif time.monotonic() - progress_at > answer_timeout:
+                raise BenchmarkError(
+                    f'no sample for {answer_timeout:g} s after {len(samples)} of '
+                    f'{proto.steps}: is the controller {node_name} running in {namespace}, '
+                    'answering joint_states with effort_commands?')
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        for process in reversed(processes):
+            stop(process)
+        rclpy.try_shutdown(context=context)
+    rows = [samples[k] for k in range(proto.steps + 1)]
+    t = np.array([r['t'] for r in rows[:-1]])
+    x = np.array([hardware.to_joint(r['phi1'], r['phi2'], r['omega1'], r['omega2'])
+                  for r in rows[:-1]])
+    u = np.array([(r['tau1'], r['tau2']) for r in rows[1:]])
+    u_con = np.array(commands[:proto.steps])
+    # The sim's plant must be the protocol's: the controller was scored on it.
+    if fields.row_params(rows[0]) != proto.params:
+        raise BenchmarkError(f'the sim ran {fields.row_params(rows[0])}, not the plant of '
+                             f'the protocol, {proto.params}')
+    return leaderboard.Trajectory(t, x, u, x.copy(), u_con)
+
+
+def simulation(options, parser):
+    """Run one simulation leaderboard; write its files; print its score."""
+    proto = leaderboard.protocol(options.version, options.robot)
+    if options.start and not options.node:
+        parser.error('--start needs --node NAME')
+    try:
+        os.makedirs(options.output, exist_ok=True)
+    except OSError as error:
+        raise BenchmarkError(f'cannot create {options.output}: {error.strerror}') from None
+    if options.node:
+        traj = run_over_ros(proto, options.node, options.namespace, options.start,
+                            options.timeout)
+        name = options.node
+    else:
+        traj = leaderboard.run_trial(make_controller(options.controller, proto), proto)
+        name = options.controller
+    params = proto.params
+    values = leaderboard.criteria(traj, params, proto.t_final)
+    succeeded = leaderboard.success(traj, values)
+    result = leaderboard.score(values, succeeded, proto.version)
+    csv_path = os.path.join(options.output, 'sim_swingup.csv')
+    entry_path = os.path.join(options.output, 'leaderboard_entry.csv')
+    header, row = leaderboard.entry_row(
+        name, f'dpend_ros {name} ({proto.robot})', values, succeeded, result,
+        version=proto.version)
+    try:
+        traj.save(csv_path)
+        with open(entry_path, 'w', encoding='utf-8') as f:
+            f.write(','.join(header) + '\n' + ','.join(row) + '\n')
+        draw(traj, os.path.join(options.output, 'timeseries.png'),
+             f'{name} on simulation {proto.version}, {proto.robot} ({proto.design})')
+    except OSError as error:
+        raise BenchmarkError(f'cannot write in {options.output}: {error.strerror}') from None
+    for name in leaderboard.CRITERIA:
+        print(f'{name}: {values[name]:.6g}')
+    print(f'success: {int(succeeded)}')
+    print(f'wrote {csv_path}, {entry_path} and timeseries.png')
+    print(f'score: {result:.6f}')
+    return 0
+
+
+def make_parser():
+    parser = argparse.ArgumentParser(
+        prog='benchmark', description=__doc__.split('\n\n')[0].strip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')
+    sim = commands.add_parser(
+        'simulation', help='a simulation leaderboard (RK4, dt 0.002 s, 10 s from hanging)')
+    sim.add_argument('--version', choices=leaderboard.VERSIONS, default='v2',
+                     help='the leaderboard version (default v2)')
+    sim.add_argument('--robot', choices=leaderboard.ROBOTS, required=True)
+    sim.add_argument('--controller', choices=CONTROLLERS, default='swingup',
+                     help='the in-process controller (default swingup)')
+    sim.add_argument('--output', required=True, metavar='DIR',
+                     help='the folder for sim_swingup.csv, leaderboard_entry.csv and '
+                          'timeseries.png')
+    sim.add_argument('--node', metavar='NAME',
+                     help='a ROS controller node to run instead, answering joint_states '
+                          'with effort_commands; the benchmark starts a lockstep dpend_sim '
+                          'beside it')
+    sim.add_argument('--namespace', default='/dpend_benchmark',
+                     help="the controller's namespace, where the sim starts (default "
+                          '/dpend_benchmark)')
+    sim.add_argument('--timeout', type=float, default=10.0, metavar='S',
+                     help='wall seconds without a sample before the run is given up '
+                          '(default 10)')
+    sim.add_argument('--start', action='store_true',
+                     help='start the shipped swingup node as NAME, with the leaderboard '
+                          'gains')
+    sim.set_defaults(run=simulation, parser=sim)
+    return parser
+
+
+def main(args=None):
+    """Run ``benchmark`` (``ros2 run dpend_ros benchmark``)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    argv = without_ros_args(args if args is not None else sys.argv)[1:]
+    options = make_parser().parse_args(argv)
+    try:
+        code = options.run(options, options.parser)
+    except (BenchmarkError, ValueError) as error:
+        print(f'benchmark {options.command}: error: {error}', file=sys.stderr)
+        code = 1
+    except KeyboardInterrupt:
+        print(f'benchmark {options.command}: interrupted', file=sys.stderr)
+        code = INTERRUPTED
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()

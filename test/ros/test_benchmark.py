@@ -1,0 +1,86 @@
+"""The installed `benchmark`: its files and score, and a ROS controller's run bit for bit."""
+
+import csv
+import re
+
+from dpend_ros.core import leaderboard
+from dpend_ros.ros import benchmark
+from processes import run_tool
+import pytest
+from realaigym_reference import criteria, read_trajectory, score_v2
+
+
+def simulate(out, robot, *args, timeout=300):
+    done = run_tool('benchmark', 'simulation', '--version', 'v2', '--robot', robot,
+                    '--output', str(out), *args, timeout=timeout)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'Traceback' not in done.stderr
+    return done
+
+
+@pytest.mark.parametrize('robot', leaderboard.ROBOTS)
+def test_a_started_ros_controller_gives_the_in_process_run_bit_for_bit(
+        tmp_path, namespace, robot):
+    simulate(tmp_path / 'in_process', robot)
+    done = simulate(tmp_path / 'ros', robot, '--node', 'dpend_swingup', '--start',
+                    '--namespace', namespace)
+    # %.17g writes every float exactly: equal files are equal trajectories.
+    ours = (tmp_path / 'ros' / 'sim_swingup.csv').read_bytes()
+    assert ours == (tmp_path / 'in_process' / 'sim_swingup.csv').read_bytes()
+    assert (tmp_path / 'ros' / 'leaderboard_entry.csv').read_text().splitlines()[1] \
+        .startswith('dpend_swingup,')
+    assert 'score: ' in done.stdout
+
+
+def test_an_already_running_controller_is_benchmarked(tmp_path, launch, namespace):
+    proto = leaderboard.protocol('v2', 'acrobot')
+    controller = launch('swingup', *benchmark.swingup_arguments(proto, namespace, 'mine'))
+    simulate(tmp_path / 'ros', 'acrobot', '--node', 'mine', '--namespace', namespace)
+    simulate(tmp_path / 'in_process', 'acrobot')
+    assert (tmp_path / 'ros' / 'sim_swingup.csv').read_bytes() == \
+        (tmp_path / 'in_process' / 'sim_swingup.csv').read_bytes()
+    assert controller.popen.poll() is None, 'the benchmark leaves a controller it did not start'
+
+
+def test_no_controller_is_one_message_and_every_process_stops(tmp_path, namespace):
+    done = run_tool('benchmark', 'simulation', '--robot', 'pendubot', '--output',
+                    str(tmp_path), '--node', 'nobody', '--namespace', namespace,
+                    '--timeout', '2', timeout=120)
+    assert done.returncode == 1
+    assert 'is the controller nobody running in' in done.stderr, done.stderr
+    assert 'Traceback' not in done.stderr
+
+
+@pytest.mark.parametrize('robot', leaderboard.ROBOTS)
+def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robot):
+    out = tmp_path / 'run'
+    done = run_tool('benchmark', 'simulation', '--version', 'v2', '--robot', robot,
+                    '--output', str(out))
+    assert done.returncode == 0, done.stderr
+    found = re.findall(r'^score: (\S+)$', done.stdout, re.MULTILINE)
+    assert len(found) == 1, done.stdout
+    assert {p.name for p in out.iterdir()} == {
+        'sim_swingup.csv', 'leaderboard_entry.csv', 'timeseries.png'}
+    # The score, recomputed by the published formula from the CSV alone.
+    columns = read_trajectory(out / 'sim_swingup.csv')
+    params = leaderboard.protocol('v2', robot).params
+    values = criteria(columns, params.l1, params.l2)
+    succeeded = values['swingup_time'] < columns['time'][-1]
+    assert succeeded
+    assert abs(float(found[0]) - score_v2(values, succeeded)) < 1e-6
+    with open(out / 'leaderboard_entry.csv', newline='') as f:
+        header, row = list(csv.reader(f))
+    assert header[:3] == ['Controller', 'Short Controller Description', 'Swingup Success']
+    assert header[-2:] == ['RealAI Score', 'Username']
+    assert row[2] == '1/1' and float(row[-2]) == pytest.approx(float(found[0]), abs=5e-4)
+
+
+@pytest.mark.parametrize('args, message, code', [
+    (['simulation', '--robot', 'cartpole', '--output', 'x'], 'invalid choice', 2),
+    (['simulation', '--robot', 'acrobot'], 'the following arguments are required', 2),
+    (['simulation', '--robot', 'acrobot', '--output', '/proc/nope/x'], 'cannot create', 1),
+])
+def test_bad_input_is_one_message_and_no_traceback(tmp_path, args, message, code):
+    done = run_tool('benchmark', *args, cwd=tmp_path)
+    assert done.returncode == code
+    assert message in done.stderr and 'Traceback' not in done.stderr, done.stderr
