@@ -42,7 +42,8 @@ def benchmarks_markdown():
 
 FIGURE = re.compile(r'<!-- figure ([a-z_]+)\.([a-z_0-9]+) -->.*?<!-- /figure -->', re.DOTALL)
 #: Pages whose quoted figures come from the benchmarks' .json files.
-QUOTING = ('README.md', os.path.join('docs', 'control.md'), os.path.join('docs', 'chaos.md'))
+QUOTING = ('README.md', os.path.join('docs', 'control.md'), os.path.join('docs', 'chaos.md'),
+           os.path.join('docs', 'leaderboard.md'))
 
 
 def with_figures(path):

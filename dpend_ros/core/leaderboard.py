@@ -24,7 +24,7 @@ applied over it, the measurement and the controller's command, as the dfki
 from dataclasses import dataclass, field
 import math
 
-from dpend_ros.core import hardware, physics, plant
+from dpend_ros.core import hardware, physics, plant, swingup
 import numpy as np
 
 #: The criteria of analysis/leaderboard.py, in its order, with their CSV headers.
@@ -121,6 +121,19 @@ PROTOCOLS = {
 PUBLISHED_V2 = {
     'pendubot': {'TVLQR': 0.526, 'History SAC': 0.682},
     'acrobot': {'TVLQR': 0.504, 'History SAC': 0.655},
+}
+
+#: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
+#: best of bench/bench_leaderboard.py's grid, by (version, robot).
+SWINGUP_GAINS = {
+    ('v1', 'pendubot'): swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=2.0,
+                                      smoothing=0.05),
+    ('v1', 'acrobot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=0.5,
+                                     elbow_stiffness=0.0),
+    ('v2', 'pendubot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=2.0,
+                                      lqr_r=10.0, smoothing=0.2),
+    ('v2', 'acrobot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=0.5,
+                                     elbow_stiffness=0.0, lqr_r=10.0, smoothing=0.05),
 }
 
 

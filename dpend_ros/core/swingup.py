@@ -53,6 +53,9 @@ class Gains:
     :param lqr_r: weight of each torque (per N m squared) in the LQR cost, > 0
     :param start_torque: least torque (N m) of the pump below the top's energy, >= 0;
         from rest the pump's torque k_E (H_top - H) w is 0, and this starts the swing
+    :param smoothing: a in (0, 1] of the command's low-pass u <- u_last + a (u - u_last),
+        once a control period; 1 for none. Smooth torques cost less on the hardware (and
+        in the RealAIGym score's smoothness criterion)
     """
 
     energy_gain: float = 1.0
@@ -61,12 +64,15 @@ class Gains:
     lqr_q: tuple = (10.0, 10.0, 1.0, 1.0)
     lqr_r: float = 1.0
     start_torque: float = 0.0
+    smoothing: float = 1.0
 
     def __post_init__(self):
         for name in ('energy_gain', 'catch_cost', 'lqr_r'):
             check_positive(name, getattr(self, name))
         check_nonnegative('elbow_stiffness', self.elbow_stiffness, 'N m/rad')
         check_nonnegative('start_torque', self.start_torque, 'N m')
+        if not (isinstance(self.smoothing, (int, float)) and 0.0 < self.smoothing <= 1.0):
+            raise ValueError(f'smoothing must be within (0, 1], got {self.smoothing!r}')
         object.__setattr__(self, 'lqr_q', check_nonnegative_list(
             'lqr_q', self.lqr_q, 4, '', '(phi1 - pi, phi2 - pi, p1, p2)'))
 
@@ -157,6 +163,7 @@ class Controller:
         self._k, self._s = lqr(params, mode, period, gains)
         #: True while the LQR balances (for the log).
         self.balancing = False
+        self._last = (0.0, 0.0)
 
     def torques(self, phi1, phi2, omega1, omega2):
         """Return (tau1, tau2), N m, for angles phi (rad) and velocities omega (rad/s)."""
@@ -180,4 +187,10 @@ class Controller:
             if self.mode == 'acrobot':
                 elbow = math.remainder(phi2 - phi1, 2.0 * math.pi)
                 tau[1] -= self.gains.elbow_stiffness * elbow
-        return commands.clamp(tau, self.limits).tau
+        tau = commands.clamp(tau, self.limits).tau
+        a = self.gains.smoothing
+        if a != 1.0:
+            # Between two torques within the limits, so within them too.
+            tau = tuple(last + a * (new - last) for last, new in zip(self._last, tau))
+        self._last = tau
+        return tau

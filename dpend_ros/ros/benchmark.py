@@ -40,20 +40,11 @@ class BenchmarkError(Exception):
     """A problem with the benchmark's inputs or outputs, named for the user."""
 
 
-#: The shipped swing-up's gains for the leaderboards' plant (design C.1 and the v1
-#: designs, 6 N m on one joint), found by bench/bench_leaderboard.py's search.
-LEADERBOARD_GAINS = {
-    'pendubot': swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=0.5),
-    'acrobot': swingup.Gains(energy_gain=0.5, catch_cost=100.0, start_torque=2.0,
-                             elbow_stiffness=0.0),
-}
-
-
 def make_controller(name, proto):
     """Return the in-process controller ``name`` for protocol ``proto``."""
     if name == 'swingup':
         return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
-                                  LEADERBOARD_GAINS[proto.robot])
+                                  leaderboard.SWINGUP_GAINS[(proto.version, proto.robot)])
     raise BenchmarkError(f'no controller {name!r}; the shipped ones are '
                          f"{', '.join(CONTROLLERS)}")
 
@@ -127,11 +118,11 @@ def _ros_value(value):
 
 def swingup_arguments(proto, namespace, name):
     """Return the swingup command line with the leaderboard's gains, named ``name``."""
-    gains = LEADERBOARD_GAINS[proto.robot]
+    gains = leaderboard.SWINGUP_GAINS[(proto.version, proto.robot)]
     values = {'mode': proto.robot, 'energy_gain': gains.energy_gain,
               'elbow_stiffness': gains.elbow_stiffness, 'catch_cost': gains.catch_cost,
               'lqr_q': list(gains.lqr_q), 'lqr_r': gains.lqr_r,
-              'start_torque': gains.start_torque}
+              'start_torque': gains.start_torque, 'smoothing': gains.smoothing}
     return ['--ros-args', '-r', f'__ns:={namespace}', '-r', f'__node:={name}'] + [
         arg for key, value in values.items() for arg in ('-p', f'{key}:={_ros_value(value)}')]
 

@@ -26,7 +26,7 @@ RETRY_PERIOD = 1.0
 ASK_TIMEOUT = 3.0
 
 GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r',
-              'start_torque')
+              'start_torque', 'smoothing')
 PARAMETERS = {
     'mode': ('pendubot', descriptor(
         'Actuated joints: full (both), pendubot (shoulder only) or acrobot (elbow only)',
@@ -51,13 +51,17 @@ PARAMETERS = {
         'Least torque of the swing-up below the energy of the top, N m (>= 0): from rest '
         'the pump k_E (H_top - H) w gives 0, and this starts the swing; 0 for none',
         0.0, 1e3)),
+    'smoothing': (Gains.smoothing, descriptor(
+        'Low-pass of the command, u <- u_last + a (u - u_last) once a control period, '
+        'a within (0, 1]; 1 for none', 0.0, 1.0)),
 }
 
 
 def gains_of(values):
     """Return the Gains that parameter ``values`` describe (ValueError names a bad one)."""
     return Gains(values['energy_gain'], values['elbow_stiffness'], values['catch_cost'],
-                 tuple(values['lqr_q']), values['lqr_r'], values['start_torque'])
+                 tuple(values['lqr_q']), values['lqr_r'], values['start_torque'],
+                 values['smoothing'])
 
 
 class SwingUpNode(node.DpendNode):
@@ -69,7 +73,7 @@ class SwingUpNode(node.DpendNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         accept_integers_for(self, ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_r',
-                                   'lqr_q', 'start_torque'))
+                                   'lqr_q', 'start_torque', 'smoothing'))
         self._values = declare_all(self, PARAMETERS)
         try:
             check_mode(self._values['mode'])

@@ -7,16 +7,10 @@ import numpy as np
 import pytest
 from realaigym_reference import criteria, read_trajectory, score_v1, score_v2
 
-GAINS = {
-    'pendubot': swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=0.5),
-    'acrobot': swingup.Gains(energy_gain=0.5, catch_cost=100.0, start_torque=2.0,
-                             elbow_stiffness=0.0),
-}
-
 
 def controller(proto):
     return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
-                              GAINS[proto.robot])
+                              leaderboard.SWINGUP_GAINS[(proto.version, proto.robot)])
 
 
 def test_the_protocols_are_the_leaderboards():
@@ -50,8 +44,7 @@ def test_a_recorded_run_scores_as_the_published_formula(tmp_path, version, robot
     ours = leaderboard.score(values, succeeded, version)
     theirs = (score_v1 if version == 'v1' else score_v2)(want, succeeded)
     assert abs(ours - theirs) < 1e-6
-    if version == 'v2':
-        assert succeeded and ours > 0.1, 'the shipped swing-up reaches the top'
+    assert succeeded and ours > 0.1, 'the shipped swing-up reaches the top'
 
 
 def test_the_trajectory_follows_the_physics_and_the_dfki_row_convention():

@@ -1,0 +1,122 @@
+"""
+The RealAIGym simulation leaderboards: our swing-up's scores beside the published ones.
+
+For each simulation leaderboard (v1 and v2, pendubot and acrobot; dpend_ros.core.
+leaderboard), the shipped swing-up runs in process with its leaderboard gains
+(leaderboard.SWINGUP_GAINS) and is scored by the leaderboard's rules. A grid over the
+gains shows whether better ones exist (the shipped ones should be the grid's best), and
+the same run over ROS (the benchmark's --node mode, a lockstep dpend_sim answered by the
+swingup node) gives the lockstep rate and must equal the in-process trajectory.
+
+The published entries are those the RealAIGym leaderboard lists for simulation v2
+(dfki-ric-underactuated-lab/real_ai_gym_leaderboard), as quoted in this project's issue.
+
+Run with `make bench`, or in the built environment `python bench/bench_leaderboard.py`.
+"""
+
+import itertools
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import benchlib
+from dpend_ros.core import leaderboard, swingup
+
+#: The grid over the gains: energy_gain, catch_cost, start_torque, smoothing, lqr_r.
+GRID = ((0.5, 1.0, 2.0), (1e2, 1e3), (0.5, 2.0), (1.0, 0.2, 0.05), (1.0, 10.0))
+
+
+def run(proto, gains):
+    controller = swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits, gains)
+    began = time.process_time()
+    traj = leaderboard.run_trial(controller, proto)
+    cpu = time.process_time() - began
+    values = leaderboard.criteria(traj, proto.params, proto.t_final)
+    succeeded = leaderboard.success(traj, values)
+    return leaderboard.score(values, succeeded, proto.version), values, succeeded, cpu, traj
+
+
+def grid_best(proto):
+    best = (-1.0, None)
+    for eg, catch, start, smoothing, lqr_r in itertools.product(*GRID):
+        gains = swingup.Gains(energy_gain=eg, catch_cost=catch, start_torque=start,
+                              elbow_stiffness=0.0, lqr_r=lqr_r, smoothing=smoothing)
+        result = run(proto, gains)[0]
+        if result > best[0]:
+            best = (result, gains)
+    return best
+
+
+def over_ros(version, robot, folder):
+    """Return (wall s, equal) of the benchmark's --node run beside its in-process run."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='91')
+    base = ['benchmark', 'simulation', '--version', version, '--robot', robot]
+    exe = os.path.join(os.path.dirname(sys.executable), '..', 'lib', 'dpend_ros')
+    if not os.path.exists(os.path.join(exe, 'benchmark')):
+        from ament_index_python.packages import get_package_prefix
+        exe = os.path.join(get_package_prefix('dpend_ros'), 'lib', 'dpend_ros')
+    command = [os.path.join(exe, 'benchmark')] + base[1:]
+    subprocess.run(command + ['--output', f'{folder}/a'], check=True, env=env,
+                   capture_output=True)
+    began = time.monotonic()
+    subprocess.run(command + ['--output', f'{folder}/b', '--node', 'dpend_swingup',
+                              '--start', '--namespace', f'/bench_{robot}'],
+                   check=True, env=env, capture_output=True)
+    wall = time.monotonic() - began
+    with open(f'{folder}/a/sim_swingup.csv', 'rb') as a, \
+            open(f'{folder}/b/sim_swingup.csv', 'rb') as b:
+        return wall, a.read() == b.read()
+
+
+def main():
+    with benchlib.report('leaderboard'):
+        print('# RealAIGym simulation leaderboards')
+        print()
+        print('RK4 at dt = 0.002 s for 10 s from hanging at rest, 6 N m on the actuated '
+              'joint, the design less Ir, b and cf; scored by the rules of the leaderboard '
+              '(dpend_ros.core.leaderboard).')
+        print()
+        print('| leaderboard | robot | design | shipped swing-up | success | swing-up time '
+              '(s) | energy (J) | torque cost | smoothness | velocity cost | grid best | '
+              'CPU per run (s) |')
+        print('|---|---|---|---|---|---|---|---|---|---|---|---|')
+        shipped = {}
+        for (version, robot), proto in sorted(leaderboard.PROTOCOLS.items()):
+            gains = leaderboard.SWINGUP_GAINS[(version, robot)]
+            result, values, succeeded, cpu, _traj = run(proto, gains)
+            shipped[(version, robot)] = result
+            best, _gains = grid_best(proto)
+            print(f'| simulation {version} | {robot} | {proto.design} | {result:.3f} | '
+                  f'{int(succeeded)} | {values["swingup_time"]:.2f} | '
+                  f'{values["energy"]:.2f} | {values["tau_cost"]:.2f} | '
+                  f'{values["tau_smoothness"]:.3f} | {values["velocity_cost"]:.1f} | '
+                  f'{best:.3f} | {cpu:.2f} |')
+        print()
+        print('Beside the published simulation v2 entries (RealAIGym leaderboard):')
+        print()
+        print('| robot | dpend_ros swing-up | TVLQR | History SAC |')
+        print('|---|---|---|---|')
+        for robot in ('pendubot', 'acrobot'):
+            published = leaderboard.PUBLISHED_V2[robot]
+            print(f'| {robot} | {shipped[("v2", robot)]:.3f} | {published["TVLQR"]:.3f} | '
+                  f'{published["History SAC"]:.3f} |')
+        for robot in ('pendubot', 'acrobot'):
+            benchlib.figure(f'v2_{robot}', f'{shipped[("v2", robot)]:.3f}')
+        print()
+        print('Over ROS: `benchmark simulation --node dpend_swingup --start`, a lockstep '
+              'dpend_sim answered by the swingup node, 5000 periods:')
+        print()
+        print('| robot | wall time (s), with both nodes starting | periods/s | trajectory '
+              'equals the in-process one |')
+        print('|---|---|---|---|')
+        with tempfile.TemporaryDirectory() as folder:
+            for robot in ('pendubot', 'acrobot'):
+                wall, equal = over_ros('v2', robot, f'{folder}/{robot}')
+                print(f'| {robot} | {wall:.1f} | {5000 / wall:.0f} | '
+                      f'{"bit for bit" if equal else "NO"} |')
+
+
+if __name__ == '__main__':
+    main()
