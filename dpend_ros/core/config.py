@@ -14,7 +14,7 @@ from dpend_ros.core import physics
 from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
 from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
-    check_command_timeout, check_finite, check_ghost_offset, check_ghosts,
+    check_command_timeout, check_finite, check_ghost_offset, check_ghosts, check_nonnegative,
     check_lockstep_timeout, check_max_effort, check_publish_rate, check_real_time_factor,
     check_sim_dt, check_state)
 
@@ -79,6 +79,9 @@ class SimConfig:
 
         :raises ValueError: naming the first value that is wrong and why
         """
+        for name in physics.SIGNED_NAMES:
+            # Params takes losses that put energy in (robustness tests); the sim does not.
+            check_nonnegative(name, values[name], physics.PARAM_UNITS[name])
         params = physics.Params(*(values[name] for name in physics.PARAM_NAMES))
         initial = InitialConditions(*(check_finite(name, values[name])
                                       for name in INITIAL_NAMES))

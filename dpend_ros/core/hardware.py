@@ -138,7 +138,8 @@ class Actuator:
     The applied torques: the response filter, noise, the clamp, then perturbations.
 
     :param limits: torque limits (tau1_max, tau2_max), N m, >= 0
-    :param response: k in (0, 1]: u <- u_last + k (u - u_last) once a control period
+    :param response: k in (0, 2]: u <- u_last + k (u - u_last) once a control period;
+        1 is ideal, below 1 slow, above 1 overshooting (the robustness leaderboards go to 2)
     :param noise: sigmas (N m) of the torque noise on each joint
     :param pulses: perturbation pulses (:class:`Pulse`), added after the clamp
     :param seed: seed of the noise's Generator
@@ -147,8 +148,8 @@ class Actuator:
     def __init__(self, limits, response=1.0, noise=(0.0, 0.0), pulses=(), seed=0):
         self.limits = check_nonnegative_list('max_effort', limits, 2, 'N m',
                                              '[tau1_max, tau2_max]')
-        if not (isinstance(response, (int, float)) and 0.0 < response <= 1.0):
-            raise ValueError(f'torque_response must be within (0, 1], got {response!r}')
+        if not (isinstance(response, (int, float)) and 0.0 < response <= 2.0):
+            raise ValueError(f'torque_response must be within (0, 2], got {response!r}')
         self.response = float(response)
         self.noise = check_nonnegative_list('torque_noise', noise, 2, 'N m', '[tau1, tau2]')
         self.pulses = check_pulses(pulses)

@@ -160,6 +160,8 @@ class Trajectory:
     u: np.ndarray
     x_meas: np.ndarray
     u_con: np.ndarray
+    #: The true state after the last step, at t_final (not a row of the CSV).
+    x_final: np.ndarray = None
 
     def rows(self):
         """Return the (N, 13) array of :data:`TRAJECTORY_COLUMNS`."""
@@ -227,7 +229,9 @@ def run_trial(controller, proto, sensor=None, actuator=None, params=None, start=
         applied = actuator.apply(command, t[i])
         u[i] = applied
         state, _work = step(state, *applied)
-    return Trajectory(t, x, u, x_meas, u_con)
+    omega = physics.momentum_to_omega(state, params)
+    final = np.array(hardware.to_joint(state[0], state[1], *omega))
+    return Trajectory(t, x, u, x_meas, u_con, final)
 
 
 def end_effector_height(x, params):
@@ -307,3 +311,196 @@ def entry_row(name, description, values, succeeded, result, username='dpend_ros'
            + [str(round(values[c], digits.get(c, 2))) for c in shown]
            + [str(round(result, 3)), username])
     return header, row
+
+
+# The robustness leaderboards ----------------------------------------------------------
+#
+# leaderboard/{robot}/robustness_v2/benchmark_controller.py and analysis/benchmark.py,
+# benchmark_scores.py: a controller designed on the nominal plant (the simulation v2
+# protocol's) runs on varied plants, noisy or delayed sensors, noisy or slow motors and
+# random perturbations; a run succeeds when its final true state is within EPSILON of
+# the upright; each criterion scores its fraction of successes (for the noisy ones, of
+# the points whose repetitions succeed more than half the time), and the score is their
+# mean.
+
+#: Points per criterion, and repetitions of each noisy point.
+POINTS = 21
+REPETITIONS = 10
+#: Runs of random perturbations.
+PERTURBATION_RUNS = 50
+#: The final state's tolerance: |q1 - pi|, |q2| (wrapped) in rad, |dq1|, |dq2| in rad/s.
+EPSILON = (0.35, 0.35, 1.0, 1.0)
+#: The criteria in leaderboard order, with their CSV headers.
+ROBUSTNESS = ('model', 'measurement_noise', 'u_noise', 'u_responsiveness', 'delay',
+              'perturbation')
+ROBUSTNESS_HEADERS = {
+    'model': 'Model [%]', 'measurement_noise': 'Velocity Noise [%]',
+    'u_noise': 'Torque Noise [%]', 'u_responsiveness': 'Torque Response [%]',
+    'delay': 'Time Delay [%]', 'perturbation': 'Perturbations [%]',
+}
+#: The model parameters varied one at a time, and how (benchmark_controller.py's lists).
+MODEL_VARIATIONS = ('Ir', 'm1r1', 'I1', 'b1', 'cf1', 'm2r2', 'm2', 'I2', 'b2', 'cf2')
+
+
+@dataclass(frozen=True)
+class Case:
+    """
+    One run of a robustness battery.
+
+    :param criterion: one of :data:`ROBUSTNESS`
+    :param name: what is varied (a model parameter, or the criterion's name)
+    :param value: its value (a parameter's, a sigma, k, a delay in s, a run's index)
+    :param repetition: the repetition of a noisy point, else 0
+    :param seed: the seed of this run's noise or perturbations
+    """
+
+    criterion: str
+    name: str
+    value: float
+    repetition: int
+    seed: int
+
+
+def relative_values(x0, points):
+    """Return ``points`` values from 0.75 x0 to 1.25 x0 (dfki's get_par_list; 0 to 1.25 at 0)."""
+    return np.linspace(0.75, 1.25, points) * x0 if x0 != 0 else np.linspace(0, 1.25, points)
+
+
+def model_values(params, name, points):
+    """Return the values a model variation takes (SI units)."""
+    if name == 'Ir':
+        return np.linspace(0.0, 1e-4, points)
+    if name in ('b1', 'b2'):
+        return np.linspace(-0.1, 0.1, points)
+    if name in ('cf1', 'cf2'):
+        return np.linspace(-0.2, 0.2, points)
+    nominal = {'m1r1': params.m1 * params.com1, 'm2r2': params.m2 * params.com2,
+               'I1': params.inertia1, 'I2': params.inertia2, 'm2': params.m2}[name]
+    return relative_values(nominal, points)
+
+
+def varied_plant(params, name, value):
+    """Return ``params`` with one model variation; ValueError when it is no body."""
+    from dataclasses import replace
+    explicit = replace(params, r1=params.com1, r2=params.com2, I1=params.inertia1,
+                       I2=params.inertia2)
+    if name == 'm1r1':
+        return replace(explicit, r1=value / params.m1)
+    if name == 'm2r2':
+        return replace(explicit, r2=value / params.m2)
+    return replace(explicit, **{name: float(value)})
+
+
+def robustness_cases(proto, points=POINTS, repetitions=REPETITIONS,
+                     perturbation_runs=PERTURBATION_RUNS, seed=0):
+    """Return the list of :class:`Case` of the v2 battery, each with its own seed."""
+    cases = []
+
+    def add(criterion, name, value, repetition=0):
+        cases.append(Case(criterion, name, float(value), repetition, seed + len(cases)))
+    for name in MODEL_VARIATIONS:
+        for value in model_values(proto.params, name, points):
+            add('model', name, value)
+    for sigma in np.linspace(0.0, 0.5, points):
+        for rep in range(repetitions):
+            add('measurement_noise', 'velocity noise sigma', sigma, rep)
+    for sigma in np.linspace(0.0, 1.1, points):
+        for rep in range(repetitions):
+            add('u_noise', 'torque noise sigma', sigma, rep)
+    for k in np.linspace(0.1, 2.0, points):
+        add('u_responsiveness', 'torque response k', k)
+    for delay in np.linspace(0.0, 0.04, points):
+        add('delay', 'delay s', delay)
+    for run in range(perturbation_runs):
+        add('perturbation', 'perturbation run', run)
+    return cases
+
+
+def random_pulses(rng, t_final=10.0, per_joint=3, min_gap=1.0, width=(0.05, 0.1),
+                  amplitude=(0.5, 5.0)):
+    """
+    Return random perturbation pulses as the dfki benchmark draws them.
+
+    2 per_joint pulse times, each at least ``min_gap`` (s) after the one before with a
+    random wiggle, shuffled between the joints; widths (s) and |amplitudes| (N m)
+    uniform in their ranges, with a random sign.
+    """
+    n = 2 * per_joint
+    room = (t_final - (n + 1) * min_gap) / n
+    times = []
+    for _ in range(n):
+        times.append((times[-1] if times else 0.0) + min_gap + rng.random() * room)
+    rng.shuffle(times)
+    pulses = []
+    for k, time_ in enumerate(times):
+        joint = k // per_joint
+        sigma = width[0] + rng.random() * (width[1] - width[0])
+        size = rng.uniform(-(amplitude[1] - amplitude[0]), amplitude[1] - amplitude[0])
+        size += amplitude[0] * np.sign(size)
+        pulses.append(hardware.Pulse(float(time_), float(sigma), float(size), joint))
+    return tuple(pulses)
+
+
+def final_success(x_final):
+    """Return True when the final joint state is within :data:`EPSILON` of the upright."""
+    q1 = x_final[0] % (2.0 * math.pi)
+    q2 = (x_final[1] + math.pi) % (2.0 * math.pi) - math.pi
+    return bool(abs(q1 - math.pi) < EPSILON[0] and abs(q2) < EPSILON[1]
+                and abs(x_final[2]) < EPSILON[2] and abs(x_final[3]) < EPSILON[3])
+
+
+def run_case(make_controller, proto, case):
+    """
+    Run one :class:`Case` with a controller made by ``make_controller(proto)``.
+
+    Returns True on success. A varied plant that is no body (its mass matrix not
+    positive definite) fails, as would its simulation.
+    """
+    params, dt = proto.params, proto.dt
+    sensor = actuator = None
+    rng = np.random.default_rng(case.seed)
+    if case.criterion == 'model':
+        try:
+            params = varied_plant(params, case.name, case.value)
+        except ValueError:
+            return False
+    elif case.criterion == 'measurement_noise':
+        sensor = hardware.Sensor((0.0, 0.0, case.value, case.value), period=dt,
+                                 seed=case.seed)
+    elif case.criterion == 'u_noise':
+        actuator = hardware.Actuator(proto.limits, noise=(case.value, case.value),
+                                     seed=case.seed)
+    elif case.criterion == 'u_responsiveness':
+        actuator = hardware.Actuator(proto.limits, response=case.value)
+    elif case.criterion == 'delay':
+        sensor = hardware.Sensor(delay=case.value, period=dt)
+    elif case.criterion == 'perturbation':
+        actuator = hardware.Actuator(proto.limits, pulses=random_pulses(rng, proto.t_final))
+    try:
+        # A plant that runs away overflows on its way out: its failure is the result.
+        with np.errstate(over='ignore', invalid='ignore'):
+            traj = run_trial(make_controller(proto), proto, sensor, actuator, params)
+    except (ArithmeticError, ValueError):
+        return False  # the run left the finite numbers
+    return final_success(traj.x_final) and bool(np.all(np.isfinite(traj.x_final)))
+
+
+def robustness_scores(results):
+    """
+    Return ``{criterion: score}`` and the overall score of ``{case: success}``.
+
+    A noisy point passes when its repetitions succeed more than half the time. Only the
+    criteria with results count (an interrupted battery scores what it did).
+    """
+    scores = {}
+    for criterion in ROBUSTNESS:
+        points = {}
+        for case, succeeded in results.items():
+            if case.criterion == criterion:
+                points.setdefault((case.name, case.value), []).append(succeeded)
+        if points:
+            passed = [np.mean(s) > 0.5 if criterion in ('measurement_noise', 'u_noise')
+                      else all(s) for s in points.values()]
+            scores[criterion] = float(np.mean(passed))
+    overall = float(np.mean(list(scores.values()))) if scores else 0.0
+    return scores, overall

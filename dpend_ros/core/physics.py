@@ -77,6 +77,10 @@ PARAM_NAMES = (POINT_MASS_NAMES + LOSS_NAMES + ('friction_velocity',) + LINK_NAM
                + ('friction_shape',))
 #: The numeric parameters that may be 0; the others must be > 0.
 NONNEGATIVE_NAMES = ('g',) + LOSS_NAMES + LINK_NAMES
+#: Damping and friction may be negative in Params (they then put energy in, and W still
+#: balances H - H0), as the robustness leaderboards vary them through 0. The sim refuses
+#: them (core.config): PARAM_BOUNDS holds the sim's ranges.
+SIGNED_NAMES = LOSS_NAMES
 #: The range (in each parameter's unit) that the equations are computed soundly within:
 #: beyond it, the inverse mass matrix or the energy leave the floating-point numbers
 #: (1e-171 m rods divide by zero; 1e153 m ones overflow). The sim's parameter descriptors
@@ -112,10 +116,10 @@ class Params:
     :param l1: length of the upper rod (m), > 0
     :param l2: length of the lower rod (m), > 0
     :param g: gravitational acceleration (m/s^2), >= 0
-    :param b1: viscous damping at the shoulder (N m s/rad), >= 0
-    :param b2: viscous damping at the elbow (N m s/rad), >= 0
-    :param cf1: Coulomb friction torque at the shoulder (N m), >= 0
-    :param cf2: Coulomb friction torque at the elbow (N m), >= 0
+    :param b1: viscous damping at the shoulder (N m s/rad); < 0 puts energy in
+    :param b2: viscous damping at the elbow (N m s/rad)
+    :param cf1: Coulomb friction torque at the shoulder (N m); < 0 puts energy in
+    :param cf2: Coulomb friction torque at the elbow (N m)
     :param friction_velocity: joint speed (rad/s) over which friction is smoothed, > 0
     :param r1: distance from the shoulder to link 1's centre of mass (m), >= 0; 0 for l1
     :param r2: distance from the elbow to link 2's centre of mass (m), >= 0; 0 for l2
@@ -149,10 +153,15 @@ class Params:
 
     def __post_init__(self):
         for name in PARAM_BOUNDS:
-            check = check_nonnegative if name in NONNEGATIVE_NAMES else check_positive
-            value = check(name, getattr(self, name))
-            object.__setattr__(self, name, check_within(name, value, *PARAM_BOUNDS[name],
-                                                        PARAM_UNITS[name]))
+            low, high = PARAM_BOUNDS[name]
+            if name in SIGNED_NAMES:
+                value = check_within(name, getattr(self, name), -high, high,
+                                     PARAM_UNITS[name])
+            else:
+                check = check_nonnegative if name in NONNEGATIVE_NAMES else check_positive
+                value = check_within(name, check(name, getattr(self, name)), low, high,
+                                     PARAM_UNITS[name])
+            object.__setattr__(self, name, value)
         object.__setattr__(self, 'friction_shape', check_friction_shape(self.friction_shape))
         # Computed once: the energies and conversions of every sample need them.
         object.__setattr__(self, '_constants', _field_constants(self))

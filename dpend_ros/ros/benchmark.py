@@ -40,11 +40,16 @@ class BenchmarkError(Exception):
     """A problem with the benchmark's inputs or outputs, named for the user."""
 
 
+def shipped_controller(proto):
+    """Return the shipped swing-up with its gains for ``proto`` (picklable, for workers)."""
+    return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
+                              leaderboard.SWINGUP_GAINS[(proto.version, proto.robot)])
+
+
 def make_controller(name, proto):
     """Return the in-process controller ``name`` for protocol ``proto``."""
     if name == 'swingup':
-        return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
-                                  leaderboard.SWINGUP_GAINS[(proto.version, proto.robot)])
+        return shipped_controller(proto)
     raise BenchmarkError(f'no controller {name!r}; the shipped ones are '
                          f"{', '.join(CONTROLLERS)}")
 
@@ -249,6 +254,138 @@ def simulation(options, parser):
     return 0
 
 
+def _run_cases(proto, cases):
+    """Run a chunk of cases in a worker; return their successes."""
+    return [leaderboard.run_case(shipped_controller, proto, case) for case in cases]
+
+
+def draw_robustness(scores, path, title):
+    """Write the robustness bars (percent of each criterion) to ``path``."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 4))
+    names = [leaderboard.ROBUSTNESS_HEADERS[c].replace(' [%]', '') for c in scores]
+    ax.bar(names, [100.0 * v for v in scores.values()], color='tab:blue')
+    ax.set_ylim(0, 100)
+    ax.set_ylabel('success (%)')
+    ax.set_title(title)
+    plt.setp(ax.get_xticklabels(), rotation=20, ha='right')
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def robustness(options, parser):
+    """Run the robustness battery; write its files (what is done, on Ctrl-C too)."""
+    if options.version != 'v2':
+        parser.error('only the robustness v2 battery is implemented')
+    proto = leaderboard.protocol('v2', options.robot)
+    cases = leaderboard.robustness_cases(proto, options.points, options.repetitions,
+                                         options.perturbations, options.seed)
+    try:
+        os.makedirs(options.output, exist_ok=True)
+    except OSError as error:
+        raise BenchmarkError(f'cannot create {options.output}: {error.strerror}') from None
+    results = {}
+    interrupted = False
+    bar = _progress(len(cases))
+    chunks = [cases[i:i + 8] for i in range(0, len(cases), 8)]
+    began = time.monotonic()
+    try:
+        if options.workers == 1:
+            for chunk in chunks:
+                results.update(zip(chunk, _run_cases(proto, chunk)))
+                bar.update(len(chunk))
+        else:
+            from concurrent.futures import ProcessPoolExecutor
+            with ProcessPoolExecutor(options.workers, initializer=_ignore_sigint) as pool:
+                futures = {pool.submit(_run_cases, proto, chunk): chunk for chunk in chunks}
+                try:
+                    for future in _as_completed(futures):
+                        results.update(zip(futures[future], future.result()))
+                        bar.update(len(futures[future]))
+                except KeyboardInterrupt:
+                    for future in futures:
+                        future.cancel()
+                    raise
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    wall = time.monotonic() - began
+    scores, overall = leaderboard.robustness_scores(results)
+    _write_robustness(options, proto, results, scores, overall)
+    for criterion, value in scores.items():
+        print(f'{criterion}: {100.0 * value:.1f} %')
+    print(f'{len(results)} of {len(cases)} runs in {wall:.1f} s with {options.workers} '
+          f'worker(s)' + (' (interrupted: the score is of the runs done)' if interrupted
+                          else ''))
+    print(f'score: {overall:.6f}')
+    return INTERRUPTED if interrupted else 0
+
+
+def _ignore_sigint():
+    # The workers leave Ctrl-C to the parent, which cancels what is left.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _as_completed(futures):
+    from concurrent.futures import as_completed
+    return as_completed(futures)
+
+
+class _NoBar:
+    def update(self, _n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(total):
+    """Return a tqdm bar on stderr, or nothing where tqdm is not installed."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=total, unit='run', file=sys.stderr, mininterval=1.0)
+
+
+def _write_robustness(options, proto, results, scores, overall):
+    out = options.output
+    try:
+        with open(os.path.join(out, 'robustness.csv'), 'w', encoding='utf-8') as f:
+            f.write('criterion,name,value,repetition,seed,success\n')
+            for case, succeeded in sorted(results.items(), key=lambda kv: kv[0].seed):
+                f.write(f'{case.criterion},{case.name},{case.value!r},{case.repetition},'
+                        f'{case.seed},{int(succeeded)}\n')
+        header = (['Controller', 'Short Controller Description']
+                  + [leaderboard.ROBUSTNESS_HEADERS[c] for c in leaderboard.ROBUSTNESS]
+                  + ['Overall Robustness Score', 'Username'])
+        row = (['swingup', f'dpend_ros swingup ({proto.robot})']
+               + [f'{100.0 * scores[c]:.1f}' if c in scores else ''
+                  for c in leaderboard.ROBUSTNESS]
+               + [f'{overall:.3f}', 'dpend_ros'])
+        with open(os.path.join(out, 'leaderboard_entry.csv'), 'w', encoding='utf-8') as f:
+            f.write(','.join(header) + '\n' + ','.join(row) + '\n')
+        if scores:
+            draw_robustness(scores, os.path.join(out, 'robustness.png'),
+                            f'swingup on robustness v2, {proto.robot}: {overall:.3f}')
+    except OSError as error:
+        raise BenchmarkError(f'cannot write in {out}: {error.strerror}') from None
+
+
+def _count(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {text}')
+    return value
+
+
 def make_parser():
     parser = argparse.ArgumentParser(
         prog='benchmark', description=__doc__.split('\n\n')[0].strip(),
@@ -278,6 +415,27 @@ def make_parser():
                      help='start the shipped swingup node as NAME, with the leaderboard '
                           'gains')
     sim.set_defaults(run=simulation, parser=sim)
+    rob = commands.add_parser(
+        'robustness', help='the robustness battery: model, noise, response, delay and '
+                           'perturbations (v2), the shipped swing-up in process')
+    rob.add_argument('--version', choices=('v2',), default='v2')
+    rob.add_argument('--robot', choices=leaderboard.ROBOTS, required=True)
+    rob.add_argument('--output', required=True, metavar='DIR',
+                     help='the folder for robustness.csv, leaderboard_entry.csv and '
+                          'robustness.png')
+    rob.add_argument('--points', type=_count, default=leaderboard.POINTS,
+                     help=f'points per criterion (default {leaderboard.POINTS}, the '
+                          "leaderboard's)")
+    rob.add_argument('--repetitions', type=_count, default=leaderboard.REPETITIONS,
+                     help=f'repetitions of each noisy point (default '
+                          f'{leaderboard.REPETITIONS})')
+    rob.add_argument('--perturbations', type=_count, default=leaderboard.PERTURBATION_RUNS,
+                     help=f'runs with random perturbations (default '
+                          f'{leaderboard.PERTURBATION_RUNS})')
+    rob.add_argument('--seed', type=int, default=0, help='the seed of the first run (default 0)')
+    rob.add_argument('--workers', type=_count, default=1,
+                     help='processes running the battery (default 1)')
+    rob.set_defaults(run=robustness, parser=rob)
     return parser
 
 

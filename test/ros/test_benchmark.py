@@ -2,12 +2,15 @@
 
 import csv
 import re
+import signal
+import subprocess
 
 from dpend_ros.core import leaderboard
 from dpend_ros.ros import benchmark
-from processes import run_tool
+from processes import executable, run_tool
 import pytest
 from realaigym_reference import criteria, read_trajectory, score_v2
+from sim_helpers import wait_until
 
 
 def simulate(out, robot, *args, timeout=300):
@@ -84,3 +87,47 @@ def test_bad_input_is_one_message_and_no_traceback(tmp_path, args, message, code
     done = run_tool('benchmark', *args, cwd=tmp_path)
     assert done.returncode == code
     assert message in done.stderr and 'Traceback' not in done.stderr, done.stderr
+
+
+def test_robustness_writes_its_runs_and_the_mean_of_its_criteria(tmp_path):
+    out = tmp_path / 'rob'
+    done = run_tool('benchmark', 'robustness', '--robot', 'acrobot', '--points', '3',
+                    '--repetitions', '2', '--perturbations', '2', '--workers', '2',
+                    '--output', str(out), timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert {p.name for p in out.iterdir()} == {
+        'robustness.csv', 'leaderboard_entry.csv', 'robustness.png'}
+    with open(out / 'robustness.csv', newline='') as f:
+        runs = list(csv.DictReader(f))
+    # 10 model parameters x 3, 3 x 2 twice, 3, 3 and 2 perturbation runs.
+    assert len(runs) == 30 + 6 + 6 + 3 + 3 + 2
+    assert [int(r['seed']) for r in runs] == sorted(int(r['seed']) for r in runs)
+    with open(out / 'leaderboard_entry.csv', newline='') as f:
+        header, row = list(csv.reader(f))
+    percents = [float(v) for v in row[2:8]]
+    assert float(row[8]) == pytest.approx(sum(percents) / 600.0, abs=1e-3)
+    score = float(re.findall(r'^score: (\S+)$', done.stdout, re.MULTILINE)[0])
+    assert score == pytest.approx(float(row[8]), abs=5e-4)
+    assert 'Traceback' not in done.stderr
+
+
+def test_ctrl_c_keeps_the_robustness_runs_done(tmp_path):
+    out = tmp_path / 'rob'
+    log = tmp_path / 'stderr.txt'
+    with open(log, 'w') as err:
+        process = subprocess.Popen(
+            [executable('benchmark'), 'robustness', '--robot', 'pendubot', '--output',
+             str(out)], stdout=subprocess.PIPE, stderr=err, text=True)
+        try:
+            wait_until(lambda: re.search(r'\b([1-9]\d*)/722\b', log.read_text()),
+                       60, what='some runs done')
+            process.send_signal(signal.SIGINT)
+            stdout, _ = process.communicate(timeout=60)
+        finally:
+            if process.poll() is None:
+                process.kill()
+    assert process.returncode == 130
+    assert 'interrupted' in stdout and 'Traceback' not in log.read_text()
+    with open(out / 'robustness.csv', newline='') as f:
+        runs = list(csv.DictReader(f))
+    assert 0 < len(runs) < 722

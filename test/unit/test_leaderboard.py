@@ -97,3 +97,58 @@ def test_a_trajectory_csv_lacking_columns_is_named(tmp_path):
     path.write_text('time,pos1,pos2\n0,0,0\n')
     with pytest.raises(ValueError, match='lacks the column.*vel1'):
         leaderboard.Trajectory.load(path)
+
+
+def test_the_robustness_battery_is_the_leaderboards():
+    proto = leaderboard.protocol('v2', 'pendubot')
+    cases = leaderboard.robustness_cases(proto)
+    counts = {}
+    for case in cases:
+        counts[case.criterion] = counts.get(case.criterion, 0) + 1
+    # 10 model parameters x 21 values; 21 sigmas x 10 repetitions twice; 21 k; 21 delays;
+    # 50 perturbation runs (benchmark_controller.py's).
+    assert counts == {'model': 210, 'measurement_noise': 210, 'u_noise': 210,
+                      'u_responsiveness': 21, 'delay': 21, 'perturbation': 50}
+    assert len({case.seed for case in cases}) == len(cases)
+    m1r1 = [c.value for c in cases if c.name == 'm1r1']
+    params = proto.params
+    assert m1r1[0] == pytest.approx(0.75 * params.m1 * params.r1)
+    assert m1r1[-1] == pytest.approx(1.25 * params.m1 * params.r1)
+    varied = leaderboard.varied_plant(params, 'm1r1', m1r1[0])
+    assert varied.r1 == pytest.approx(0.75 * params.r1) and varied.m1 == params.m1
+    assert [c.value for c in cases if c.name == 'b1'][0] == -0.1
+    assert [c.value for c in cases if c.criterion == 'u_responsiveness'][-1] == 2.0
+
+
+def test_random_pulses_follow_the_dfki_draw():
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        pulses = leaderboard.random_pulses(rng)
+        times = sorted(p.time for p in pulses)
+        assert len(pulses) == 6 and [p.joint for p in pulses] == [0, 0, 0, 1, 1, 1]
+        assert times[0] >= 1.0 and all(b - a >= 1.0 for a, b in zip(times, times[1:]))
+        assert all(0.05 <= p.width <= 0.1 and 0.5 <= abs(p.amplitude) <= 5.0
+                   for p in pulses)
+
+
+def test_success_is_the_final_state_near_the_top_and_scores_are_fractions():
+    assert leaderboard.final_success(np.array([math.pi + 0.3, 2 * math.pi - 0.3, 0.9, -0.9]))
+    assert leaderboard.final_success(np.array([-math.pi, 0.0, 0.0, 0.0]))
+    assert not leaderboard.final_success(np.array([math.pi, 0.4, 0.0, 0.0]))
+    assert not leaderboard.final_success(np.array([math.pi, 0.0, 1.1, 0.0]))
+    case = leaderboard.Case
+    results = {case('model', 'm2', 1.0, 0, 1): True, case('model', 'm2', 2.0, 0, 2): False,
+               case('u_noise', 's', 0.1, 0, 3): True, case('u_noise', 's', 0.1, 1, 4): True,
+               case('u_noise', 's', 0.1, 2, 5): False, case('u_noise', 's', 0.2, 0, 6): True,
+               case('u_noise', 's', 0.2, 1, 7): False}
+    scores, overall = leaderboard.robustness_scores(results)
+    # u_noise: 0.1 passes (2 of 3 > half), 0.2 does not (1 of 2 is not more than half).
+    assert scores == {'model': 0.5, 'u_noise': 0.5} and overall == 0.5
+
+
+def test_a_nominal_case_succeeds_and_a_broken_plant_fails():
+    proto = leaderboard.protocol('v2', 'acrobot')
+    nominal = leaderboard.Case('delay', 'delay s', 0.0, 0, 0)
+    assert leaderboard.run_case(controller, proto, nominal)
+    hopeless = leaderboard.Case('model', 'I2', 1e-6, 0, 1)  # no body: refused, a failure
+    assert not leaderboard.run_case(controller, proto, hopeless)

@@ -3,6 +3,7 @@
 import math
 
 from dpend_ros.core import physics
+from dpend_ros.core.config import DEFAULT_VALUES, SimConfig
 import numpy as np
 from pinocchio_reference import Reference
 import pytest
@@ -114,10 +115,26 @@ def test_energy_balance_holds_to_1e8_joule_over_100_s():
     assert abs(work) > 1.0, 'the torques and losses did real work'
 
 
+def test_losses_that_put_energy_in_are_a_plant_but_not_the_sims():
+    # The robustness leaderboards vary b and cf through 0; the sim's parameters refuse it.
+    params = physics.Params(b1=-0.1, cf2=-0.2)
+    state = physics.state_from_omega(0.3, 0.2, 1.0, -1.0, params)
+    step = physics.make_forced_step('rk4', params, 1e-3)
+    h0, work = physics.hamiltonian(state, params), 0.0
+    for _ in range(2000):
+        state, done = step(state, 0.0, 0.0)
+        work += done
+    assert work > 0.0, 'negative damping and friction put energy in'
+    assert abs(physics.hamiltonian(state, params) - h0 - work) < 1e-9
+    for name in ('b1', 'cf2'):
+        values = dict(DEFAULT_VALUES, **{name: -0.1})
+        with pytest.raises(ValueError, match=f'{name} must be a finite number >= 0'):
+            SimConfig.from_values(values)
+
+
 @pytest.mark.parametrize('kwargs, text', [
-    ({'b1': -0.1}, 'b1 must be a finite number >= 0, got -0.1'),
+    ({'b1': -2e3}, 'b1 must be a finite number within'),
     ({'b2': math.nan}, 'b2 must be a finite number'),
-    ({'cf1': -1.0}, 'cf1 must be a finite number >= 0, got -1.0'),
     ({'cf2': math.inf}, 'cf2 must be a finite number'),
     ({'friction_velocity': 0.0}, 'friction_velocity must be a finite number > 0'),
 ])
