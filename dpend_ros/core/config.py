@@ -14,9 +14,9 @@ from dpend_ros.core import physics
 from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
 from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
-    check_command_timeout, check_finite, check_ghost_offset, check_ghosts, check_nonnegative,
-    check_lockstep_timeout, check_max_effort, check_publish_rate, check_real_time_factor,
-    check_sim_dt, check_state)
+    check_command_timeout, check_finite, check_ghost_offset, check_ghosts,
+    check_lockstep_timeout, check_max_effort, check_nonnegative, check_publish_rate,
+    check_real_time_factor, check_sim_dt, check_state)
 
 #: The names of the initial conditions, in InitialConditions' order.
 INITIAL_NAMES = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
