@@ -70,6 +70,22 @@ def over_ros(version, robot, folder):
         return wall, a.read() == b.read()
 
 
+def battery(robot, workers, folder):
+    """Run the robustness v2 battery through the installed command; return its outputs."""
+    command = [os.path.join(os.path.dirname(benchmark_executable()), 'benchmark'),
+               'robustness', '--robot', robot, '--output', folder, '--workers', str(workers)]
+    began = time.monotonic()
+    done = subprocess.run(command, check=True, capture_output=True, text=True)
+    wall = time.monotonic() - began
+    values = dict(line.split(': ', 1) for line in done.stdout.splitlines() if ': ' in line)
+    return wall, values
+
+
+def benchmark_executable():
+    from ament_index_python.packages import get_package_prefix
+    return os.path.join(get_package_prefix('dpend_ros'), 'lib', 'dpend_ros', 'benchmark')
+
+
 def main():
     with benchlib.report('leaderboard'):
         print('# RealAIGym simulation leaderboards')
@@ -116,6 +132,35 @@ def main():
                 wall, equal = over_ros('v2', robot, f'{folder}/{robot}')
                 print(f'| {robot} | {wall:.1f} | {5000 / wall:.0f} | '
                       f'{"bit for bit" if equal else "NO"} |')
+        print()
+        print('## Robustness v2')
+        print()
+        cases = len(leaderboard.robustness_cases(leaderboard.protocol('v2', 'pendubot')))
+        print(f'The battery of {cases} runs (the published protocol has as many: 10 x 21 '
+              'model, 21 x 10 velocity noise, 21 x 10 torque noise, 21 torque response, '
+              '21 delay, 50 perturbation), in process, the shipped swing-up with its v2 '
+              'gains, each run a per-step loop on the scalar core:')
+        print()
+        names = [leaderboard.ROBUSTNESS_HEADERS[c] for c in leaderboard.ROBUSTNESS]
+        print('| robot | ' + ' | '.join(names) + ' | score | published TVLQR | '
+              'published best | wall time, 2 workers (s) |')
+        print('|---|' + '---|' * (len(names) + 4))
+        with tempfile.TemporaryDirectory() as folder:
+            walls = {}
+            for robot in ('pendubot', 'acrobot'):
+                wall, values = battery(robot, 2, f'{folder}/{robot}')
+                walls[robot] = wall
+                published = leaderboard.PUBLISHED_ROBUSTNESS_V2[robot]
+                best = max((v, k) for k, v in published.items() if k != 'TVLQR')
+                print(f'| {robot} | ' + ' | '.join(
+                    values[c].replace(' %', '') for c in leaderboard.ROBUSTNESS)
+                    + f' | {float(values["score"]):.3f} | {published["TVLQR"]:.3f} | '
+                    f'{best[0]:.3f} ({best[1]}) | {wall:.1f} |')
+                benchlib.figure(f'robustness_{robot}', f'{float(values["score"]):.3f}')
+            one, _values = battery('pendubot', 1, f'{folder}/one')
+        print()
+        print(f'One worker takes {one:.1f} s for the pendubot battery: 2 workers run it '
+              f'{one / walls["pendubot"]:.2f} times as fast on this 2-core machine.')
 
 
 if __name__ == '__main__':

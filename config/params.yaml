@@ -98,6 +98,16 @@
     # Offset in phi2 between two ghosts at their start, rad; they restart from the state in force
     # when either ghost parameter changes, and from the initial conditions at each reset
     ghost_offset: 1.0e-06
+    # Gaussian noise on joint_states, sigmas [q1, q2, dq1, dq2] in rad and rad/s on the encoders'
+    # coordinates (the shoulder's angle, the elbow's relative angle, their rates); phase_state
+    # keeps the true state, and its *_measured fields the reading
+    measurement_noise: [0.0, 0.0, 0.0, 0.0]
+    # Delay of joint_states behind the true state, s, in whole sample periods (1 / publish_rate); 0
+    # for none
+    measurement_delay: 0.0
+    # Seed of the measurement noise; episode k draws from seed + k, so a lockstep run repeats bit
+    # for bit
+    noise_seed: 0
     # Simulated time without an effort command after which the torques return to zero, s (>= 0; 0
     # holds the last command forever)
     command_timeout: 0.5

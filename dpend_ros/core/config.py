@@ -15,8 +15,8 @@ from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
 from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
     check_command_timeout, check_finite, check_ghost_offset, check_ghosts,
-    check_lockstep_timeout, check_max_effort, check_nonnegative, check_publish_rate,
-    check_real_time_factor, check_sim_dt, check_state)
+    check_lockstep_timeout, check_max_effort, check_nonnegative, check_nonnegative_list,
+    check_publish_rate, check_real_time_factor, check_sim_dt, check_state, check_within)
 
 #: The names of the initial conditions, in InitialConditions' order.
 INITIAL_NAMES = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
@@ -34,7 +34,12 @@ DEFAULT_VALUES = {
     'command_timeout': DEFAULT_COMMAND_TIMEOUT, 'lockstep': False,
     'lockstep_timeout': DEFAULT_LOCKSTEP_TIMEOUT, 'paused': False, 'ghosts': 0,
     'ghost_offset': DEFAULT_GHOST_OFFSET,
+    'measurement_noise': [0.0, 0.0, 0.0, 0.0], 'measurement_delay': 0.0, 'noise_seed': 0,
 }
+#: The names of the sensor model.
+SENSOR_NAMES = ('measurement_noise', 'measurement_delay', 'noise_seed')
+#: The longest measurement delay, s.
+MAX_MEASUREMENT_DELAY = 10.0
 NAMES = tuple(DEFAULT_VALUES)
 
 
@@ -56,6 +61,7 @@ class SimConfig:
     :param paused: the user's pause
     :param ghosts: ghost pendulums beside this one
     :param ghost_offset: offset in phi2 between two ghosts at their start, rad
+    :param sensor: (noise, delay, seed) of the sensor on joint_states (core.hardware)
     """
 
     params: physics.Params
@@ -71,6 +77,7 @@ class SimConfig:
     paused: bool
     ghosts: int
     ghost_offset: float
+    sensor: tuple = ((0.0, 0.0, 0.0, 0.0), 0.0, 0)
 
     @classmethod
     def from_values(cls, values):
@@ -108,4 +115,16 @@ class SimConfig:
             check_command_timeout(values['command_timeout']),
             bool(values['lockstep']), check_lockstep_timeout(values['lockstep_timeout']),
             bool(values['paused']), check_ghosts(values['ghosts']),
-            check_ghost_offset(values['ghost_offset']))
+            check_ghost_offset(values['ghost_offset']), check_sensor(values))
+
+
+def check_sensor(values):
+    """Return (noise, delay, seed) of the sensor that ``values`` describe; ValueError if bad."""
+    noise = check_nonnegative_list('measurement_noise', values['measurement_noise'], 4,
+                                   'rad, rad/s', '[q1, q2, dq1, dq2]')
+    delay = check_within('measurement_delay', values['measurement_delay'], 0.0,
+                         MAX_MEASUREMENT_DELAY, 's')
+    seed = values['noise_seed']
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 32:
+        raise ValueError(f'noise_seed must be a whole number within [0, 2^32), got {seed!r}')
+    return noise, delay, seed

@@ -122,6 +122,11 @@ PUBLISHED_V2 = {
     'pendubot': {'TVLQR': 0.526, 'History SAC': 0.682},
     'acrobot': {'TVLQR': 0.504, 'History SAC': 0.655},
 }
+#: The published robustness v2 scores to compare with: TVLQR and the best entries.
+PUBLISHED_ROBUSTNESS_V2 = {
+    'pendubot': {'TVLQR': 0.767, 'AR-EAPO': 0.913},
+    'acrobot': {'TVLQR': 0.607, 'History SAC': 0.751},
+}
 
 #: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
 #: best of bench/bench_leaderboard.py's grid, by (version, robot).

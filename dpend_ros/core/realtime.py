@@ -20,7 +20,7 @@ import time
 from typing import NamedTuple
 
 from dpend_ros.core import physics
-from dpend_ros.core.config import DEFAULT_LOCKSTEP_TIMEOUT, TIMING_NAMES
+from dpend_ros.core.config import DEFAULT_LOCKSTEP_TIMEOUT, SENSOR_NAMES, TIMING_NAMES
 from dpend_ros.core.simulation import COARSE_STEP, Simulation
 from dpend_ros.core.validate import check_lockstep_timeout, check_real_time_factor
 
@@ -132,6 +132,7 @@ class RealTimeLoop:
         sim = Simulation(config.params, config.initial, config.dt, config.publish_rate,
                          config.integrator, config.max_effort, config.command_timeout)
         sim.set_ghosts(config.ghosts, config.ghost_offset)
+        sim.set_sensor(*config.sensor)
         loop = cls(sim, config.real_time_factor, publish, log, clock)
         loop.set_lockstep(config.lockstep, config.lockstep_timeout)
         loop.set_paused(config.paused)
@@ -353,6 +354,8 @@ class RealTimeLoop:
             self.set_paused(config.paused)
         if changed & {'dt', 'publish_rate'}:
             sim.retime(config.dt, config.publish_rate)
+        if changed & set(SENSOR_NAMES):
+            sim.set_sensor(*config.sensor)
         if changed & set(TIMING_NAMES):
             self.set_real_time_factor(config.real_time_factor)
         self._unstall()

@@ -11,7 +11,7 @@ N m, J.
 from dataclasses import dataclass
 import math
 
-from dpend_ros.core import ensemble, physics
+from dpend_ros.core import ensemble, hardware, physics
 from dpend_ros.core.commands import (
     CommandHold, DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT, NO_EFFORT)
 from dpend_ros.core.validate import (
@@ -60,6 +60,8 @@ class Sample:
     :param work: W (J), the work of torques, damping and friction since the energy
         baseline H0 was set (the last reset or change of m, l or g)
     :param ghosts: angles (phi1, phi2) in rad of each ghost pendulum at the same time
+    :param measured: what the sensor reads at this sample, (phi1, phi2, omega1, omega2)
+        in rad and rad/s: the true angles and velocities with an ideal sensor
     """
 
     t: float
@@ -72,6 +74,7 @@ class Sample:
     tau: tuple = NO_EFFORT
     work: float = 0.0
     ghosts: tuple = ()
+    measured: tuple = None
 
 
 class Simulation:
@@ -103,6 +106,8 @@ class Simulation:
         self.episode = 0
         self._samples_made = 0
         self._sampled_at = None
+        self._sensor_setting = ((0.0, 0.0, 0.0, 0.0), 0.0, 0)
+        self._sensor = None
         self._start_epoch(0.0)
         self._mark_good()
 
@@ -223,10 +228,11 @@ class Simulation:
         omega = physics.momentum_to_omega(self.state, self.params)
         t = self.time
         ghosts = () if self._ghosts is None else tuple(map(tuple, self._ghosts.angles()))
+        true = self.state[:2] + omega
+        measured = true if self._sensor is None else self._sensor.measure(*true)
         sample = Sample(t, self.state, omega, physics.hamiltonian(self.state, self.params),
                         self.episode, self._samples_made, self.params, self.commands.tau,
-                        self.work,
-                        ghosts)
+                        self.work, ghosts, measured)
         self._samples_made += 1
         self._sampled_at = t
         return sample
@@ -431,6 +437,25 @@ class Simulation:
         self.integrator = physics.check_integrator(name)
         self._build_steps()
 
+    def set_sensor(self, noise=(0.0, 0.0, 0.0, 0.0), delay=0.0, seed=0):
+        """
+        Measure each sample with a :class:`~dpend_ros.core.hardware.Sensor`.
+
+        :param noise: sigmas on (q1, q2, dq1, dq2), the encoders', in rad and rad/s
+        :param delay: s, in whole sample periods (1 / publish_rate)
+        :param seed: the noise's seed; episode k draws from seed + k, so that a run
+            repeats exactly
+        :raises ValueError: naming a bad value; the sensor in force stays
+        """
+        setting = (tuple(noise), delay, seed)
+        sensor = hardware.Sensor(noise, delay, 1.0 / self.publish_rate, seed + self.episode)
+        self._sensor_setting = setting
+        self._sensor = None if sensor.ideal else sensor
+
+    def _restart_sensor(self):
+        if self._sensor is not None:
+            self.set_sensor(*self._sensor_setting)
+
     def set_initial(self, initial):
         """Store the :class:`InitialConditions` that the next reset starts from."""
         self.initial = initial
@@ -443,6 +468,7 @@ class Simulation:
         self._build_steps(dt)
         self.dt = dt
         self.publish_rate = publish_rate
+        self._restart_sensor()  # its delay counts sample periods
         self._start_epoch(t)
         self._mark_good()
 
@@ -456,6 +482,7 @@ class Simulation:
             self.initial = initial
         self._start_from_initial()
         self.episode += 1
+        self._restart_sensor()  # no history across a reset, and the episode's own noise
         self._start_epoch(self.time)
         sample = self.sample()
         self._mark_good()

@@ -206,11 +206,14 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
                   for r in rows[:-1]])
     u = np.array([(r['tau1'], r['tau2']) for r in rows[1:]])
     u_con = np.array(commands[:proto.steps])
+    x_meas = np.array([hardware.to_joint(r['phi1_measured'], r['phi2_measured'],
+                                         r['omega1_measured'], r['omega2_measured'])
+                       for r in rows[:-1]])
     # The sim's plant must be the protocol's: the controller was scored on it.
     if fields.row_params(rows[0]) != proto.params:
         raise BenchmarkError(f'the sim ran {fields.row_params(rows[0])}, not the plant of '
                              f'the protocol, {proto.params}')
-    return leaderboard.Trajectory(t, x, u, x.copy(), u_con)
+    return leaderboard.Trajectory(t, x, u, x_meas, u_con)
 
 
 def simulation(options, parser):

@@ -54,6 +54,13 @@ def _ghosts_descriptor():
     return desc
 
 
+def _seed_descriptor():
+    desc = descriptor('Seed of the measurement noise; episode k draws from seed + k, so a '
+                      'lockstep run repeats bit for bit')
+    desc.integer_range = [IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]
+    return desc
+
+
 #: The physical parameters, as the descriptors describe them (their ranges are physics').
 PHYSICAL = {
     'm1': 'Mass of the upper bob, kg',
@@ -149,13 +156,22 @@ PARAMETERS = {
         'Offset in phi2 between two ghosts at their start, rad; they restart from the '
         'state in force when either ghost parameter changes, and from the initial '
         'conditions at each reset', -1.0, 1.0)),
+    'measurement_noise': (DEFAULTS['measurement_noise'], descriptor(
+        'Gaussian noise on joint_states, sigmas [q1, q2, dq1, dq2] in rad and rad/s on the '
+        "encoders' coordinates (the shoulder's angle, the elbow's relative angle, their "
+        'rates); phase_state keeps the true state, and its *_measured fields the reading',
+        additional='four finite numbers >= 0')),
+    'measurement_delay': (DEFAULTS['measurement_delay'], descriptor(
+        'Delay of joint_states behind the true state, s, in whole sample periods '
+        '(1 / publish_rate); 0 for none', 0.0, 10.0)),
+    'noise_seed': (DEFAULTS['noise_seed'], _seed_descriptor()),
     'command_timeout': (DEFAULTS['command_timeout'], descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
 #: Parameters that take integers for doubles (``-p m2:=2``), see accept_integers_for.
 FLOATS = tuple(name for name, (default, _desc) in PARAMETERS.items()
-               if isinstance(default, float)) + ('max_effort',)
+               if isinstance(default, float)) + ('max_effort', 'measurement_noise')
 #: The parameters that only this node uses: how the samples are labelled and drawn.
 LABELS = tuple(name for name in PARAMETERS if name not in CORE_NAMES)
 
@@ -312,8 +328,9 @@ class SimNode(node.DpendNode):
         msg = self._joint_msg
         msg.header.stamp.sec = sec
         msg.header.stamp.nanosec = nanosec
-        msg.position = sample.state[:2]
-        msg.velocity = sample.omega
+        # What a controller sees: the sensor's reading (the true state when ideal).
+        msg.position = sample.measured[:2]
+        msg.velocity = sample.measured[2:]
         msg.effort = sample.tau
         self._joint_pub.publish(msg)
         if audience.hamiltonian:

@@ -281,6 +281,43 @@ def test_two_runs_publish_identical_samples(ros, launch):
         assert {k: a[k] for k in a if k != 'sample'} == {k: b[k] for k in b if k != 'sample'}
 
 
+def test_joint_states_carry_the_sensors_reading_and_phase_state_both(ros, launch, namespace):
+    """Noise and delay on joint_states; phase_state keeps the truth and the reading."""
+    sensor = {'measurement_noise': [0.0, 0.01, 0.0, 0.2], 'measurement_delay': 0.02,
+              'noise_seed': 7}
+    runs = []
+    for run in range(2):
+        ns = f'{namespace}_{run}'
+        joints = ros.subscribe(JointState, f'{ns}/joint_states')
+        phases = ros.subscribe(Float64MultiArray, f'{ns}/phase_state')
+        start_sim(launch, ns, **UNEQUAL, **START, **sensor)
+        phases.wait_for(150)
+        runs.append({r['t']: r for r in phase_rows(phases.snapshot())})
+        rows = runs[-1]
+        matched = 0
+        for msg in joints.snapshot():
+            row = rows.get(stamp_seconds(msg))
+            if row is None:
+                continue
+            matched += 1
+            assert tuple(msg.position) == (row['phi1_measured'], row['phi2_measured'])
+            assert tuple(msg.velocity) == (row['omega1_measured'], row['omega2_measured'])
+        assert matched > 10
+    ordered = sorted(runs[0].values(), key=lambda r: r['t'])
+    for a, b in zip(ordered[2:], ordered[4:]):
+        # Two samples behind (0.02 s at 100 Hz), then noise on the elbow and the rates.
+        assert b['phi1_measured'] == a['phi1']
+        assert abs(b['phi2_measured'] - a['phi2']) < 0.06
+        assert b['omega1_measured'] == a['omega1'] and b['omega2_measured'] != a['omega2']
+    common = sorted(set(runs[0]) & set(runs[1]))
+    assert len(common) > 20, 'the seeded noise repeats run after run'
+    for t in common:
+        assert all(runs[0][t][k] == runs[1][t][k] for k in (
+            'phi1_measured', 'phi2_measured', 'omega1_measured', 'omega2_measured'))
+    result, = set_parameters(ros, f'{namespace}_0/dpend_sim', measurement_noise=[0.0, -1.0])
+    assert not result.successful and 'measurement_noise must be four' in result.reason
+
+
 def test_namespace_moves_every_name(ros, launch):
     joints = ros.subscribe(JointState, '/left/joint_states')
     start_sim(launch, '/left')

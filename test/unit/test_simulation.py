@@ -272,3 +272,40 @@ def test_ghosts_and_the_pendulum_stay_in_step_when_a_step_fails():
     with pytest.raises(physics.ConvergenceError):
         sim.advance(1.0, 10 ** 6)
     assert [tuple(g) for g in sim.ghost_states()] == [sim.state, sim.state]
+
+
+def test_an_ideal_sensor_measures_the_true_state():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    for s in sim.advance(0.5, 10**6):
+        assert s.measured == s.state[:2] + s.omega
+
+
+def test_the_sensor_delays_by_whole_samples_and_adds_encoder_noise_reproducibly():
+    def run(seed, noise=(0.0, 0.0, 0.0, 0.0), delay=0.03):
+        sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+        sim.set_sensor(noise, delay, seed)
+        return [sim.sample()] + sim.advance(1.0, 10**6)
+    delayed = run(0)
+    for k in range(3, len(delayed)):  # 0.03 s at 100 Hz: three samples behind
+        truth = delayed[k - 3]
+        assert delayed[k].measured == truth.state[:2] + truth.omega
+    assert all(s.measured == delayed[0].measured for s in delayed[:4])
+    noisy, again, other = (run(seed, (0.0, 0.01, 0.0, 0.1), 0.0) for seed in (5, 5, 6))
+    assert [s.measured for s in noisy] == [s.measured for s in again]
+    assert [s.measured for s in noisy] != [s.measured for s in other]
+    for s in noisy:
+        assert s.measured[0] == s.state[0], 'no noise on q1, so none on phi1'
+        assert abs((s.measured[1] - s.measured[0]) - (s.state[1] - s.state[0])) < 0.06
+    # The true state is not touched by the sensor.
+    assert [s.state for s in noisy] == [s.state for s in other]
+
+
+def test_a_reset_restarts_the_sensors_history_and_draws_the_episodes_own_noise():
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    sim.set_sensor((0.0, 0.0, 0.1, 0.1), 0.02, 3)
+    first = [sim.sample()] + sim.advance(0.3, 10**6)
+    restart = [sim.reset()] + sim.advance(sim.time + 0.3, 10**6)
+    assert restart[0].measured[:2] == restart[0].state[:2], 'no history across a reset'
+    assert [s.measured for s in restart] != [s.measured for s in first]
+    with pytest.raises(ValueError, match='measurement_noise must be four'):
+        sim.set_sensor((0.0, -1.0, 0.0, 0.0), 0.0, 0)
