@@ -15,8 +15,9 @@ from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
 from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
     check_command_timeout, check_finite, check_ghost_offset, check_ghosts,
-    check_lockstep_timeout, check_max_effort, check_nonnegative, check_nonnegative_list,
-    check_publish_rate, check_real_time_factor, check_sim_dt, check_state, check_within)
+    check_lockstep_timeout, check_max_effort, check_measurement_delay, check_nonnegative,
+    check_nonnegative_list, check_publish_rate, check_real_time_factor, check_seed,
+    check_sim_dt, check_state)
 
 #: The names of the initial conditions, in InitialConditions' order.
 INITIAL_NAMES = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
@@ -38,8 +39,6 @@ DEFAULT_VALUES = {
 }
 #: The names of the sensor model.
 SENSOR_NAMES = ('measurement_noise', 'measurement_delay', 'noise_seed')
-#: The longest measurement delay, s.
-MAX_MEASUREMENT_DELAY = 10.0
 NAMES = tuple(DEFAULT_VALUES)
 
 
@@ -122,9 +121,5 @@ def check_sensor(values):
     """Return (noise, delay, seed) of the sensor that ``values`` describe; ValueError if bad."""
     noise = check_nonnegative_list('measurement_noise', values['measurement_noise'], 4,
                                    'rad, rad/s', '[q1, q2, dq1, dq2]')
-    delay = check_within('measurement_delay', values['measurement_delay'], 0.0,
-                         MAX_MEASUREMENT_DELAY, 's')
-    seed = values['noise_seed']
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 32:
-        raise ValueError(f'noise_seed must be a whole number within [0, 2^32), got {seed!r}')
-    return noise, delay, seed
+    return (noise, check_measurement_delay(values['measurement_delay']),
+            check_seed('noise_seed', values['noise_seed']))

@@ -23,7 +23,7 @@ import math
 from typing import NamedTuple
 
 from dpend_ros.core.validate import (
-    check_finite, check_nonnegative, check_nonnegative_list, check_within)
+    check_finite, check_measurement_delay, check_nonnegative_list, check_within)
 import numpy as np
 
 
@@ -105,7 +105,7 @@ class Sensor:
     def __init__(self, noise=(0.0, 0.0, 0.0, 0.0), delay=0.0, period=1e-3, seed=0):
         self.noise = check_nonnegative_list('measurement_noise', noise, 4, 'rad, rad/s',
                                             '[q1, q2, dq1, dq2]')
-        self.delay = check_nonnegative('measurement_delay', delay, 's')
+        self.delay = check_measurement_delay(delay)
         self.period = check_within('control period', period, 1e-9, 1e3, 's')
         # The dfki simulator's int(delay / dt): a delay of a whole number of periods, with
         # a tolerance for delays given as multiples whose quotient rounds just below.

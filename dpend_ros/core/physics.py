@@ -67,12 +67,14 @@ GL4_TOLERANCE_ULPS = 4.0
 GL4_MAX_ITERATIONS = 100
 
 
-#: The parameters that H depends on, and those of the losses, in Params' field order.
-#: The first ten are the point-mass model's; the rigid-link ones were appended after them.
+#: The parameters that H depends on (the point-mass model's, then the rigid links'), and
+#: those of the losses.
 POINT_MASS_NAMES = ('m1', 'm2', 'l1', 'l2', 'g')
 LINK_NAMES = ('r1', 'r2', 'I1', 'I2', 'Ir', 'gr')
 CONSERVATIVE_NAMES = POINT_MASS_NAMES + LINK_NAMES
 LOSS_NAMES = ('b1', 'b2', 'cf1', 'cf2')
+#: Every parameter, in Params' field order: the point-mass model's ten first, as they
+#: were, and the rigid links' appended, so that positional Params(...) calls still hold.
 PARAM_NAMES = (POINT_MASS_NAMES + LOSS_NAMES + ('friction_velocity',) + LINK_NAMES
                + ('friction_shape',))
 #: The numeric parameters that may be 0; the others must be > 0.

@@ -131,6 +131,24 @@ def check_publish_rate(publish_rate, dt):
 
 # Commands --------------------------------------------------------------------------------
 
+#: Seeds are within [0, MAX_SEED]: a ROS integer parameter's range, and numpy's.
+MAX_SEED = 2 ** 31 - 1
+#: The longest measurement delay, s.
+MAX_MEASUREMENT_DELAY = 10.0
+
+
+def check_seed(name, seed):
+    """Return ``seed`` if it is a whole number within [0, MAX_SEED]."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(f'{name} must be a whole number within [0, {MAX_SEED}], got {seed!r}')
+    return seed
+
+
+def check_measurement_delay(delay):
+    """Return measurement_delay (s) as a float within [0, MAX_MEASUREMENT_DELAY]."""
+    return check_within('measurement_delay', delay, 0.0, MAX_MEASUREMENT_DELAY, 's')
+
+
 def check_max_effort(max_effort):
     """Return the torque limits (N m) [tau1_max, tau2_max] as a pair of floats >= 0."""
     return check_nonnegative_list('max_effort', max_effort, 2, 'N m', '[tau1_max, tau2_max]')

@@ -28,10 +28,11 @@ import subprocess
 import sys
 import time
 
-from dpend_ros.core import fields, hardware, leaderboard, swingup
+from dpend_ros.core import cli, fields, hardware, leaderboard, swingup
+from dpend_ros.core.commands import clamp
 import numpy as np
 
-INTERRUPTED = 130
+INTERRUPTED = cli.INTERRUPTED
 #: The controllers shipped to run in process, by name.
 CONTROLLERS = ('swingup',)
 
@@ -75,19 +76,6 @@ def draw(traj, path, title):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
-
-
-def without_ros_args(argv):
-    """Return ``argv`` less its ``--ros-args ... [--]`` sections, as rclpy's remove_ros_args."""
-    kept, inside = [], False
-    for arg in argv:
-        if inside:
-            inside = arg != '--'
-        elif arg == '--ros-args':
-            inside = True
-        else:
-            kept.append(arg)
-    return kept
 
 
 def executable(name):
@@ -172,21 +160,28 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
             commands.append(tuple(msg.data[:2]))
         node.create_subscription(Float64MultiArray, phase_state.TOPIC, on_sample,
                                  phase_state.qos(proto.steps + 10))
-        effort.subscribe(node, on_command, depth=proto.steps)
+        heard = effort.subscribe(node, on_command, depth=proto.steps)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         if start:
             processes.append(subprocess.Popen(
                 [executable('swingup')] + swingup_arguments(proto, namespace, node_name)))
+        # The controller's commands are recorded as they go out: its publisher must be
+        # matched before the first sample, or the first commands would be missed.
+        deadline = time.monotonic() + answer_timeout
+        while not any(s.get_publisher_count() for s in heard):
+            executor.spin_once(timeout_sec=0.05)
+            _check_running(processes)
+            if time.monotonic() > deadline:
+                raise BenchmarkError(
+                    f'nothing publishes effort_commands in {namespace} after '
+                    f'{answer_timeout:g} s: is the controller {node_name} running there?')
         processes.append(subprocess.Popen([executable('sim')]
                                           + sim_arguments(proto, namespace)))
         last, progress_at = -1, time.monotonic()
         while len(samples) <= proto.steps or len(commands) < proto.steps:
             executor.spin_once(timeout_sec=0.1)
-            for process in processes:
-                if process.poll() is not None:
-                    raise BenchmarkError(f'{os.path.basename(process.args[0])} exited with '
-                                         f'{process.returncode} during the run')
+            _check_running(processes)
             if len(samples) != last:
                 last, progress_at = len(samples), time.monotonic()
             elif time.monotonic() - progress_at > answer_timeout:
@@ -209,11 +204,25 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
     x_meas = np.array([hardware.to_joint(r['phi1_measured'], r['phi2_measured'],
                                          r['omega1_measured'], r['omega2_measured'])
                        for r in rows[:-1]])
+    # Each command heard is the torque the sim applied next, clamped: none was missed.
+    for k in range(proto.steps):
+        if clamp(commands[k], proto.limits).tau != tuple(u[k]):
+            raise BenchmarkError(
+                f'the command heard for sample {k}, {list(commands[k])} N m, is not the '
+                f'torque the sim applied after it, {list(u[k])} N m: a command was lost '
+                'or another node publishes effort_commands in ' + namespace)
     # The sim's plant must be the protocol's: the controller was scored on it.
     if fields.row_params(rows[0]) != proto.params:
         raise BenchmarkError(f'the sim ran {fields.row_params(rows[0])}, not the plant of '
                              f'the protocol, {proto.params}')
     return leaderboard.Trajectory(t, x, u, x_meas, u_con)
+
+
+def _check_running(processes):
+    for process in processes:
+        if process.poll() is not None:
+            raise BenchmarkError(f'{os.path.basename(process.args[0])} exited with '
+                                 f'{process.returncode} during the run')
 
 
 def simulation(options, parser):
@@ -444,18 +453,7 @@ def make_parser():
 
 def main(args=None):
     """Run ``benchmark`` (``ros2 run dpend_ros benchmark``)."""
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    argv = without_ros_args(args if args is not None else sys.argv)[1:]
-    options = make_parser().parse_args(argv)
-    try:
-        code = options.run(options, options.parser)
-    except (BenchmarkError, ValueError) as error:
-        print(f'benchmark {options.command}: error: {error}', file=sys.stderr)
-        code = 1
-    except KeyboardInterrupt:
-        print(f'benchmark {options.command}: interrupted', file=sys.stderr)
-        code = INTERRUPTED
-    sys.exit(code)
+    cli.run('benchmark', make_parser(), (BenchmarkError, ValueError), args)
 
 
 if __name__ == '__main__':

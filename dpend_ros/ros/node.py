@@ -94,6 +94,11 @@ def declare_all(node, specs):
     return values
 
 
+#: What pybind11 says when a Python exception (a KeyboardInterrupt) is pending as it
+#: converts a taken message; test/ros/test_signals.py checks that main stops cleanly then.
+PYBIND_INTERRUPTED = 'Unable to convert call argument'
+
+
 class InterruptOnce:
     """
     A SIGINT and SIGTERM handler that raises KeyboardInterrupt the first time only.
@@ -193,7 +198,12 @@ def main(node_class, name, args=None):
         print(f'{name}: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
-    handler = node.signal_handler()
+    own_handler = node.signal_handler()
+    signalled = []
+
+    def handler(signum, frame):
+        signalled.append(signum)
+        own_handler(signum, frame)
     try:
         # Inside the try: a signal that comes as the handler is being installed raises
         # there, and is caught like any other.
@@ -203,6 +213,11 @@ def main(node_class, name, args=None):
         node.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as error:
+        # A KeyboardInterrupt raised while rclpy's C++ hands a message to Python comes out
+        # of pybind11 as this RuntimeError (seen when SIGINT meets a busy subscription).
+        if not (signalled and PYBIND_INTERRUPTED in str(error)):
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -17,7 +17,8 @@ from dpend_ros.core import physics, plant
 from dpend_ros.core.config import DEFAULT_VALUES as DEFAULTS, NAMES as CORE_NAMES, SimConfig
 from dpend_ros.core.realtime import RealTimeLoop
 from dpend_ros.core.validate import (
-    check_names, check_nonempty, check_trail_length, DT_RANGE, MAX_GHOSTS, PUBLISH_RATE_RANGE)
+    check_names, check_nonempty, check_trail_length, DT_RANGE, MAX_GHOSTS,
+    MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
 from dpend_ros.ros import node
 from dpend_ros.ros.node import accept_integers_for, declare_all, descriptor, StartupError
 from dpend_ros.ros.topics import diagnostics, effort, ghost_states, markers, phase_state
@@ -57,7 +58,7 @@ def _ghosts_descriptor():
 def _seed_descriptor():
     desc = descriptor('Seed of the measurement noise; episode k draws from seed + k, so a '
                       'lockstep run repeats bit for bit')
-    desc.integer_range = [IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]
+    desc.integer_range = [IntegerRange(from_value=0, to_value=MAX_SEED, step=1)]
     return desc
 
 
@@ -163,7 +164,7 @@ PARAMETERS = {
         additional='four finite numbers >= 0')),
     'measurement_delay': (DEFAULTS['measurement_delay'], descriptor(
         'Delay of joint_states behind the true state, s, in whole sample periods '
-        '(1 / publish_rate); 0 for none', 0.0, 10.0)),
+        '(1 / publish_rate); 0 for none', 0.0, MAX_MEASUREMENT_DELAY)),
     'noise_seed': (DEFAULTS['noise_seed'], _seed_descriptor()),
     'command_timeout': (DEFAULTS['command_timeout'], descriptor(
         'Simulated time without an effort command after which the torques return to '

@@ -17,16 +17,14 @@ from dataclasses import dataclass, field
 import json
 import math
 import os
-import signal
 import sys
 import time
 
-from dpend_ros.core import analysis, ensemble, fields, physics
-from dpend_ros.tools.cli import without_ros_args
+from dpend_ros.core import analysis, cli, ensemble, fields, physics
 import numpy as np
 
 #: Exit code after Ctrl-C, as a shell reports a process that SIGINT ended.
-INTERRUPTED = 130
+INTERRUPTED = cli.INTERRUPTED
 #: Angles (rad) of the start at rest whose energy the Poincare starts share by default:
 #: low enough for regular islands, high enough for a chaotic sea around them.
 POINCARE_DEFAULT = 1.0
@@ -558,21 +556,8 @@ def divergence(options, parser):
 
 
 def main(args=None):
-    # Ctrl-C keeps what is done, even when started by a parent that ignores SIGINT (a
-    # background job), as the nodes take it too.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    argv = without_ros_args(args if args is not None else sys.argv)[1:]
-    parser = make_parser()
-    options = parser.parse_args(argv)
-    try:
-        code = options.run(options, options.parser)
-    except ChaosError as error:
-        print(f'chaos {options.command}: error: {error}', file=sys.stderr)
-        code = 1
-    except KeyboardInterrupt:
-        print(f'chaos {options.command}: interrupted', file=sys.stderr)
-        code = INTERRUPTED
-    sys.exit(code)
+    """Run ``chaos`` (``ros2 run dpend_ros chaos``); Ctrl-C keeps what is done."""
+    cli.run('chaos', make_parser(), ChaosError, args)
 
 
 if __name__ == '__main__':

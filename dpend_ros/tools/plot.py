@@ -7,8 +7,8 @@ import os
 import sys
 
 from dpend_ros.core import physics
+from dpend_ros.core.cli import without_ros_args
 from dpend_ros.core.fields import PHASE_LABEL
-from dpend_ros.tools.cli import without_ros_args
 
 #: Columns the plot needs; the recorder writes these and more.
 REQUIRED = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'H')

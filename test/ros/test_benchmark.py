@@ -17,7 +17,7 @@ def simulate(out, robot, *args, timeout=300):
     done = run_tool('benchmark', 'simulation', '--version', 'v2', '--robot', robot,
                     '--output', str(out), *args, timeout=timeout)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert 'Traceback' not in done.stderr
+    assert 'Traceback' not in done.stderr, done.stderr[-4000:]
     return done
 
 

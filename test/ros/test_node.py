@@ -1,5 +1,8 @@
 """dpend_ros.ros.node: the rclpy internals it relies on, and the one main() of every node."""
 
+import subprocess
+import sys
+
 from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE
 from processes import run_tool
 import pytest
@@ -39,3 +42,43 @@ def test_help_prints_the_usage_and_starts_nothing(tmp_path, executable, node, pa
     assert f'parameters of {node}' in done.stdout and f'\n  {parameter} (' in done.stdout
     assert list(tmp_path.iterdir()) == [], 'no node ran: the recorder wrote no CSV'
     assert done.stderr == ''
+
+
+PROBE = '''
+import os, signal, sys
+from dpend_ros.ros import node
+
+class Probe(node.DpendNode):
+    def __init__(self):
+        super().__init__('dpend_probe')
+
+    def spin(self):
+        if sys.argv[1] == 'signalled':
+            os.kill(os.getpid(), signal.SIGINT)  # the handler raises KeyboardInterrupt
+            try:
+                while True:
+                    pass
+            except KeyboardInterrupt:
+                pass
+        # What rclpy's pybind11 layer raises when a KeyboardInterrupt meets a take.
+        raise RuntimeError(node.PYBIND_INTERRUPTED + " to Python object")
+
+node.main(Probe, 'dpend_probe', [sys.argv[0], '--ros-args'])
+print('clean exit')
+'''
+
+
+@pytest.mark.parametrize('how, clean', [('signalled', True), ('not', False)])
+def test_an_interrupt_that_surfaces_as_pybinds_runtime_error_is_a_clean_stop(
+        tmp_path, how, clean):
+    """rclpy turns a KeyboardInterrupt raised inside a take into a RuntimeError."""
+    script = tmp_path / 'probe.py'
+    script.write_text(PROBE)
+    done = subprocess.run([sys.executable, str(script), how], capture_output=True,
+                          text=True, timeout=60)
+    if clean:
+        assert done.returncode == 0 and 'clean exit' in done.stdout, done.stderr
+        assert 'Traceback' not in done.stderr
+    else:
+        # Without a signal it is a real error, and main does not hide it.
+        assert done.returncode != 0 and 'RuntimeError' in done.stderr
