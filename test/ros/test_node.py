@@ -44,7 +44,7 @@ def test_help_prints_the_usage_and_starts_nothing(tmp_path, executable, node, pa
     assert done.stderr == ''
 
 
-PROBE = '''
+PROBE = """
 import os, signal, sys
 from dpend_ros.ros import node
 
@@ -61,17 +61,17 @@ class Probe(node.DpendNode):
             except KeyboardInterrupt:
                 pass
         # What rclpy's pybind11 layer raises when a KeyboardInterrupt meets a take.
-        raise RuntimeError(node.PYBIND_INTERRUPTED + " to Python object")
+        raise RuntimeError(node.PYBIND_INTERRUPTED + ' to Python object')
 
 node.main(Probe, 'dpend_probe', [sys.argv[0], '--ros-args'])
 print('clean exit')
-'''
+"""
 
 
 @pytest.mark.parametrize('how, clean', [('signalled', True), ('not', False)])
 def test_an_interrupt_that_surfaces_as_pybinds_runtime_error_is_a_clean_stop(
         tmp_path, how, clean):
-    """rclpy turns a KeyboardInterrupt raised inside a take into a RuntimeError."""
+    """A KeyboardInterrupt raised inside a take reaches main as a RuntimeError."""
     script = tmp_path / 'probe.py'
     script.write_text(PROBE)
     done = subprocess.run([sys.executable, str(script), how], capture_output=True,

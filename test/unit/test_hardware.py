@@ -43,7 +43,8 @@ def test_the_response_filter_clamp_and_pulses_follow_the_dfki_order():
 
 @pytest.mark.parametrize('make, message', [
     (lambda: hardware.Sensor((0.1, 0.1, -0.1, 0.0)), 'measurement_noise must be four'),
-    (lambda: hardware.Sensor(delay=-1.0), r'measurement_delay must be a finite number within \[0, 10\]'),
+    (lambda: hardware.Sensor(delay=-1.0),
+     r'measurement_delay must be a finite number within \[0, 10\]'),
     (lambda: hardware.Actuator((1.0, 1.0), response=0.0), r'torque_response must be within'),
     (lambda: hardware.Actuator((1.0, 1.0), response=2.5), r'within \(0, 2\]'),
     (lambda: hardware.Actuator((1.0, 1.0), noise=(math.nan, 0.0)), 'torque_noise'),
