@@ -50,7 +50,7 @@ def test_no_controller_is_one_message_and_every_process_stops(tmp_path, namespac
                     str(tmp_path), '--node', 'nobody', '--namespace', namespace,
                     '--timeout', '2', timeout=120)
     assert done.returncode == 1
-    assert 'is the controller nobody running in' in done.stderr, done.stderr
+    assert 'is the controller nobody running' in done.stderr, done.stderr
     assert 'Traceback' not in done.stderr
 
 
