@@ -1,5 +1,5 @@
 """
-`benchmark`: the RealAIGym simulation leaderboards, run on a controller and scored.
+`benchmark`: the RealAIGym leaderboards, simulation and robustness, run and scored.
 
 ``ros2 run dpend_ros benchmark simulation --version v2 --robot pendubot --output DIR``
 runs the shipped controller in process through the leaderboard's protocol
@@ -17,8 +17,13 @@ records its ``phase_state`` and the commands, and scores the run as it scores an
 in-process one; ``--start`` starts the shipped swing-up node under NAME first. For a
 deterministic controller the two ways give the same trajectory, bit for bit.
 
+``benchmark robustness --version v2 --robot R --output DIR`` runs the robustness v2
+battery (:func:`dpend_ros.core.leaderboard.robustness_cases`) on the shipped controller
+in process, on ``--workers`` processes, and writes ``robustness.csv`` (every run),
+``leaderboard_entry.csv`` and ``robustness.png``; Ctrl-C keeps the runs done.
+
 Exit codes: 0 done (whatever the score), 1 an error named on stderr, 2 a usage error,
-130 interrupted. The in-process mode needs no rclpy; only ``--node`` imports it.
+130 interrupted. The in-process modes need no rclpy; only ``--node`` imports it.
 """
 
 import argparse
@@ -90,13 +95,18 @@ def executable(name):
 
 
 def sim_arguments(proto, namespace):
-    """Return the dpend_sim command line that runs ``proto`` in lockstep in ``namespace``."""
+    """
+    Return the dpend_sim command line that runs ``proto`` in lockstep in ``namespace``.
+
+    It starts paused: the benchmark resumes it once its own reader of phase_state has
+    matched, so that no sample is lost however long discovery takes on a loaded machine.
+    """
     values = {'plant_file': proto.design, **proto.overrides, 'dt': proto.dt,
               'publish_rate': 1.0 / proto.dt, 'integrator': 'rk4', 'lockstep': True,
               'real_time_factor': 0.0, 'lockstep_timeout': 10.0, 'command_timeout': 0.0,
               'publish_clock': False, 'initial_phi1': 0.0, 'initial_phi2': 0.0,
               'initial_omega1': 0.0, 'initial_omega2': 0.0,
-              'max_effort': list(proto.limits)}
+              'max_effort': list(proto.limits), 'paused': True}
     return ['--ros-args', '-r', f'__ns:={namespace}'] + [
         arg for name, value in values.items() for arg in ('-p', f'{name}:={_ros_value(value)}')]
 
@@ -141,6 +151,8 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
     from dpend_ros.ros.topics import effort, phase_state
     from std_msgs.msg import Float64MultiArray
 
@@ -158,8 +170,8 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
 
         def on_command(msg):
             commands.append(tuple(msg.data[:2]))
-        node.create_subscription(Float64MultiArray, phase_state.TOPIC, on_sample,
-                                 phase_state.qos(proto.steps + 10))
+        reader = node.create_subscription(Float64MultiArray, phase_state.TOPIC, on_sample,
+                                          phase_state.qos(proto.steps + 10))
         heard = effort.subscribe(node, on_command, depth=proto.steps)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
@@ -178,8 +190,19 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
                     f'{answer_timeout:g} s: is the controller {node_name} running there?')
         processes.append(subprocess.Popen([executable('sim')]
                                           + sim_arguments(proto, namespace)))
+        sim = AsyncParameterClient(node, f"{namespace.rstrip('/')}/dpend_sim")
+        deadline = time.monotonic() + 3 * answer_timeout
+        while not (reader.get_publisher_count() and sim.services_are_ready()):
+            executor.spin_once(timeout_sec=0.05)
+            _check_running(processes)
+            if time.monotonic() > deadline:
+                raise BenchmarkError(f'the sim in {namespace} did not come up')
+        resumed = sim.set_parameters([Parameter('paused', value=False)])
+        executor.spin_until_future_complete(resumed, timeout_sec=3 * answer_timeout)
+        if not (resumed.done() and resumed.result().results[0].successful):
+            raise BenchmarkError(f'the sim in {namespace} did not resume')
         last, progress_at = -1, time.monotonic()
-        while len(samples) <= proto.steps or len(commands) < proto.steps:
+        while proto.steps not in samples or len(commands) < proto.steps:
             executor.spin_once(timeout_sec=0.1)
             _check_running(processes)
             if len(samples) != last:
@@ -195,6 +218,10 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
         for process in reversed(processes):
             stop(process)
         rclpy.try_shutdown(context=context)
+    missing = [k for k in range(proto.steps + 1) if k not in samples]
+    if missing:
+        raise BenchmarkError(f'{len(missing)} samples of phase_state were not received, '
+                             f'the first {missing[0]}')
     rows = [samples[k] for k in range(proto.steps + 1)]
     t = np.array([r['t'] for r in rows[:-1]])
     x = np.array([hardware.to_joint(r['phi1'], r['phi2'], r['omega1'], r['omega2'])
