@@ -1,5 +1,6 @@
 """What the command-line tools share (plot, chaos, benchmark): pure Python, no rclpy."""
 
+import argparse
 import signal
 import sys
 
@@ -25,6 +26,17 @@ def without_ros_args(argv):
         else:
             kept.append(arg)
     return kept
+
+
+def count(text):
+    """Parse a command-line count, a whole number >= 1 (an argparse ``type``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {text}')
+    return value
 
 
 def run(prog, parser, errors, args=None):

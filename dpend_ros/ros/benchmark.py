@@ -415,16 +415,6 @@ def _write_robustness(options, proto, results, scores, overall):
         raise BenchmarkError(f'cannot write in {out}: {error.strerror}') from None
 
 
-def _count(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {text}')
-    return value
-
-
 def make_parser():
     parser = argparse.ArgumentParser(
         prog='benchmark', description=__doc__.split('\n\n')[0].strip(),
@@ -462,17 +452,17 @@ def make_parser():
     rob.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for robustness.csv, leaderboard_entry.csv and '
                           'robustness.png')
-    rob.add_argument('--points', type=_count, default=leaderboard.POINTS,
+    rob.add_argument('--points', type=cli.count, default=leaderboard.POINTS,
                      help=f'points per criterion (default {leaderboard.POINTS}, the '
                           "leaderboard's)")
-    rob.add_argument('--repetitions', type=_count, default=leaderboard.REPETITIONS,
+    rob.add_argument('--repetitions', type=cli.count, default=leaderboard.REPETITIONS,
                      help=f'repetitions of each noisy point (default '
                           f'{leaderboard.REPETITIONS})')
-    rob.add_argument('--perturbations', type=_count, default=leaderboard.PERTURBATION_RUNS,
+    rob.add_argument('--perturbations', type=cli.count, default=leaderboard.PERTURBATION_RUNS,
                      help=f'runs with random perturbations (default '
                           f'{leaderboard.PERTURBATION_RUNS})')
     rob.add_argument('--seed', type=int, default=0, help='the seed of the first run (default 0)')
-    rob.add_argument('--workers', type=_count, default=1,
+    rob.add_argument('--workers', type=cli.count, default=1,
                      help='processes running the battery (default 1)')
     rob.set_defaults(run=robustness, parser=rob)
     return parser

@@ -54,16 +54,6 @@ def _finite(text):
     return value
 
 
-def _count(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {text}')
-    return value
-
-
 def _physics_options(parser, dt):
     group = parser.add_argument_group('the pendulum and the integrator')
     for name, default, unit in (('m1', physics.DEFAULT_M1, 'kg'), ('m2', physics.DEFAULT_M2, 'kg'),
@@ -79,7 +69,7 @@ def _physics_options(parser, dt):
 
 def _grid_options(parser, grid, t_max):
     group = parser.add_argument_group('the grid of starts at rest, and where it runs')
-    group.add_argument('--grid', type=_count, nargs='+', default=[grid], metavar='N',
+    group.add_argument('--grid', type=cli.count, nargs='+', default=[grid], metavar='N',
                        help=f'points along phi1 and phi2 (one N for both; default {grid})')
     group.add_argument('--phi1-range', type=_finite, nargs=2, default=[-3.0, 3.0],
                        metavar=('LOW', 'HIGH'), help='rad (default -3 3)')
@@ -87,11 +77,11 @@ def _grid_options(parser, grid, t_max):
                        metavar=('LOW', 'HIGH'), help='rad (default -3 3)')
     group.add_argument('--t-max', type=_positive, default=t_max,
                        help=f'simulated time per start, s (default {t_max})')
-    group.add_argument('--rows-per-tile', type=_count,
+    group.add_argument('--rows-per-tile', type=cli.count,
                        help='grid rows per unit of work (default: about 20 tiles, and at '
                             'least 4 per worker)')
     where = group.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=_count,
+    where.add_argument('--workers', type=cli.count,
                        help='start a Dask LocalCluster of this many worker processes')
     where.add_argument('--scheduler', metavar='ADDRESS',
                        help='send the tiles to a running Dask scheduler, e.g. '
@@ -151,7 +141,7 @@ def make_parser():
     source.add_argument('--start', type=_finite, nargs='+', action='append',
                         metavar='X', help='phi1 phi2 [omega1 omega2]; may be repeated')
     source.add_argument('--csv', help='a recorder CSV: the section of the run it holds')
-    poincare.add_argument('--starts', type=_count, default=8,
+    poincare.add_argument('--starts', type=cli.count, default=8,
                           help='starts at the energy, spread over phi2 (default 8)')
     poincare.add_argument('--t-max', type=_positive, default=500.0,
                           help='simulated time per start, s (default 500)')
@@ -166,7 +156,7 @@ def make_parser():
                     'against time on a log axis and fits its slope: the largest Lyapunov '
                     'exponent again, as a cross-check.')
     _start_option(div, (2.0, 2.5), 'phi1 phi2 [omega1 omega2] (default 2.0 2.5 0 0)')
-    div.add_argument('--copies', type=_count, default=10, help='(default 10)')
+    div.add_argument('--copies', type=cli.count, default=10, help='(default 10)')
     div.add_argument('--epsilon', type=_positive, default=1e-9,
                      help='initial offset in phase space (default 1e-9)')
     div.add_argument('--t-max', type=_positive, default=30.0, help='s (default 30)')
