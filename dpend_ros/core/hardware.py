@@ -23,7 +23,8 @@ import math
 from typing import NamedTuple
 
 from dpend_ros.core.validate import (
-    check_finite, check_measurement_delay, check_nonnegative_list, check_within)
+    check_factor, check_finite, check_measurement_delay, check_nonnegative_list,
+    check_positive, check_within)
 import numpy as np
 
 
@@ -63,8 +64,7 @@ def check_pulses(pulses):
         time, width, amplitude, joint = pulse
         name = f'perturbation {k}'
         check_finite(f'{name} time', time, 's')
-        if not (isinstance(width, (int, float)) and math.isfinite(width) and width > 0):
-            raise ValueError(f'{name} width must be a finite number > 0 s, got {width!r}')
+        check_positive(f'{name} width', width, 's')
         check_finite(f'{name} amplitude', amplitude, 'N m')
         if joint not in (0, 1):
             raise ValueError(f'{name} joint must be 0 (shoulder) or 1 (elbow), got {joint!r}')
@@ -148,9 +148,7 @@ class Actuator:
     def __init__(self, limits, response=1.0, noise=(0.0, 0.0), pulses=(), seed=0):
         self.limits = check_nonnegative_list('max_effort', limits, 2, 'N m',
                                              '[tau1_max, tau2_max]')
-        if not (isinstance(response, (int, float)) and 0.0 < response <= 2.0):
-            raise ValueError(f'torque_response must be within (0, 2], got {response!r}')
-        self.response = float(response)
+        self.response = check_factor('torque_response', response, 2.0)
         self.noise = check_nonnegative_list('torque_noise', noise, 2, 'N m', '[tau1, tau2]')
         self.pulses = check_pulses(pulses)
         self._rng = np.random.default_rng(seed)

@@ -21,7 +21,7 @@ applied over it, the measurement and the controller's command, as the dfki
 ``save_trajectory`` writes them (the final state is not a row).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 
 from dpend_ros.core import hardware, physics, plant, swingup
@@ -386,7 +386,6 @@ def model_values(params, name, points):
 
 def varied_plant(params, name, value):
     """Return ``params`` with one model variation; ValueError when it is no body."""
-    from dataclasses import replace
     explicit = replace(params, r1=params.com1, r2=params.com2, I1=params.inertia1,
                        I2=params.inertia2)
     if name == 'm1r1':
@@ -463,7 +462,6 @@ def run_case(make_controller, proto, case):
     """
     params, dt = proto.params, proto.dt
     sensor = actuator = None
-    rng = np.random.default_rng(case.seed)
     if case.criterion == 'model':
         try:
             params = varied_plant(params, case.name, case.value)
@@ -480,7 +478,8 @@ def run_case(make_controller, proto, case):
     elif case.criterion == 'delay':
         sensor = hardware.Sensor(delay=case.value, period=dt)
     elif case.criterion == 'perturbation':
-        actuator = hardware.Actuator(proto.limits, pulses=random_pulses(rng, proto.t_final))
+        pulses = random_pulses(np.random.default_rng(case.seed), proto.t_final)
+        actuator = hardware.Actuator(proto.limits, pulses=pulses)
     try:
         # A plant that runs away overflows on its way out: its failure is the result.
         with np.errstate(over='ignore', invalid='ignore'):

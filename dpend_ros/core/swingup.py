@@ -30,7 +30,7 @@ import math
 
 from dpend_ros.core import commands, physics
 from dpend_ros.core.validate import (
-    check_choice, check_nonnegative, check_nonnegative_list, check_positive)
+    check_choice, check_factor, check_nonnegative, check_nonnegative_list, check_positive)
 import numpy as np
 
 MODES = ('full', 'pendubot', 'acrobot')
@@ -71,8 +71,7 @@ class Gains:
             check_positive(name, getattr(self, name))
         check_nonnegative('elbow_stiffness', self.elbow_stiffness, 'N m/rad')
         check_nonnegative('start_torque', self.start_torque, 'N m')
-        if not (isinstance(self.smoothing, (int, float)) and 0.0 < self.smoothing <= 1.0):
-            raise ValueError(f'smoothing must be within (0, 1], got {self.smoothing!r}')
+        check_factor('smoothing', self.smoothing, 1.0)
         object.__setattr__(self, 'lqr_q', check_nonnegative_list(
             'lqr_q', self.lqr_q, 4, '', '(phi1 - pi, phi2 - pi, p1, p2)'))
 

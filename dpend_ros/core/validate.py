@@ -52,6 +52,13 @@ def check_within(name, value, low, high, unit=''):
     return float(value)
 
 
+def check_factor(name, value, high):
+    """Return ``value`` as a float if it is a number within (0, high]: a gain or a filter's."""
+    if not (_is_real(value) and 0.0 < value <= high):
+        raise ValueError(f'{name} must be within (0, {high:g}], got {value!r}')
+    return float(value)
+
+
 def check_choice(name, value, choices):
     """Return ``value`` if it is one of ``choices``, a sequence of names in display order."""
     if not (isinstance(value, str) and value in choices):

@@ -27,6 +27,7 @@ Exit codes: 0 done (whatever the score), 1 an error named on stderr, 2 a usage e
 """
 
 import argparse
+from concurrent.futures import as_completed, ProcessPoolExecutor
 import os
 import signal
 import subprocess
@@ -337,11 +338,10 @@ def robustness(options, parser):
                 results.update(zip(chunk, _run_cases(proto, chunk)))
                 bar.update(len(chunk))
         else:
-            from concurrent.futures import ProcessPoolExecutor
             with ProcessPoolExecutor(options.workers, initializer=_ignore_sigint) as pool:
                 futures = {pool.submit(_run_cases, proto, chunk): chunk for chunk in chunks}
                 try:
-                    for future in _as_completed(futures):
+                    for future in as_completed(futures):
                         results.update(zip(futures[future], future.result()))
                         bar.update(len(futures[future]))
                 except KeyboardInterrupt:
@@ -367,11 +367,6 @@ def robustness(options, parser):
 def _ignore_sigint():
     # The workers leave Ctrl-C to the parent, which cancels what is left.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _as_completed(futures):
-    from concurrent.futures import as_completed
-    return as_completed(futures)
 
 
 class _NoBar:

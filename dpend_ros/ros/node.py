@@ -95,7 +95,7 @@ def declare_all(node, specs):
 
 
 #: What pybind11 says when a Python exception (a KeyboardInterrupt) is pending as it
-#: converts a taken message; test/ros/test_signals.py checks that main stops cleanly then.
+#: converts a taken message; test/ros/test_node.py checks that main stops cleanly then.
 PYBIND_INTERRUPTED = 'Unable to convert call argument'
 
 

@@ -6,7 +6,7 @@ import math
 import os
 import sys
 
-from dpend_ros.core import physics
+from dpend_ros.core import fields, physics
 from dpend_ros.core.cli import without_ros_args
 from dpend_ros.core.fields import PHASE_LABEL
 
@@ -67,12 +67,10 @@ def read_columns(path):
 
 def check_row_parameters(path, line, row):
     """Refuse a row whose parameters (those it has) are not a pendulum's."""
-    given = {name: row[name] for name in physics.PARAM_NAMES if name in row}
-    if given:
-        try:
-            physics.Params(**given)
-        except ValueError as error:
-            raise PlotError(f'{path}:{line}: {error}') from None
+    try:
+        fields.row_params(row)
+    except ValueError as error:
+        raise PlotError(f'{path}:{line}: {error}') from None
 
 
 def segments(columns):
