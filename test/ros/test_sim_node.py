@@ -6,6 +6,7 @@ import signal
 import time
 
 from dpend_ros.core import physics, plant
+from dpend_ros.ros.topics import phase_state
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -289,9 +290,12 @@ def test_joint_states_carry_the_sensors_reading_and_phase_state_both(ros, launch
     for run in range(2):
         ns = f'{namespace}_{run}'
         joints = ros.subscribe(JointState, f'{ns}/joint_states')
-        phases = ros.subscribe(Float64MultiArray, f'{ns}/phase_state')
+        # Transient local, as the recorder reads it: each run from sample 0, however late
+        # the match, so that the two runs' samples line up.
+        phases = ros.subscribe(Float64MultiArray, f'{ns}/phase_state', qos=phase_state.qos())
         start_sim(launch, ns, **UNEQUAL, **START, **sensor)
         phases.wait_for(150)
+        joints.wait_for(20)  # the volatile reader of joint_states may match later
         runs.append({r['t']: r for r in phase_rows(phases.snapshot())})
         rows = runs[-1]
         matched = 0
