@@ -70,10 +70,11 @@ def over_ros(version, robot, folder):
         return wall, a.read() == b.read()
 
 
-def battery(robot, workers, folder):
-    """Run the robustness v2 battery through the installed command; return its outputs."""
+def battery(robot, workers, folder, version='v2'):
+    """Run a robustness battery through the installed command; return its outputs."""
     command = [os.path.join(os.path.dirname(benchmark_executable()), 'benchmark'),
-               'robustness', '--robot', robot, '--output', folder, '--workers', str(workers)]
+               'robustness', '--version', version, '--robot', robot, '--output', folder,
+               '--workers', str(workers)]
     began = time.monotonic()
     done = subprocess.run(command, check=True, capture_output=True, text=True)
     wall = time.monotonic() - began
@@ -161,6 +162,25 @@ def main():
         print()
         print(f'One worker takes {one:.1f} s for the pendubot battery: 2 workers run it '
               f'{one / walls["pendubot"]:.2f} times as fast on this 2-core machine.')
+        print()
+        print('## Robustness v1')
+        print()
+        criteria = [c for c in leaderboard.ROBUSTNESS if c != 'perturbation']
+        cases = len(leaderboard.robustness_cases(leaderboard.protocol('v1', 'pendubot')))
+        print(f'The v1 battery of {cases} runs on the v1 plants (pendubot design A.0 model '
+              '2.0, acrobot design C.0 model 3.0), the shipped swing-up with its v1 gains; a '
+              'run succeeds when any state comes within (0.1, 0.1, 0.5, 0.5) of the upright:')
+        print()
+        names = [leaderboard.ROBUSTNESS_HEADERS[c] for c in criteria]
+        print('| robot | ' + ' | '.join(names) + ' | score | wall time, 2 workers (s) |')
+        print('|---|' + '---|' * (len(names) + 2))
+        with tempfile.TemporaryDirectory() as folder:
+            for robot in ('pendubot', 'acrobot'):
+                wall, values = battery(robot, 2, f'{folder}/{robot}', 'v1')
+                print(f'| {robot} | ' + ' | '.join(
+                    values[c].replace(' %', '') for c in criteria)
+                    + f' | {float(values["score"]):.3f} | {wall:.1f} |')
+                benchlib.figure(f'robustness_v1_{robot}', f'{float(values["score"]):.3f}')
 
 
 if __name__ == '__main__':

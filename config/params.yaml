@@ -108,6 +108,15 @@
     # Seed of the measurement noise; episode k draws from seed + k, so a lockstep run repeats bit
     # for bit
     noise_seed: 0
+    # The actuator's first-order response k, once a step: u <- u_last + k (u - u_last) (the dfki
+    # simulator's; 1 is ideal, below 1 slow, above 1 overshooting)
+    torque_response: 1.0
+    # Gaussian noise on the applied torques, sigmas [tau1, tau2] in N m, drawn each step before the
+    # clamp to max_effort; phase_state's *_applied fields tell the result
+    torque_noise: [0.0, 0.0]
+    # Gaussian torque pulses added after the clamp, flat groups of four: time (s from the episode's
+    # start), width (s, > 0), amplitude (N m), joint (0 shoulder, 1 elbow); [] for none
+    perturbations: []
     # Simulated time without an effort command after which the torques return to zero, s (>= 0; 0
     # holds the last command forever)
     command_timeout: 0.5

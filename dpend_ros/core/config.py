@@ -10,11 +10,11 @@ callback, and hands the result to :meth:`dpend_ros.core.realtime.RealTimeLoop.co
 from dataclasses import dataclass
 import math
 
-from dpend_ros.core import physics
+from dpend_ros.core import hardware, physics
 from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
 from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
-    check_command_timeout, check_finite, check_ghost_offset, check_ghosts,
+    check_command_timeout, check_factor, check_finite, check_ghost_offset, check_ghosts,
     check_lockstep_timeout, check_max_effort, check_measurement_delay, check_nonnegative,
     check_nonnegative_list, check_publish_rate, check_real_time_factor, check_seed,
     check_sim_dt, check_state)
@@ -36,9 +36,12 @@ DEFAULT_VALUES = {
     'lockstep_timeout': DEFAULT_LOCKSTEP_TIMEOUT, 'paused': False, 'ghosts': 0,
     'ghost_offset': DEFAULT_GHOST_OFFSET,
     'measurement_noise': [0.0, 0.0, 0.0, 0.0], 'measurement_delay': 0.0, 'noise_seed': 0,
+    'torque_response': 1.0, 'torque_noise': [0.0, 0.0], 'perturbations': [],
 }
 #: The names of the sensor model.
 SENSOR_NAMES = ('measurement_noise', 'measurement_delay', 'noise_seed')
+#: The names of the actuator model (it draws from noise_seed too, on a stream of its own).
+ACTUATOR_NAMES = ('torque_response', 'torque_noise', 'perturbations', 'noise_seed')
 NAMES = tuple(DEFAULT_VALUES)
 
 
@@ -61,6 +64,7 @@ class SimConfig:
     :param ghosts: ghost pendulums beside this one
     :param ghost_offset: offset in phi2 between two ghosts at their start, rad
     :param sensor: (noise, delay, seed) of the sensor on joint_states (core.hardware)
+    :param actuator: (response, noise, pulses, seed) of the actuator (core.hardware)
     """
 
     params: physics.Params
@@ -77,6 +81,7 @@ class SimConfig:
     ghosts: int
     ghost_offset: float
     sensor: tuple = ((0.0, 0.0, 0.0, 0.0), 0.0, 0)
+    actuator: tuple = (1.0, (0.0, 0.0), (), 0)
 
     @classmethod
     def from_values(cls, values):
@@ -114,7 +119,8 @@ class SimConfig:
             check_command_timeout(values['command_timeout']),
             bool(values['lockstep']), check_lockstep_timeout(values['lockstep_timeout']),
             bool(values['paused']), check_ghosts(values['ghosts']),
-            check_ghost_offset(values['ghost_offset']), check_sensor(values))
+            check_ghost_offset(values['ghost_offset']), check_sensor(values),
+            check_actuator(values))
 
 
 def check_sensor(values):
@@ -122,4 +128,13 @@ def check_sensor(values):
     noise = check_nonnegative_list('measurement_noise', values['measurement_noise'], 4,
                                    'rad, rad/s', '[q1, q2, dq1, dq2]')
     return (noise, check_measurement_delay(values['measurement_delay']),
+            check_seed('noise_seed', values['noise_seed']))
+
+
+def check_actuator(values):
+    """Return (response, noise, pulses, seed) of the actuator in ``values``; ValueError if bad."""
+    return (check_factor('torque_response', values['torque_response'], 2.0),
+            check_nonnegative_list('torque_noise', values['torque_noise'], 2, 'N m',
+                                   '[tau1, tau2]'),
+            hardware.check_pulses(values['perturbations']),
             check_seed('noise_seed', values['noise_seed']))

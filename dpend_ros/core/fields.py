@@ -16,7 +16,9 @@ fields, are known to ``plot`` and ``chaos`` without rclpy.
   link fields are the values in force (r1 is l1 when the parameter r1 is 0, and so on).
   The fields above are the true state; ``*_measured`` (rad, rad/s) are what the sensor
   read and joint_states carried for the same sample: the true values with an ideal
-  sensor.
+  sensor. tau1 and tau2 are the commands (clamped) in force for the step that follows;
+  ``*_applied`` (N m) are the torques the actuator applied over the step before the
+  sample (after its response, noise, clamp and perturbations), which W accounts for.
 - ghost_states: rows labelled :data:`GHOST_ROWS`, one per ghost, of :data:`GHOST_COLUMNS`
   (the sample's t in s, and the ghost's phi1 and phi2 in rad).
 - effort_commands: [tau1, tau2] in N m, optionally labelled :data:`EFFORT_LABEL`.
@@ -31,7 +33,8 @@ PHASE_FIELDS = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H',
                 'episode', 'sample', 'm1', 'm2', 'l1', 'l2', 'g',
                 'tau1', 'tau2', 'W', 'b1', 'b2', 'cf1', 'cf2', 'friction_velocity',
                 'r1', 'r2', 'I1', 'I2', 'Ir', 'gr', 'friction_shape',
-                'phi1_measured', 'phi2_measured', 'omega1_measured', 'omega2_measured')
+                'phi1_measured', 'phi2_measured', 'omega1_measured', 'omega2_measured',
+                'tau1_applied', 'tau2_applied')
 #: Fields that count or index things; the message carries them as float64 like the rest.
 INTEGER_FIELDS = frozenset(('episode', 'sample', 'friction_shape'))
 #: The fields a recording made before the rigid links lacks; such a run had point masses.
@@ -53,7 +56,8 @@ def phase_row(sample):
             + sample.tau + (sample.work, p.b1, p.b2, p.cf1, p.cf2, p.friction_velocity,
                             p.com1, p.com2, p.inertia1, p.inertia2, p.Ir, p.gr,
                             float(p.shape_index))
-            + (sample.measured or sample.state[:2] + sample.omega))
+            + (sample.measured or sample.state[:2] + sample.omega)
+            + sample.applied)
 
 
 def row_params(row):

@@ -50,6 +50,9 @@ def check_pulses(pulses):
 
     :raises ValueError: naming the pulse and what is wrong
     """
+    if isinstance(pulses, (str, bytes)) or not hasattr(pulses, '__iter__'):
+        raise ValueError('perturbations must be a list of groups of four numbers (time s, '
+                         f'width s, amplitude N m, joint 0 or 1), got {pulses!r}')
     flat = list(pulses)
     if flat and not isinstance(flat[0], (tuple, list, Pulse)):
         if len(flat) % 4:
@@ -58,9 +61,9 @@ def check_pulses(pulses):
         flat = [flat[i:i + 4] for i in range(0, len(flat), 4)]
     out = []
     for k, pulse in enumerate(flat):
-        if len(pulse) != 4:
+        if not isinstance(pulse, (tuple, list)) or len(pulse) != 4:
             raise ValueError(f'perturbation {k} must be (time, width, amplitude, joint), '
-                             f'got {list(pulse)!r}')
+                             f'got {pulse!r}')
         time, width, amplitude, joint = pulse
         name = f'perturbation {k}'
         check_finite(f'{name} time', time, 's')
@@ -154,11 +157,29 @@ class Actuator:
         self._rng = np.random.default_rng(seed)
         self._last = (0.0, 0.0)
 
+    @property
+    def ideal(self):
+        """Return True when the actuator applies the clamped command as it is."""
+        return self.response == 1.0 and not any(self.noise) and not self.pulses
+
     def reset(self, seed=None):
         """Forget the last applied torque; reseed the noise when ``seed`` is given."""
         self._last = (0.0, 0.0)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+
+    def set_limits(self, limits):
+        """Change the torque limits (tau1_max, tau2_max), N m, keeping the filter's state."""
+        self.limits = check_nonnegative_list('max_effort', limits, 2, 'N m',
+                                             '[tau1_max, tau2_max]')
+
+    def snapshot(self):
+        """Return the filter's and the noise's state, for :meth:`restore`."""
+        return self._last, self._rng.bit_generator.state
+
+    def restore(self, snapshot):
+        """Go back to a state that :meth:`snapshot` returned."""
+        self._last, self._rng.bit_generator.state = snapshot
 
     def apply(self, tau, t):
         """

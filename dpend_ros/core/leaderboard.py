@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 import math
 
 from dpend_ros.core import hardware, physics, plant, swingup
+from dpend_ros.core.commands import clamp
 import numpy as np
 
 #: The criteria of analysis/leaderboard.py, in its order, with their CSV headers.
@@ -231,7 +232,10 @@ def run_trial(controller, proto, sensor=None, actuator=None, params=None, start=
         x_meas[i] = hardware.to_joint(*seen)
         command = controller.torques(*seen)
         u_con[i] = command
-        applied = actuator.apply(command, t[i])
+        # Clamped first, as the sim clamps each effort command before its actuator: the
+        # two loops agree bit for bit (dfki's filters the raw command, which differs only
+        # for a command beyond the limits with a torque response other than 1).
+        applied = actuator.apply(clamp(command, actuator.limits).tau, t[i])
         u[i] = applied
         state, _work = step(state, *applied)
     omega = physics.momentum_to_omega(state, params)
@@ -320,13 +324,14 @@ def entry_row(name, description, values, succeeded, result, username='dpend_ros'
 
 # The robustness leaderboards ----------------------------------------------------------
 #
-# leaderboard/{robot}/robustness_v2/benchmark_controller.py and analysis/benchmark.py,
-# benchmark_scores.py: a controller designed on the nominal plant (the simulation v2
-# protocol's) runs on varied plants, noisy or delayed sensors, noisy or slow motors and
-# random perturbations; a run succeeds when its final true state is within EPSILON of
-# the upright; each criterion scores its fraction of successes (for the noisy ones, of
-# the points whose repetitions succeed more than half the time), and the score is their
-# mean.
+# leaderboard/{robot}/robustness_v{1,2}/benchmark_controller.py and analysis/benchmark.py,
+# benchmark_scores.py: a controller designed on the nominal plant (the simulation
+# protocol's of the same version) runs on varied plants, noisy or delayed sensors, noisy
+# or slow motors and, in v2, random perturbations. In v2 a run succeeds when its final
+# true state is within EPSILON of the upright; in v1 when any of its true states comes
+# within EPSILON_V1 (benchmark.py's check_only_final_state False). Each criterion scores
+# its fraction of successes (for the noisy ones, of the points whose repetitions succeed
+# more than half the time), and the score is their mean (v1: five criteria, 0.2 each).
 
 #: Points per criterion, and repetitions of each noisy point.
 POINTS = 21
@@ -335,6 +340,8 @@ REPETITIONS = 10
 PERTURBATION_RUNS = 50
 #: The final state's tolerance: |q1 - pi|, |q2| (wrapped) in rad, |dq1|, |dq2| in rad/s.
 EPSILON = (0.35, 0.35, 1.0, 1.0)
+#: v1's tolerance, which any state of the run may meet.
+EPSILON_V1 = (0.1, 0.1, 0.5, 0.5)
 #: The criteria in leaderboard order, with their CSV headers.
 ROBUSTNESS = ('model', 'measurement_noise', 'u_noise', 'u_responsiveness', 'delay',
               'perturbation')
@@ -397,7 +404,7 @@ def varied_plant(params, name, value):
 
 def robustness_cases(proto, points=POINTS, repetitions=REPETITIONS,
                      perturbation_runs=PERTURBATION_RUNS, seed=0):
-    """Return the list of :class:`Case` of the v2 battery, each with its own seed."""
+    """Return the list of :class:`Case` of the battery of ``proto.version``, each seeded."""
     cases = []
 
     def add(criterion, name, value, repetition=0):
@@ -415,8 +422,9 @@ def robustness_cases(proto, points=POINTS, repetitions=REPETITIONS,
         add('u_responsiveness', 'torque response k', k)
     for delay in np.linspace(0.0, 0.04, points):
         add('delay', 'delay s', delay)
-    for run in range(perturbation_runs):
-        add('perturbation', 'perturbation run', run)
+    if proto.version == 'v2':
+        for run in range(perturbation_runs):
+            add('perturbation', 'perturbation run', run)
     return cases
 
 
@@ -445,20 +453,37 @@ def random_pulses(rng, t_final=10.0, per_joint=3, min_gap=1.0, width=(0.05, 0.1)
     return tuple(pulses)
 
 
+def near_upright(x, epsilon=EPSILON):
+    """Return, for joint states x (N, 4) or (4,), whether each is within ``epsilon``."""
+    x = np.asarray(x, dtype=float)
+    q1 = x[..., 0] % (2.0 * math.pi)
+    q2 = (x[..., 1] + math.pi) % (2.0 * math.pi) - math.pi
+    return ((np.abs(q1 - math.pi) < epsilon[0]) & (np.abs(q2) < epsilon[1])
+            & (np.abs(x[..., 2]) < epsilon[2]) & (np.abs(x[..., 3]) < epsilon[3]))
+
+
 def final_success(x_final):
     """Return True when the final joint state is within :data:`EPSILON` of the upright."""
-    q1 = x_final[0] % (2.0 * math.pi)
-    q2 = (x_final[1] + math.pi) % (2.0 * math.pi) - math.pi
-    return bool(abs(q1 - math.pi) < EPSILON[0] and abs(q2) < EPSILON[1]
-                and abs(x_final[2]) < EPSILON[2] and abs(x_final[3]) < EPSILON[3])
+    return bool(near_upright(x_final))
+
+
+def trial_success(traj, version):
+    """Return a robustness run's success by the rule of ``version`` (v1 or v2)."""
+    if not np.all(np.isfinite(traj.x_final)):
+        return False
+    if version == 'v1':
+        with np.errstate(invalid='ignore'):  # a run that left the finite numbers
+            return bool(near_upright(traj.x, EPSILON_V1).any()
+                        or near_upright(traj.x_final, EPSILON_V1))
+    return final_success(traj.x_final)
 
 
 def run_case(make_controller, proto, case):
     """
     Run one :class:`Case` with a controller made by ``make_controller(proto)``.
 
-    Returns True on success. A varied plant that is no body (its mass matrix not
-    positive definite) fails, as would its simulation.
+    Returns True on success, by the rule of ``proto.version``. A varied plant that is no
+    body (its mass matrix not positive definite) fails, as would its simulation.
     """
     params, dt = proto.params, proto.dt
     sensor = actuator = None
@@ -486,7 +511,7 @@ def run_case(make_controller, proto, case):
             traj = run_trial(make_controller(proto), proto, sensor, actuator, params)
     except (ArithmeticError, ValueError):
         return False  # the run left the finite numbers
-    return final_success(traj.x_final) and bool(np.all(np.isfinite(traj.x_final)))
+    return trial_success(traj, proto.version)
 
 
 def robustness_scores(results):

@@ -20,7 +20,8 @@ import time
 from typing import NamedTuple
 
 from dpend_ros.core import physics
-from dpend_ros.core.config import DEFAULT_LOCKSTEP_TIMEOUT, SENSOR_NAMES, TIMING_NAMES
+from dpend_ros.core.config import (
+    ACTUATOR_NAMES, DEFAULT_LOCKSTEP_TIMEOUT, SENSOR_NAMES, TIMING_NAMES)
 from dpend_ros.core.simulation import COARSE_STEP, Simulation
 from dpend_ros.core.validate import check_lockstep_timeout, check_real_time_factor
 
@@ -133,6 +134,7 @@ class RealTimeLoop:
                          config.integrator, config.max_effort, config.command_timeout)
         sim.set_ghosts(config.ghosts, config.ghost_offset)
         sim.set_sensor(*config.sensor)
+        sim.set_actuator(*config.actuator)
         loop = cls(sim, config.real_time_factor, publish, log, clock)
         loop.set_lockstep(config.lockstep, config.lockstep_timeout)
         loop.set_paused(config.paused)
@@ -356,6 +358,8 @@ class RealTimeLoop:
             sim.retime(config.dt, config.publish_rate)
         if changed & set(SENSOR_NAMES):
             sim.set_sensor(*config.sensor)
+        if changed & set(ACTUATOR_NAMES):
+            sim.set_actuator(*config.actuator)
         if changed & set(TIMING_NAMES):
             self.set_real_time_factor(config.real_time_factor)
         self._unstall()

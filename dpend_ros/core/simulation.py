@@ -62,6 +62,9 @@ class Sample:
     :param ghosts: angles (phi1, phi2) in rad of each ghost pendulum at the same time
     :param measured: what the sensor reads at this sample, (phi1, phi2, omega1, omega2)
         in rad and rad/s: the true angles and velocities with an ideal sensor
+    :param applied: the torques (N m) applied to the plant over the step before this
+        sample: ``tau`` of that step, through the actuator model when one is set (its
+        response, noise, clamp and perturbations); zero at an episode's first sample
     """
 
     t: float
@@ -75,6 +78,7 @@ class Sample:
     work: float = 0.0
     ghosts: tuple = ()
     measured: tuple = None
+    applied: tuple = NO_EFFORT
 
 
 class Simulation:
@@ -101,6 +105,11 @@ class Simulation:
         self.ghost_count = 0
         self.ghost_offset = DEFAULT_GHOST_OFFSET
         self._ghosts = None
+        self._actuator_setting = (1.0, (0.0, 0.0), (), 0)
+        self._actuator = None
+        #: The torques (N m) applied over the last step, and when the episode began (s).
+        self._applied = NO_EFFORT
+        self._episode_start = 0.0
         self._build_steps()
         self._start_from_initial()
         self.episode = 0
@@ -124,7 +133,8 @@ class Simulation:
 
     def _update_forced(self):
         # The free step is the fast path; it is exact only with no input and no loss.
-        self._forced = self.commands.tau != NO_EFFORT or not self.params.lossless
+        self._forced = (self.commands.tau != NO_EFFORT or not self.params.lossless
+                        or self._actuator is not None)
 
     def _start_from_initial(self):
         i = self.initial
@@ -232,7 +242,7 @@ class Simulation:
         measured = true if self._sensor is None else self._sensor.measure(*true)
         sample = Sample(t, self.state, omega, physics.hamiltonian(self.state, self.params),
                         self.episode, self._samples_made, self.params, self.commands.tau,
-                        self.work, ghosts, measured)
+                        self.work, ghosts, measured, self._applied)
         self._samples_made += 1
         self._sampled_at = t
         return sample
@@ -283,15 +293,22 @@ class Simulation:
         taken = 0
         ghosts = self._ghosts
         commands = self.commands
+        actuator = self._actuator
         while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
                 until_time + slack:
             before = self.state
             forced = self._forced
             if forced:
                 tau = commands.tau
+                if actuator is not None:
+                    # Time since the episode began: whole steps, exactly, after a reset.
+                    tau = actuator.apply(tau, self._epoch_time - self._episode_start
+                                         + self._steps * dt)
                 self.state, done = forced_step(before, *tau)
+                self._applied = tau
             else:
                 self.state = step(before)
+                self._applied = NO_EFFORT
             if ghosts is not None:
                 # The same step as this pendulum's, forced with its torque or free; if it
                 # fails, neither has moved, so the ghosts never fall out of step.
@@ -339,9 +356,10 @@ class Simulation:
     def _mark_good(self):
         """Remember the current state as sound: a blow-up returns to it."""
         ghosts = None if self._ghosts is None else self._ghosts.states
+        actuator = None if self._actuator is None else self._actuator.snapshot()
         self._good = (self.state, self.work, self._epoch_time, self._steps,
                       self._samples_in_epoch, self._next_sample_step, self._samples_made,
-                      self._sampled_at, ghosts)
+                      self._sampled_at, ghosts, actuator, self._applied)
 
     def _blown_up(self, problem):
         """Go back to the last sound state; return the BlowUpError that says why."""
@@ -349,9 +367,12 @@ class Simulation:
         phi1, phi2, p1, p2 = self.state
         t = self.time
         (self.state, self.work, self._epoch_time, self._steps, self._samples_in_epoch,
-         self._next_sample_step, self._samples_made, self._sampled_at, ghosts) = self._good
+         self._next_sample_step, self._samples_made, self._sampled_at, ghosts, actuator,
+         self._applied) = self._good
         if ghosts is not None:
             self._ghosts.set_states(ghosts)
+        if actuator is not None:
+            self._actuator.restore(actuator)
         return BlowUpError(
             f'{problem} at t = {t:.6g} s (phi1 = {phi1:.6g} rad, phi2 = {phi2:.6g} rad, '
             f'p1 = {p1:.6g}, p2 = {p2:.6g} kg m^2/s) with {self.integrator} at dt = '
@@ -403,6 +424,8 @@ class Simulation:
     def set_max_effort(self, max_effort):
         """Change the torque limits (N m, >= 0); the torque in force is clamped again."""
         self.commands.set_max_effort(max_effort, self.time)
+        if self._actuator is not None:
+            self._actuator.set_limits(self.commands.max_effort)
         self._update_forced()
 
     def set_command_timeout(self, timeout):
@@ -452,6 +475,34 @@ class Simulation:
         self._sensor_setting = setting
         self._sensor = None if sensor.ideal else sensor
 
+    def set_actuator(self, response=1.0, noise=(0.0, 0.0), pulses=(), seed=0):
+        """
+        Apply the torques through a :class:`~dpend_ros.core.hardware.Actuator`, once a step.
+
+        Each step, the command in force passes the first-order response
+        u <- u_last + k (u - u_last), Gaussian noise, the clamp to max_effort, and then
+        the perturbation pulses, whose times count from the episode's start. The
+        samples' ``applied`` tell the result, and W its work.
+
+        :param response: k in (0, 2]; 1 is ideal
+        :param noise: sigmas (N m) on (tau1, tau2)
+        :param pulses: :class:`~dpend_ros.core.hardware.Pulse` or flat groups of four
+            (time s, width s, amplitude N m, joint 0 or 1)
+        :param seed: the noise's seed; episode k draws from the stream (seed + k, 1),
+            apart from the sensor's, so that a run repeats exactly
+        :raises ValueError: naming a bad value; the actuator in force stays
+        """
+        actuator = hardware.Actuator(self.commands.max_effort, response, noise, pulses,
+                                     (seed + self.episode, 1))
+        self._actuator_setting = (response, tuple(noise), actuator.pulses, seed)
+        self._actuator = None if actuator.ideal else actuator
+        self._update_forced()
+        self._mark_good()
+
+    def _restart_actuator(self):
+        if self._actuator is not None:
+            self.set_actuator(*self._actuator_setting)
+
     def _restart_sensor(self):
         if self._sensor is not None:
             self.set_sensor(*self._sensor_setting)
@@ -483,6 +534,9 @@ class Simulation:
         self._start_from_initial()
         self.episode += 1
         self._restart_sensor()  # no history across a reset, and the episode's own noise
+        self._applied = NO_EFFORT
+        self._episode_start = self.time
+        self._restart_actuator()
         self._start_epoch(self.time)
         sample = self.sample()
         self._mark_good()

@@ -17,7 +17,7 @@ records its ``phase_state`` and the commands, and scores the run as it scores an
 in-process one; ``--start`` starts the shipped swing-up node under NAME first. For a
 deterministic controller the two ways give the same trajectory, bit for bit.
 
-``benchmark robustness --version v2 --robot R --output DIR`` runs the robustness v2
+``benchmark robustness --version v1|v2 --robot R --output DIR`` runs that robustness
 battery (:func:`dpend_ros.core.leaderboard.robustness_cases`) on the shipped controller
 in process, on ``--workers`` processes, and writes ``robustness.csv`` (every run),
 ``leaderboard_entry.csv`` and ``robustness.png``; Ctrl-C keeps the runs done.
@@ -148,7 +148,8 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
 
     The sim publishes sample k, the controller's command k drives the step to sample
     k + 1, and sample k + 1 carries that command as its torque: so the trajectory's row k
-    is sample k with the torque of sample k + 1, and the controller's command k.
+    is sample k with the torques of sample k + 1 (the command in force over step k and
+    what the actuator applied), and the controller's command k.
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -227,17 +228,19 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
     t = np.array([r['t'] for r in rows[:-1]])
     x = np.array([hardware.to_joint(r['phi1'], r['phi2'], r['omega1'], r['omega2'])
                   for r in rows[:-1]])
-    u = np.array([(r['tau1'], r['tau2']) for r in rows[1:]])
+    # Sample k + 1 tells the command in force over step k and what the actuator applied.
+    commanded = [(r['tau1'], r['tau2']) for r in rows[1:]]
+    u = np.array([(r['tau1_applied'], r['tau2_applied']) for r in rows[1:]])
     u_con = np.array(commands[:proto.steps])
     x_meas = np.array([hardware.to_joint(r['phi1_measured'], r['phi2_measured'],
                                          r['omega1_measured'], r['omega2_measured'])
                        for r in rows[:-1]])
     # Each command heard is the torque the sim applied next, clamped: none was missed.
     for k in range(proto.steps):
-        if clamp(commands[k], proto.limits).tau != tuple(u[k]):
+        if clamp(commands[k], proto.limits).tau != commanded[k]:
             raise BenchmarkError(
                 f'the command heard for sample {k}, {list(commands[k])} N m, is not the '
-                f'torque the sim applied after it, {list(u[k])} N m: a command was lost '
+                f'torque the sim took after it, {list(commanded[k])} N m: a command was lost '
                 'or another node publishes effort_commands in ' + namespace)
     # The sim's plant must be the protocol's: the controller was scored on it.
     if fields.row_params(rows[0]) != proto.params:
@@ -318,9 +321,7 @@ def draw_robustness(scores, path, title):
 
 def robustness(options, parser):
     """Run the robustness battery; write its files (what is done, on Ctrl-C too)."""
-    if options.version != 'v2':
-        parser.error('only the robustness v2 battery is implemented')
-    proto = leaderboard.protocol('v2', options.robot)
+    proto = leaderboard.protocol(options.version, options.robot)
     cases = leaderboard.robustness_cases(proto, options.points, options.repetitions,
                                          options.perturbations, options.seed)
     try:
@@ -394,18 +395,21 @@ def _write_robustness(options, proto, results, scores, overall):
             for case, succeeded in sorted(results.items(), key=lambda kv: kv[0].seed):
                 f.write(f'{case.criterion},{case.name},{case.value!r},{case.repetition},'
                         f'{case.seed},{int(succeeded)}\n')
+        # v1's leaderboard has no perturbation column.
+        criteria = [c for c in leaderboard.ROBUSTNESS
+                    if proto.version == 'v2' or c != 'perturbation']
         header = (['Controller', 'Short Controller Description']
-                  + [leaderboard.ROBUSTNESS_HEADERS[c] for c in leaderboard.ROBUSTNESS]
+                  + [leaderboard.ROBUSTNESS_HEADERS[c] for c in criteria]
                   + ['Overall Robustness Score', 'Username'])
         row = (['swingup', f'dpend_ros swingup ({proto.robot})']
-               + [f'{100.0 * scores[c]:.1f}' if c in scores else ''
-                  for c in leaderboard.ROBUSTNESS]
+               + [f'{100.0 * scores[c]:.1f}' if c in scores else '' for c in criteria]
                + [f'{overall:.3f}', 'dpend_ros'])
         with open(os.path.join(out, 'leaderboard_entry.csv'), 'w', encoding='utf-8') as f:
             f.write(','.join(header) + '\n' + ','.join(row) + '\n')
         if scores:
             draw_robustness(scores, os.path.join(out, 'robustness.png'),
-                            f'swingup on robustness v2, {proto.robot}: {overall:.3f}')
+                            f'swingup on robustness {proto.version}, {proto.robot}: '
+                            f'{overall:.3f}')
     except OSError as error:
         raise BenchmarkError(f'cannot write in {out}: {error.strerror}') from None
 
@@ -442,7 +446,9 @@ def make_parser():
     rob = commands.add_parser(
         'robustness', help='the robustness battery: model, noise, response, delay and '
                            'perturbations (v2), the shipped swing-up in process')
-    rob.add_argument('--version', choices=('v2',), default='v2')
+    rob.add_argument('--version', choices=leaderboard.VERSIONS, default='v2',
+                     help='v1 (five criteria, success on reaching the upright) or v2 (with '
+                          'perturbations, success on the final state); default v2')
     rob.add_argument('--robot', choices=leaderboard.ROBOTS, required=True)
     rob.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for robustness.csv, leaderboard_entry.csv and '
@@ -454,7 +460,7 @@ def make_parser():
                      help=f'repetitions of each noisy point (default '
                           f'{leaderboard.REPETITIONS})')
     rob.add_argument('--perturbations', type=cli.count, default=leaderboard.PERTURBATION_RUNS,
-                     help=f'runs with random perturbations (default '
+                     help=f'runs with random perturbations, v2 (default '
                           f'{leaderboard.PERTURBATION_RUNS})')
     rob.add_argument('--seed', type=int, default=0, help='the seed of the first run (default 0)')
     rob.add_argument('--workers', type=cli.count, default=1,

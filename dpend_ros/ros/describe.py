@@ -25,7 +25,8 @@ def type_name(value):
     if isinstance(value, bool):
         return 'bool'
     if isinstance(value, (list, tuple)):
-        return type_name(value[0]) + '[]'
+        # An empty default is declared as a double array (node.declare_all).
+        return (type_name(value[0]) if value else 'double') + '[]'
     return {int: 'int', float: 'double', str: 'string'}[type(value)]
 
 

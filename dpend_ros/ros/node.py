@@ -43,7 +43,14 @@ def descriptor(description, low=None, high=None, read_only=False, additional='')
 OVERRIDES_ATTRIBUTE = '_parameter_overrides'
 
 
+#: The array types that an empty list can arrive as (``[]`` says nothing of its type).
+_ARRAYS = (Parameter.Type.BYTE_ARRAY, Parameter.Type.BOOL_ARRAY,
+           Parameter.Type.INTEGER_ARRAY, Parameter.Type.STRING_ARRAY)
+
+
 def _as_double(parameter):
+    if parameter.type_ in _ARRAYS and len(parameter.value) == 0:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY, [])
     if parameter.type_ == Parameter.Type.INTEGER:
         return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
     if parameter.type_ == Parameter.Type.INTEGER_ARRAY:
@@ -88,7 +95,15 @@ def declare_all(node, specs):
     values = {}
     for name, (default, desc) in specs.items():
         try:
-            values[name] = node.declare_parameter(name, default, desc).value
+            if isinstance(default, list) and not default:
+                # An empty default has no type of its own: declare a double array, and
+                # give it its value unless an override did.
+                value = node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, desc).value
+                if value is None:
+                    node.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])])
+                values[name] = node.get_parameter(name).value
+            else:
+                values[name] = node.declare_parameter(name, default, desc).value
         except ParameterException as error:
             raise StartupError(f'parameter {name}: {error.args[0]}') from None
     return values

@@ -56,7 +56,8 @@ def _ghosts_descriptor():
 
 
 def _seed_descriptor():
-    desc = descriptor('Seed of the measurement noise; episode k draws from seed + k, so a '
+    desc = descriptor('Seed of the measurement and torque noise; episode k draws from seed + k '
+                      '(the actuator on a stream of its own), so a '
                       'lockstep run repeats bit for bit')
     desc.integer_range = [IntegerRange(from_value=0, to_value=MAX_SEED, step=1)]
     return desc
@@ -166,13 +167,26 @@ PARAMETERS = {
         'Delay of joint_states behind the true state, s, in whole sample periods '
         '(1 / publish_rate); 0 for none', 0.0, MAX_MEASUREMENT_DELAY)),
     'noise_seed': (DEFAULTS['noise_seed'], _seed_descriptor()),
+    'torque_response': (DEFAULTS['torque_response'], descriptor(
+        "The actuator's first-order response k, once a step: u <- u_last + k (u - u_last) "
+        "(the dfki simulator's; 1 is ideal, below 1 slow, above 1 overshooting)", 1e-9,
+        2.0, additional='0 < k <= 2')),
+    'torque_noise': (DEFAULTS['torque_noise'], descriptor(
+        'Gaussian noise on the applied torques, sigmas [tau1, tau2] in N m, drawn each step '
+        "before the clamp to max_effort; phase_state's *_applied fields tell the result",
+        additional='two finite numbers >= 0')),
+    'perturbations': (DEFAULTS['perturbations'], descriptor(
+        'Gaussian torque pulses added after the clamp, flat groups of four: time (s from '
+        "the episode's start), width (s, > 0), amplitude (N m), joint (0.0 shoulder, 1.0 "
+        'elbow); [] for none', additional='groups of four numbers')),
     'command_timeout': (DEFAULTS['command_timeout'], descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
 }
 #: Parameters that take integers for doubles (``-p m2:=2``), see accept_integers_for.
 FLOATS = tuple(name for name, (default, _desc) in PARAMETERS.items()
-               if isinstance(default, float)) + ('max_effort', 'measurement_noise')
+               if isinstance(default, float)) + (
+    'max_effort', 'measurement_noise', 'torque_noise', 'perturbations')
 #: The parameters that only this node uses: how the samples are labelled and drawn.
 LABELS = tuple(name for name in PARAMETERS if name not in CORE_NAMES)
 
@@ -399,7 +413,9 @@ class SimNode(node.DpendNode):
         changed = {p.name for p in parameters if p.name in PARAMETERS}
         if not changed:
             return
-        self._values.update((p.name, p.value) for p in parameters if p.name in PARAMETERS)
+        # Arrays arrive as array('d'); lists read better in the log and compare as lists.
+        self._values.update((p.name, list(p.value) if hasattr(p.value, 'typecode') else p.value)
+                            for p in parameters if p.name in PARAMETERS)
         values = dict(self._values)
         text = ', '.join(f'{n}={values[n]!r}' for n in sorted(changed))
         future = self._loop.call(functools.partial(self._apply, changed, values))

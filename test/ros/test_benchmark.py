@@ -111,6 +111,21 @@ def test_robustness_writes_its_runs_and_the_mean_of_its_criteria(tmp_path):
     assert 'Traceback' not in done.stderr
 
 
+def test_robustness_v1_runs_five_criteria_on_its_own_plant(tmp_path):
+    out = tmp_path / 'rob1'
+    done = run_tool('benchmark', 'robustness', '--version', 'v1', '--robot', 'pendubot',
+                    '--points', '2', '--repetitions', '1', '--output', str(out), timeout=300)
+    assert done.returncode == 0, done.stderr
+    with open(out / 'robustness.csv', newline='') as f:
+        runs = list(csv.DictReader(f))
+    assert len(runs) == 20 + 2 + 2 + 2 + 2
+    assert 'perturbation' not in {r['criterion'] for r in runs}
+    with open(out / 'leaderboard_entry.csv', newline='') as f:
+        header, row = list(csv.reader(f))
+    assert 'Perturbations [%]' not in header and len(row) == len(header) == 9
+    assert float(row[7]) == pytest.approx(sum(float(v) for v in row[2:7]) / 500.0, abs=1e-3)
+
+
 def test_ctrl_c_keeps_the_robustness_runs_done(tmp_path):
     out = tmp_path / 'rob'
     log = tmp_path / 'stderr.txt'

@@ -6,6 +6,7 @@ import signal
 import time
 
 from dpend_ros.core import physics, plant
+from dpend_ros.core.simulation import InitialConditions, Simulation
 from dpend_ros.ros.topics import phase_state
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -320,6 +321,35 @@ def test_joint_states_carry_the_sensors_reading_and_phase_state_both(ros, launch
             'phi1_measured', 'phi2_measured', 'omega1_measured', 'omega2_measured'))
     result, = set_parameters(ros, f'{namespace}_0/dpend_sim', measurement_noise=[0.0, -1.0])
     assert not result.successful and 'measurement_noise must be four' in result.reason
+
+
+def test_the_actuator_applies_noise_lag_and_pulses_as_the_core_does(ros, launch, namespace):
+    """torque_response, torque_noise and perturbations over DDS, bit for bit the core's."""
+    actuator = {'torque_response': 0.5, 'torque_noise': [0.2, 0.1], 'noise_seed': 3,
+                'perturbations': [0.3, 0.05, 2.0, 1.0, 0.6, 0.1, -1.0, 0.0]}
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', qos=phase_state.qos())
+    start_sim(launch, namespace, **UNEQUAL, **START, **actuator)
+    rows = phase_rows(phases.wait_for(120))
+    sim = Simulation(physics.Params(**UNEQUAL), InitialConditions(1.0, -0.5, 0.3, -0.2))
+    sim.set_actuator(0.5, (0.2, 0.1), actuator['perturbations'], 3)
+    expected = {0: sim.sample()}
+    for sample in sim.advance(1.2, 10 ** 6):
+        expected[sample.index] = sample
+    assert len(rows) >= 100 and rows[0]['sample'] == 0
+    for row in rows[:100]:
+        want = expected[row['sample']]
+        assert row_state(row) == want.state and row['W'] == want.work
+        assert (row['tau1_applied'], row['tau2_applied']) == want.applied
+        assert (row['tau1'], row['tau2']) == (0.0, 0.0), 'the command in force is none'
+    pulse = max(abs(r['tau2_applied']) for r in rows if 0.28 < r['t'] < 0.32)
+    assert pulse > 1.5, 'the elbow pulse at 0.3 s is applied'
+    node = f'{namespace}/dpend_sim'
+    result, = set_parameters(ros, node, perturbations=[1.0, 0.05, 2.0])
+    assert not result.successful and 'groups of four numbers' in result.reason
+    result, = set_parameters(ros, node, torque_response=2.5)
+    assert not result.successful
+    result, = set_parameters(ros, node, perturbations=[])
+    assert result.successful
 
 
 def test_namespace_moves_every_name(ros, launch):

@@ -152,3 +152,29 @@ def test_a_nominal_case_succeeds_and_a_broken_plant_fails():
     assert leaderboard.run_case(controller, proto, nominal)
     hopeless = leaderboard.Case('model', 'I2', 1e-6, 0, 1)  # no body: refused, a failure
     assert not leaderboard.run_case(controller, proto, hopeless)
+
+
+def test_robustness_v1_has_no_perturbations_and_succeeds_on_reaching_the_top():
+    proto = leaderboard.protocol('v1', 'pendubot')
+    counts = {}
+    for case in leaderboard.robustness_cases(proto):
+        counts[case.criterion] = counts.get(case.criterion, 0) + 1
+    assert counts == {'model': 210, 'measurement_noise': 210, 'u_noise': 210,
+                      'u_responsiveness': 21, 'delay': 21}
+    # v1 (check_only_final_state False): a state within (0.1, 0.1, 0.5, 0.5) at any time.
+    t = np.arange(3) * 0.002
+    up = np.array([math.pi + 0.05, -0.05, 0.4, 0.0])
+    down = np.zeros(4)
+    u = np.zeros((3, 2))
+    passing = leaderboard.Trajectory(t, np.array([down, up, down]), u, None, u, down)
+    assert leaderboard.trial_success(passing, 'v1')
+    assert not leaderboard.trial_success(passing, 'v2'), 'v2 looks at the final state only'
+    near = np.array([math.pi + 0.2, 0.0, 0.0, 0.0])  # within v2's 0.35, not v1's 0.1
+    late = leaderboard.Trajectory(t, np.array([down, down, near]), u, None, u, near)
+    assert leaderboard.trial_success(late, 'v2') and not leaderboard.trial_success(late, 'v1')
+    scores, overall = leaderboard.robustness_scores(
+        {leaderboard.Case('delay', 'delay s', 0.0, 0, 0): True,
+         leaderboard.Case('model', 'm2', 1.0, 0, 1): False})
+    assert overall == 0.5
+    nominal = leaderboard.Case('delay', 'delay s', 0.0, 0, 0)
+    assert leaderboard.run_case(controller, proto, nominal)

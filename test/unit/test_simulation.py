@@ -1,11 +1,13 @@
 """dpend_ros.core.simulation: the sample schedule, torques, losses, energy and ghosts."""
 
+from dataclasses import replace
 import math
 
-from dpend_ros.core import ensemble_numba, physics
+from dpend_ros.core import ensemble_numba, hardware, leaderboard, physics, swingup
 from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
 from dpend_ros.core.validate import check_publish_rate
 from needs import need
+import numpy as np
 import pytest
 
 PARAMS = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)
@@ -309,3 +311,75 @@ def test_a_reset_restarts_the_sensors_history_and_draws_the_episodes_own_noise()
     assert [s.measured for s in restart] != [s.measured for s in first]
     with pytest.raises(ValueError, match='measurement_noise must be four'):
         sim.set_sensor((0.0, -1.0, 0.0, 0.0), 0.0, 0)
+
+
+def test_the_actuator_in_the_sim_is_the_leaderboards_loop_bit_for_bit():
+    # Lockstep by hand, as dpend_sim runs it: one command per sample, one step per sample.
+    proto = leaderboard.protocol('v2', 'pendubot')
+    pulses = [(1.0, 0.05, 1.5, 0), (2.5, 0.08, -1.0, 1)]
+    sim = Simulation(proto.params, InitialConditions(), dt=proto.dt,
+                     publish_rate=1.0 / proto.dt, integrator='rk4', max_effort=proto.limits,
+                     command_timeout=0.0)
+    sim.hold_commands(True)
+    sim.set_sensor((0.0, 0.0, 0.1, 0.1), 2 * proto.dt, 4)
+    sim.set_actuator(0.6, (0.2, 0.0), pulses, 4)
+
+    def controller():
+        return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
+                                  leaderboard.SWINGUP_GAINS[('v2', 'pendubot')])
+    control = controller()
+    sample = sim.sample()
+    samples = [sample]
+    for _ in range(1500):
+        sim.apply_effort(sim.clamp(control.torques(*sample.measured)))
+        sample, = sim.advance(sim.time + proto.dt, 2)
+        samples.append(sample)
+    sensor = hardware.Sensor((0.0, 0.0, 0.1, 0.1), 2 * proto.dt, proto.dt, 4)
+    actuator = hardware.Actuator(proto.limits, 0.6, (0.2, 0.0), pulses, (4, 1))
+    trial = leaderboard.run_trial(controller(), replace(proto, t_final=1500 * proto.dt),
+                                  sensor, actuator)
+    joint = np.array([hardware.to_joint(*s.state[:2], *s.omega) for s in samples])
+    np.testing.assert_array_equal(joint[:-1], trial.x)
+    np.testing.assert_array_equal(joint[-1], trial.x_final)
+    np.testing.assert_array_equal([s.applied for s in samples[1:]], trial.u)
+    assert samples[0].applied == (0.0, 0.0)
+    # W holds the work of what was applied, pulses included: the balance keeps to RK4's
+    # error at dt = 2 ms (the energies are of order 1 J).
+    assert abs(sim.energy_error()) < 1e-6
+
+
+def test_the_actuator_repeats_per_episode_and_survives_a_blow_up():
+    def run(sim, seconds):
+        sim.apply_effort(sim.clamp((1.0, 0.5)))
+        return [s.applied for s in sim.advance(sim.time + seconds, 10 ** 6)]
+    sim = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    sim.hold_commands(True)
+    sim.set_actuator(0.5, (0.3, 0.3), [(0.2, 0.02, 2.0, 1)], 7)
+    first = run(sim, 0.5)
+    assert first[0] != first[1] and max(abs(a[1]) for a in first) > 2.0, 'noise and pulse'
+    sim.reset()
+    second = run(sim, 0.5)
+    assert second != first, 'episode 1 draws from its own stream'
+    sim.set_actuator(0.5, (0.3, 0.3), [(0.2, 0.02, 2.0, 1)], 6)  # episode 1, seed 6 + 1
+    again = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    again.hold_commands(True)
+    again.set_actuator(0.5, (0.3, 0.3), [(0.2, 0.02, 2.0, 1)], 7)
+    assert run(again, 0.5) == first
+    # A blow-up returns the actuator to the last sound sample with the state.
+    sim.reset()
+    good = run(sim, 0.2)
+    snapshot = sim.state, sim.time
+    sim._step = sim._forced_step = lambda state, *tau: ((math.nan,) * 4, 0.0)
+    with pytest.raises(BlowUpError):
+        sim.advance(sim.time + 0.1, 10 ** 6)
+    assert (sim.state, sim.time) == snapshot
+    sim._build_steps()
+    resumed = [s.applied for s in sim.advance(sim.time + 0.3, 10 ** 6)]
+    replay = Simulation(PARAMS, START, dt=1e-3, publish_rate=100.0)
+    replay.hold_commands(True)
+    replay.reset()
+    replay.reset()
+    replay.set_actuator(0.5, (0.3, 0.3), [(0.2, 0.02, 2.0, 1)], 6)
+    assert run(replay, 0.5) == good + resumed
+    with pytest.raises(ValueError, match='torque_response'):
+        sim.set_actuator(0.0)
