@@ -29,6 +29,7 @@ setup(
         'plot': ['matplotlib'],
         'chaos': ['matplotlib', 'tqdm', 'dask[distributed]'],
         'fast': ['numba'],
+        'gym': ['gymnasium'],
         'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
     },
     zip_safe=True,
@@ -46,5 +47,8 @@ setup(
             'chaos = dpend_ros.tools.chaos:main',
             'benchmark = dpend_ros.ros.benchmark:main',
         ],
+        # Read by Gymnasium releases that load env plugins (before 1.0); 1.x registers
+        # the ids when dpend_ros.envs (or dpend_ros, after gymnasium) is imported.
+        'gymnasium.envs': ['dpend_ros = dpend_ros.envs:register_envs'],
     },
 )

@@ -16,6 +16,7 @@ loops run fastest over contiguous memory; the (N, 4) arrays are the interface.
 """
 
 from dataclasses import dataclass
+import math
 
 from dpend_ros.core import ensemble_numba, physics
 from dpend_ros.core.validate import check_choice, check_dt, check_states
@@ -487,3 +488,57 @@ class Ensemble:
 def _part(value, index):
     """Return the block ``index`` of a per-pendulum array, or a shared scalar as it is."""
     return value[index] if np.ndim(value) else value
+
+
+class RowStepper:
+    """
+    One step of dt (s) for each row of an (N, 4) array: free, forced with its own
+    torques, or left as it is, as a vector of independent simulations needs.
+
+    Row i gets exactly the scalar core's step of its state, forced or free as given
+    (bit for bit: test_ensemble): numba's compiled loop for rk4 where it is installed,
+    else numpy over the rows of each kind, and the scalar core for gl4 (a row whose
+    iteration fails becomes NaN, for the caller to refuse).
+    """
+
+    def __init__(self, params, dt, integrator=physics.DEFAULT_INTEGRATOR):
+        self._params = params
+        self.dt = check_dt(dt)
+        self.integrator = physics.check_integrator(integrator)
+        if self.integrator != 'rk4':
+            self.backend = 'scalar'
+            self._free = physics.make_step(self.integrator, params, self.dt)
+            self._forced = physics.make_forced_step(self.integrator, params, self.dt)
+        elif ensemble_numba.available():
+            self.backend = 'numba'
+            self._c = tuple(physics.field_constants(params))
+        else:
+            self.backend = 'numpy'
+
+    def step(self, y, mode, tau1, tau2):
+        """
+        Step the rows of ``y`` (N, 4), C-ordered float64, in place.
+
+        :param mode: (N,) int8: 0 leave the row, 1 free step, 2 forced step
+        :param tau1: (N,) torques at the shoulder, N m; tau2 likewise at the elbow
+        """
+        if self.backend == 'numba':
+            ensemble_numba.rk4_rows(y, self.dt, self._c, mode, tau1, tau2)
+            return
+        for kind in (1, 2):
+            rows = np.flatnonzero(mode == kind)
+            if len(rows) == 0:
+                continue
+            if self.backend == 'numpy':
+                part = np.ascontiguousarray(y[rows].T)
+                InPlaceRK4(self._params, self.dt, len(rows), forced=kind == 2).step(
+                    part, tau1[rows], tau2[rows])
+                y[rows] = part.T
+                continue
+            for i in rows:
+                state = tuple(y[i])
+                try:
+                    y[i] = (self._forced(state, tau1[i], tau2[i])[0] if kind == 2
+                            else self._free(state))
+                except (physics.ConvergenceError, OverflowError, ValueError):
+                    y[i] = math.nan

@@ -79,13 +79,36 @@ def _rk4_steps(y, steps, dt, c, forced, tau1, tau2):
         y[i, 0], y[i, 1], y[i, 2], y[i, 3] = q1, q2, p1, p2
 
 
+def _rk4_rows(y, dt, c, mode, tau1, tau2):
+    """One RK4 step of dt for each row of y (N, 4) in place: mode 0 none, 1 free, 2 forced."""
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for i in range(y.shape[0]):
+        if mode[i] == 0:
+            continue
+        forced = mode[i] == 2
+        t1, t2 = tau1[i], tau2[i]
+        q1, q2, p1, p2 = y[i, 0], y[i, 1], y[i, 2], y[i, 3]
+        a1, a2, a3, a4 = _field(q1, q2, p1, p2, c, forced, t1, t2)
+        b1, b2, b3, b4 = _field(q1 + half * a1, q2 + half * a2, p1 + half * a3,
+                                p2 + half * a4, c, forced, t1, t2)
+        c1, c2, c3, c4 = _field(q1 + half * b1, q2 + half * b2, p1 + half * b3,
+                                p2 + half * b4, c, forced, t1, t2)
+        d1, d2, d3, d4 = _field(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3,
+                                p2 + dt * c4, c, forced, t1, t2)
+        y[i, 0] = q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
+        y[i, 1] = q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
+        y[i, 2] = p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
+        y[i, 3] = p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4)
+
+
 @functools.lru_cache(maxsize=None)
 def _compiled():
     import numba
     # Compiled once per machine: cache=True keeps the machine code beside this module.
     field = numba.njit(cache=True, inline='always')(_field)
-    globals()['_field'] = field  # what the compiled loop calls
-    return numba.njit(cache=True)(_rk4_steps)
+    globals()['_field'] = field  # what the compiled loops call
+    return numba.njit(cache=True)(_rk4_steps), numba.njit(cache=True)(_rk4_rows)
 
 
 def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
@@ -95,4 +118,14 @@ def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
     :param c: :func:`dpend_ros.core.physics.field_constants` of the shared parameters, as a tuple
     :param forced: apply the torques tau1, tau2 (N m) and the losses
     """
-    return _compiled()(y, steps, dt, c, forced, tau1, tau2)
+    return _compiled()[0](y, steps, dt, c, forced, tau1, tau2)
+
+
+def rk4_rows(y, dt, c, mode, tau1, tau2):
+    """
+    Advance each row of y (N, 4) by one RK4 step of dt (s) in place, row by row.
+
+    :param mode: (N,) int8: 0 leaves the row, 1 takes the free step, 2 the forced one
+        with the row's torques tau1[i], tau2[i] (N m) and the losses
+    """
+    return _compiled()[1](y, dt, c, mode, tau1, tau2)

@@ -1,0 +1,214 @@
+"""
+The options of the Gymnasium environments, validated whole, and what they derive.
+
+:func:`make_options` takes the keyword arguments of ``gymnasium.make`` and returns an
+:class:`EnvOptions`, or raises ValueError naming the option that is wrong. The checks are
+the core's (:mod:`dpend_ros.core.validate`, :mod:`dpend_ros.core.hardware`), so an env
+refuses what dpend_sim refuses, with the same words.
+
+Units: s, rad, rad/s, N m; the reward weights per rad^2, (rad/s)^2 and (N m)^2.
+"""
+
+from dataclasses import dataclass
+import math
+
+from dpend_ros.core import hardware, physics, plant
+from dpend_ros.core.commands import clamp
+from dpend_ros.core.leaderboard import Protocol
+from dpend_ros.core.validate import (
+    check_choice, check_finite, check_measurement_delay,
+    check_nonnegative_list, check_positive, check_publish_rate, check_sim_dt, check_within)
+
+#: The robots: which joints a policy drives (0 the shoulder, 1 the elbow).
+ROBOTS = {'pendubot': (0,), 'acrobot': (1,), 'double': (0, 1)}
+#: The default plant: RealAIGym's simulation v2 (design C.1 model 1.0 less Ir, b and cf).
+DEFAULT_DESIGN = 'design_C.1/model_1.0'
+DEFAULT_PLANT = dict(Protocol(DEFAULT_DESIGN, 'pendubot', 'v2').overrides)
+#: The built-in rewards (dpend_ros.envs.rewards).
+REWARDS = ('quadratic', 'energy')
+#: The observed angular velocities are clipped to this (rad/s), so that the Box is finite.
+DEFAULT_MAX_VELOCITY = 50.0
+#: A whole number of steps per control period, to this relative tolerance.
+_WHOLE = 1e-9
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """
+    A validated set of options.
+
+    :param robot: a key of :data:`ROBOTS`
+    :param params: the plant, :class:`dpend_ros.core.physics.Params`
+    :param dt: the integration step (s)
+    :param control_period: the time between two actions (s), a whole number of steps
+    :param integrator: rk4 or gl4
+    :param limits: torque limits (tau1_max, tau2_max), N m, 0 on a passive joint
+    :param measurement_noise: sigmas on (q1, q2, dq1, dq2), rad and rad/s
+    :param measurement_delay: s, whole control periods
+    :param torque_response: the actuator's k in (0, 2]
+    :param torque_noise: sigmas on (tau1, tau2), N m
+    :param perturbations: :class:`dpend_ros.core.hardware.Pulse`, times from each reset
+    :param episode_time: the time limit (s): an episode is truncated after it
+    :param start_state: (phi1, phi2, omega1, omega2) at a reset, rad and rad/s
+    :param start_spread: half-widths of the uniform spread around start_state
+    :param reward: a name of :data:`REWARDS`
+    :param reward_q: weights on the error to the upright (q1 - pi, q2, dq1, dq2)
+    :param reward_r: weight on the squared torques
+    :param reward_fn: a user's reward, or None
+    :param max_velocity: observed velocities are clipped to +- this (rad/s)
+    :param normalize_actions: actions in [-1, 1], scaled to the limits
+    :param score: put the RealAIGym v2 criteria and score in the episode's last info
+    """
+
+    robot: str
+    params: physics.Params
+    dt: float
+    control_period: float
+    integrator: str
+    limits: tuple
+    measurement_noise: tuple
+    measurement_delay: float
+    torque_response: float
+    torque_noise: tuple
+    perturbations: tuple
+    episode_time: float
+    start_state: tuple
+    start_spread: tuple
+    reward: str
+    reward_q: tuple
+    reward_r: float
+    reward_fn: object
+    max_velocity: float
+    normalize_actions: bool
+    score: bool
+
+    @property
+    def actuated(self):
+        """Return the indices of the driven joints."""
+        return ROBOTS[self.robot]
+
+    @property
+    def publish_rate(self):
+        """Return the samples per simulated second (Hz): one per control period."""
+        return 1.0 / self.control_period
+
+    @property
+    def max_steps(self):
+        """Return the actions in an episode before it is truncated."""
+        return max(1, round(self.episode_time / self.control_period))
+
+    @property
+    def ideal_hardware(self):
+        """Return True with neither sensor nor actuator model."""
+        return (not any(self.measurement_noise) and self.measurement_delay == 0.0
+                and self.torque_response == 1.0 and not any(self.torque_noise)
+                and not self.perturbations)
+
+    def command(self, action):
+        """
+        Return the :class:`~dpend_ros.core.commands.Command` of an action, clamped.
+
+        :param action: the driven joints' torques (N m), or fractions of the limits
+        :raises ValueError: for an action of the wrong size or not finite
+        """
+        values = [float(v) for v in action]
+        if len(values) != len(self.actuated) or not all(map(math.isfinite, values)):
+            raise ValueError(f'the action must be {len(self.actuated)} finite number(s) '
+                             f'(N m at joint(s) {list(self.actuated)}), got {action!r}')
+        tau = [0.0, 0.0]
+        for value, joint in zip(values, self.actuated):
+            tau[joint] = value * self.limits[joint] if self.normalize_actions else value
+        return clamp(tau, self.limits)
+
+    def sim_values(self):
+        """Return the dpend_sim parameters that run these options (lockstep aside)."""
+        p = self.params
+        values = {name: getattr(p, name) for name in physics.PARAM_NAMES}
+        values['friction_shape'] = p.friction_shape
+        values.update({
+            'dt': self.dt, 'publish_rate': self.publish_rate, 'integrator': self.integrator,
+            'max_effort': list(self.limits),
+            'measurement_noise': list(self.measurement_noise),
+            'measurement_delay': self.measurement_delay,
+            'torque_response': self.torque_response, 'torque_noise': list(self.torque_noise),
+            'perturbations': [float(v) for pulse in self.perturbations for v in pulse]})
+        return values
+
+
+def _pair_or_scalar(name, value, actuated):
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        limit = check_within(name, value, 0.0, 1e4, 'N m')
+        return tuple(limit if k in actuated else 0.0 for k in (0, 1))
+    pair = check_nonnegative_list(name, value, 2, 'N m', '[tau1_max, tau2_max]')
+    return tuple(v if k in actuated else 0.0 for k, v in enumerate(pair))
+
+
+def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=0.002,
+                 control_period=None, integrator='rk4', max_effort=6.0,
+                 measurement_noise=(0.0, 0.0, 0.0, 0.0), measurement_delay=0.0,
+                 torque_response=1.0, torque_noise=(0.0, 0.0), perturbations=(),
+                 episode_time=10.0, start_state=(0.0, 0.0, 0.0, 0.0),
+                 start_spread=(0.0, 0.0, 0.0, 0.0), reward='quadratic',
+                 reward_q=(10.0, 10.0, 0.1, 0.1), reward_r=1e-3, reward_fn=None,
+                 max_velocity=DEFAULT_MAX_VELOCITY, normalize_actions=False, score=True):
+    """
+    Validate the keyword arguments of ``gymnasium.make``; return :class:`EnvOptions`.
+
+    :param design: a name of :data:`dpend_ros.core.plant.DESIGNS`, a dfki
+        model_parameters.yml, or None for the point-mass defaults of Params
+    :param plant_params: ``{Params name: value}`` over the design; by default the
+        leaderboards' overrides (Ir, b and cf at 0) with the default design, none else
+    :param control_period: s, a whole multiple of dt; None for dt
+    :param max_effort: N m, one number for the driven joints, or a pair
+    :raises ValueError: naming the option that is wrong and why
+    """
+    check_choice('robot', robot, tuple(ROBOTS))
+    if plant_params is None:
+        plant_params = DEFAULT_PLANT if design == DEFAULT_DESIGN else {}
+    if not isinstance(plant_params, dict):
+        raise ValueError(f'plant_params must be a dict of Params names, got {plant_params!r}')
+    unknown = sorted(set(plant_params) - set(physics.PARAM_NAMES))
+    if unknown:
+        raise ValueError(f"plant_params has no parameter {', '.join(unknown)}; the names are "
+                         f"{', '.join(physics.PARAM_NAMES)}")
+    params = (plant.load_params(design, **plant_params) if design is not None
+              else physics.Params(**plant_params))
+    dt = check_sim_dt(dt)
+    period = dt if control_period is None else check_positive('control_period',
+                                                              control_period, 's')
+    steps = period / dt
+    if abs(steps - round(steps)) > _WHOLE * steps or round(steps) < 1:
+        raise ValueError(f'control_period {period!r} s must be a whole number of steps of '
+                         f'dt = {dt!r} s')
+    check_publish_rate(1.0 / period, dt)
+    integrator = physics.check_integrator(integrator)
+    limits = _pair_or_scalar('max_effort', max_effort, ROBOTS[robot])
+    sensor = hardware.Sensor(measurement_noise, measurement_delay, period)
+    actuator = hardware.Actuator(limits, torque_response, torque_noise, perturbations)
+    start = tuple(check_finite(f'start_state[{k}]', v, 'rad, rad/s')
+                  for k, v in enumerate(_four('start_state', start_state)))
+    spread = check_nonnegative_list('start_spread', start_spread, 4, 'rad, rad/s',
+                                    '[phi1, phi2, omega1, omega2]')
+    check_choice('reward', reward, REWARDS)
+    weights = check_nonnegative_list('reward_q', reward_q, 4, '', '[q1, q2, dq1, dq2]')
+    if reward_fn is not None and not callable(reward_fn):
+        raise ValueError(f'reward_fn must be callable(measured, tau, params), got {reward_fn!r}')
+    episode_time = check_within('episode_time', episode_time, period, 1e6, 's')
+    return EnvOptions(
+        robot, params, dt, period, integrator, limits, sensor.noise,
+        check_measurement_delay(measurement_delay), actuator.response, actuator.noise,
+        actuator.pulses, episode_time, start, spread, reward, weights,
+        check_within('reward_r', reward_r, 0.0, 1e6), reward_fn,
+        check_within('max_velocity', max_velocity, 1e-3, 1e6, 'rad/s'),
+        bool(normalize_actions), bool(score))
+
+
+def _four(name, values):
+    try:
+        values = tuple(values)
+    except TypeError:
+        raise ValueError(f'{name} must be four numbers, got {values!r}') from None
+    if len(values) != 4:
+        raise ValueError(f'{name} must be four numbers, got {len(values)}')
+    return values
+

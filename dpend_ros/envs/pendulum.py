@@ -1,0 +1,176 @@
+"""
+The single Gymnasium environment: one double pendulum, stepped as dpend_sim steps it.
+
+:class:`PendulumEnv` is what ``gymnasium.make('dpend_ros/Pendubot-v0')`` returns (and
+Acrobot, DoublePendulum: :data:`dpend_ros.envs.IDS`). Its physics is a
+:class:`Simulator`: :class:`LocalSimulator` runs the core's
+:class:`~dpend_ros.core.simulation.Simulation` in process, the very object dpend_sim
+paces, in lockstep: each action is one effort command, held for one control period
+(a whole number of steps of dt), and each observation is the sensor's reading of the
+sample at its end. :class:`dpend_ros.ros.gym_env.RosSimulator` drives a dpend_sim over
+ROS the same way, so that the two give the same numbers bit for bit.
+
+Spaces (float64):
+
+- action: the torques (N m) of the driven joints, a Box within +- max_effort; with
+  ``normalize_actions`` a Box in [-1, 1], scaled to the limits;
+- observation: ``[cos phi1, sin phi1, cos phi2, sin phi2, omega1, omega2]`` of the
+  measured state, absolute angles (rad) and velocities (rad/s) clipped to
+  +- max_velocity (:mod:`dpend_ros.envs.rewards`).
+
+An episode is truncated after ``episode_time`` s; it terminates only if the state blows
+up (the simulation refuses a step that loses the energy balance; ``info['error']`` says
+why). ``reset(seed=s)`` seeds ``np_random``, which draws the start (``start_state`` +-
+``start_spread``, uniform) and the seed of the sensor's and actuator's noise.
+"""
+
+import math
+
+import gymnasium as gym
+from gymnasium import spaces
+
+from dpend_ros.core import hardware, leaderboard
+from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
+from dpend_ros.core.validate import MAX_SEED
+from dpend_ros.envs import render, rewards
+from dpend_ros.envs.options import make_options
+import numpy as np
+
+
+class LocalSimulator:
+    """The core's Simulation in lockstep: one command per control period."""
+
+    def __init__(self, options):
+        o = options
+        self.options = o
+        self._sim = Simulation(o.params, InitialConditions(), o.dt, o.publish_rate,
+                               o.integrator, o.limits, 0.0)
+        self._sim.hold_commands(True)
+
+    def reset(self, start, noise_seed):
+        """Start an episode at absolute ``start`` (rad, rad/s); return the measured state."""
+        o, sim = self.options, self._sim
+        # The order in which dpend_sim applies a parameter set, then its reset.
+        sim.set_initial(InitialConditions(*start))
+        sim.set_sensor(o.measurement_noise, o.measurement_delay, noise_seed)
+        sim.set_actuator(o.torque_response, o.torque_noise, o.perturbations, noise_seed)
+        return sim.reset().measured
+
+    def step(self, command):
+        """
+        Apply a clamped :class:`~dpend_ros.core.commands.Command` for one control period.
+
+        Returns the measured state after it.
+        """
+        sim = self._sim
+        sim.apply_effort(command)
+        sample, = sim.advance(sim.next_sample_time(), 1 << 30)
+        return sample.measured
+
+    def close(self):
+        """Nothing to release in process."""
+
+
+def _box(high):
+    high = np.asarray(high, dtype=np.float64)
+    return spaces.Box(-high, high, dtype=np.float64)
+
+
+class PendulumEnv(gym.Env):
+    """A double pendulum to swing up and balance: Gymnasium's Env on dpend_ros's physics."""
+
+    metadata = {'render_modes': ['rgb_array', 'human'], 'render_fps': 50}
+
+    def __init__(self, render_mode=None, simulator=None, **options):
+        """
+        Build the env from the options of :func:`dpend_ros.envs.options.make_options`.
+
+        :param render_mode: None, 'rgb_array' (a frame drawn by hand) or 'human' (a
+            matplotlib window)
+        :param simulator: what steps the plant; None for :class:`LocalSimulator`
+        :raises ValueError: naming a bad option
+        """
+        self.options = o = make_options(**options)
+        if render_mode is not None and render_mode not in self.metadata['render_modes']:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
+                             f'or None, got {render_mode!r}')
+        self.render_mode = render_mode
+        self.action_space = _box([1.0 if o.normalize_actions else o.limits[j]
+                                  for j in o.actuated])
+        self.observation_space = _box([1.0, 1.0, 1.0, 1.0, o.max_velocity, o.max_velocity])
+        self._simulator = simulator or LocalSimulator(o)
+        self._measured = None
+        self._steps = 0
+        self._record = None
+        self._window = None
+
+    def reset(self, *, seed=None, options=None):
+        """Start an episode; return the observation and ``{'time': 0.0}``."""
+        super().reset(seed=seed)
+        o = self.options
+        spread = np.asarray(o.start_spread)
+        start = np.asarray(o.start_state) + self.np_random.uniform(-spread, spread)
+        noise_seed = int(self.np_random.integers(0, MAX_SEED + 1))
+        self._measured = self._simulator.reset(tuple(float(v) for v in start), noise_seed)
+        self._steps = 0
+        self._record = ([], []) if o.score else None
+        return rewards.observe_one(self._measured, o.max_velocity), {'time': 0.0}
+
+    def step(self, action):
+        """Apply ``action`` for one control period; return Gymnasium's five values."""
+        if self._measured is None:
+            raise RuntimeError('call reset() before step()')
+        o = self.options
+        command = o.command(np.ravel(action))
+        tau = command.tau
+        before = self._measured
+        info = {}
+        terminated = False
+        try:
+            self._measured = self._simulator.step(command)
+        except BlowUpError as error:
+            terminated = True
+            info['error'] = str(error)
+        self._steps += 1
+        truncated = self._steps >= o.max_steps
+        measured = self._measured
+        reward = float(rewards.reward(o, measured, tau, math))
+        info['time'] = self._steps * o.control_period
+        info['tau'] = tau
+        if self._record is not None:
+            self._record[0].append(hardware.to_joint(*before))
+            self._record[1].append(tau)
+            if terminated or truncated:
+                info['realaigym_v2'] = self._score()
+        if self.render_mode == 'human':
+            self.render()
+        return (rewards.observe_one(measured, o.max_velocity), reward, terminated,
+                truncated, info)
+
+    def _score(self):
+        """Return the RealAIGym v2 criteria, success and score of the episode's record."""
+        o = self.options
+        x = np.array(self._record[0])
+        u = np.array(self._record[1])
+        t = np.arange(len(x)) * o.control_period
+        traj = leaderboard.Trajectory(t, x, u, x, u)
+        values = leaderboard.criteria(traj, o.params, o.episode_time)
+        succeeded = leaderboard.success(traj, values)
+        return dict(values, success=bool(succeeded),
+                    score=leaderboard.score(values, succeeded, 'v2'))
+
+    def render(self):
+        """Return an RGB frame (rgb_array), or draw it in a window (human)."""
+        if self.render_mode is None or self._measured is None:
+            return None
+        frame = render.frame(self._measured, self.options.params)
+        if self.render_mode == 'rgb_array':
+            return frame
+        self._window = render.show(frame, self._window)
+        return None
+
+    def close(self):
+        """Stop the simulator and close the window."""
+        self._simulator.close()
+        render.close(self._window)
+        self._window = None

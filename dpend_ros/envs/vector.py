@@ -1,0 +1,228 @@
+"""
+A native Gymnasium vector environment: N pendulums as (N, 4) arrays on the ensemble core.
+
+``gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=N,
+vectorization_mode='vector_entry_point')`` returns a :class:`PendulumVectorEnv`. Each
+env is the single env (:class:`dpend_ros.envs.pendulum.PendulumEnv`) with the same seed
+and actions, bit for bit: the same start draws, the same schedule of steps, the same
+free or forced RK4 step of the scalar core row by row
+(:class:`dpend_ros.core.ensemble.RowStepper`, compiled by numba where installed), the
+same observations and rewards. ``reset(seed=s)`` seeds env i with s + i, as Gymnasium's
+SyncVectorEnv does; an env that ends is reset on its own at the next ``step``
+(Gymnasium's next-step autoreset): its action is ignored, and it returns its first
+observation with reward 0.
+
+With sensor or actuator models set, each env keeps its own seeded models, as the single
+env does, in a Python loop over the envs: exact, but far slower than the ideal path.
+An env whose state stops being finite terminates, keeping its last sound state.
+"""
+
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from dpend_ros.core import ensemble, hardware, leaderboard, physics
+from dpend_ros.core.validate import MAX_SEED
+from dpend_ros.envs import rewards
+from dpend_ros.envs.options import make_options
+import numpy as np
+
+#: Simulation's schedule slack: sample k falls on step ceil(k * steps_per_sample - this).
+_SCHEDULE_SLACK = 1e-9
+
+
+class PendulumVectorEnv(VectorEnv):
+    """N independent double pendulums, stepped together."""
+
+    metadata = {'autoreset_mode': AutoresetMode.NEXT_STEP, 'render_modes': []}
+
+    def __init__(self, num_envs=1, score=False, **options):
+        """
+        Build N envs with the single env's options (they share them).
+
+        :param num_envs: N >= 1
+        :param score: record every episode and put its RealAIGym v2 score in the info
+            (``info['realaigym_v2']``, with the mask ``info['_realaigym_v2']``); slow
+        :raises ValueError: naming a bad option
+        """
+        options.pop('render_mode', None)  # make_vec passes it; frames are the single env's
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f'num_envs must be a whole number >= 1, got {num_envs!r}')
+        self.options = o = make_options(score=score, **options)
+        self.num_envs = n = num_envs
+        self.render_mode = None
+        high = np.array([1.0 if o.normalize_actions else o.limits[j] for j in o.actuated])
+        self.single_action_space = spaces.Box(-high, high, dtype=np.float64)
+        obs_high = np.array([1.0, 1.0, 1.0, 1.0, o.max_velocity, o.max_velocity])
+        self.single_observation_space = spaces.Box(-obs_high, obs_high, dtype=np.float64)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self._stepper = ensemble.RowStepper(o.params, o.dt, o.integrator)
+        self._forced_always = not o.params.lossless or o.torque_response != 1.0 or any(
+            o.torque_noise) or bool(o.perturbations)
+        self._ideal = o.ideal_hardware
+        self._steps_per_sample = 1.0 / (o.publish_rate * o.dt)
+        self._y = np.zeros((n, 4))
+        self._measured = np.zeros((n, 4))
+        self._rngs = [None] * n
+        self._episodes = np.zeros(n, dtype=np.int64)
+        self._samples = np.zeros(n, dtype=np.int64)  # samples since each env's reset
+        self._actions = np.zeros(n, dtype=np.int64)  # actions since each env's reset
+        self._steps = np.zeros(n, dtype=np.int64)  # integration steps since the reset
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._sensors = [None] * n
+        self._actuators = [None] * n
+        self._records = [None] * n
+        self._limits = np.array(o.limits)
+        self._mode = np.empty(n, dtype=np.int8)
+
+    @property
+    def backend(self):
+        """Return what steps the rows: numba, numpy or scalar."""
+        return self._stepper.backend
+
+    def reset(self, *, seed=None, options=None):
+        """Reset every env; ``seed`` s seeds env i with s + i (or a list, one per env)."""
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f'seed must be one int or {n} of them, got {len(seeds)}')
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+            self._reset_env(i)
+        self._autoreset[:] = False
+        return rewards.observe(self._measured, self.options.max_velocity), {}
+
+    def _reset_env(self, i):
+        """Start env i's next episode, as the single env's reset and Simulation.reset."""
+        o, rng = self.options, self._rngs[i]
+        spread = np.asarray(o.start_spread)
+        start = np.asarray(o.start_state) + rng.uniform(-spread, spread)
+        noise_seed = int(rng.integers(0, MAX_SEED + 1))
+        self._episodes[i] += 1
+        seed = noise_seed + int(self._episodes[i])
+        state = physics.state_from_omega(*(float(v) for v in start), o.params)
+        self._y[i] = state
+        true = state[:2] + physics.momentum_to_omega(state, o.params)
+        if self._ideal:
+            self._measured[i] = true
+        else:
+            sensor = hardware.Sensor(o.measurement_noise, o.measurement_delay,
+                                     1.0 / o.publish_rate, seed)
+            actuator = hardware.Actuator(o.limits, o.torque_response, o.torque_noise,
+                                         o.perturbations, (seed, 1))
+            self._sensors[i] = None if sensor.ideal else sensor
+            self._actuators[i] = None if actuator.ideal else actuator
+            self._measured[i] = true if sensor.ideal else sensor.measure(*true)
+        self._samples[i] = 0
+        self._actions[i] = 0
+        self._steps[i] = 0
+        if o.score:
+            self._records[i] = ([], [])
+
+    def _torques(self, actions):
+        o = self.options
+        a = np.asarray(actions, dtype=float)
+        if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
+            raise ValueError(f'the actions must be an array of shape '
+                             f'{self.action_space.shape} of finite numbers (N m), got '
+                             f'{np.shape(actions)}')
+        tau = np.zeros((self.num_envs, 2))
+        for k, joint in enumerate(o.actuated):
+            tau[:, joint] = a[:, k] * o.limits[joint] if o.normalize_actions else a[:, k]
+        return np.minimum(self._limits, np.maximum(-self._limits, tau))
+
+    def _due(self, k):
+        return np.ceil(k * self._steps_per_sample - _SCHEDULE_SLACK).astype(np.int64)
+
+    def step(self, actions):
+        """Step every env one control period; reset those that ended at the last step."""
+        o = self.options
+        tau = self._torques(actions)
+        resetting = self._autoreset.copy()
+        live = ~resetting
+        before = self._measured.copy()
+        y_before = self._y.copy()
+        counts = self._due(self._samples + 1) - self._due(self._samples)
+        counts[resetting] = 0
+        tau1 = np.ascontiguousarray(tau[:, 0])
+        tau2 = np.ascontiguousarray(tau[:, 1])
+        forced = self._forced_always | (tau1 != 0.0) | (tau2 != 0.0)
+        if self._ideal:
+            for s in range(int(counts.max(initial=0))):
+                np.copyto(self._mode, np.where(forced, 2, 1))
+                self._mode[counts <= s] = 0
+                self._stepper.step(self._y, self._mode, tau1, tau2)
+        else:
+            self._step_with_hardware(counts, forced, tau1, tau2)
+        self._steps += counts
+        self._samples[live] += 1
+        self._actions[live] += 1
+        true = np.concatenate([self._y[:, :2], ensemble.omegas(self._y, o.params)], axis=1)
+        measured = true
+        if not self._ideal:
+            measured = true.copy()
+            for i in np.flatnonzero(live):
+                sensor = self._sensors[i]
+                if sensor is not None:
+                    measured[i] = sensor.measure(*(float(v) for v in true[i]))
+        lost = live & ~np.all(np.isfinite(self._y), axis=1)
+        if lost.any():
+            # The last sound state is kept, as the simulation keeps it.
+            self._y[lost] = y_before[lost]
+            measured[lost] = before[lost]
+        self._measured[live] = measured[live]
+        reward = np.asarray(rewards.reward(o, self._measured.T, (tau1, tau2)), dtype=float)
+        reward = np.broadcast_to(reward, (self.num_envs,)).copy()
+        terminated = lost
+        truncated = live & (self._actions >= o.max_steps)
+        info = {}
+        if o.score:
+            self._score(live, before, tau, terminated | truncated, info)
+        for i in np.flatnonzero(resetting):
+            self._reset_env(i)
+        reward[resetting] = 0.0
+        self._autoreset = terminated | truncated
+        return (rewards.observe(self._measured, o.max_velocity), reward, terminated,
+                truncated, info)
+
+    def _step_with_hardware(self, counts, forced, tau1, tau2):
+        """The steps with actuators: each env's applied torque, step by step."""
+        o = self.options
+        applied1, applied2 = tau1.copy(), tau2.copy()
+        for s in range(int(counts.max(initial=0))):
+            for i in np.flatnonzero(counts > s):
+                actuator = self._actuators[i]
+                if actuator is not None:
+                    t = int(self._steps[i] + s) * o.dt
+                    applied1[i], applied2[i] = actuator.apply((tau1[i], tau2[i]), t)
+            np.copyto(self._mode, np.where(forced, 2, 1))
+            self._mode[counts <= s] = 0
+            self._stepper.step(self._y, self._mode, applied1, applied2)
+
+    def _score(self, live, before, tau, ended, info):
+        o = self.options
+        scores = np.empty(self.num_envs, dtype=object)
+        for i in np.flatnonzero(live):
+            record = self._records[i]
+            record[0].append(hardware.to_joint(*before[i]))
+            record[1].append(tuple(tau[i]))
+            if ended[i]:
+                x, u = np.array(record[0]), np.array(record[1])
+                traj = leaderboard.Trajectory(np.arange(len(x)) * o.control_period, x, u,
+                                              x, u)
+                values = leaderboard.criteria(traj, o.params, o.episode_time)
+                succeeded = leaderboard.success(traj, values)
+                scores[i] = dict(values, success=bool(succeeded),
+                                 score=leaderboard.score(values, succeeded, 'v2'))
+        if ended.any():
+            info['realaigym_v2'] = scores
+            info['_realaigym_v2'] = ended.copy()
+
