@@ -105,8 +105,8 @@
     # Delay of joint_states behind the true state, s, in whole sample periods (1 / publish_rate); 0
     # for none
     measurement_delay: 0.0
-    # Seed of the measurement noise; episode k draws from seed + k, so a lockstep run repeats bit
-    # for bit
+    # Seed of the measurement and torque noise; episode k draws from seed + k (the actuator on a
+    # stream of its own), so a lockstep run repeats bit for bit
     noise_seed: 0
     # The actuator's first-order response k, once a step: u <- u_last + k (u - u_last) (the dfki
     # simulator's; 1 is ideal, below 1 slow, above 1 overshooting)
@@ -115,7 +115,7 @@
     # clamp to max_effort; phase_state's *_applied fields tell the result
     torque_noise: [0.0, 0.0]
     # Gaussian torque pulses added after the clamp, flat groups of four: time (s from the episode's
-    # start), width (s, > 0), amplitude (N m), joint (0 shoulder, 1 elbow); [] for none
+    # start), width (s, > 0), amplitude (N m), joint (0.0 shoulder, 1.0 elbow); [] for none
     perturbations: []
     # Simulated time without an effort command after which the torques return to zero, s (>= 0; 0
     # holds the last command forever)

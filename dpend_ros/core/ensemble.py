@@ -8,8 +8,10 @@ shape (N,)).
 
 Every arithmetic operation is the scalar core's, in the same order, so that a pendulum of
 an ensemble follows exactly the trajectory that :mod:`dpend_ros.core.physics` gives it: IEEE
-754 makes each operation exact to the same rounding, and numpy's float64 sin, cos and
-tanh and arctan here are the C library's, as math's are (test_ensemble checks it bit for bit).
+754 makes each operation exact to the same rounding; numpy's float64 sin and cos are the C
+library's, as math's are, and tanh and atan are taken from math element by element, since
+numpy's own (SIMD, on AVX-512 machines) differ from the C library's in the last bit for
+some arguments (test_ensemble checks it all bit for bit).
 
 Internally the state is kept as four contiguous columns (q1, q2, p1, p2), since numpy's
 loops run fastest over contiguous memory; the (N, 4) arrays are the interface.
@@ -159,6 +161,14 @@ def make_vector_field(params):
     return physics.make_vector_field(params, np.sin, np.cos)
 
 
+def libm(function):
+    """Return ``function`` of math (the C library's) applied elementwise to an array."""
+    def over(x):
+        x = np.asarray(x, dtype=float)
+        return np.array(list(map(function, x.ravel().tolist()))).reshape(x.shape)
+    return over
+
+
 def make_forced_vector_field(params):
     """
     Return ``f(q1, q2, p1, p2, tau1, tau2) -> (dq1, dq2, dp1, dp2)`` with torques and losses.
@@ -166,7 +176,8 @@ def make_forced_vector_field(params):
     The scalar core's forced field over columns, without the work rate: tau1 and tau2
     (N m) are scalars or arrays of shape (N,).
     """
-    forced = physics.make_forced_vector_field(params, np.sin, np.cos, np.tanh, np.arctan)
+    forced = physics.make_forced_vector_field(params, np.sin, np.cos, libm(math.tanh),
+                                              libm(math.atan))
 
     def f(phi1, phi2, p1, p2, tau1, tau2):
         return forced(phi1, phi2, p1, p2, tau1, tau2)[:4]
@@ -232,14 +243,19 @@ class InPlaceRK4:
     def _losses(self, w1, w2, dp1, dp2, tau1, tau2):
         # e1 = tau1 - b1 w1 - cf1 shape(w1 / v); e2 likewise at the elbow; dp += (e1 - e2, e2)
         k = self._c
-        shape = np.arctan if k.atan else np.tanh
+        # The C library's tanh and atan, as the scalar core's: numpy's own (SIMD) differ
+        # from them in the last bit for some arguments. A shape times cf = 0 is skipped,
+        # which is exact: e - 0.0 is e.
+        shape = math.atan if k.atan else math.tanh
         elbow, e1, e2, t = self._t[0], self._t[1], self._t[2], self._t[3]
         np.subtract(w2, w1, out=elbow)
         for e, tau, b, cf, w in ((e1, tau1, k.b1, k.cf1, w1), (e2, tau2, k.b2, k.cf2, elbow)):
             np.multiply(b, w, out=t)
             np.subtract(tau, t, out=e)
+            if np.ndim(cf) == 0 and cf == 0.0:
+                continue
             np.multiply(w, k.inv_v, out=t)
-            shape(t, out=t)
+            t[:] = list(map(shape, t.tolist()))
             t *= cf
             e -= t
         dp1 += e1
@@ -492,13 +508,13 @@ def _part(value, index):
 
 class RowStepper:
     """
-    One step of dt (s) for each row of an (N, 4) array: free, forced with its own
-    torques, or left as it is, as a vector of independent simulations needs.
+    One step of dt (s) for each row of an (N, 4) array: free, forced, or none.
 
-    Row i gets exactly the scalar core's step of its state, forced or free as given
-    (bit for bit: test_ensemble): numba's compiled loop for rk4 where it is installed,
-    else numpy over the rows of each kind, and the scalar core for gl4 (a row whose
-    iteration fails becomes NaN, for the caller to refuse).
+    Each row is forced with its own torques, or free, or left as it is, as a vector of
+    independent simulations needs. Row i gets exactly the scalar core's step of its
+    state, forced or free as given (bit for bit: test_ensemble): numba's compiled loop
+    for rk4 where it is installed, else numpy over the rows of each kind, and the scalar
+    core for gl4 (a row whose iteration fails becomes NaN, for the caller to refuse).
     """
 
     def __init__(self, params, dt, integrator=physics.DEFAULT_INTEGRATOR):

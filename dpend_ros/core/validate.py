@@ -72,7 +72,9 @@ def check_nonnegative_list(name, values, count, unit, meaning):
 
     :param meaning: how the entries read, such as ``'[tau1_max, tau2_max]'``
     """
-    values = tuple(values) if isinstance(values, (list, tuple)) else (values,)
+    # Any sequence: a float64[] parameter arrives as array('d'), numpy gives ndarrays.
+    sequence = hasattr(values, '__len__') and not isinstance(values, (str, bytes, dict))
+    values = tuple(values) if sequence else (values,)
     if len(values) != count or not all(
             _is_real(v) and math.isfinite(v) and v >= 0.0 for v in values):
         words = {2: 'two', 4: 'four'}.get(count, str(count))

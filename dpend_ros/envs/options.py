@@ -211,4 +211,3 @@ def _four(name, values):
     if len(values) != 4:
         raise ValueError(f'{name} must be four numbers, got {len(values)}')
     return values
-

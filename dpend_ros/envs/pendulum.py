@@ -26,14 +26,13 @@ why). ``reset(seed=s)`` seeds ``np_random``, which draws the start (``start_stat
 
 import math
 
-import gymnasium as gym
-from gymnasium import spaces
-
 from dpend_ros.core import hardware, leaderboard
 from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
 from dpend_ros.core.validate import MAX_SEED
 from dpend_ros.envs import render, rewards
 from dpend_ros.envs.options import make_options
+import gymnasium as gym
+from gymnasium import spaces
 import numpy as np
 
 
@@ -87,7 +86,8 @@ class PendulumEnv(gym.Env):
 
         :param render_mode: None, 'rgb_array' (a frame drawn by hand) or 'human' (a
             matplotlib window)
-        :param simulator: what steps the plant; None for :class:`LocalSimulator`
+        :param simulator: a callable that makes what steps the plant from the options
+            (:class:`LocalSimulator` when None)
         :raises ValueError: naming a bad option
         """
         self.options = o = make_options(**options)
@@ -98,14 +98,20 @@ class PendulumEnv(gym.Env):
         self.action_space = _box([1.0 if o.normalize_actions else o.limits[j]
                                   for j in o.actuated])
         self.observation_space = _box([1.0, 1.0, 1.0, 1.0, o.max_velocity, o.max_velocity])
-        self._simulator = simulator or LocalSimulator(o)
+        self._simulator = (simulator or LocalSimulator)(o)
         self._measured = None
         self._steps = 0
         self._record = None
         self._window = None
 
     def reset(self, *, seed=None, options=None):
-        """Start an episode; return the observation and ``{'time': 0.0}``."""
+        """
+        Start an episode; return the observation and the info.
+
+        The info of reset and step: ``time`` (s since the reset), ``measured`` (the
+        absolute (phi1, phi2, omega1, omega2) the observation was made of, rad and rad/s,
+        angles not wrapped), and at a step ``tau`` (the command, N m, clamped).
+        """
         super().reset(seed=seed)
         o = self.options
         spread = np.asarray(o.start_spread)
@@ -114,7 +120,8 @@ class PendulumEnv(gym.Env):
         self._measured = self._simulator.reset(tuple(float(v) for v in start), noise_seed)
         self._steps = 0
         self._record = ([], []) if o.score else None
-        return rewards.observe_one(self._measured, o.max_velocity), {'time': 0.0}
+        return (rewards.observe_one(self._measured, o.max_velocity),
+                {'time': 0.0, 'measured': self._measured})
 
     def step(self, action):
         """Apply ``action`` for one control period; return Gymnasium's five values."""
@@ -137,6 +144,7 @@ class PendulumEnv(gym.Env):
         reward = float(rewards.reward(o, measured, tau, math))
         info['time'] = self._steps * o.control_period
         info['tau'] = tau
+        info['measured'] = measured
         if self._record is not None:
             self._record[0].append(hardware.to_joint(*before))
             self._record[1].append(tau)

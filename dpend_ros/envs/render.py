@@ -30,7 +30,7 @@ def _segment(image, grid, a, b, radius, color):
 
 
 def frame(measured, params, size=SIZE):
-    """Return the RGB frame (size, size, 3) of an absolute state (phi1, phi2, ...), rad."""
+    """Return the RGB image, (size, size, 3) uint8, of an absolute state (phi1, phi2, ...)."""
     image = np.empty((size, size, 3), dtype=np.uint8)
     image[:] = BACKGROUND
     scale = 0.45 * size / (params.l1 + params.l2)

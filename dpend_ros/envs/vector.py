@@ -17,15 +17,14 @@ env does, in a Python loop over the envs: exact, but far slower than the ideal p
 An env whose state stops being finite terminates, keeping its last sound state.
 """
 
-from gymnasium import spaces
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
-
 from dpend_ros.core import ensemble, hardware, leaderboard, physics
 from dpend_ros.core.validate import MAX_SEED
 from dpend_ros.envs import rewards
 from dpend_ros.envs.options import make_options
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 import numpy as np
 
 #: Simulation's schedule slack: sample k falls on step ceil(k * steps_per_sample - this).
@@ -194,7 +193,7 @@ class PendulumVectorEnv(VectorEnv):
                 truncated, info)
 
     def _step_with_hardware(self, counts, forced, tau1, tau2):
-        """The steps with actuators: each env's applied torque, step by step."""
+        """Take the steps with actuators: each env's applied torque, step by step."""
         o = self.options
         applied1, applied2 = tau1.copy(), tau2.copy()
         for s in range(int(counts.max(initial=0))):
@@ -225,4 +224,3 @@ class PendulumVectorEnv(VectorEnv):
         if ended.any():
             info['realaigym_v2'] = scores
             info['_realaigym_v2'] = ended.copy()
-

@@ -36,6 +36,7 @@ import time
 
 from dpend_ros.core import cli, fields, hardware, leaderboard, swingup
 from dpend_ros.core.commands import clamp
+from dpend_ros.ros import processes
 import numpy as np
 
 INTERRUPTED = cli.INTERRUPTED
@@ -84,17 +85,6 @@ def draw(traj, path, title):
     plt.close(fig)
 
 
-def executable(name):
-    """Return the path of an installed executable of dpend_ros, as `ros2 run` finds it."""
-    from ament_index_python.packages import get_package_prefix, PackageNotFoundError
-    try:
-        prefix = get_package_prefix('dpend_ros')
-    except PackageNotFoundError:
-        raise BenchmarkError('--node needs dpend_ros installed in a ROS environment '
-                             '(source install/setup.bash)') from None
-    return os.path.join(prefix, 'lib', 'dpend_ros', name)
-
-
 def sim_arguments(proto, namespace):
     """
     Return the dpend_sim command line that runs ``proto`` in lockstep in ``namespace``.
@@ -108,16 +98,7 @@ def sim_arguments(proto, namespace):
               'publish_clock': False, 'initial_phi1': 0.0, 'initial_phi2': 0.0,
               'initial_omega1': 0.0, 'initial_omega2': 0.0,
               'max_effort': list(proto.limits), 'paused': True}
-    return ['--ros-args', '-r', f'__ns:={namespace}'] + [
-        arg for name, value in values.items() for arg in ('-p', f'{name}:={_ros_value(value)}')]
-
-
-def _ros_value(value):
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, list):
-        return '[' + ','.join(repr(float(v)) for v in value) + ']'
-    return repr(value) if isinstance(value, float) else str(value)
+    return processes.ros_arguments(namespace, values)
 
 
 def swingup_arguments(proto, namespace, name):
@@ -127,19 +108,7 @@ def swingup_arguments(proto, namespace, name):
               'elbow_stiffness': gains.elbow_stiffness, 'catch_cost': gains.catch_cost,
               'lqr_q': list(gains.lqr_q), 'lqr_r': gains.lqr_r,
               'start_torque': gains.start_torque, 'smoothing': gains.smoothing}
-    return ['--ros-args', '-r', f'__ns:={namespace}', '-r', f'__node:={name}'] + [
-        arg for key, value in values.items() for arg in ('-p', f'{key}:={_ros_value(value)}')]
-
-
-def stop(process, timeout=10.0):
-    """Stop a started process: SIGINT, then SIGKILL; never raise."""
-    if process.poll() is None:
-        try:
-            process.send_signal(signal.SIGINT)
-            process.wait(timeout)
-        except (subprocess.TimeoutExpired, OSError):
-            process.kill()
-            process.wait()
+    return processes.ros_arguments(namespace, values, name)
 
 
 def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
@@ -160,7 +129,7 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
 
     context = rclpy.Context()
     rclpy.init(context=context, args=[])
-    processes = []
+    started = []
     try:
         node = rclpy.create_node('dpend_benchmark', namespace=namespace, context=context)
         samples, commands = {}, []
@@ -178,25 +147,26 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         if start:
-            processes.append(subprocess.Popen(
-                [executable('swingup')] + swingup_arguments(proto, namespace, node_name)))
+            command = [processes.executable('swingup')] + swingup_arguments(
+                proto, namespace, node_name)
+            started.append(subprocess.Popen(command))
         # The controller's commands are recorded as they go out: its publisher must be
         # matched before the first sample, or the first commands would be missed.
         deadline = time.monotonic() + answer_timeout
         while not any(s.get_publisher_count() for s in heard):
             executor.spin_once(timeout_sec=0.05)
-            _check_running(processes)
+            _check_running(started)
             if time.monotonic() > deadline:
                 raise BenchmarkError(
                     f'nothing publishes effort_commands in {namespace} after '
                     f'{answer_timeout:g} s: is the controller {node_name} running there?')
-        processes.append(subprocess.Popen([executable('sim')]
-                                          + sim_arguments(proto, namespace)))
+        started.append(subprocess.Popen([processes.executable('sim')]
+                                        + sim_arguments(proto, namespace)))
         sim = AsyncParameterClient(node, f"{namespace.rstrip('/')}/dpend_sim")
         deadline = time.monotonic() + 3 * answer_timeout
         while not (reader.get_publisher_count() and sim.services_are_ready()):
             executor.spin_once(timeout_sec=0.05)
-            _check_running(processes)
+            _check_running(started)
             if time.monotonic() > deadline:
                 raise BenchmarkError(f'the sim in {namespace} did not come up')
         resumed = sim.set_parameters([Parameter('paused', value=False)])
@@ -206,7 +176,7 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
         last, progress_at = -1, time.monotonic()
         while proto.steps not in samples or len(commands) < proto.steps:
             executor.spin_once(timeout_sec=0.1)
-            _check_running(processes)
+            _check_running(started)
             if len(samples) != last:
                 last, progress_at = len(samples), time.monotonic()
             elif time.monotonic() - progress_at > answer_timeout:
@@ -217,8 +187,8 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
         executor.shutdown()
         node.destroy_node()
     finally:
-        for process in reversed(processes):
-            stop(process)
+        for process in reversed(started):
+            processes.stop(process)
         rclpy.try_shutdown(context=context)
     missing = [k for k in range(proto.steps + 1) if k not in samples]
     if missing:
@@ -471,7 +441,8 @@ def make_parser():
 
 def main(args=None):
     """Run ``benchmark`` (``ros2 run dpend_ros benchmark``)."""
-    cli.run('benchmark', make_parser(), (BenchmarkError, ValueError), args)
+    cli.run('benchmark', make_parser(), (BenchmarkError, processes.NotInstalledError,
+                                         ValueError), args)
 
 
 if __name__ == '__main__':

@@ -101,7 +101,12 @@ def test_clamp_timeout_and_the_acrobot_config(ros, launch, namespace):
     assert all(r.successful for r in results), [r.reason for r in results]
     commander.send(5.0, -5.0)
     wait_for_tau(phases, (1.0, -2.0))
-    assert all(tuple(m.effort) in {(0.0, 0.0), (0.0, 10.0), (1.0, -2.0)}
+    # And as floats, which reach the node as array('d') (`ros2 param set ... "[1.5, 2.5]"`).
+    results = set_parameters(ros, f'{namespace}/dpend_sim', max_effort=[1.5, 2.5])
+    assert all(r.successful for r in results), [r.reason for r in results]
+    commander.send(5.0, -5.0)
+    wait_for_tau(phases, (1.5, -2.5))
+    assert all(tuple(m.effort) in {(0.0, 0.0), (0.0, 10.0), (1.0, -2.0), (1.5, -2.5)}
                for m in joints.snapshot())
     for values, reason in (({'max_effort': [1.0]}, 'max_effort must be two'),
                            ({'max_effort': [1.0, -2.0]}, 'max_effort must be two'),

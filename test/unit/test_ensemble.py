@@ -202,3 +202,29 @@ def test_numba_takes_torques_per_pendulum_and_refuses_what_it_cannot_do():
         Ensemble(states, params, 1e-3, 'gl4', backend='numba')
     with pytest.raises(ValueError, match='numba backend takes shared parameters only'):
         Ensemble(states, EnsembleParams.of([params] * 4), 1e-3, backend='numba')
+
+
+@pytest.mark.parametrize('backend, integrator', [('numba', 'rk4'), ('numpy', 'rk4'),
+                                                 ('scalar', 'gl4')])
+def test_each_row_takes_the_scalar_cores_step_of_its_kind(backend, integrator, monkeypatch):
+    if backend == 'numba':
+        need(ensemble_numba.available(), 'numba is not installed')
+    elif backend == 'numpy':
+        monkeypatch.setenv(ensemble_numba.SWITCH, '0')
+    n = 30
+    y = np.array(starts(n, RIGID, seed=4))
+    rng = np.random.default_rng(5)
+    mode = rng.integers(0, 3, n).astype(np.int8)
+    tau1, tau2 = rng.uniform(-2.0, 2.0, n), rng.uniform(-2.0, 2.0, n)
+    stepper = ensemble.RowStepper(RIGID, 1e-3, integrator)
+    assert stepper.backend == backend
+    expected = y.copy()
+    for _ in range(20):
+        stepper.step(y, mode, tau1, tau2)
+    for i in range(n):
+        state = tuple(expected[i])
+        if mode[i] == 1:
+            state = scalar_run(state, RIGID, 1e-3, 20, integrator)
+        elif mode[i] == 2:
+            state = scalar_run(state, RIGID, 1e-3, 20, integrator, (tau1[i], tau2[i]))
+        assert tuple(y[i]) == state, f'row {i} (mode {mode[i]})'

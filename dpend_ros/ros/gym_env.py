@@ -1,0 +1,209 @@
+"""
+The Gymnasium env over ROS: the same env, stepping a dpend_sim in lockstep.
+
+``gymnasium.make('dpend_ros/Pendubot-v0', backend='ros')`` returns a
+:class:`RosPendulumEnv`: the spaces, options, observations and rewards of the in-process
+:class:`~dpend_ros.envs.pendulum.PendulumEnv`, with its plant stepped by a dpend_sim
+through :class:`RosSimulator`:
+
+- by default it starts a dpend_sim of its own, in a namespace of its own, in lockstep
+  with the env's options as parameters; with ``node`` (and ``namespace``) it drives a
+  running one, setting those parameters on it first;
+- a reset sets ``initial_*`` and ``noise_seed`` in one atomic parameter set, then calls
+  ``reset``; the episode's first sample is read from ``phase_state`` (its ``*_measured``
+  fields are what joint_states carried);
+- a step publishes one ``effort_commands`` message and waits for the ``joint_states``
+  sample that answers it.
+
+For the same seed, options and actions the observations and rewards are the in-process
+env's bit for bit (tested), since dpend_sim runs the same core Simulation.
+"""
+
+import collections
+import itertools
+import os
+import subprocess
+import time
+
+from dpend_ros.core.simulation import BlowUpError
+from dpend_ros.envs.pendulum import PendulumEnv
+from dpend_ros.ros import processes
+from dpend_ros.ros.topics import effort, phase_state
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+#: As the swing-up node reads it: the one sample a lockstep sim waits on is kept.
+STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Default wall time (s) to wait for the sim to come up and for each answer.
+DEFAULT_TIMEOUT = 30.0
+_NAMESPACES = itertools.count()
+
+
+def _stamp_ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class RosSimulator:
+    """A dpend_sim in lockstep, driven over DDS: the ROS side of the env's Simulator."""
+
+    def __init__(self, options, node=None, namespace=None, timeout=DEFAULT_TIMEOUT):
+        """
+        Start (``node`` None) or join a dpend_sim and set it to ``options``.
+
+        :param node: the name of a running dpend_sim, or None to start one
+        :param namespace: its namespace; by default one of this process's own
+        :param timeout: wall s to wait for the sim, and for each of its answers
+        :raises RuntimeError: naming what did not come up
+        """
+        self.options = options
+        self.timeout = timeout
+        self.namespace = namespace or f'/dpend_gym_{os.getpid()}_{next(_NAMESPACES)}'
+        self._process = None
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, args=[])
+        try:
+            self._start(node)
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, node):
+        o = self.options
+        self._node = rclpy.create_node('dpend_gym_env', namespace=self.namespace,
+                                       context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._states = collections.deque()
+        self._phases = collections.deque()
+        # rclpy inspects a callback's signature: a builtin's (deque.append) has none.
+        self._node.create_subscription(JointState, 'joint_states',
+                                       lambda msg: self._states.append(msg), STATE_QOS)
+        self._node.create_subscription(Float64MultiArray, phase_state.TOPIC,
+                                       lambda msg: self._phases.append(msg),
+                                       phase_state.qos(10))
+        self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10)
+        self._reset_client = self._node.create_client(Trigger, 'reset')
+        values = dict(o.sim_values(), lockstep=True, real_time_factor=0.0,
+                      command_timeout=0.0, lockstep_timeout=1e3, publish_clock=False,
+                      paused=False)
+        if node is None:
+            node = 'dpend_sim'
+            # Warnings and errors only: a line per reset would drown a training loop's output.
+            self._process = subprocess.Popen(
+                [processes.executable('sim')] + processes.ros_arguments(self.namespace, values)
+                + ['--log-level', 'warn'], stdin=subprocess.DEVNULL)
+        self._parameters = AsyncParameterClient(
+            self._node, f"{self.namespace.rstrip('/')}/{node}")
+        self._wait(lambda: (self._parameters.services_are_ready()
+                            and self._reset_client.service_is_ready()
+                            and self._publisher.get_subscription_count() > 0
+                            and bool(self._phases)),
+                   f'dpend_sim {node} in {self.namespace} did not come up')
+        if self._process is None:
+            self._set(values)
+        self._episode = self._latest_episode()
+
+    def _wait(self, ready, problem):
+        deadline = time.monotonic() + self.timeout
+        while not ready():
+            if self._process is not None and self._process.poll() is not None:
+                raise RuntimeError(f'{problem}: it exited with {self._process.returncode}')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{problem} within {self.timeout:g} s')
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def _call(self, future, what):
+        self._wait(future.done, f'{what} got no answer')
+        return future.result()
+
+    def _set(self, values):
+        parameters = [Parameter(name, value=value) for name, value in values.items()]
+        result = self._call(self._parameters.set_parameters_atomically(parameters),
+                            'the parameter set').result
+        if not result.successful:
+            raise RuntimeError(f'dpend_sim refused the env options: {result.reason}')
+
+    def _latest_episode(self):
+        episode = -1
+        while self._phases:
+            episode = phase_state.decode(self._phases.popleft())['episode']
+        return episode
+
+    def reset(self, start, noise_seed):
+        """Start an episode at absolute ``start`` (rad, rad/s); return the measured state."""
+        names = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
+        self._set(dict(zip(names, start), noise_seed=noise_seed))
+        self._episode = max(self._episode, self._latest_episode())
+        response = self._call(self._reset_client.call_async(Trigger.Request()), 'reset')
+        if not response.success:
+            raise RuntimeError(f'dpend_sim did not reset: {response.message}')
+        first = None
+
+        def reset_sample():
+            nonlocal first
+            while self._phases and first is None:
+                values = phase_state.decode(self._phases.popleft())
+                if values['episode'] > self._episode:
+                    first = values
+            return first is not None
+        self._wait(reset_sample, 'the first sample after the reset did not come')
+        self._episode = first['episode']
+        self._last_ns = round(first['t'] * 1e9)
+        self._states.clear()
+        return (first['phi1_measured'], first['phi2_measured'], first['omega1_measured'],
+                first['omega2_measured'])
+
+    def step(self, command):
+        """Publish a clamped command; return the measured state of the sample answering it."""
+        self._publisher.publish(effort.make_command(*command.tau))
+        answer = None
+
+        def answered():
+            nonlocal answer
+            while self._states and answer is None:
+                msg = self._states.popleft()
+                if _stamp_ns(msg.header.stamp) > self._last_ns:
+                    answer = msg
+            return answer is not None
+        try:
+            self._wait(answered, 'dpend_sim did not answer an effort command')
+        except RuntimeError as error:
+            # A sim that blew up keeps its last sound state and waits: the env terminates.
+            raise BlowUpError(f"{error}; see the sim's log and /diagnostics") from None
+        self._last_ns = _stamp_ns(answer.header.stamp)
+        return tuple(answer.position) + tuple(answer.velocity)
+
+    def close(self):
+        """Stop the started sim, and the node; never raise."""
+        if self._process is not None:
+            processes.stop(self._process)
+            self._process = None
+        try:
+            if hasattr(self, '_executor'):
+                self._executor.shutdown()
+            if hasattr(self, '_node'):
+                self._node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self._context)
+
+
+class RosPendulumEnv(PendulumEnv):
+    """:class:`~dpend_ros.envs.pendulum.PendulumEnv` with a dpend_sim over ROS as its plant."""
+
+    def __init__(self, render_mode=None, node=None, namespace=None,
+                 timeout=DEFAULT_TIMEOUT, **options):
+        """
+        Build the env; ``node``, ``namespace`` and ``timeout`` are :class:`RosSimulator`'s.
+
+        :raises ValueError: naming a bad option, before anything starts
+        :raises RuntimeError: when the sim does not come up
+        """
+        super().__init__(render_mode=render_mode, simulator=lambda o: RosSimulator(
+            o, node, namespace, timeout), **options)

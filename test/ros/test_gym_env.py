@@ -1,0 +1,80 @@
+"""dpend_ros.ros.gym_env: the Gymnasium env over ROS, against the env in process."""
+
+import subprocess
+import sys
+
+import gymnasium
+import numpy as np
+import pytest
+from sim_helpers import sim_args
+
+import dpend_ros.envs  # noqa: F401,I100 (registers the ids)
+
+#: Everything the env models, so that every part must match: noise, delay, a slow and
+#: noisy motor, pulses, and starts spread around hanging.
+OPTIONS = {'start_spread': (0.3, 0.3, 0.5, 0.5), 'episode_time': 0.3,
+           'measurement_noise': (0.0, 0.01, 0.05, 0.05), 'measurement_delay': 0.004,
+           'torque_response': 0.8, 'torque_noise': (0.1, 0.0),
+           'perturbations': [(0.1, 0.02, 1.0, 1)]}
+
+
+@pytest.fixture
+def busy():
+    """Two CPU-bound processes beside the test, as the issue asks; always stopped."""
+    burners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+               for _ in range(2)]
+    yield burners
+    for burner in burners:
+        burner.kill()
+        burner.wait()
+
+
+def run(env, actions, seed):
+    obs, _ = env.reset(seed=seed)
+    seen, gains = [obs], []
+    for action in actions:
+        obs, reward, terminated, truncated, _info = env.step(action)
+        seen.append(obs)
+        gains.append(reward)
+        if terminated or truncated:
+            obs, _ = env.reset()
+            seen.append(obs)
+    return np.array(seen), np.array(gains)
+
+
+def test_the_ros_env_is_the_env_in_process_bit_for_bit(busy):
+    actions = np.random.default_rng(1).uniform(-6.0, 6.0, (400, 1))
+    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **OPTIONS)
+    try:
+        assert env.action_space == gymnasium.make('dpend_ros/Pendubot-v0').action_space
+        over_ros = run(env, actions, 3)
+    finally:
+        env.close()
+    in_process = run(gymnasium.make('dpend_ros/Pendubot-v0', **OPTIONS), actions, 3)
+    assert len(over_ros[0]) == 400 + 1 + 400 // 150, 'two resets on the way'
+    np.testing.assert_array_equal(over_ros[0], in_process[0])
+    np.testing.assert_array_equal(over_ros[1], in_process[1])
+
+
+def test_the_ros_env_drives_a_running_sim_and_leaves_it_running(launch, namespace):
+    # A sim as a user starts it, in real time and not in lockstep: the env sets it up.
+    sim = launch('sim', *sim_args(namespace, publish_clock='false'))
+    actions = np.random.default_rng(2).uniform(-6.0, 6.0, (120, 2))
+    env = gymnasium.make('dpend_ros/DoublePendulum-v0', backend='ros', node='dpend_sim',
+                         namespace=namespace, **OPTIONS)
+    try:
+        over_ros = run(env, actions, 8)
+    finally:
+        env.close()
+    in_process = run(gymnasium.make('dpend_ros/DoublePendulum-v0', **OPTIONS), actions, 8)
+    np.testing.assert_array_equal(over_ros[0], in_process[0])
+    np.testing.assert_array_equal(over_ros[1], in_process[1])
+    assert sim.popen.poll() is None, 'the env does not stop a sim it did not start'
+
+
+def test_a_bad_option_is_refused_before_anything_starts(namespace):
+    with pytest.raises(ValueError, match='torque_response'):
+        gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', namespace=namespace,
+                       torque_response=0.0)
+    with pytest.raises(ValueError, match='backend must be one of process, ros'):
+        gymnasium.make('dpend_ros/Pendubot-v0', backend='gazebo')
