@@ -5,7 +5,8 @@ docs/parameters.md and config/params.yaml come from the nodes' declarations;
 docs/benchmarks.md is docs/benchmarks.template.md with each
 ``<!-- include benchmarks/NAME.md -->`` replaced by the table that bench/NAME wrote; and a
 figure quoted in the README or the docs, ``<!-- figure NAME.KEY -->``, is the one that
-the benchmark last wrote to docs/benchmarks/NAME.json.
+the benchmark last wrote to docs/benchmarks/NAME.json; docs/gym.md's options table is
+made from dpend_ros.envs.options.make_options.
 """
 
 import json
@@ -13,6 +14,7 @@ import os
 import re
 import sys
 
+from dpend_ros.envs.options import options_markdown
 from dpend_ros.ros import reference
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
@@ -43,13 +45,14 @@ def benchmarks_markdown():
 FIGURE = re.compile(r'<!-- figure ([a-z_]+)\.([a-z_0-9]+) -->.*?<!-- /figure -->', re.DOTALL)
 #: Pages whose quoted figures come from the benchmarks' .json files.
 QUOTING = ('README.md', os.path.join('docs', 'control.md'), os.path.join('docs', 'chaos.md'),
-           os.path.join('docs', 'leaderboard.md'))
+           os.path.join('docs', 'leaderboard.md'), os.path.join('docs', 'gym.md'))
 
 
-def with_figures(path):
+def with_figures(path, text=None):
     """Return the page at ``path`` with each quoted figure as its benchmark last wrote it."""
-    with open(os.path.join(SOURCE, path)) as f:
-        text = f.read()
+    if text is None:
+        with open(os.path.join(SOURCE, path)) as f:
+            text = f.read()
 
     def quote(match):
         name, key = match.groups()
@@ -63,12 +66,31 @@ def with_figures(path):
     return FIGURE.sub(quote, text)
 
 
+BLOCK = re.compile(r'<!-- generated ([a-z_]+) -->.*?<!-- /generated -->', re.DOTALL)
+#: Pages with blocks made from the code: ``<!-- generated NAME -->...<!-- /generated -->``.
+BLOCKS = {os.path.join('docs', 'gym.md'): {'options': options_markdown}}
+
+
+def with_blocks(path):
+    """Return the page at ``path`` with each generated block made anew, and its figures."""
+    with open(os.path.join(SOURCE, path)) as f:
+        text = f.read()
+
+    def block(match):
+        name = match.group(1)
+        return f'<!-- generated {name} -->\n{BLOCKS[path][name]()}\n<!-- /generated -->'
+
+    return with_figures(path, BLOCK.sub(block, text))
+
+
 OUTPUTS = {
     os.path.join('docs', 'parameters.md'): reference.parameters_markdown,
     os.path.join('config', 'params.yaml'): reference.params_yaml,
     os.path.join('docs', 'benchmarks.md'): benchmarks_markdown,
 }
 OUTPUTS.update({path: (lambda path=path: with_figures(path)) for path in QUOTING})
+# A page with blocks gets its figures too, in the same pass.
+OUTPUTS.update({path: (lambda path=path: with_blocks(path)) for path in BLOCKS})
 
 
 def main():

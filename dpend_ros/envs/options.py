@@ -154,12 +154,38 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
     """
     Validate the keyword arguments of ``gymnasium.make``; return :class:`EnvOptions`.
 
-    :param design: a name of :data:`dpend_ros.core.plant.DESIGNS`, a dfki
-        model_parameters.yml, or None for the point-mass defaults of Params
-    :param plant_params: ``{Params name: value}`` over the design; by default the
+    The ids set ``robot``; every other option is a keyword argument of ``make`` (and of
+    ``make_vec``). docs/gym.md's table is made from this list.
+
+    :param robot: pendubot (shoulder driven), acrobot (elbow) or double (both)
+    :param design: the plant: a name of dpend_ros.core.plant.DESIGNS, a dfki
+        model_parameters.yml, or None for dpend_sim's point-mass defaults
+    :param plant_params: ``{name: value}`` of dpend_sim's plant parameters (m1, l1, r1,
+        I1, Ir, gr, b1, cf1, friction_shape, ...) over the design; None for the
         leaderboards' overrides (Ir, b and cf at 0) with the default design, none else
-    :param control_period: s, a whole multiple of dt; None for dt
-    :param max_effort: N m, one number for the driven joints, or a pair
+    :param dt: the integration step, s
+    :param control_period: the time between two actions, s, a whole multiple of dt;
+        None for dt
+    :param integrator: rk4 or gl4
+    :param max_effort: the torque limit, N m: one number for the driven joints, or a pair
+    :param measurement_noise: sigmas on (q1, q2, dq1, dq2), the encoders' coordinates,
+        rad and rad/s
+    :param measurement_delay: s, in whole control periods
+    :param torque_response: the motor's first-order factor k in (0, 2]; 1 is ideal
+    :param torque_noise: sigmas on (tau1, tau2), N m, each step
+    :param perturbations: Gaussian pulses (time s from the reset, width s, amplitude
+        N m, joint 0 or 1), added after the clamp
+    :param episode_time: the time limit, s: an episode is truncated after it
+    :param start_state: (phi1, phi2, omega1, omega2) at a reset, rad and rad/s
+    :param start_spread: half-widths of a uniform spread around start_state
+    :param reward: quadratic or energy (dpend_ros.envs.rewards)
+    :param reward_q: the quadratic reward's weights on (q1 - pi, q2, dq1, dq2)
+    :param reward_r: the weight on the squared torques, per (N m)^2
+    :param reward_fn: ``f(measured (..., 4), tau (..., 2), params) -> reward``, in place
+        of the named reward
+    :param max_velocity: the observed velocities are clipped to +- this, rad/s
+    :param normalize_actions: actions in [-1, 1], scaled to max_effort
+    :param score: put the RealAIGym v2 criteria and score in the last info of an episode
     :raises ValueError: naming the option that is wrong and why
     """
     check_choice('robot', robot, tuple(ROBOTS))
@@ -211,3 +237,16 @@ def _four(name, values):
     if len(values) != 4:
         raise ValueError(f'{name} must be four numbers, got {len(values)}')
     return values
+
+
+def options_markdown():
+    """Return the Markdown table of the options: name, default and meaning (docs/gym.md)."""
+    import inspect
+    import re
+    doc = inspect.getdoc(make_options)
+    meanings = {name: ' '.join(text.replace('``', '`').split()) for name, text in re.findall(
+        r':param (\w+): (.*?)(?=\n:|\Z)', doc, re.DOTALL)}
+    lines = ['| option | default | meaning |', '|---|---|---|']
+    for name, parameter in inspect.signature(make_options).parameters.items():
+        lines.append(f'| `{name}` | `{parameter.default!r}` | {meanings[name]} |')
+    return '\n'.join(lines)

@@ -8,7 +8,7 @@ import pytest
 
 SOURCE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PATHS = [os.path.join(SOURCE, p)
-         for p in ('dpend_ros', 'test', 'bench', 'launch', 'docs', 'setup.py')]
+         for p in ('dpend_ros', 'test', 'bench', 'examples', 'launch', 'docs', 'setup.py')]
 
 
 @pytest.mark.flake8

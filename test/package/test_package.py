@@ -82,7 +82,7 @@ def generated_outputs():
 
 @pytest.mark.parametrize('path', ['docs/parameters.md', 'config/params.yaml',
                                   'docs/benchmarks.md', 'README.md', 'docs/control.md',
-                                  'docs/chaos.md'])
+                                  'docs/chaos.md', 'docs/leaderboard.md', 'docs/gym.md'])
 def test_generated_docs_are_current(path):
     """The reference, the benchmark page and the quoted figures are made, not typed."""
     make = generated_outputs()[os.path.join(*path.split('/'))]

@@ -5,6 +5,8 @@ import csv
 import os
 import re
 import shlex
+import subprocess
+import sys
 
 from ament_index_python.packages import get_package_share_directory
 from dpend_ros.core import fields
@@ -40,9 +42,19 @@ def test_the_readme_is_a_tour_and_starts_with_the_two_commands():
     assert len(text.splitlines()) <= 250
     first_screen = '\n'.join(text.splitlines()[:40])
     assert 'make run' in first_screen and 'make test' in first_screen
-    for step in ('See it', 'Push it', 'Record it', 'Plot it', 'Close a loop',
-                 'Measure chaos'):
-        assert f'### {step}' in text, step
+    steps = ('See it', 'Push it', 'Record it', 'Plot it', 'Close a loop', 'Train on it',
+             'Measure chaos')
+    places = [text.index(f'### {step}') for step in steps]
+    assert places == sorted(places), 'the tour in its order'
+
+
+def test_the_python_blocks_run_as_typed(tmp_path):
+    blocks = re.findall(r'```python\n(.*?)```', readme(), re.DOTALL)
+    assert blocks, 'the tour has Python'
+    for block in blocks:
+        result = subprocess.run([sys.executable, '-c', block], cwd=tmp_path, timeout=300,
+                                capture_output=True, text=True)
+        assert result.returncode == 0, (block, result.stderr)
 
 
 def test_every_executable_parameter_topic_and_launch_argument_exists():

@@ -1,0 +1,129 @@
+"""
+Benchmark of the Gymnasium environments against Gymnasium's Acrobot-v1, in the same run.
+
+Run with `make bench`, or in the built environment `python bench/bench_gym.py`. The
+in-process measurements are pinned to one core. Anchors: Acrobot-v1 (single, and
+Gymnasium's SyncVectorEnv at 512 envs) for the envs; the row stepper alone for the
+physical limit of the vector env; the bare rclpy ping-pong for the env over ROS.
+"""
+
+import os
+import time
+
+import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+from bench_lockstep import ping_pong  # noqa: E402, I100
+from dpend_ros.core import ensemble, ensemble_numba  # noqa: E402
+import dpend_ros.envs  # noqa: E402, F401  (registers the ids)
+from dpend_ros.envs.vector import PendulumVectorEnv  # noqa: E402
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+
+SECONDS = 3.0
+
+
+def rate(step, batch=1):
+    """Return calls of ``step()`` per second times ``batch``, over about SECONDS."""
+    step()
+    count, began = 0, time.perf_counter()
+    while time.perf_counter() - began < SECONDS:
+        for _ in range(50):
+            step()
+        count += 50
+    return count * batch / (time.perf_counter() - began)
+
+
+def single(env):
+    env.reset(seed=0)
+    action = env.action_space.sample()
+
+    def step():
+        if env.step(action)[3]:
+            env.reset()
+    return rate(step)
+
+
+def vector(env, n):
+    env.reset(seed=0)
+    actions = np.stack([env.single_action_space.sample() for _ in range(n)])
+    return rate(lambda: env.step(actions), n)
+
+
+def ros_env_rate(steps=3000):
+    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros')
+    try:
+        env.reset(seed=0)
+        env.step([0.0])
+        began = time.perf_counter()
+        for _ in range(steps):
+            if env.step([1.0])[3]:
+                env.reset()
+        return steps / (time.perf_counter() - began)
+    finally:
+        env.close()
+
+
+def main():
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    print('## Gymnasium environments')
+    print()
+    print('One core; Acrobot-v1 and its SyncVectorEnv measured in the same run. Our envs '
+          'on their defaults: design C.1, RK4 at dt = 2 ms, one step per action.')
+    print()
+    print('| environment | steps/s | us per step | against the anchor |')
+    print('|---|---|---|---|')
+    theirs = single(gymnasium.make('Acrobot-v1'))
+    theirs_raw = single(gymnasium.make('Acrobot-v1').unwrapped)
+    ours = single(gymnasium.make('dpend_ros/Pendubot-v0'))
+    ours_raw = single(gymnasium.make('dpend_ros/Pendubot-v0').unwrapped)
+    for name, value, anchor in (
+            ('Gymnasium Acrobot-v1, gymnasium.make (anchor)', theirs, theirs),
+            ('Gymnasium Acrobot-v1, unwrapped', theirs_raw, theirs_raw),
+            ('dpend_ros/Pendubot-v0, gymnasium.make', ours, theirs),
+            ('dpend_ros/Pendubot-v0, unwrapped', ours_raw, theirs_raw)):
+        print(f'| {name} | {value:,.0f} | {1e6 / value:.1f} | {value / anchor:.2f}x |')
+    benchlib.figure('single_us', f'{1e6 / ours:.1f}')
+    benchlib.figure('acrobot_us', f'{1e6 / theirs:.1f}')
+    print()
+    print('| vector environment | env-steps/s | against SyncVectorEnv(Acrobot-v1) x 512 |')
+    print('|---|---|---|')
+    sync = vector(gymnasium.make_vec('Acrobot-v1', num_envs=512, vectorization_mode='sync'),
+                  512)
+    print(f'| Gymnasium SyncVectorEnv, Acrobot-v1 x 512 (anchor) | {sync:,.0f} | 1x |')
+    backend = 'numba' if ensemble_numba.available() else 'numpy'
+    for n in (512, 4096):
+        env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
+                                 vectorization_mode='vector_entry_point')
+        value = vector(env, n)
+        print(f'| PendulumVectorEnv x {n} ({backend}) | {value:,.0f} | {value / sync:.0f}x |')
+        if n == 4096:
+            benchlib.figure('vector_4096', f'{value / 1e6:.1f} M')
+            benchlib.figure('vector_ratio', f'{value / sync:.0f}')
+    os.environ[ensemble_numba.SWITCH] = '0'
+    value = vector(PendulumVectorEnv(num_envs=4096), 4096)
+    del os.environ[ensemble_numba.SWITCH]
+    print(f'| PendulumVectorEnv x 4096 (numpy, without numba) | {value:,.0f} | '
+          f'{value / sync:.0f}x |')
+    options = PendulumVectorEnv(num_envs=1).options
+    stepper = ensemble.RowStepper(options.params, options.dt)
+    y = np.zeros((4096, 4))
+    y[:, 0] = 0.1
+    mode = np.full(4096, 2, dtype=np.int8)
+    tau = np.ones(4096)
+    limit = rate(lambda: stepper.step(y, mode, tau, tau), 4096)
+    print(f'| the row stepper alone x 4096 ({stepper.backend}): the physical limit | '
+          f'{limit:,.0f} | {limit / sync:.0f}x |')
+    print()
+    os.sched_setaffinity(0, set(range(os.cpu_count())))
+    floor = ping_pong()
+    over_ros = ros_env_rate()
+    print('| the env over ROS (lockstep dpend_sim, both cores) | steps/s |')
+    print('|---|---|')
+    print(f'| bare rclpy ping-pong between two processes (floor) | {floor:,.0f} |')
+    print(f'| `gymnasium.make(..., backend="ros")` | {over_ros:,.0f} '
+          f'({over_ros / floor:.0%} of the floor) |')
+    benchlib.figure('ros_share', f'{over_ros / floor:.0%}')
+
+
+if __name__ == '__main__':
+    with benchlib.report('gym'):
+        main()
