@@ -24,13 +24,13 @@ setup(
         ('share/' + package_name + '/rviz', glob('rviz/*.rviz')),
         ('share/' + package_name + '/web', glob('dpend_ros/web/static/*')),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp', 'mcap'],
     extras_require={
         'plot': ['matplotlib'],
         'chaos': ['matplotlib', 'tqdm', 'dask[distributed]'],
         'fast': ['numba'],
         'gym': ['gymnasium'],
-        'test': ['pytest', 'scipy', 'hypothesis', 'pin'],
+        'test': ['pytest', 'scipy', 'hypothesis', 'pin', 'mcap-ros2-support', 'rosbags'],
     },
     zip_safe=True,
     maintainer='dpend_ros maintainers',
@@ -46,6 +46,7 @@ setup(
             'view = dpend_ros.ros.view_node:main',
             'chaos = dpend_ros.tools.chaos:main',
             'benchmark = dpend_ros.ros.benchmark:main',
+            'replay = dpend_ros.ros.replay_node:main',
         ],
         # Read by Gymnasium releases that load env plugins (before 1.0); 1.x registers
         # the ids when dpend_ros.envs (or dpend_ros, after gymnasium) is imported.

@@ -109,7 +109,10 @@ class SimConfig:
                 f'initial_omega1 = {initial.omega1!r} rad/s and initial_omega2 = '
                 f'{initial.omega2!r} rad/s give momenta or an energy beyond the finite '
                 f'numbers with m1 = {params.m1!r} kg, m2 = {params.m2!r} kg, l1 = '
-                f'{params.l1!r} m and l2 = {params.l2!r} m')
+                f'{params.l1!r} m, l2 = {params.l2!r} m, r1 = {params.com1!r} m, r2 = '
+                f'{params.com2!r} m, I1 = {params.inertia1!r} kg m^2, I2 = '
+                f'{params.inertia2!r} kg m^2, Ir = {params.Ir!r} kg m^2 and gr = '
+                f'{params.gr!r}')
         dt = check_sim_dt(values['dt'])
         return cls(
             params, initial, dt, check_publish_rate(values['publish_rate'], dt),

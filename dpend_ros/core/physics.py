@@ -239,13 +239,15 @@ def check_mass_matrix(params):
     """
     k = field_constants(params)
     least = k.det0 - abs(k.two_beta_gamma)
-    if not least > MIN_DETERMINANT * k.alpha * k.delta:
+    # Relative to alpha delta; and its reciprocal finite, which a determinant of
+    # subnormal inertias (5e-324 kg m^2) is not, whatever its sign.
+    if not (least > MIN_DETERMINANT * k.alpha * k.delta and math.isfinite(1.0 / least)):
         raise ValueError(
             f'the mass matrix of r1 = {params.com1!r} m, r2 = {params.com2!r} m, '
             f'I1 = {params.inertia1!r} kg m^2, I2 = {params.inertia2!r} kg m^2, Ir = '
             f'{params.Ir!r} kg m^2 and gr = {params.gr!r} (with m2 = {params.m2!r} kg, '
-            f'l1 = {params.l1!r} m) is not positive definite at every angle: no rigid '
-            'body has these (I2 below about m2 r2^2?)')
+            f'l1 = {params.l1!r} m) is not positive definite at every angle, or too near '
+            'singular to invert: no rigid body has these (I2 below about m2 r2^2?)')
 
 
 def mass_matrix(phi1, phi2, params, lib=math):

@@ -193,6 +193,9 @@ class RealTimeLoop:
         # to wake it. An Event costs twice the CPU per wake-up here, at 100 wake-ups a second.
         self._wake = threading.Lock()
         self._wake.acquire()
+        # Held by whichever thread steps or changes the simulation: the loop's, or the
+        # caller of effort_inline.
+        self._state_lock = threading.Lock()
         self._stopping = False
         self.error = None
         self._thread = threading.Thread(target=self._run, name='dpend_loop', daemon=True)
@@ -324,6 +327,35 @@ class RealTimeLoop:
                     f'({self._clamps} clamped so far, counted on /diagnostics)'))
         return command
 
+    def effort_inline(self, tau):
+        """
+        In lockstep, take ``tau`` and step its period now, on the caller's thread.
+
+        This is the fast path of a lockstep period: when the simulation waits at a
+        released sample with nothing queued (no command, no call), and the period is due
+        now (real_time_factor 0, or the pacer is behind), the command is clamped and
+        applied and the period stepped and published right here, with no hand-over to
+        the loop's thread. Otherwise nothing happens, and None is returned: hand the
+        command over with ``call(functools.partial(loop.effort, tau))``, which keeps
+        its order behind what is queued. The trajectory is the same either way.
+
+        :returns: the :class:`~dpend_ros.core.commands.Command` when stepped, else None
+        """
+        if not self._lockstep or not self._state_lock.acquire(blocking=False):
+            return None
+        try:
+            if (not self._lockstep or self._stopping or self._stalled or self._paused
+                    or self._commands or not self._calls.empty() or not self._at_release()
+                    or self.pacer.target(self._clock()) < self._sim.next_sample_time()):
+                return None
+            command = self.effort(tau)
+            if self._waiting_since is None:
+                self._lockstep_waits += 1  # the sample waited for it, as on the thread
+            self._advance()
+            return command
+        finally:
+            self._state_lock.release()
+
     def queued(self):
         """Return how many lockstep commands wait for a period of their own."""
         return len(self._commands)
@@ -408,11 +440,15 @@ class RealTimeLoop:
     def _run(self):
         try:
             while not self._stopping:
-                self._advance()
-                self._serve_calls()
-                self._report()
-                self._report_health()
-                self._sleep()
+                # The state lock: the thread holds it whenever it touches the simulation,
+                # so that effort_inline can step a lockstep period on another thread.
+                with self._state_lock:
+                    self._advance()
+                    self._serve_calls()
+                    self._report()
+                    self._report_health()
+                    due, deadline = self._next_wake()
+                self._sleep(due, deadline)
         except Exception as error:  # a bug: say so, and let the node shut down
             self.error = error
             self._on_crash(error)
@@ -593,10 +629,10 @@ class RealTimeLoop:
             sim.energy_error(), self._clamps, sim.timeouts, self._lockstep_waits,
             self._dropped, len(self._commands), sim.time)
 
-    def _sleep(self):
-        wall = self._clock()
+    def _next_wake(self):
+        """Return (due, deadline): when to wake (wall s), and the sample's own deadline."""
         if self._at_release() and self._commands:
-            return  # a command is here for the period to come
+            return -math.inf, None  # a command is here for the period to come
         wake_for_health = self._next_health
         deadline = None
         if self._stalled or self._paused:
@@ -606,6 +642,10 @@ class RealTimeLoop:
         else:
             deadline = self.pacer.wall_at(self._sim.next_sample_time())
             due = min(deadline, self._next_status, wake_for_health)
+        return due, deadline
+
+    def _sleep(self, due, deadline):
+        wall = self._clock()
         if due > wall:
             # Returns early, holding the lock again, when a call or stop() releases it.
             woken = self._wake.acquire(timeout=due - wall)

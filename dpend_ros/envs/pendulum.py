@@ -24,6 +24,7 @@ why). ``reset(seed=s)`` seeds ``np_random``, which draws the start (``start_stat
 ``start_spread``, uniform) and the seed of the sensor's and actuator's noise.
 """
 
+import importlib.util
 import math
 
 from dpend_ros.core import hardware, leaderboard
@@ -94,6 +95,9 @@ class PendulumEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata['render_modes']:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f'or None, got {render_mode!r}')
+        if render_mode == 'human' and importlib.util.find_spec('matplotlib') is None:
+            raise ValueError("render_mode 'human' draws in a matplotlib window: pip install "
+                             "matplotlib, or use render_mode 'rgb_array'")
         self.render_mode = render_mode
         self.action_space = _box([1.0 if o.normalize_actions else o.limits[j]
                                   for j in o.actuated])

@@ -1,4 +1,13 @@
-"""The dpend_recorder node: the sim's phase-space samples, one CSV row each, none lost."""
+"""
+The dpend_recorder node: the sim's samples, none lost, as a CSV and as a rosbag2 bag.
+
+``format`` csv (the default) writes one CSV row per phase_state sample; bag writes a
+rosbag2 bag in MCAP (:mod:`dpend_ros.ros.bag`) of the ``topics``, the serialized bytes
+as they came; both writes the CSV at output_path and the bag beside it. The same rules
+hold for both: phase_state from sample 0 (transient local), exact gap reporting, a clean
+close on SIGINT and SIGTERM, one error and exit 1 on a full disk, an existing output
+refused unless ``if_exists`` allows it, and at most ``flush_period`` lost to a SIGKILL.
+"""
 
 import csv
 from datetime import datetime
@@ -8,9 +17,12 @@ import time
 
 from dpend_ros.core.fields import PHASE_FIELDS
 from dpend_ros.ros import node
+from dpend_ros.ros.bag import BagError, BagWriter
 from dpend_ros.ros.node import declare_all, descriptor, StartupError
-from dpend_ros.ros.topics import phase_state
+from dpend_ros.ros.topics import phase_state, recorded
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 NODE_NAME = 'dpend_recorder'
@@ -26,11 +38,20 @@ WRITE_CHUNK = 1 << 16
 DRAIN_TIME = 0.2
 
 IF_EXISTS = ('error', 'overwrite', 'append')
+FORMATS = ('csv', 'bag', 'both')
 
 PARAMETERS = {
     'output_path': ('', descriptor(
-        'CSV file to write; empty for dpend_YYYY_MM_DD-HH_MM_SS.csv in the working directory',
-        read_only=True)),
+        'CSV file to write (the bag directory with format bag); empty for '
+        'dpend_YYYY_MM_DD-HH_MM_SS.csv (or the directory of that name less .csv) in the '
+        'working directory', read_only=True)),
+    'format': ('csv', descriptor(
+        'csv: the phase-space CSV at output_path; bag: a rosbag2 bag in MCAP, the '
+        'directory output_path; both: the CSV at output_path and the bag beside it, the '
+        'same name less .csv', read_only=True, additional='one of: ' + ', '.join(FORMATS))),
+    'topics': (list(recorded.DEFAULT), descriptor(
+        'Topics the bag records, relative names in the namespace; any of: '
+        + ', '.join(recorded.TYPES), read_only=True)),
     'if_exists': ('error', descriptor(
         'What to do when output_path exists: error (never truncate), overwrite or append',
         read_only=True, additional='one of: ' + ', '.join(IF_EXISTS))),
@@ -48,6 +69,13 @@ def default_path(now=None):
     """Return a rosbag2-style timestamped file name in the working directory."""
     stamp = (now or datetime.now()).strftime('%Y_%m_%d-%H_%M_%S')
     return os.path.abspath(f'dpend_{stamp}.csv')
+
+
+def bag_path_of(path, fmt):
+    """Return the bag directory for ``path`` (the output_path in force) and the format."""
+    if fmt == 'both':
+        return path[:-4] if path.endswith('.csv') else path + '_bag'
+    return path[:-4] if path.endswith('.csv') and not os.path.exists(path) else path
 
 
 def header_line():
@@ -115,8 +143,31 @@ class RecorderNode(node.DpendNode):
         depth = values['queue_depth']
         if depth < 1:
             raise StartupError(f'queue_depth must be >= 1, got {depth}')
-        self.path = os.path.abspath(values['output_path'] or default_path())
-        self._fd = open_output(self.path, values['if_exists'])
+        fmt = values['format']
+        if fmt not in FORMATS:
+            raise StartupError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+        topics = list(values['topics'])
+        unknown = [t for t in topics if t not in recorded.TYPES]
+        if unknown:
+            raise StartupError(f"topics: no topic {', '.join(unknown)} to record; the "
+                               f"sim's are {', '.join(recorded.TYPES)}")
+        path = os.path.abspath(values['output_path'] or default_path())
+        self.path = path if fmt != 'bag' else None
+        self.bag_path = bag_path_of(path, fmt) if fmt != 'csv' else None
+        if self.bag_path is not None and values['if_exists'] == 'append':
+            raise StartupError('if_exists append is for a CSV; a bag is written whole (use '
+                               'error or overwrite)')
+        self._fd = None
+        self._bag = None
+        if self.path is not None:
+            self._fd = open_output(self.path, values['if_exists'])
+        if self.bag_path is not None:
+            try:
+                self._bag = BagWriter(self.bag_path, values['if_exists'])
+            except BagError as error:
+                if self._fd is not None:
+                    os.close(self._fd)
+                raise StartupError(str(error)) from None
         self._buffer = io.StringIO()
         self._writer = csv.writer(self._buffer, lineterminator='\n')
         self._index = None
@@ -126,11 +177,70 @@ class RecorderNode(node.DpendNode):
         self._rejected = 0
         self.failure = None
         self.stop_requested = False
+        raw = self._bag is not None
         self._subscription = self.create_subscription(
-            Float64MultiArray, values['topic'], self._on_sample, phase_state.qos(depth))
+            Float64MultiArray, values['topic'], self._on_raw_sample if raw else self._on_sample,
+            phase_state.qos(depth), raw=raw)
+        self._channels = {}
+        self._bag_subscriptions = []
+        if raw:
+            self._subscribe_bag_topics(topics, values['topic'], depth)
         self.create_timer(values['flush_period'], self.flush)
-        self.get_logger().info(
-            f'recording {self._subscription.topic_name} to {self.path}')
+        where = ' and '.join(p for p in (self.path, self.bag_path) if p)
+        self.get_logger().info(f'recording {self._subscription.topic_name} to {where}')
+        if self.bag_path is not None:
+            # The one line a user looks for: where the bag is.
+            self.get_logger().info(f'bag: {self.bag_path}')
+
+    def _subscribe_bag_topics(self, topics, phase_topic, depth):
+        """Subscribe raw to the bag's other topics: reliable, the history deep."""
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        for name in topics:
+            if name == phase_state.TOPIC or name == phase_topic:
+                continue
+            kind, _type_name = recorded.TYPES[name]
+            subscription = self.create_subscription(
+                kind, name, lambda data, info, name=name: self._record(name, data, info),
+                qos, raw=True)
+            self._channels[name] = (subscription, None)
+            self._bag_subscriptions.append(subscription)
+        self._phase_in_bag = phase_state.TOPIC in topics or phase_topic in topics
+
+    def _record(self, name, data, info):
+        """Add one raw message to the bag, registering its topic at its first message."""
+        if self.failure is not None:
+            return
+        subscription, channel = self._channels.get(name, (self._subscription, None))
+        full = subscription.topic_name
+        try:
+            if channel is None:
+                # The QoS that the publisher offers, as rosbag2 records it.
+                offered = [i.qos_profile for i in self.get_publishers_info_by_topic(full)]
+                self._bag.add_topic(full, recorded.TYPES[name][1],
+                                    offered[0] if offered else subscription.qos_profile)
+                self._channels[name] = (subscription, full)
+            self._bag.write(full, data, time.time_ns(), info['source_timestamp'])
+        except BagError as error:
+            self._fail(str(error))
+        except OSError as error:  # a full chunk is written as it fills
+            self._fail(f'cannot write {self.bag_path}: {error.strerror}')
+            self._bag.abandon()
+
+    def _on_raw_sample(self, data, info):
+        """Put a phase_state sample (bytes) in the bag, then decode it for the CSV and gaps."""
+        if self.failure is not None:
+            return
+        if self._phase_in_bag:
+            self._record(phase_state.TOPIC, data, info)
+        try:
+            msg = deserialize_message(data, Float64MultiArray)
+        except Exception as error:  # rclpy raises a bare RMWError for bytes of another type
+            self._rejected += 1
+            self.get_logger().error(f'dropping a phase_state message that does not decode: '
+                                    f'{error}', throttle_duration_sec=5.0)
+            return
+        self._on_sample(msg)
 
     def _on_sample(self, msg):
         if self.failure is not None:
@@ -142,7 +252,8 @@ class RecorderNode(node.DpendNode):
             self.get_logger().error(f'dropping a malformed phase_state message: {error}',
                                     throttle_duration_sec=5.0)
             return
-        self._writer.writerow(sample[c] for c in COLUMNS)
+        if self._fd is not None:
+            self._writer.writerow(sample[c] for c in COLUMNS)
         self._received += 1
         self._check_gap(sample['sample'])
         if self._buffer.tell() >= WRITE_CHUNK:
@@ -175,9 +286,15 @@ class RecorderNode(node.DpendNode):
             f'recording from sample {index}')
 
     def flush(self):
-        """Write the buffered rows to the OS in one write, so only whole lines land."""
+        """Write the buffered rows (in one write: only whole lines land), and the bag's chunk."""
+        if self._bag is not None and self.failure is None and not self._bag.closed:
+            try:
+                self._bag.flush()
+            except OSError as error:
+                self._fail(f'cannot write {self.bag_path}: {error.strerror}')
+                self._bag.abandon()
         data = self._buffer.getvalue()
-        if not data or self.failure is not None:
+        if not data or self.failure is not None or self._fd is None:
             return
         self._buffer.seek(0)
         self._buffer.truncate()
@@ -186,15 +303,19 @@ class RecorderNode(node.DpendNode):
             end = os.lseek(self._fd, 0, os.SEEK_END)
             write_all(self._fd, data.encode())
         except OSError as error:
-            self.failure = f'cannot write {self.path}: {error.strerror}'
-            self.get_logger().error(self.failure)
-            self.request_stop()
+            self._fail(f'cannot write {self.path}: {error.strerror}')
             # A full disk can take part of the chunk: cut back to the last whole line.
             if end is not None:
                 try:
                     os.ftruncate(self._fd, end)
                 except OSError:
                     pass  # nothing more can be done for the file; the error is reported
+
+    def _fail(self, failure):
+        """Stop on the first write failure: one error, then exit 1."""
+        self.failure = failure
+        self.get_logger().error(failure)
+        self.request_stop()
 
     def request_stop(self, *_signal_args):
         """Ask spin() to drain and stop; safe to call from a signal handler."""
@@ -238,12 +359,22 @@ class RecorderNode(node.DpendNode):
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
+        bag = ''
+        if self._bag is not None and not self._bag.closed:
+            try:
+                self._bag.close()
+            except OSError as error:
+                self._fail(f'cannot write {self.bag_path}: {error.strerror}')
+                self._bag.abandon()
+        if self._bag is not None:
+            bag = f' and {self._bag.message_count} messages to the bag {self.bag_path}'
         first = f' from sample {self._first}' if self._first is not None else ''
         gaps = (f', {self._missing} missing (listed above)' if self._missing
                 else ', no gaps' if self._first is not None else '')
         rejected = f', {self._rejected} malformed dropped' if self._rejected else ''
+        where = f' to {self.path}' if self.path else ''
         self.get_logger().info(
-            f'recorded {self._received} samples to {self.path}{first}{gaps}{rejected}')
+            f'recorded {self._received} samples{where}{bag}{first}{gaps}{rejected}')
         super().destroy_node()
 
 

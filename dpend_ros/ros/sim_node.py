@@ -385,8 +385,11 @@ class SimNode(node.DpendNode):
                     f'{error}; the torques in force go on ({self._bad_commands} ignored '
                     'so far)')
             return
-        # The loop clamps it once, warns about a clamp and counts it.
-        self._loop.call(functools.partial(self._loop.effort, tau))
+        # The loop clamps it once, warns about a clamp and counts it. In lockstep, when
+        # the period is due, it is stepped right here: a hand-over to the loop's thread
+        # costs more than the period itself (docs/control.md).
+        if self._loop.effort_inline(tau) is None:
+            self._loop.call(functools.partial(self._loop.effort, tau))
 
     def _should_warn(self, problem):
         """Throttle warnings per problem, so that one noisy mistake hides no other."""

@@ -23,10 +23,11 @@ HARDWARE = {'measurement_noise': (0.0, 0.01, 0.05, 0.05), 'measurement_delay': 0
             'perturbations': [(0.05, 0.02, 1.0, 1), (0.12, 0.03, -0.5, 0)]}
 
 
-def checked(env):
+def checked(env, render=False):
+    """Return check_env's warnings; ``render`` checks human mode too (matplotlib)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')
-        check_env(env.unwrapped, skip_render_check=False)
+        check_env(env.unwrapped, skip_render_check=not render)
     return [str(w.message) for w in caught]
 
 
@@ -34,8 +35,8 @@ def checked(env):
 def test_check_env_passes_for_every_id(env_id):
     # Normalised actions: not one warning. Torques in N m (the default): only Gymnasium's
     # advice to normalise, which its own Pendulum-v1 gets too.
-    assert checked(gymnasium.make(env_id, normalize_actions=True,
-                                  render_mode='rgb_array')) == []
+    # The render modes: test_render.py, where matplotlib (human mode's window) is.
+    assert checked(gymnasium.make(env_id, normalize_actions=True)) == []
     messages = checked(gymnasium.make(env_id))
     assert len(messages) == 1 and 'recommend using a symmetric and normalized' in messages[0]
 

@@ -316,3 +316,53 @@ def test_a_call_after_stop_is_cancelled_at_once():
     loop.stop()
     future = loop.call(lambda: 'never')
     assert future.cancelled()
+
+
+def lockstep_samples(taus, inline):
+    """Run lockstep with one command per sample, inline or handed over; return samples."""
+    sim = Simulation(LOSSY, START)
+
+    def during(loop):
+        for k, tau in enumerate(taus):
+            wait_for(lambda: len(out.samples) == k + 1)
+            if inline:
+                # Not taken while the loop's thread holds the state: try again, as
+                # the node would hand it over instead.
+                while loop.effort_inline(tau) is None:
+                    time.sleep(0.0005)
+                assert len(out.samples) == k + 2, 'stepped and published on this thread'
+            else:
+                loop.call(lambda tau=tau: loop.effort(tau))
+        wait_for(lambda: len(out.samples) == len(taus) + 1)
+
+    out = Recorder()
+    run_loop(sim, 0.0, 0.0, during=during, out=out,
+             setup=lambda loop: loop.set_lockstep(True, 5.0))
+    return out.samples
+
+
+def test_an_inline_lockstep_period_is_the_handed_over_one_bit_for_bit():
+    taus = [(math.sin(k), math.cos(3 * k)) for k in range(40)]
+    inline, handed = lockstep_samples(taus, True), lockstep_samples(taus, False)
+    assert [(s.t, s.state, s.work, s.tau) for s in inline] == [
+        (s.t, s.state, s.work, s.tau) for s in handed]
+
+
+def test_the_inline_path_declines_what_the_loop_must_order_or_pace():
+    sim = Simulation(LOSSY, START)
+
+    def during(loop):
+        wait_for(lambda: len(out.samples) == 1)
+        loop.call(lambda: loop.set_paused(True)).result(5)
+        assert loop.effort_inline((1.0, 0.0)) is None, 'paused'
+        loop.call(lambda: loop.set_paused(False)).result(5)
+        loop.call(lambda: loop.set_real_time_factor(1e-3)).result(5)
+        assert loop.effort_inline((1.0, 0.0)) is None, 'the period is not due yet'
+        loop.call(lambda: loop.set_real_time_factor(0.0)).result(5)
+        loop.call(lambda: loop.set_lockstep(False)).result(5)
+        assert loop.effort_inline((1.0, 0.0)) is None, 'not in lockstep'
+
+    out = Recorder()
+    run_loop(sim, 0.0, 0.0, during=during, out=out,
+             setup=lambda loop: loop.set_lockstep(True, 5.0))
+    assert all(s.tau == (0.0, 0.0) for s in out.samples), 'no declined command was taken'

@@ -1,0 +1,196 @@
+"""The recorder's rosbag2 bags, read back by mcap and by rosbags, against its own CSV."""
+
+import os
+import re
+import signal
+import subprocess
+
+from bags import phase_rows_of, read_with_mcap, read_with_rosbags
+from needs import need
+import pytest
+from sim_helpers import sim_args, wait_until
+from std_msgs.msg import Float64MultiArray
+from test_recorder import check_file_against_physics, read_csv, UNEQUAL, wait_for_rows
+from test_recorder_faults import last_index
+
+TYPES = {'joint_states': 'sensor_msgs/msg/JointState',
+         'phase_state': 'std_msgs/msg/Float64MultiArray',
+         'hamiltonian': 'std_msgs/msg/Float64',
+         'effort_commands': 'std_msgs/msg/Float64MultiArray',
+         '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+         '/clock': 'rosgraph_msgs/msg/Clock'}
+
+
+def recorder(launch, namespace, path, *params):
+    args = ['--ros-args', '-r', f'__ns:={namespace}', '-p', f'output_path:={path}']
+    for param in params:
+        args += ['-p', param]
+    return launch('recorder', *args)
+
+
+def start_sim_late(ros, launch, namespace, after=100, **params):
+    """Start the sim; return once sample ``after`` is out, so a recorder joins late."""
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    launch('sim', *sim_args(namespace, **UNEQUAL, **params))
+    wait_until(lambda: last_index(seen) >= after, what=f'sample {after} of the run')
+    return seen
+
+
+def flushed(bag):
+    """Return True once the recorder has flushed messages into the bag ``bag``."""
+    try:
+        text = (bag / 'metadata.yaml').read_text()
+    except OSError:
+        return False
+    return re.search(r'^  message_count: [1-9]', text, re.MULTILINE) is not None
+
+
+def topic(namespace, name):
+    return name if name.startswith('/') else f'{namespace}/{name}'
+
+
+def test_both_writes_a_bag_of_every_topic_that_is_the_csv_sample_for_sample(
+        ros, launch, namespace, tmp_path):
+    start_sim_late(ros, launch, namespace, publish_clock='true')
+    path = tmp_path / 'run.csv'
+    rec = recorder(launch, namespace, path, 'format:=both')
+    wait_for_rows(path, 200)
+    command = ros.node.create_publisher(Float64MultiArray, f'{namespace}/effort_commands', 10)
+    try:
+        # The sim's two subscriptions (reliable and best effort) and the recorder's.
+        wait_until(lambda: command.get_subscription_count() >= 3, what='the sim and recorder')
+        command.publish(Float64MultiArray(data=[1.5, -0.5]))
+        wait_for_rows(path, 100)
+    finally:
+        ros.node.destroy_publisher(command)
+    assert rec.stop(signal.SIGINT) == 0
+    bag = tmp_path / 'run'
+    assert f'bag: {bag}' in rec.output()
+    assert sorted(os.listdir(bag)) == ['metadata.yaml', 'run_0.mcap']
+    _header, rows = read_csv(path)
+    assert rows[0]['sample'] == 0.0, 'the late recorder has the run from sample 0'
+    # The mcap library, with mcap-ros2-support decoding from the bag's own schemas.
+    records = read_with_mcap(bag)
+    assert '<truncated>' not in [r[0] for r in records]
+    by_topic = {}
+    for name, msg, _stamp, _raw in records:
+        by_topic.setdefault(name, []).append(msg)
+    assert set(by_topic) == {topic(namespace, n) for n in TYPES}
+    from_mcap = phase_rows_of(by_topic[topic(namespace, 'phase_state')])
+    # rosbags, reading the directory through metadata.yaml.
+    messages, connections = read_with_rosbags(str(bag))
+    assert {t: c.msgtype for t, c in connections.items()} == {
+        topic(namespace, n): kind for n, kind in TYPES.items()}
+    from_rosbags = phase_rows_of(m for m, _s, _r in messages[topic(namespace, 'phase_state')])
+    assert len(from_mcap) == len(from_rosbags) == len(rows)
+    for csv_row, a, b in zip(rows, from_mcap, from_rosbags):
+        assert a == b
+        assert {k: float(v) for k, v in a.items()} == csv_row, 'field by field'
+    commands = [list(m.data) for m in by_topic[topic(namespace, 'effort_commands')]]
+    assert commands == [[1.5, -0.5]]
+    # joint_states from the recorder's join on (it keeps no history): each one is the
+    # reading of the CSV row of its stamp.
+    joints = by_topic[topic(namespace, 'joint_states')]
+    by_time = {round(r['t'] * 1e9): r for r in rows}
+    assert len(joints) >= 20
+    for msg in joints:
+        row = by_time[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec]
+        assert list(msg.position) == [row['phi1_measured'], row['phi2_measured']]
+    assert by_topic['/diagnostics'][0].status[0].name.endswith('dpend_sim: simulation')
+    with open(bag / 'metadata.yaml') as f:
+        metadata = f.read()
+    assert 'storage_identifier: mcap' in metadata
+    assert re.search(r'name: \S+/phase_state\n.*?durability: transient_local', metadata,
+                     re.DOTALL), 'the offered QoS of each topic'
+    assert f'message_count: {len(records)}' in metadata
+
+
+def test_a_sigkill_loses_at_most_a_flush_period_and_the_bag_still_reads(
+        ros, launch, namespace, tmp_path):
+    seen = start_sim_late(ros, launch, namespace, after=5, publish_rate=200.0)
+    bag = tmp_path / 'killed'
+    rec = recorder(launch, namespace, bag, 'format:=bag', 'flush_period:=0.2')
+    wait_until(lambda: flushed(bag), what='a first flush')
+    wait_until(lambda: last_index(seen) >= 600, what='3 s of samples')
+    rec.popen.kill()
+    rec.popen.wait()
+    published = last_index(seen)
+    records = read_with_mcap(bag)
+    rows = phase_rows_of(m for name, m, _s, _r in records
+                         if name == topic(namespace, 'phase_state'))
+    assert rows[0]['sample'] == 0 and [r['sample'] for r in rows] == list(range(len(rows)))
+    # 0.2 s at 200 Hz is 40 samples; allow the kill's own latency on a loaded machine.
+    assert len(rows) >= published - 40 - 100, (len(rows), published)
+    assert records[-1][0] == '<truncated>', 'the MCAP has no summary: it was cut off'
+    # metadata.yaml is rewritten after each flushed chunk: it counts what the file holds
+    # up to a flush (rosbags and ros2 bag want the summary that a kill leaves out).
+    counted = int(re.search(r'^  message_count: (\d+)$', (bag / 'metadata.yaml').read_text(),
+                            re.MULTILINE).group(1))
+    assert 0 < counted <= len(records) - 1
+
+
+def test_an_existing_bag_is_refused_unless_overwrite_and_never_appended(
+        launch, namespace, tmp_path):
+    bag = tmp_path / 'old'
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    for params, message in (
+            (('format:=bag',), f'output_path {bag} exists; refusing to overwrite it'),
+            (('format:=bag', 'if_exists:=append'), 'if_exists append is for a CSV'),
+            (('format:=bagz',), 'format must be one of csv, bag, both'),
+            (('format:=bag', 'topics:=[joint_states, odom]'), 'no topic odom to record')):
+        rec = recorder(launch, namespace, bag, *params)
+        assert rec.popen.wait(30) == 1
+        out = rec.output()
+        assert message in out and 'Traceback' not in out, out
+    (tmp_path / 'notabag').mkdir()
+    (tmp_path / 'notabag' / 'thesis.tex').write_text('keep me')
+    rec = recorder(launch, namespace, tmp_path / 'notabag', 'format:=bag',
+                   'if_exists:=overwrite')
+    assert rec.popen.wait(30) == 1 and 'holds thesis.tex' in rec.output()
+    assert (tmp_path / 'notabag' / 'thesis.tex').exists()
+    launch('sim', *sim_args(namespace))
+    rec = recorder(launch, namespace, bag, 'format:=bag', 'if_exists:=overwrite')
+    wait_until(lambda: flushed(bag), what='the new bag with messages')
+    assert rec.stop() == 0, rec.output()
+    assert phase_rows_of(m for name, m, _s, _r in read_with_mcap(bag)
+                         if name.endswith('phase_state'))
+
+
+def test_a_full_disk_is_one_error_for_the_bag_too(launch, namespace, tmp_path):
+    need(os.geteuid() == 0, 'mounting a small tmpfs needs root')
+    mount = tmp_path / 'small'
+    mount.mkdir()
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
+                          capture_output=True, text=True)
+    need(done.returncode == 0, f'cannot mount a tmpfs here: {done.stderr.strip()}')
+    try:
+        launch('sim', *sim_args(namespace, publish_rate=1000.0))
+        rec = recorder(launch, namespace, mount / 'full', 'format:=bag',
+                       'flush_period:=0.05')
+        assert rec.popen.wait(60) == 1
+        out = rec.output()
+        errors = re.findall(r'\[ERROR\].*', out)
+        assert len(errors) == 1 and str(mount / 'full') in errors[0], out
+        assert 'No space left on device' in errors[0] and 'Traceback' not in out
+        rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(mount / 'full')
+                             if name.endswith('phase_state'))
+        assert len(rows) > 100 and [r['sample'] for r in rows] == list(range(len(rows)))
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=False)
+
+
+@pytest.mark.parametrize('fmt', ['bag', 'both'])
+def test_the_bag_checks_against_the_physics(ros, launch, namespace, tmp_path, fmt):
+    seen = start_sim_late(ros, launch, namespace, after=5)
+    path = tmp_path / 'phys.csv'
+    rec = recorder(launch, namespace, path, f'format:={fmt}')
+    bag = tmp_path / 'phys'
+    wait_until(lambda: flushed(bag), what='a first flush')
+    start = last_index(seen)
+    wait_until(lambda: last_index(seen) >= start + 200, what='2 s more of the run')
+    assert rec.stop() == 0
+    rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(bag)
+                         if name.endswith('phase_state'))
+    check_file_against_physics([{k: float(v) for k, v in r.items()} for r in rows])
+    assert path.exists() == (fmt == 'both')
