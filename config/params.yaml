@@ -122,8 +122,15 @@
     command_timeout: 0.5
 /**/dpend_recorder:
   ros__parameters:
-    # CSV file to write; empty for dpend_YYYY_MM_DD-HH_MM_SS.csv in the working directory
+    # CSV file to write (the bag directory with format bag); empty for dpend_YYYY_MM_DD-
+    # HH_MM_SS.csv (or the directory of that name less .csv) in the working directory
     output_path: ""
+    # csv: the phase-space CSV at output_path; bag: a rosbag2 bag in MCAP, the directory
+    # output_path; both: the CSV at output_path and the bag beside it, the same name less .csv
+    format: "csv"
+    # Topics the bag records, relative names in the namespace; any of: joint_states, phase_state,
+    # hamiltonian, effort_commands, ghost_states, /diagnostics, /clock, markers
+    topics: ["joint_states", "phase_state", "hamiltonian", "effort_commands", "ghost_states", "/diagnostics", "/clock"]
     # What to do when output_path exists: error (never truncate), overwrite or append
     if_exists: "error"
     # Full-state topic of dpend_sim (std_msgs/Float64MultiArray)

@@ -28,6 +28,7 @@ import time
 from dpend_ros.core.simulation import BlowUpError
 from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
+from dpend_ros.ros.node import QUIET
 from dpend_ros.ros.topics import effort, phase_state
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -88,7 +89,8 @@ class RosSimulator:
         self._node.create_subscription(Float64MultiArray, phase_state.TOPIC,
                                        lambda msg: self._phases.append(msg),
                                        phase_state.qos(10))
-        self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10)
+        self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10,
+                                                      event_callbacks=QUIET)
         self._reset_client = self._node.create_client(Trigger, 'reset')
         values = dict(o.sim_values(), lockstep=True, real_time_factor=0.0,
                       command_timeout=0.0, lockstep_timeout=1e3, publish_clock=False,

@@ -16,6 +16,7 @@ import time
 from dpend_ros.ros import describe
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -37,6 +38,12 @@ def descriptor(description, low=None, high=None, read_only=False, additional='')
             FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
     return desc
 
+
+#: For the publishers of a lockstep loop (the sim's, the swing-up's): no QoS event
+#: handlers. rclpy's defaults are two waitables a publisher, rebuilt into the executor's
+#: wait set at every lockstep period, and cost a fifth of its rate (docs/control.md). A
+#: subscriber that asks for an incompatible QoS is still warned, by its own node.
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 
 #: Private rclpy state that accept_integers_for relies on (rclpy 7.x, Jazzy);
 #: test/ros/test_node.py fails loudly if it moves.

@@ -9,7 +9,7 @@ Gymnasium's docs are generated from its environments' docstrings.
 
 import textwrap
 
-from dpend_ros.ros import recorder_node, sim_node, swingup_node, view_node
+from dpend_ros.ros import recorder_node, replay_node, sim_node, swingup_node, view_node
 from dpend_ros.ros.describe import range_text, type_name, value_text
 
 #: The nodes, in the order the reference lists them: (executable, node name, module).
@@ -18,6 +18,7 @@ NODES = (
     ('recorder', recorder_node.NODE_NAME, recorder_node),
     ('swingup', swingup_node.NODE_NAME, swingup_node),
     ('view', view_node.NODE_NAME, view_node),
+    ('replay', replay_node.NODE_NAME, replay_node),
 )
 #: The nodes whose every parameter config/params.yaml lists, with its default.
 PARAMS_YAML_NODES = ('sim', 'recorder')

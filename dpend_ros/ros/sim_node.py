@@ -20,7 +20,8 @@ from dpend_ros.core.validate import (
     check_names, check_nonempty, check_trail_length, DT_RANGE, MAX_GHOSTS,
     MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
 from dpend_ros.ros import node
-from dpend_ros.ros.node import accept_integers_for, declare_all, descriptor, StartupError
+from dpend_ros.ros.node import (
+    accept_integers_for, declare_all, descriptor, QUIET, StartupError)
 from dpend_ros.ros.topics import diagnostics, effort, ghost_states, markers, phase_state
 from rcl_interfaces.msg import IntegerRange, SetParametersResult
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -255,17 +256,15 @@ class SimNode(node.DpendNode):
         v = self._values
 
         # Volatile subscribers (robot_state_publisher, `ros2 topic echo`) match too.
-        self._joint_pub = self.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
-        self._energy_pub = self.create_publisher(Float64, 'hamiltonian', 10)
-        self._phase_pub = self.create_publisher(
-            Float64MultiArray, phase_state.TOPIC, phase_state.qos())
-        self._clock_pub = self.create_publisher(Clock, '/clock', 10)
-        self._marker_pub = self.create_publisher(MarkerArray, markers.TOPIC, markers.qos())
-        self._ghost_pub = self.create_publisher(
-            Float64MultiArray, ghost_states.TOPIC, ghost_states.qos())
+        publish = functools.partial(self.create_publisher, event_callbacks=QUIET)
+        self._joint_pub = publish(JointState, 'joint_states', JOINT_STATES_QOS)
+        self._energy_pub = publish(Float64, 'hamiltonian', 10)
+        self._phase_pub = publish(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
+        self._clock_pub = publish(Clock, '/clock', 10)
+        self._marker_pub = publish(MarkerArray, markers.TOPIC, markers.qos())
+        self._ghost_pub = publish(Float64MultiArray, ghost_states.TOPIC, ghost_states.qos())
         self._ghost_msg = ghost_states.make_message()
-        self._diagnostics_pub = self.create_publisher(
-            diagnostics.TYPE, diagnostics.TOPIC, diagnostics.qos())
+        self._diagnostics_pub = publish(diagnostics.TYPE, diagnostics.TOPIC, diagnostics.qos())
         self._diagnostics_msg = diagnostics.make_message()
         self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
         self._markers_sent = -math.inf

@@ -4,7 +4,7 @@ from dpend_ros.core import physics
 from dpend_ros.core.swingup import check_mode, Controller, Gains, MODES
 from dpend_ros.ros import node
 from dpend_ros.ros.node import (
-    accept_integers_for, declare_all, descriptor, RemoteParameters, resolve_node_name,
+    accept_integers_for, declare_all, descriptor, QUIET, RemoteParameters, resolve_node_name,
     StartupError)
 from dpend_ros.ros.topics import effort
 import numpy
@@ -85,7 +85,8 @@ class SwingUpNode(node.DpendNode):
         self._controller = None
         self._unanswered = None
         self._balancing = False
-        self._publisher = self.create_publisher(Float64MultiArray, effort.TOPIC, 10)
+        self._publisher = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
+                                                event_callbacks=QUIET)
         self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)

@@ -25,6 +25,8 @@ from dpend_ros.ros.topics import effort, ghost_states, phase_state
 from dpend_ros.web import protocol
 from dpend_ros.web.server import DEFAULT_MAX_CLIENTS, is_loopback, WebServer
 from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -38,6 +40,8 @@ HOLD_PERIOD = 0.1
 RETRY_PERIOD = 0.5
 #: Seconds a GetParameters request may stay unanswered before it is asked again.
 ASK_TIMEOUT = 2.0
+#: The replay's node name: a view follows a replay in its namespace as it follows the sim.
+REPLAY_NODE = 'dpend_replay'
 #: Best effort: a view wants the newest samples and must not make the sim resend.
 SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -125,6 +129,54 @@ class ViewNode(node.DpendNode):
         self.get_logger().info(f'view of {self._sim}: open {self._server.url}')
         self._remote = RemoteParameters(self, self._sim, protocol.SHOWN, self._on_params,
                                         self._on_params_change, RETRY_PERIOD, ASK_TIMEOUT)
+        # What the page follows: the sim, or a replay (dpend_replay) in this namespace.
+        self._source = ('sim', self._sim)
+        self._replay = resolve_node_name(self, REPLAY_NODE)
+        self._replay_client = AsyncParameterClient(self, self._replay)
+        self._asking_replay = False
+        self._replay_params = {}
+        self.create_timer(RETRY_PERIOD, self._watch_source)
+
+    # The source: the sim or a replay --------------------------------------------------
+
+    def _replay_running(self):
+        return any(f"{ns.rstrip('/')}/{name}" == self._replay
+                   for name, ns in self.get_node_names_and_namespaces())
+
+    def _watch_source(self):
+        """Follow a replay that runs in this namespace, and the sim again when it ends."""
+        running = self._replay_running()
+        if running and self._source[0] == 'sim' and not self._asking_replay:
+            if self._replay_client.services_are_ready():
+                self._asking_replay = True
+                future = self._replay_client.get_parameters(['replay', 'paused'])
+                future.add_done_callback(self._on_replay)
+        elif not running and self._source[0] == 'replay':
+            self._set_source(('sim', self._sim), None)
+
+    def _on_replay(self, future):
+        self._asking_replay = False
+        if future.exception() is not None:
+            return
+        path, paused = (parameter_value_to_python(v) for v in future.result().values)
+        self._set_source(('replay', os.path.basename(str(path).rstrip(os.sep))),
+                         {'paused': bool(paused)})
+        self.get_logger().info(f'following the replay of {path}')
+
+    def _set_source(self, source, params):
+        with self._lock:
+            self._source = source
+            if params is not None:
+                self._replay_params = params
+        self._server.broadcast(protocol.source(*source))
+        if params is not None:
+            self._server.broadcast(protocol.params(params))
+        else:
+            self._send_params()
+
+    def _following_replay(self):
+        with self._lock:
+            return self._source[0] == 'replay'
 
     def destroy_node(self):
         self._server.stop()
@@ -184,7 +236,14 @@ class ViewNode(node.DpendNode):
 
     def _on_connect(self, client):
         client.send(protocol.hello(self.get_namespace(), self._sim))
-        self._send_params(client)
+        with self._lock:
+            source = self._source
+            replay_params = dict(self._replay_params)
+        client.send(protocol.source(*source))
+        if source[0] == 'replay':
+            client.send(protocol.params(replay_params))
+        else:
+            self._send_params(client)
 
     def _on_close(self, client):
         with self._lock:
@@ -217,11 +276,36 @@ class ViewNode(node.DpendNode):
         return True
 
     def _request_set(self, client, fields):
+        if self._following_replay():
+            self._request_replay_set(client, fields)
+            return
         if self._unavailable(client, 'set', fields['id'], self._remote.ready(),
                              f'{self._sim}/set_parameters'):
             return
         future = self._remote.set_parameter(fields['name'], fields['value'])
         future.add_done_callback(functools.partial(self._on_set, client, fields))
+
+    def _request_replay_set(self, client, fields):
+        """Set a replay's pause; a replay obeys nothing else that the page can ask."""
+        if fields['name'] != 'paused':
+            client.send(protocol.result('set', fields['id'], False,
+                                        f'a replay plays a recording: only paused applies, '
+                                        f'not {fields["name"]}', name=fields['name'],
+                                        value=None))
+            return
+        future = self._replay_client.set_parameters(
+            [Parameter('paused', value=bool(fields['value']))])
+
+        def done(future):
+            ok = future.exception() is None and future.result().results[0].successful
+            with self._lock:
+                if ok:
+                    self._replay_params['paused'] = bool(fields['value'])
+                value = self._replay_params.get('paused')
+            client.send(protocol.result('set', fields['id'], ok,
+                                        '' if ok else 'the replay refused it',
+                                        name='paused', value=value))
+        future.add_done_callback(done)
 
     def _on_set(self, client, fields, future):
         name = fields['name']
@@ -237,6 +321,10 @@ class ViewNode(node.DpendNode):
         client.send(protocol.result('set', fields['id'], ok, reason, name=name, value=value))
 
     def _request_reset(self, client, fields):
+        if self._following_replay():
+            client.send(protocol.result('reset', fields['id'], False,
+                                        'a replay plays a recording: it has no reset'))
+            return
         if self._unavailable(client, 'reset', fields['id'], self._reset.service_is_ready(),
                              self._reset.srv_name):
             return
@@ -252,6 +340,9 @@ class ViewNode(node.DpendNode):
         client.send(protocol.result('reset', request_id, ok, reason))
 
     def _request_effort(self, client, tau):
+        if self._following_replay():
+            client.send(protocol.error('a replay plays a recording: it takes no torques'))
+            return
         with self._lock:
             lockstep = self._params.get('lockstep') is True
         if lockstep:

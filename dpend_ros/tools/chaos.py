@@ -3,7 +3,7 @@
 
     ros2 run dpend_ros chaos flipmap    [--grid 200] [--t-max 20] [--workers 2]
     ros2 run dpend_ros chaos lyapunov   [--start 2.0 2.5] [--map --grid 40]
-    ros2 run dpend_ros chaos poincare   [--energy -5 --starts 8 | --start ... | --csv F]
+    ros2 run dpend_ros chaos poincare   [--energy -5 --starts 8 | --start ... | --run RUN]
     ros2 run dpend_ros chaos divergence [--start 2.0 2.5] [--copies 10]
 
 Each writes a PNG (and the raw numbers beside it) and prints what it measured. Grids
@@ -140,7 +140,9 @@ def make_parser():
                              f'{POINCARE_DEFAULT} at rest)')
     source.add_argument('--start', type=_finite, nargs='+', action='append',
                         metavar='X', help='phi1 phi2 [omega1 omega2]; may be repeated')
-    source.add_argument('--csv', help='a recorder CSV: the section of the run it holds')
+    source.add_argument('--run', '--csv', dest='csv', metavar='RUN',
+                        help='a recording (a recorder CSV, or a bag directory or .mcap '
+                             'file): the section of the run it holds')
     poincare.add_argument('--starts', type=cli.count, default=8,
                           help='starts at the energy, spread over phi2 (default 8)')
     poincare.add_argument('--t-max', type=_positive, default=500.0,
@@ -443,7 +445,7 @@ def poincare_section(options, parser):
             sections = [_csv_section(options.csv)]
         except ChaosError as error:
             parser.error(str(error))
-        labels = [os.path.basename(options.csv)]
+        labels = [os.path.basename(options.csv.rstrip(os.sep))]
         energy = None
     else:
         if options.start:

@@ -1,4 +1,9 @@
-"""`ros2 run dpend_ros plot FILE.csv [-o out.png]`: phase portraits of a recording."""
+"""
+`ros2 run dpend_ros plot RUN [-o out.png]`: phase portraits of a recording.
+
+RUN is a recorder CSV, or a bag (its directory or .mcap file) whose phase_state samples
+are read with the mcap library and mcap-ros2-support: the same figure from the same run.
+"""
 
 import argparse
 import csv
@@ -27,7 +32,9 @@ def wrap(angle):
 
 
 def read_columns(path):
-    """Read the CSV file's columns as lists of floats, by header name."""
+    """Read a recording's columns as lists of floats, by field name: a CSV or a bag."""
+    if os.path.isdir(path) or path.endswith('.mcap'):
+        return read_bag_columns(path)
     try:
         with open(path, newline='') as f:
             reader = csv.reader(f)
@@ -62,6 +69,55 @@ def read_columns(path):
         raise PlotError(f'{path} is not a CSV file: {error}') from None
     if not columns['t']:
         raise PlotError(f'{path} has a header but no samples')
+    return columns
+
+
+def _bag_file(path):
+    if not os.path.isdir(path):
+        return path
+    names = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
+    if not names:
+        raise PlotError(f'{path} holds no .mcap file: not a bag in MCAP')
+    return os.path.join(path, names[0])
+
+
+def read_bag_columns(path):
+    """Read the phase_state samples of a bag as columns, checked as a CSV's rows are."""
+    try:
+        from mcap.reader import NonSeekingReader
+        from mcap_ros2.decoder import DecoderFactory
+    except ImportError:
+        raise PlotError('reading a bag needs mcap and mcap-ros2-support (pip install '
+                        'mcap-ros2-support)') from None
+    rows = []
+    try:
+        with open(_bag_file(path), 'rb') as f:
+            reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+            try:
+                for _schema, channel, _message, msg in reader.iter_decoded_messages(
+                        log_time_order=False):
+                    if channel.topic.rsplit('/', 1)[-1] == 'phase_state':
+                        names = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+                        rows.append(fields.phase_values(names, list(msg.data)))
+            except Exception as error:  # the mcap readers' own errors, and truncation
+                if not rows:
+                    raise PlotError(f'{path} is not a readable bag: {error}') from None
+                # A bag cut off by SIGKILL: its samples up to its last flush.
+    except OSError as error:
+        raise PlotError(f'cannot read {path}: {error.strerror}') from None
+    except ValueError as error:
+        raise PlotError(f'{path}: a phase_state sample: {error}') from None
+    if not rows:
+        raise PlotError(f'{path} holds no phase_state samples')
+    columns = {name: [] for name in rows[0]}
+    for number, row in enumerate(rows, start=1):
+        values = {name: float(value) for name, value in row.items()}
+        bad = [name for name, value in values.items() if not math.isfinite(value)]
+        if bad:
+            raise PlotError(f"{path}: sample {number}: {', '.join(bad)} not finite")
+        check_row_parameters(path, number, values)
+        for name, value in values.items():
+            columns[name].append(value)
     return columns
 
 
@@ -163,8 +219,9 @@ def draw(columns, out_path, default_params):
 def parse_args(argv):
     parser = argparse.ArgumentParser(
         prog='plot', description='Draw phase portraits, energy drift and the lower bob path '
-        'of a dpend_ros recorder CSV file as a PNG.')
-    parser.add_argument('csv', help='CSV file written by the dpend_ros recorder')
+        'of a dpend_ros recording (a CSV or a bag) as a PNG.')
+    parser.add_argument('csv', metavar='RUN',
+                        help='a recorder CSV, or a bag (its directory or .mcap file)')
     parser.add_argument('-o', '--output', help='PNG to write (default: FILE.png)')
     parser.add_argument('--l1', type=float, default=physics.DEFAULT_L1,
                         help='upper rod length (m) when the file has no l1 column')
@@ -176,7 +233,7 @@ def parse_args(argv):
 def main(args=None):
     argv = without_ros_args(args if args is not None else sys.argv)[1:]
     options = parse_args(argv)
-    out_path = options.output or os.path.splitext(options.csv)[0] + '.png'
+    out_path = options.output or os.path.splitext(options.csv.rstrip(os.sep))[0] + '.png'
     try:
         try:
             defaults = physics.Params(l1=options.l1, l2=options.l2)

@@ -146,6 +146,11 @@ def hello(namespace, sim):
                    'controls': list(CONTROLS)})
 
 
+def source(kind, name):
+    """Return the text that says what the view follows: ``sim`` or ``replay``, and its name."""
+    return encode({'type': 'source', 'kind': kind, 'name': name})
+
+
 def params(values):
     """Return the text of the sim's parameters in force, ``{name: value}``."""
     return encode({'type': 'params', 'values': dict(values)})

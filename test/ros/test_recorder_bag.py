@@ -194,3 +194,31 @@ def test_the_bag_checks_against_the_physics(ros, launch, namespace, tmp_path, fm
                          if name.endswith('phase_state'))
     check_file_against_physics([{k: float(v) for k, v in r.items()} for r in rows])
     assert path.exists() == (fmt == 'both')
+
+
+def test_plot_and_chaos_read_a_bag_as_they_read_the_csv(ros, launch, namespace, tmp_path):
+    import numpy as np
+    from processes import run_tool
+    seen = start_sim_late(ros, launch, namespace, after=5, publish_rate=200.0)
+    path = tmp_path / 'run.csv'
+    rec = recorder(launch, namespace, path, 'format:=both')
+    wait_until(lambda: last_index(seen) >= 2400, timeout=60, what='12 s of the run')
+    assert rec.stop() == 0
+    bag = tmp_path / 'run'
+    for run, out in ((path, 'from_csv.png'), (bag, 'from_bag.png'),
+                     (bag / 'run_0.mcap', 'from_mcap.png')):
+        done = run_tool('plot', str(run), '-o', str(tmp_path / out))
+        assert done.returncode == 0, done.stderr
+    figure = (tmp_path / 'from_csv.png').read_bytes()
+    assert figure == (tmp_path / 'from_bag.png').read_bytes() == (
+        tmp_path / 'from_mcap.png').read_bytes(), 'the same figure from the same run'
+    sections = {}
+    for option, run in (('--csv', path), ('--run', bag)):
+        out = tmp_path / option.strip('-')
+        done = run_tool('chaos', 'poincare', option, str(run), '--output', str(out))
+        assert done.returncode == 0, done.stderr
+        sections[option] = np.load(str(out) + '.npz')['start_0']
+    assert len(sections['--csv']) >= 1
+    np.testing.assert_array_equal(sections['--csv'], sections['--run'])
+    done = run_tool('plot', str(tmp_path / 'nothing'))
+    assert done.returncode == 1 and 'nothing' in done.stderr and 'Traceback' not in done.stderr

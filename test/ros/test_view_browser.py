@@ -5,11 +5,13 @@ import math
 import os
 import shutil
 
+from dpend_ros.core import fields
 from needs import need
 import pytest
+from recordings import recorded_rows
 from sim_helpers import get_parameter_values, set_parameters, wait_until
 from std_msgs.msg import Float64MultiArray
-from view_helpers import start_stack
+from view_helpers import start_stack, start_view
 
 CHROMIUM = shutil.which('chromium') or shutil.which('chromium-browser')
 #: As the machine's notes say: no sandbox as root, and none of Chromium's own traffic.
@@ -182,4 +184,42 @@ def test_the_page_draws_the_ghosts(launch, namespace, browser):
         assert page.errors == []
     finally:
         page.close()
+    assert 'Traceback' not in view.output()
+
+
+def test_the_page_follows_a_replay_and_hides_what_it_cannot_obey(
+        ros, launch, namespace, tmp_path, browser):
+    run = tmp_path / 'past_run.csv'
+    with open(run, 'w', newline='') as f:
+        writer = csv.writer(f)
+        writer.writerow(fields.PHASE_FIELDS)
+        for row in recorded_rows((2.0, 2.5, 0.0, 0.0), 10, 20000):
+            writer.writerow([repr(row[name]) for name in fields.PHASE_FIELDS])
+    view, url = start_view(launch, namespace)
+    replay = launch('replay', str(run), '--loop', '--ros-args', '-r', f'__ns:={namespace}')
+    view.wait_for_output('following the replay of')
+    context = browser.new_context(viewport={'width': 1100, 'height': 900})
+    try:
+        page = context.new_page()
+        errors = []
+        page.on('pageerror', lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_function("window.dpendView.source === 'replay' && "
+                               'window.dpendView.frames > 5', timeout=TIMEOUT_MS)
+        assert page.locator('#sim').text_content() == 'replay past_run.csv'
+        for hidden in ('#controls', '#torques', '#reset'):
+            assert not page.locator(hidden).is_visible(), hidden
+        assert page.locator('#pause').is_visible()
+        t0 = page.evaluate('window.dpendView.state.t')
+        page.wait_for_function('t => window.dpendView.state.t > t + 0.3', arg=t0,
+                               timeout=TIMEOUT_MS)
+        page.locator('#pause').click()
+        wait_until(lambda: get_parameter_values(
+            ros, f'{namespace}/dpend_replay', 'paused')['paused'] is True,
+            what='the replay to pause from the page')
+        page.wait_for_function('window.dpendView.params.paused === true', timeout=TIMEOUT_MS)
+        assert errors == []
+    finally:
+        context.close()
+    assert replay.stop() == 0
     assert 'Traceback' not in view.output()

@@ -24,6 +24,7 @@ const MAX_DELAYS = 20000;
 
 // What tests and benchmarks read: the page reports its own state and timings here.
 const view = window.dpendView = {
+  source: 'sim',  // or 'replay', from the view's source message
   connected: false, frames: 0, draws: 0, fps: 0, delays: [], state: null, params: {},
   ghosts: [], message: '', errors: [],
 };
@@ -69,6 +70,12 @@ function receive(message) {
   switch (message.type) {
     case 'hello':
       $('sim').textContent = 'sim ' + message.sim;
+      break;
+    case 'source':
+      // A replay obeys pause only: the page hides the controls it cannot obey.
+      view.source = message.kind;
+      $('sim').textContent = message.kind + ' ' + message.name;
+      document.body.classList.toggle('replay', message.kind === 'replay');
       break;
     case 'params':
       Object.assign(view.params, message.values);
