@@ -23,6 +23,7 @@ setup(
         ('share/' + package_name + '/urdf', glob('urdf/*.xacro')),
         ('share/' + package_name + '/rviz', glob('rviz/*.rviz')),
         ('share/' + package_name + '/web', glob('dpend_ros/web/static/*')),
+        ('share/' + package_name + '/foxglove', glob('foxglove/*.json')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp', 'mcap'],
     extras_require={

@@ -95,6 +95,7 @@ def main():
     print(f'| bare rclpy ping-pong between two processes (floor) | {floor:,.0f} round trips/s |')
     print(f'| lockstep periods per wall second with swingup, real_time_factor 0 | '
           f'{periods:,.0f} ({periods / floor:.0%} of the floor) |')
+    benchlib.figure('share', f'{periods / floor:.0%}')
     print(f'| CPU of the sim at real time, lockstep, 100 Hz | {sim_cpu:.1%} of a core |')
     print(f'| CPU of the controller at real time, 100 Hz | {controller_cpu:.1%} of a core |')
 

@@ -45,7 +45,8 @@ def benchmarks_markdown():
 FIGURE = re.compile(r'<!-- figure ([a-z_]+)\.([a-z_0-9]+) -->.*?<!-- /figure -->', re.DOTALL)
 #: Pages whose quoted figures come from the benchmarks' .json files.
 QUOTING = ('README.md', os.path.join('docs', 'control.md'), os.path.join('docs', 'chaos.md'),
-           os.path.join('docs', 'leaderboard.md'), os.path.join('docs', 'gym.md'))
+           os.path.join('docs', 'leaderboard.md'), os.path.join('docs', 'gym.md'),
+           os.path.join('docs', 'recording.md'))
 
 
 def with_figures(path, text=None):

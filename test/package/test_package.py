@@ -96,3 +96,25 @@ def test_params_yaml_reads_back_as_the_declared_types():
         shipped = yaml.safe_load(f)['/**/dpend_recorder']['ros__parameters']
     for name, (default, _desc) in recorder_node.PARAMETERS.items():
         assert shipped[name] == default and type(shipped[name]) is type(default), name
+
+
+def test_the_foxglove_layout_is_installed_and_names_what_the_sim_publishes():
+    import json
+    import re
+    from ament_index_python.packages import get_package_share_directory
+    from dpend_ros.core.fields import PHASE_FIELDS
+    from dpend_ros.ros.topics import recorded
+    path = os.path.join(get_package_share_directory('dpend_ros'), 'foxglove', 'dpend.json')
+    with open(path) as f:
+        layout = json.load(f)
+    panels = layout['configById']
+    assert {name.split('!')[0] for name in panels} >= {'3D', 'Plot', 'DiagnosticSummary'}
+    assert panels['3D!dpend']['topics'] == {'/markers': {'visible': True}}
+    paths = [p for panel in panels.values() for p in panel.get('paths', [])]
+    for entry in paths:
+        topic, field = re.match(r'(/\w+)\.(.*)', entry['value']).groups()
+        assert topic.strip('/') in recorded.TYPES, topic
+        index = re.fullmatch(r'data\[(\d+)\]', field)
+        if topic == '/phase_state' and index:
+            # The label says which field: the index must still be that field's.
+            assert PHASE_FIELDS[int(index.group(1))] == entry['label'], entry
