@@ -58,48 +58,38 @@ def _field(q1, q2, p1, p2, c, forced, tau1, tau2):
     return w1, w2, dp1, dp2
 
 
-def _rk4_steps(y, steps, dt, c, forced, tau1, tau2):
-    """Advance each row of y (N, 4) by ``steps`` RK4 steps of dt, in place."""
+def _rk4(q1, q2, p1, p2, dt, c, forced, tau1, tau2):
+    """Return one RK4 step of dt from (q1, q2, p1, p2): the scalar core's, in its order."""
     half = 0.5 * dt
     sixth = dt / 6.0
+    a1, a2, a3, a4 = _field(q1, q2, p1, p2, c, forced, tau1, tau2)
+    b1, b2, b3, b4 = _field(q1 + half * a1, q2 + half * a2, p1 + half * a3,
+                            p2 + half * a4, c, forced, tau1, tau2)
+    c1, c2, c3, c4 = _field(q1 + half * b1, q2 + half * b2, p1 + half * b3,
+                            p2 + half * b4, c, forced, tau1, tau2)
+    d1, d2, d3, d4 = _field(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3,
+                            p2 + dt * c4, c, forced, tau1, tau2)
+    return (q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1),
+            q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2),
+            p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3),
+            p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4))
+
+
+def _rk4_steps(y, steps, dt, c, forced, tau1, tau2):
+    """Advance each row of y (N, 4) by ``steps`` RK4 steps of dt, in place."""
     for i in range(y.shape[0]):
         q1, q2, p1, p2 = y[i, 0], y[i, 1], y[i, 2], y[i, 3]
         for _ in range(steps):
-            a1, a2, a3, a4 = _field(q1, q2, p1, p2, c, forced, tau1, tau2)
-            b1, b2, b3, b4 = _field(q1 + half * a1, q2 + half * a2, p1 + half * a3,
-                                    p2 + half * a4, c, forced, tau1, tau2)
-            c1, c2, c3, c4 = _field(q1 + half * b1, q2 + half * b2, p1 + half * b3,
-                                    p2 + half * b4, c, forced, tau1, tau2)
-            d1, d2, d3, d4 = _field(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3,
-                                    p2 + dt * c4, c, forced, tau1, tau2)
-            q1 = q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
-            q2 = q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
-            p1 = p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
-            p2 = p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4)
+            q1, q2, p1, p2 = _rk4(q1, q2, p1, p2, dt, c, forced, tau1, tau2)
         y[i, 0], y[i, 1], y[i, 2], y[i, 3] = q1, q2, p1, p2
 
 
 def _rk4_rows(y, dt, c, mode, tau1, tau2):
     """One RK4 step of dt for each row of y (N, 4) in place: mode 0 none, 1 free, 2 forced."""
-    half = 0.5 * dt
-    sixth = dt / 6.0
     for i in range(y.shape[0]):
-        if mode[i] == 0:
-            continue
-        forced = mode[i] == 2
-        t1, t2 = tau1[i], tau2[i]
-        q1, q2, p1, p2 = y[i, 0], y[i, 1], y[i, 2], y[i, 3]
-        a1, a2, a3, a4 = _field(q1, q2, p1, p2, c, forced, t1, t2)
-        b1, b2, b3, b4 = _field(q1 + half * a1, q2 + half * a2, p1 + half * a3,
-                                p2 + half * a4, c, forced, t1, t2)
-        c1, c2, c3, c4 = _field(q1 + half * b1, q2 + half * b2, p1 + half * b3,
-                                p2 + half * b4, c, forced, t1, t2)
-        d1, d2, d3, d4 = _field(q1 + dt * c1, q2 + dt * c2, p1 + dt * c3,
-                                p2 + dt * c4, c, forced, t1, t2)
-        y[i, 0] = q1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
-        y[i, 1] = q2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
-        y[i, 2] = p1 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
-        y[i, 3] = p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4)
+        if mode[i] != 0:
+            y[i, 0], y[i, 1], y[i, 2], y[i, 3] = _rk4(
+                y[i, 0], y[i, 1], y[i, 2], y[i, 3], dt, c, mode[i] == 2, tau1[i], tau2[i])
 
 
 @functools.lru_cache(maxsize=None)
@@ -107,7 +97,9 @@ def _compiled():
     import numba
     # Compiled once per machine: cache=True keeps the machine code beside this module.
     field = numba.njit(cache=True, inline='always')(_field)
-    globals()['_field'] = field  # what the compiled loops call
+    globals()['_field'] = field  # what the compiled step calls
+    step = numba.njit(cache=True, inline='always')(_rk4)
+    globals()['_rk4'] = step  # what the compiled loops call
     return numba.njit(cache=True)(_rk4_steps), numba.njit(cache=True)(_rk4_rows)
 
 

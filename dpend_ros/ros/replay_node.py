@@ -27,6 +27,7 @@ from dpend_ros.ros.node import declare_all, descriptor, StartupError
 from dpend_ros.ros.runs import open_run
 from dpend_ros.ros.topics import markers, phase_state, recorded
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -39,6 +40,8 @@ ABSOLUTE = ('/clock', '/diagnostics')
 IDLE = 0.05
 #: The least history depth of a replayed topic.
 REPLAY_DEPTH = 100
+#: Wall time (s) that the end of a replay waits for reliable readers to take the last.
+ACK_TIMEOUT = 2.0
 
 PARAMETERS = {
     'replay': ('', descriptor(
@@ -180,6 +183,7 @@ class ReplayNode(node.DpendNode):
                 self._derived(data)
         if self._next >= len(messages):
             if not self._loop:
+                self._wait_for_acks()
                 self.get_logger().info(f'replayed {self.published} messages of '
                                        f'{self.run.path}')
                 self.stop_requested = True
@@ -189,6 +193,15 @@ class ReplayNode(node.DpendNode):
                 self._painter.clear()
             return 0.0
         return max(0.0, (messages[self._next][0] - due) / 1e9 / self._rate)
+
+    def _wait_for_acks(self):
+        """Before exiting, let reliable readers take the last messages (2 s at most)."""
+        deadline = time.monotonic() + ACK_TIMEOUT
+        publishers = list(self._outputs.values()) + [
+            p for p in (self._clock_pub, self._marker_pub) if p is not None]
+        for publisher in publishers:
+            left = max(0.0, deadline - time.monotonic())
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
     def _derived(self, data):
         """Publish /clock and the markers of a replayed phase_state sample."""

@@ -2,8 +2,10 @@
 
 import itertools
 import os
+import subprocess
 
 from dds import TestNode  # first: it sets the domain before rclpy is imported
+from needs import need
 import pytest
 
 _names = itertools.count()
@@ -13,6 +15,21 @@ _names = itertools.count()
 def namespace():
     """Give each test a namespace, so a late message of another test cannot leak in."""
     return f'/t{os.getpid()}_{next(_names)}'
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """Yield a 256 KiB tmpfs, to fill: a full disk in a few seconds. Unmounted at the end."""
+    need(os.geteuid() == 0, 'mounting a small tmpfs needs root')
+    mount = tmp_path / 'small'
+    mount.mkdir()
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
+                          capture_output=True, text=True)
+    need(done.returncode == 0, f'cannot mount a tmpfs here: {done.stderr.strip()}')
+    try:
+        yield mount
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=False)
 
 
 @pytest.fixture(scope='session')

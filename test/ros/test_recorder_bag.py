@@ -3,10 +3,8 @@
 import os
 import re
 import signal
-import subprocess
 
 from bags import phase_rows_of, read_with_mcap, read_with_rosbags
-from needs import need
 import pytest
 from sim_helpers import sim_args, wait_until
 from std_msgs.msg import Float64MultiArray
@@ -157,31 +155,24 @@ def test_an_existing_bag_is_refused_unless_overwrite_and_never_appended(
                          if name.endswith('phase_state'))
 
 
-def test_a_full_disk_is_one_error_for_the_bag_too(launch, namespace, tmp_path):
-    need(os.geteuid() == 0, 'mounting a small tmpfs needs root')
-    mount = tmp_path / 'small'
-    mount.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
-                          capture_output=True, text=True)
-    need(done.returncode == 0, f'cannot mount a tmpfs here: {done.stderr.strip()}')
-    try:
-        launch('sim', *sim_args(namespace, publish_rate=1000.0))
-        rec = recorder(launch, namespace, mount / 'full', 'format:=bag',
-                       'flush_period:=0.05')
-        assert rec.popen.wait(60) == 1
-        out = rec.output()
-        errors = re.findall(r'\[ERROR\].*', out)
-        assert len(errors) == 1 and str(mount / 'full') in errors[0], out
-        assert 'No space left on device' in errors[0] and 'Traceback' not in out
-        rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(mount / 'full')
-                             if name.endswith('phase_state'))
-        assert len(rows) > 100 and [r['sample'] for r in rows] == list(range(len(rows)))
-    finally:
-        subprocess.run(['umount', '-l', str(mount)], check=False)
+def test_a_full_disk_is_one_error_for_the_bag_too(launch, namespace, small_disk):
+    mount = small_disk
+    launch('sim', *sim_args(namespace, publish_rate=1000.0))
+    rec = recorder(launch, namespace, mount / 'full', 'format:=bag',
+                   'flush_period:=0.05')
+    assert rec.popen.wait(60) == 1
+    out = rec.output()
+    errors = re.findall(r'\[ERROR\].*', out)
+    assert len(errors) == 1 and str(mount / 'full') in errors[0], out
+    assert 'No space left on device' in errors[0] and 'Traceback' not in out
+    rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(mount / 'full')
+                         if name.endswith('phase_state'))
+    assert len(rows) > 100 and [r['sample'] for r in rows] == list(range(len(rows)))
 
 
-@pytest.mark.parametrize('fmt', ['bag', 'both'])
-def test_the_bag_checks_against_the_physics(ros, launch, namespace, tmp_path, fmt):
+@pytest.mark.parametrize('fmt, sig', [('bag', signal.SIGTERM), ('both', signal.SIGINT)])
+def test_a_signal_closes_a_bag_that_checks_against_the_physics(
+        ros, launch, namespace, tmp_path, fmt, sig):
     seen = start_sim_late(ros, launch, namespace, after=5)
     path = tmp_path / 'phys.csv'
     rec = recorder(launch, namespace, path, f'format:={fmt}')
@@ -189,11 +180,14 @@ def test_the_bag_checks_against_the_physics(ros, launch, namespace, tmp_path, fm
     wait_until(lambda: flushed(bag), what='a first flush')
     start = last_index(seen)
     wait_until(lambda: last_index(seen) >= start + 200, what='2 s more of the run')
-    assert rec.stop() == 0
+    assert rec.stop(sig) == 0
     rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(bag)
                          if name.endswith('phase_state'))
     check_file_against_physics([{k: float(v) for k, v in r.items()} for r in rows])
     assert path.exists() == (fmt == 'both')
+    # Closed cleanly: the summary is there, which rosbags needs, and it agrees.
+    messages, _connections = read_with_rosbags(str(bag))
+    assert phase_rows_of(m for m, _s, _r in messages[topic(namespace, 'phase_state')]) == rows
 
 
 def test_plot_and_chaos_read_a_bag_as_they_read_the_csv(ros, launch, namespace, tmp_path):

@@ -1,15 +1,12 @@
 """The whole run, from sample 0, through late joins, stalls, a sim crash and a full disk."""
 
 import math
-import os
 import random
 import re
 import signal
-import subprocess
 import threading
 import time
 
-from needs import need
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from sim_helpers import check_row_consistent, phase_rows, sim_args, wait_until
@@ -122,30 +119,21 @@ def test_the_recorder_survives_a_sim_crash_and_records_the_new_run(
     assert recorder.popen.returncode == 0
 
 
-def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, tmp_path):
-    need(os.geteuid() == 0, 'mounting a small tmpfs needs root')
-    mount = tmp_path / 'small'
-    mount.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
-                          capture_output=True, text=True)
-    need(done.returncode == 0, f'cannot mount a tmpfs here: {done.stderr.strip()}')
-    try:
-        path = mount / 'full.csv'
-        launch('sim', *sim_args(namespace, publish_rate=1000.0))
-        recorder = launch('recorder', *recorder_args(namespace, path),
-                          '-p', 'flush_period:=0.05')
-        assert recorder.popen.wait(60) == 1
-        out = recorder.output()
-        errors = re.findall(r'\[ERROR\].*', out)
-        assert len(errors) == 1 and str(path) in errors[0], out
-        assert 'No space left on device' in errors[0] and 'Traceback' not in out
-        with open(path, 'rb') as f:
-            data = f.read()
-        assert data.endswith(b'\n') and len(data) > 100000
-        _, rows = read_csv(path)
-        check_file_against_physics(rows)
-    finally:
-        subprocess.run(['umount', '-l', str(mount)], check=False)
+def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, small_disk):
+    path = small_disk / 'full.csv'
+    launch('sim', *sim_args(namespace, publish_rate=1000.0))
+    recorder = launch('recorder', *recorder_args(namespace, path),
+                      '-p', 'flush_period:=0.05')
+    assert recorder.popen.wait(60) == 1
+    out = recorder.output()
+    errors = re.findall(r'\[ERROR\].*', out)
+    assert len(errors) == 1 and str(path) in errors[0], out
+    assert 'No space left on device' in errors[0] and 'Traceback' not in out
+    with open(path, 'rb') as f:
+        data = f.read()
+    assert data.endswith(b'\n') and len(data) > 100000
+    _, rows = read_csv(path)
+    check_file_against_physics(rows)
 
 
 def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(

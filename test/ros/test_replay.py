@@ -76,7 +76,11 @@ def test_a_csv_replays_as_the_sim_published_it_with_clock(ros, launch, namespace
     phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', qos=phase_state.qos())
     clock = ros.subscribe(Clock, '/clock')
     player = launch('replay', str(csv_path), '--rate', '5', '--ros-args', '-r',
-                    f'__ns:={namespace}')
+                    f'__ns:={namespace}', '-p', 'paused:=true')
+    wait_until(lambda: ros.node.count_publishers(f'{namespace}/phase_state')
+               and ros.node.count_publishers('/clock'), what='the replay to be seen')
+    result, = set_parameters(ros, f'{namespace}/dpend_replay', paused=False)
+    assert result.successful
     wait_until(lambda: player.popen.poll() is not None, timeout=60, what='the end of the CSV')
     assert player.popen.returncode == 0, player.output()
     replayed = phase_rows(phases.wait_for(len(rows)))
