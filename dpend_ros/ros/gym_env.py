@@ -31,6 +31,7 @@ from dpend_ros.ros import processes
 from dpend_ros.ros.node import QUIET
 from dpend_ros.ros.topics import effort, phase_state
 import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -42,6 +43,8 @@ from std_srvs.srv import Trigger
 #: As the swing-up node reads it: the one sample a lockstep sim waits on is kept.
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The step's subscription takes no QoS event handlers either (see node.QUIET).
+QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 #: Default wall time (s) to wait for the sim to come up and for each answer.
 DEFAULT_TIMEOUT = 30.0
 _NAMESPACES = itertools.count()
@@ -77,21 +80,29 @@ class RosSimulator:
 
     def _start(self, node):
         o = self.options
+        # Two nodes: the steps spin one with only joint_states and effort_commands in its
+        # wait set; the resets (parameters, the reset service, phase_state's episode
+        # marker) spin the other one as well. Each entity in the wait set costs every step.
         self._node = rclpy.create_node('dpend_gym_env', namespace=self.namespace,
                                        context=self._context)
+        self._control = rclpy.create_node('dpend_gym_env_control', namespace=self.namespace,
+                                          context=self._context)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
+        self._executor.add_node(self._control)
         self._states = collections.deque()
         self._phases = collections.deque()
         # rclpy inspects a callback's signature: a builtin's (deque.append) has none.
         self._node.create_subscription(JointState, 'joint_states',
-                                       lambda msg: self._states.append(msg), STATE_QOS)
-        self._node.create_subscription(Float64MultiArray, phase_state.TOPIC,
-                                       lambda msg: self._phases.append(msg),
-                                       phase_state.qos(10))
+                                       lambda msg: self._states.append(msg), STATE_QOS,
+                                       event_callbacks=QUIET_SUBSCRIPTION)
         self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                       event_callbacks=QUIET)
-        self._reset_client = self._node.create_client(Trigger, 'reset')
+        # Keep last 10: between resets, phase_state's samples wait in the reader unspun.
+        self._control.create_subscription(Float64MultiArray, phase_state.TOPIC,
+                                          lambda msg: self._phases.append(msg),
+                                          phase_state.qos(10))
+        self._reset_client = self._control.create_client(Trigger, 'reset')
         values = dict(o.sim_values(), lockstep=True, real_time_factor=0.0,
                       command_timeout=0.0, lockstep_timeout=1e3, publish_clock=False,
                       paused=False)
@@ -102,7 +113,7 @@ class RosSimulator:
                 [processes.executable('sim')] + processes.ros_arguments(self.namespace, values)
                 + ['--log-level', 'warn'], stdin=subprocess.DEVNULL)
         self._parameters = AsyncParameterClient(
-            self._node, f"{self.namespace.rstrip('/')}/{node}")
+            self._control, f"{self.namespace.rstrip('/')}/{node}")
         self._wait(lambda: (self._parameters.services_are_ready()
                             and self._reset_client.service_is_ready()
                             and self._publisher.get_subscription_count() > 0
@@ -111,6 +122,7 @@ class RosSimulator:
         if self._process is None:
             self._set(values)
         self._episode = self._latest_episode()
+        self._executor.remove_node(self._control)
 
     def _wait(self, ready, problem):
         deadline = time.monotonic() + self.timeout
@@ -141,7 +153,14 @@ class RosSimulator:
     def reset(self, start, noise_seed):
         """Start an episode at absolute ``start`` (rad, rad/s); return the measured state."""
         names = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
-        self._set(dict(zip(names, start), noise_seed=noise_seed))
+        self._executor.add_node(self._control)
+        try:
+            return self._reset(dict(zip(names, start), noise_seed=noise_seed))
+        finally:
+            self._executor.remove_node(self._control)
+
+    def _reset(self, values):
+        self._set(values)
         self._episode = max(self._episode, self._latest_episode())
         response = self._call(self._reset_client.call_async(Trigger.Request()), 'reset')
         if not response.success:
@@ -190,8 +209,9 @@ class RosSimulator:
         try:
             if hasattr(self, '_executor'):
                 self._executor.shutdown()
-            if hasattr(self, '_node'):
-                self._node.destroy_node()
+            for name in ('_control', '_node'):
+                if hasattr(self, name):
+                    getattr(self, name).destroy_node()
         finally:
             rclpy.try_shutdown(context=self._context)
 

@@ -32,12 +32,16 @@ def subscribe(node, callback, depth=10):
     gets that message resent, but refuses best-effort publishers. So there are both, and
     the copy that a reliable publisher sends to each is dropped by its publication
     (source timestamp and sequence number). A best-effort publisher is expected not to
-    match the reliable subscription, so rclpy's incompatible-QoS warning is silenced.
+    match the reliable subscription, so rclpy's incompatible-QoS warning is silenced: the
+    subscriptions take no QoS event handlers.
 
     Returns the two subscriptions.
     """
     seen = collections.deque(maxlen=_REMEMBERED)
-    quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _event: None)
+    # No QoS event handlers at all: the reliable one's incompatible-QoS warning is the one
+    # to silence, and the best-effort one matches every publisher. Handlers are waitables,
+    # rebuilt into the executor's wait set at every lockstep period.
+    quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
 
     def once(msg, info):
         key = (info['source_timestamp'], info['publication_sequence_number'])
@@ -54,7 +58,7 @@ def subscribe(node, callback, depth=10):
         node.create_subscription(
             Float64MultiArray, TOPIC, once,
             QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                       reliability=ReliabilityPolicy.BEST_EFFORT)),
+                       reliability=ReliabilityPolicy.BEST_EFFORT), event_callbacks=quiet),
     ]
 
 
