@@ -19,6 +19,8 @@ import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 
 SECONDS = 3.0
+#: Rounds of the floor and the env over ROS, measured in turn.
+ROUNDS = 3
 
 
 def rate(step, batch=1):
@@ -114,14 +116,22 @@ def main():
           f'{limit:,.0f} | {limit / sync:.0f}x |')
     print()
     os.sched_setaffinity(0, set(range(os.cpu_count())))
-    floor = ping_pong()
-    over_ros = ros_env_rate()
-    print('| the env over ROS (lockstep dpend_sim, both cores) | steps/s |')
-    print('|---|---|')
-    print(f'| bare rclpy ping-pong between two processes (floor) | {floor:,.0f} |')
-    print(f'| `gymnasium.make(..., backend="ros")` | {over_ros:,.0f} '
-          f'({over_ros / floor:.0%} of the floor) |')
-    benchlib.figure('ros_share', f'{over_ros / floor:.0%}')
+    # The floor moves by a third from one measurement to the next on this machine: three
+    # rounds, each the floor and then the env, and the median of their ratios.
+    print('| round | bare rclpy ping-pong between two processes (floor), round trips/s | '
+          '`gymnasium.make(..., backend="ros")`, steps/s | share of the floor |')
+    print('|---|---|---|---|')
+    shares = []
+    for round_ in range(1, ROUNDS + 1):
+        floor = ping_pong()
+        over_ros = ros_env_rate()
+        shares.append(over_ros / floor)
+        print(f'| {round_} | {floor:,.0f} | {over_ros:,.0f} | {over_ros / floor:.0%} |')
+    median = sorted(shares)[len(shares) // 2]
+    print()
+    print(f'The env over ROS steps at {median:.0%} of the floor (the median of {ROUNDS} '
+          'rounds).')
+    benchlib.figure('ros_share', f'{median:.0%}')
 
 
 if __name__ == '__main__':

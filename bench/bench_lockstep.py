@@ -84,18 +84,31 @@ def closed_loop(*sim_args):
     return factors[-1], shares
 
 
+#: Rounds of the floor and the closed loop, measured in turn: the floor moves by a third
+#: from one measurement to the next on this machine.
+ROUNDS = 3
+
+
 def main():
-    floor = ping_pong()
-    factor, _ = closed_loop('-p', 'real_time_factor:=0.0')
-    periods = factor * 100.0
-    _, (sim_cpu, controller_cpu) = closed_loop('-p', 'real_time_factor:=1.0')
     print('## Lockstep closed loop (pendubot swing-up and balance, 100 Hz control)')
+    print('| round | bare rclpy ping-pong between two processes (floor), round trips/s | '
+          'lockstep periods per wall second with swingup, real_time_factor 0 | share |')
+    print('|---|---|---|---|')
+    shares = []
+    for round_ in range(1, ROUNDS + 1):
+        floor = ping_pong()
+        factor, _ = closed_loop('-p', 'real_time_factor:=0.0')
+        periods = factor * 100.0
+        shares.append(periods / floor)
+        print(f'| {round_} | {floor:,.0f} | {periods:,.0f} | {periods / floor:.0%} |')
+    median = sorted(shares)[len(shares) // 2]
+    benchlib.figure('share', f'{median:.0%}')
+    _, (sim_cpu, controller_cpu) = closed_loop('-p', 'real_time_factor:=1.0')
+    print()
+    print(f'Median share of the floor: {median:.0%}.')
+    print()
     print('| measurement | value |')
     print('|---|---|')
-    print(f'| bare rclpy ping-pong between two processes (floor) | {floor:,.0f} round trips/s |')
-    print(f'| lockstep periods per wall second with swingup, real_time_factor 0 | '
-          f'{periods:,.0f} ({periods / floor:.0%} of the floor) |')
-    benchlib.figure('share', f'{periods / floor:.0%}')
     print(f'| CPU of the sim at real time, lockstep, 100 Hz | {sim_cpu:.1%} of a core |')
     print(f'| CPU of the controller at real time, 100 Hz | {controller_cpu:.1%} of a core |')
 
