@@ -5,7 +5,7 @@ import json
 
 import aiohttp
 
-from dpend_ros.ros.topics import ghost_states, markers
+from dpend_ros.ros.topics import ghost_states, markers, phase_state
 import numpy as np
 from sim_helpers import phase_rows, set_parameters, sim_args
 from std_msgs.msg import Float64MultiArray
@@ -16,7 +16,10 @@ from visualization_msgs.msg import MarkerArray
 
 def test_sim_publishes_ghosts_and_draws_them(ros, launch, namespace):
     ghosts = ros.subscribe(Float64MultiArray, f'{namespace}/{ghost_states.TOPIC}')
-    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    # Transient local, as the recorder reads it: whenever the ghosts' reader matched, the
+    # phase_state samples of their times are there (a volatile reader may match later).
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state',
+                           qos=phase_state.qos())
     drawn = ros.subscribe(MarkerArray, f'{namespace}/{markers.TOPIC}', 10)
     launch('sim', *sim_args(namespace, ghosts=10, ghost_offset=1e-6))
     node = f'{namespace}/dpend_sim'
