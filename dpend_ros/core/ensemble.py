@@ -202,6 +202,9 @@ class InPlaceRK4:
         self._stage = np.empty((4, n))
         self._t = np.empty((6, n))  # scratch
         self._c = physics.field_constants(params)
+        # The C library's tanh and atan, as the scalar core's: numpy's own (SIMD) differ
+        # from them in the last bit for some arguments.
+        self._shape = libm(math.atan if self._c.atan else math.tanh)
 
     def _f(self, y, out, tau1=0.0, tau2=0.0):
         k = self._c
@@ -243,19 +246,15 @@ class InPlaceRK4:
     def _losses(self, w1, w2, dp1, dp2, tau1, tau2):
         # e1 = tau1 - b1 w1 - cf1 shape(w1 / v); e2 likewise at the elbow; dp += (e1 - e2, e2)
         k = self._c
-        # The C library's tanh and atan, as the scalar core's: numpy's own (SIMD) differ
-        # from them in the last bit for some arguments. A shape times cf = 0 is skipped,
-        # which is exact: e - 0.0 is e.
-        shape = math.atan if k.atan else math.tanh
         elbow, e1, e2, t = self._t[0], self._t[1], self._t[2], self._t[3]
         np.subtract(w2, w1, out=elbow)
         for e, tau, b, cf, w in ((e1, tau1, k.b1, k.cf1, w1), (e2, tau2, k.b2, k.cf2, elbow)):
             np.multiply(b, w, out=t)
             np.subtract(tau, t, out=e)
             if np.ndim(cf) == 0 and cf == 0.0:
-                continue
+                continue  # exact: e - 0 cf shape(w / v) is e
             np.multiply(w, k.inv_v, out=t)
-            t[:] = list(map(shape, t.tolist()))
+            t[:] = self._shape(t)
             t *= cf
             e -= t
         dp1 += e1
@@ -530,6 +529,9 @@ class RowStepper:
             self._c = tuple(physics.field_constants(params))
         else:
             self.backend = 'numpy'
+            # InPlaceRK4 preallocates for its row count, mostly the same step after step:
+            # the last one of each kind is kept.
+            self._inplace = {}
 
     def step(self, y, mode, tau1, tau2):
         """
@@ -546,9 +548,12 @@ class RowStepper:
             if len(rows) == 0:
                 continue
             if self.backend == 'numpy':
+                count, stepper = self._inplace.get(kind, (0, None))
+                if count != len(rows):
+                    stepper = InPlaceRK4(self._params, self.dt, len(rows), forced=kind == 2)
+                    self._inplace[kind] = (len(rows), stepper)
                 part = np.ascontiguousarray(y[rows].T)
-                InPlaceRK4(self._params, self.dt, len(rows), forced=kind == 2).step(
-                    part, tau1[rows], tau2[rows])
+                stepper.step(part, tau1[rows], tau2[rows])
                 y[rows] = part.T
                 continue
             for i in rows:
