@@ -308,6 +308,21 @@ def score(values, succeeded, version, weights=None, norms=None):
                      for c in used) / len(used)
 
 
+def episode_result(x_meas, u_con, period, params, t_final, version='v2'):
+    """
+    Return the criteria, ``success`` and ``score`` of an episode's record, as one dict.
+
+    :param x_meas: the measured joint states (N, 4) the commands answered, rad and rad/s
+    :param u_con: the commands (N, 2), N m, one a control period of ``period`` s
+    """
+    x, u = np.asarray(x_meas, dtype=float), np.asarray(u_con, dtype=float)
+    traj = Trajectory(np.arange(len(x)) * period, x, u, x, u)
+    values = criteria(traj, params, t_final)
+    succeeded = success(traj, values)
+    return dict(values, success=bool(succeeded),
+                score=score(values, succeeded, version))
+
+
 def entry_row(name, description, values, succeeded, result, username='dpend_ros',
               version='v2'):
     """Return (header, row) of leaderboard_entry.csv, in leaderboard.py's columns."""

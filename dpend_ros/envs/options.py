@@ -14,10 +14,11 @@ import math
 
 from dpend_ros.core import hardware, physics, plant
 from dpend_ros.core.commands import clamp
-from dpend_ros.core.leaderboard import Protocol
+from dpend_ros.core.leaderboard import episode_result, Protocol
 from dpend_ros.core.validate import (
-    check_choice, check_finite, check_measurement_delay,
-    check_nonnegative_list, check_positive, check_publish_rate, check_sim_dt, check_within)
+    check_choice, check_finite, check_measurement_delay, check_nonnegative_list,
+    check_positive, check_publish_rate, check_sim_dt, check_within, MAX_SEED)
+import numpy as np
 
 #: The robots: which joints a policy drives (0 the shoulder, 1 the elbow).
 ROBOTS = {'pendubot': (0,), 'acrobot': (1,), 'double': (0, 1)}
@@ -103,6 +104,31 @@ class EnvOptions:
         return (not any(self.measurement_noise) and self.measurement_delay == 0.0
                 and self.torque_response == 1.0 and not any(self.torque_noise)
                 and not self.perturbations)
+
+    def action_high(self):
+        """Return the action Box's upper bounds: N m of each driven joint, or 1."""
+        return np.array([1.0 if self.normalize_actions else self.limits[j]
+                         for j in self.actuated])
+
+    def observation_high(self):
+        """Return the observation Box's upper bounds (cos, sin, clipped velocities)."""
+        return np.array([1.0, 1.0, 1.0, 1.0, self.max_velocity, self.max_velocity])
+
+    def draw_start(self, rng):
+        """
+        Return an episode's start (rad, rad/s) and noise seed, drawn from ``rng``.
+
+        The single and the vector env both draw here, in this order, so that env i of a
+        vector env starts as the single env with its seed does.
+        """
+        spread = np.asarray(self.start_spread)
+        start = np.asarray(self.start_state) + rng.uniform(-spread, spread)
+        return tuple(float(v) for v in start), int(rng.integers(0, MAX_SEED + 1))
+
+    def score_of(self, x_meas, u_con):
+        """Return the RealAIGym v2 result of an episode's record (leaderboard's)."""
+        return episode_result(x_meas, u_con, self.control_period, self.params,
+                              self.episode_time)
 
     def command(self, action):
         """

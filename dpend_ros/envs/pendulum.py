@@ -27,9 +27,8 @@ why). ``reset(seed=s)`` seeds ``np_random``, which draws the start (``start_stat
 import importlib.util
 import math
 
-from dpend_ros.core import hardware, leaderboard
+from dpend_ros.core import hardware
 from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
-from dpend_ros.core.validate import MAX_SEED
 from dpend_ros.envs import render, rewards
 from dpend_ros.envs.options import make_options
 import gymnasium as gym
@@ -99,9 +98,8 @@ class PendulumEnv(gym.Env):
             raise ValueError("render_mode 'human' draws in a matplotlib window: pip install "
                              "matplotlib, or use render_mode 'rgb_array'")
         self.render_mode = render_mode
-        self.action_space = _box([1.0 if o.normalize_actions else o.limits[j]
-                                  for j in o.actuated])
-        self.observation_space = _box([1.0, 1.0, 1.0, 1.0, o.max_velocity, o.max_velocity])
+        self.action_space = _box(o.action_high())
+        self.observation_space = _box(o.observation_high())
         self._simulator = (simulator or LocalSimulator)(o)
         self._measured = None
         self._steps = 0
@@ -118,10 +116,7 @@ class PendulumEnv(gym.Env):
         """
         super().reset(seed=seed)
         o = self.options
-        spread = np.asarray(o.start_spread)
-        start = np.asarray(o.start_state) + self.np_random.uniform(-spread, spread)
-        noise_seed = int(self.np_random.integers(0, MAX_SEED + 1))
-        self._measured = self._simulator.reset(tuple(float(v) for v in start), noise_seed)
+        self._measured = self._simulator.reset(*o.draw_start(self.np_random))
         self._steps = 0
         self._record = ([], []) if o.score else None
         return (rewards.observe_one(self._measured, o.max_velocity),
@@ -153,23 +148,11 @@ class PendulumEnv(gym.Env):
             self._record[0].append(hardware.to_joint(*before))
             self._record[1].append(tau)
             if terminated or truncated:
-                info['realaigym_v2'] = self._score()
+                info['realaigym_v2'] = o.score_of(*self._record)
         if self.render_mode == 'human':
             self.render()
         return (rewards.observe_one(measured, o.max_velocity), reward, terminated,
                 truncated, info)
-
-    def _score(self):
-        """Return the RealAIGym v2 criteria, success and score of the episode's record."""
-        o = self.options
-        x = np.array(self._record[0])
-        u = np.array(self._record[1])
-        t = np.arange(len(x)) * o.control_period
-        traj = leaderboard.Trajectory(t, x, u, x, u)
-        values = leaderboard.criteria(traj, o.params, o.episode_time)
-        succeeded = leaderboard.success(traj, values)
-        return dict(values, success=bool(succeeded),
-                    score=leaderboard.score(values, succeeded, 'v2'))
 
     def render(self):
         """Return an RGB frame (rgb_array), or draw it in a window (human)."""

@@ -17,8 +17,7 @@ env does, in a Python loop over the envs: exact, but far slower than the ideal p
 An env whose state stops being finite terminates, keeping its last sound state.
 """
 
-from dpend_ros.core import ensemble, hardware, leaderboard, physics
-from dpend_ros.core.validate import MAX_SEED
+from dpend_ros.core import ensemble, hardware, physics
 from dpend_ros.envs import rewards
 from dpend_ros.envs.options import make_options
 from gymnasium import spaces
@@ -51,9 +50,8 @@ class PendulumVectorEnv(VectorEnv):
         self.options = o = make_options(score=score, **options)
         self.num_envs = n = num_envs
         self.render_mode = None
-        high = np.array([1.0 if o.normalize_actions else o.limits[j] for j in o.actuated])
+        high, obs_high = o.action_high(), o.observation_high()
         self.single_action_space = spaces.Box(-high, high, dtype=np.float64)
-        obs_high = np.array([1.0, 1.0, 1.0, 1.0, o.max_velocity, o.max_velocity])
         self.single_observation_space = spaces.Box(-obs_high, obs_high, dtype=np.float64)
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
@@ -101,13 +99,11 @@ class PendulumVectorEnv(VectorEnv):
 
     def _reset_env(self, i):
         """Start env i's next episode, as the single env's reset and Simulation.reset."""
-        o, rng = self.options, self._rngs[i]
-        spread = np.asarray(o.start_spread)
-        start = np.asarray(o.start_state) + rng.uniform(-spread, spread)
-        noise_seed = int(rng.integers(0, MAX_SEED + 1))
+        o = self.options
+        start, noise_seed = o.draw_start(self._rngs[i])
         self._episodes[i] += 1
         seed = noise_seed + int(self._episodes[i])
-        state = physics.state_from_omega(*(float(v) for v in start), o.params)
+        state = physics.state_from_omega(*start, o.params)
         self._y[i] = state
         true = state[:2] + physics.momentum_to_omega(state, o.params)
         if self._ideal:
@@ -214,13 +210,7 @@ class PendulumVectorEnv(VectorEnv):
             record[0].append(hardware.to_joint(*before[i]))
             record[1].append(tuple(tau[i]))
             if ended[i]:
-                x, u = np.array(record[0]), np.array(record[1])
-                traj = leaderboard.Trajectory(np.arange(len(x)) * o.control_period, x, u,
-                                              x, u)
-                values = leaderboard.criteria(traj, o.params, o.episode_time)
-                succeeded = leaderboard.success(traj, values)
-                scores[i] = dict(values, success=bool(succeeded),
-                                 score=leaderboard.score(values, succeeded, 'v2'))
+                scores[i] = o.score_of(*record)
         if ended.any():
             info['realaigym_v2'] = scores
             info['_realaigym_v2'] = ended.copy()
