@@ -224,6 +224,10 @@ class BagWriter:
         self._topics[name] = (channel, type_name, profiles)
         self._counts[name] = 0
 
+    def has_topic(self, name):
+        """Return True once the topic ``name`` is registered."""
+        return name in self._topics
+
     def write(self, topic, data, log_time, publish_time=None):
         """Add one serialized message of ``topic``, its times in ns since the epoch."""
         channel = self._topics[topic][0]

@@ -181,8 +181,9 @@ class RecorderNode(node.DpendNode):
         self._subscription = self.create_subscription(
             Float64MultiArray, values['topic'], self._on_raw_sample if raw else self._on_sample,
             phase_state.qos(depth), raw=raw)
-        self._channels = {}
-        self._bag_subscriptions = []
+        # The bag's subscriptions by topic name; phase_state's is the one above.
+        self._bag_topics = {phase_state.TOPIC: self._subscription}
+        self._phase_in_bag = raw and (phase_state.TOPIC in topics or values['topic'] in topics)
         if raw:
             self._subscribe_bag_topics(topics, values['topic'], depth)
         self.create_timer(values['flush_period'], self.flush)
@@ -200,26 +201,22 @@ class RecorderNode(node.DpendNode):
             if name == phase_state.TOPIC or name == phase_topic:
                 continue
             kind, _type_name = recorded.TYPES[name]
-            subscription = self.create_subscription(
+            self._bag_topics[name] = self.create_subscription(
                 kind, name, lambda data, info, name=name: self._record(name, data, info),
                 qos, raw=True)
-            self._channels[name] = (subscription, None)
-            self._bag_subscriptions.append(subscription)
-        self._phase_in_bag = phase_state.TOPIC in topics or phase_topic in topics
 
     def _record(self, name, data, info):
         """Add one raw message to the bag, registering its topic at its first message."""
         if self.failure is not None:
             return
-        subscription, channel = self._channels.get(name, (self._subscription, None))
+        subscription = self._bag_topics[name]
         full = subscription.topic_name
         try:
-            if channel is None:
+            if not self._bag.has_topic(full):
                 # The QoS that the publisher offers, as rosbag2 records it.
                 offered = [i.qos_profile for i in self.get_publishers_info_by_topic(full)]
                 self._bag.add_topic(full, recorded.TYPES[name][1],
                                     offered[0] if offered else subscription.qos_profile)
-                self._channels[name] = (subscription, full)
             self._bag.write(full, data, time.time_ns(), info['source_timestamp'])
         except BagError as error:
             self._fail(str(error))
