@@ -11,7 +11,7 @@ import os
 import time
 
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
-from bench_lockstep import ping_pong  # noqa: E402, I100
+from bench_lockstep import ROUNDS, share_of_floor  # noqa: E402, I100
 from dpend_ros.core import ensemble, ensemble_numba  # noqa: E402
 import dpend_ros.envs  # noqa: E402, F401  (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv  # noqa: E402
@@ -19,8 +19,6 @@ import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 
 SECONDS = 3.0
-#: Rounds of the floor and the env over ROS, measured in turn.
-ROUNDS = 3
 
 
 def rate(step, batch=1):
@@ -116,18 +114,7 @@ def main():
           f'{limit:,.0f} | {limit / sync:.0f}x |')
     print()
     os.sched_setaffinity(0, set(range(os.cpu_count())))
-    # The floor moves by a third from one measurement to the next on this machine: three
-    # rounds, each the floor and then the env, and the median of their ratios.
-    print('| round | bare rclpy ping-pong between two processes (floor), round trips/s | '
-          '`gymnasium.make(..., backend="ros")`, steps/s | share of the floor |')
-    print('|---|---|---|---|')
-    shares = []
-    for round_ in range(1, ROUNDS + 1):
-        floor = ping_pong()
-        over_ros = ros_env_rate()
-        shares.append(over_ros / floor)
-        print(f'| {round_} | {floor:,.0f} | {over_ros:,.0f} | {over_ros / floor:.0%} |')
-    median = sorted(shares)[len(shares) // 2]
+    median = share_of_floor('`gymnasium.make(..., backend="ros")`, steps/s', ros_env_rate)
     print()
     print(f'The env over ROS steps at {median:.0%} of the floor (the median of {ROUNDS} '
           'rounds).')

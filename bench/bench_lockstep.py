@@ -84,24 +84,34 @@ def closed_loop(*sim_args):
     return factors[-1], shares
 
 
-#: Rounds of the floor and the closed loop, measured in turn: the floor moves by a third
-#: from one measurement to the next on this machine.
+#: Rounds of the floor and a loop, measured in turn: the floor moves by a third from one
+#: measurement to the next on this machine.
 ROUNDS = 3
+
+
+def share_of_floor(label, measure, rounds=ROUNDS):
+    """
+    Print ``rounds`` rows of the floor and then ``measure()`` (per s); return the median share.
+
+    :param label: the column heading of what ``measure`` counts
+    """
+    print(f'| round | bare rclpy ping-pong between two processes (floor), round trips/s | '
+          f'{label} | share of the floor |')
+    print('|---|---|---|---|')
+    shares = []
+    for round_ in range(1, rounds + 1):
+        floor = ping_pong()
+        value = measure()
+        shares.append(value / floor)
+        print(f'| {round_} | {floor:,.0f} | {value:,.0f} | {value / floor:.0%} |')
+    return sorted(shares)[len(shares) // 2]
 
 
 def main():
     print('## Lockstep closed loop (pendubot swing-up and balance, 100 Hz control)')
-    print('| round | bare rclpy ping-pong between two processes (floor), round trips/s | '
-          'lockstep periods per wall second with swingup, real_time_factor 0 | share |')
-    print('|---|---|---|---|')
-    shares = []
-    for round_ in range(1, ROUNDS + 1):
-        floor = ping_pong()
-        factor, _ = closed_loop('-p', 'real_time_factor:=0.0')
-        periods = factor * 100.0
-        shares.append(periods / floor)
-        print(f'| {round_} | {floor:,.0f} | {periods:,.0f} | {periods / floor:.0%} |')
-    median = sorted(shares)[len(shares) // 2]
+    median = share_of_floor(
+        'lockstep periods per wall second with swingup, real_time_factor 0',
+        lambda: closed_loop('-p', 'real_time_factor:=0.0')[0] * 100.0)
     benchlib.figure('share', f'{median:.0%}')
     _, (sim_cpu, controller_cpu) = closed_loop('-p', 'real_time_factor:=1.0')
     print()
