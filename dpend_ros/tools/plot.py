@@ -56,13 +56,7 @@ def read_columns(path):
                     values = [float(v) for v in row]
                 except ValueError as error:
                     raise PlotError(f'{path}:{line}: {error}') from None
-                bad = [name for name, value in zip(header, values) if not math.isfinite(value)]
-                if bad:
-                    raise PlotError(f"{path}:{line}: {', '.join(bad)} not finite; the recorder "
-                                    'never writes NaN or inf')
-                check_row_parameters(path, line, dict(zip(header, values)))
-                for name, value in zip(header, values):
-                    columns[name].append(value)
+                add_row(columns, f'{path}:{line}', dict(zip(header, values)))
     except OSError as error:
         raise PlotError(f'cannot read {path}: {error.strerror}') from None
     except (UnicodeDecodeError, csv.Error) as error:
@@ -111,22 +105,28 @@ def read_bag_columns(path):
         raise PlotError(f'{path} holds no phase_state samples')
     columns = {name: [] for name in rows[0]}
     for number, row in enumerate(rows, start=1):
-        values = {name: float(value) for name, value in row.items()}
-        bad = [name for name, value in values.items() if not math.isfinite(value)]
-        if bad:
-            raise PlotError(f"{path}: sample {number}: {', '.join(bad)} not finite")
-        check_row_parameters(path, number, values)
-        for name, value in values.items():
-            columns[name].append(value)
+        add_row(columns, f'{path}: sample {number}',
+                {name: float(value) for name, value in row.items()})
     return columns
 
 
-def check_row_parameters(path, line, row):
-    """Refuse a row whose parameters (those it has) are not a pendulum's."""
+def add_row(columns, where, row):
+    """
+    Append one row ``{name: float}`` to ``columns``, refusing one the recorder never writes.
+
+    :param where: the row's place, for the message (``FILE:LINE``, ``BAG: sample N``)
+    :raises PlotError: for a value that is not finite, or parameters that are no pendulum's
+    """
+    bad = [name for name, value in row.items() if not math.isfinite(value)]
+    if bad:
+        raise PlotError(f"{where}: {', '.join(bad)} not finite; the recorder never writes "
+                        'NaN or inf')
     try:
         fields.row_params(row)
     except ValueError as error:
-        raise PlotError(f'{path}:{line}: {error}') from None
+        raise PlotError(f'{where}: {error}') from None
+    for name, value in row.items():
+        columns[name].append(value)
 
 
 def segments(columns):
