@@ -165,7 +165,7 @@ def main():
         print()
         print('## Robustness v1')
         print()
-        criteria = [c for c in leaderboard.ROBUSTNESS if c != 'perturbation']
+        criteria = leaderboard.robustness_criteria('v1')
         cases = len(leaderboard.robustness_cases(leaderboard.protocol('v1', 'pendubot')))
         print(f'The v1 battery of {cases} runs on the v1 plants (pendubot design A.0 model '
               '2.0, acrobot design C.0 model 3.0), the shipped swing-up with its v1 gains; a '

@@ -365,6 +365,13 @@ ROBUSTNESS_HEADERS = {
     'u_noise': 'Torque Noise [%]', 'u_responsiveness': 'Torque Response [%]',
     'delay': 'Time Delay [%]', 'perturbation': 'Perturbations [%]',
 }
+
+
+def robustness_criteria(version):
+    """Return the criteria of the robustness battery ``version``: v1 has no perturbations."""
+    return ROBUSTNESS if version == 'v2' else ROBUSTNESS[:-1]
+
+
 #: The model parameters varied one at a time, and how (benchmark_controller.py's lists).
 MODEL_VARIATIONS = ('Ir', 'm1r1', 'I1', 'b1', 'cf1', 'm2r2', 'm2', 'I2', 'b2', 'cf2')
 
@@ -437,7 +444,7 @@ def robustness_cases(proto, points=POINTS, repetitions=REPETITIONS,
         add('u_responsiveness', 'torque response k', k)
     for delay in np.linspace(0.0, 0.04, points):
         add('delay', 'delay s', delay)
-    if proto.version == 'v2':
+    if 'perturbation' in robustness_criteria(proto.version):
         for run in range(perturbation_runs):
             add('perturbation', 'perturbation run', run)
     return cases

@@ -366,8 +366,7 @@ def _write_robustness(options, proto, results, scores, overall):
                 f.write(f'{case.criterion},{case.name},{case.value!r},{case.repetition},'
                         f'{case.seed},{int(succeeded)}\n')
         # v1's leaderboard has no perturbation column.
-        criteria = [c for c in leaderboard.ROBUSTNESS
-                    if proto.version == 'v2' or c != 'perturbation']
+        criteria = leaderboard.robustness_criteria(proto.version)
         header = (['Controller', 'Short Controller Description']
                   + [leaderboard.ROBUSTNESS_HEADERS[c] for c in criteria]
                   + ['Overall Robustness Score', 'Username'])
