@@ -95,8 +95,7 @@ def _read_bag(path):
                 try:
                     records.extend(NonSeekingReader(f).iter_messages(log_time_order=False))
                 except (McapError, EOFError, ValueError):
-                    pass  # the truncated tail
-                records.sort(key=lambda r: r[2].log_time)
+                    pass  # the truncated tail; the messages are put in order below
         for schema, channel, message in records:
             if channel.topic not in topics:
                 topics[channel.topic] = Topic(
