@@ -85,6 +85,21 @@ def pulse_torques(pulses, t):
     return tuple(tau)
 
 
+def episode_sensor(noise, delay, period, seed, episode):
+    """Return episode ``episode``'s :class:`Sensor`: its noise draws from seed + episode."""
+    return Sensor(noise, delay, period, seed + episode)
+
+
+def episode_actuator(limits, response, noise, pulses, seed, episode):
+    """
+    Return episode ``episode``'s :class:`Actuator`: it draws from (seed + episode, 1).
+
+    A stream apart from the sensor's of the same seed. The sim, the Gymnasium envs and so
+    the env over ROS all make their models here, so that their runs agree.
+    """
+    return Actuator(limits, response, noise, pulses, (seed + episode, 1))
+
+
 def to_joint(phi1, phi2, omega1, omega2):
     """Return the joint (encoder) coordinates (q1, q2, dq1, dq2) of an absolute state."""
     return phi1, phi2 - phi1, omega1, omega2 - omega1

@@ -471,7 +471,8 @@ class Simulation:
         :raises ValueError: naming a bad value; the sensor in force stays
         """
         setting = (tuple(noise), delay, seed)
-        sensor = hardware.Sensor(noise, delay, 1.0 / self.publish_rate, seed + self.episode)
+        sensor = hardware.episode_sensor(noise, delay, 1.0 / self.publish_rate, seed,
+                                         self.episode)
         self._sensor_setting = setting
         self._sensor = None if sensor.ideal else sensor
 
@@ -492,8 +493,8 @@ class Simulation:
             apart from the sensor's, so that a run repeats exactly
         :raises ValueError: naming a bad value; the actuator in force stays
         """
-        actuator = hardware.Actuator(self.commands.max_effort, response, noise, pulses,
-                                     (seed + self.episode, 1))
+        actuator = hardware.episode_actuator(self.commands.max_effort, response, noise,
+                                             pulses, seed, self.episode)
         self._actuator_setting = (response, tuple(noise), actuator.pulses, seed)
         self._actuator = None if actuator.ideal else actuator
         self._update_forced()

@@ -102,17 +102,18 @@ class PendulumVectorEnv(VectorEnv):
         o = self.options
         start, noise_seed = o.draw_start(self._rngs[i])
         self._episodes[i] += 1
-        seed = noise_seed + int(self._episodes[i])
+        episode = int(self._episodes[i])
         state = physics.state_from_omega(*start, o.params)
         self._y[i] = state
         true = state[:2] + physics.momentum_to_omega(state, o.params)
         if self._ideal:
             self._measured[i] = true
         else:
-            sensor = hardware.Sensor(o.measurement_noise, o.measurement_delay,
-                                     1.0 / o.publish_rate, seed)
-            actuator = hardware.Actuator(o.limits, o.torque_response, o.torque_noise,
-                                         o.perturbations, (seed, 1))
+            # As Simulation.set_sensor and set_actuator make them, at its reset.
+            sensor = hardware.episode_sensor(o.measurement_noise, o.measurement_delay,
+                                             1.0 / o.publish_rate, noise_seed, episode)
+            actuator = hardware.episode_actuator(o.limits, o.torque_response, o.torque_noise,
+                                                 o.perturbations, noise_seed, episode)
             self._sensors[i] = None if sensor.ideal else sensor
             self._actuators[i] = None if actuator.ideal else actuator
             self._measured[i] = true if sensor.ideal else sensor.measure(*true)
