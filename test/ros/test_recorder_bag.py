@@ -6,7 +6,7 @@ import signal
 
 from bags import phase_rows_of, read_with_mcap, read_with_rosbags
 import pytest
-from sim_helpers import sim_args, wait_until
+from sim_helpers import rows_in, set_parameters, sim_args, wait_until
 from std_msgs.msg import Float64MultiArray
 from test_recorder import check_file_against_physics, read_csv, UNEQUAL, wait_for_rows
 from test_recorder_faults import last_index
@@ -43,13 +43,23 @@ def flushed(bag):
     return re.search(r'^  message_count: [1-9]', text, re.MULTILINE) is not None
 
 
+def flushed_samples(bag, name):
+    """Return how many messages of ``name`` metadata.yaml says the bag holds (0 if none)."""
+    try:
+        text = (bag / 'metadata.yaml').read_text()
+    except OSError:
+        return 0
+    found = re.search(rf'name: {re.escape(name)}\n(?:.*\n)*?      message_count: (\d+)', text)
+    return int(found.group(1)) if found else 0
+
+
 def topic(namespace, name):
     return name if name.startswith('/') else f'{namespace}/{name}'
 
 
 def test_both_writes_a_bag_of_every_topic_that_is_the_csv_sample_for_sample(
         ros, launch, namespace, tmp_path):
-    start_sim_late(ros, launch, namespace, publish_clock='true')
+    seen = start_sim_late(ros, launch, namespace, publish_clock='true')
     path = tmp_path / 'run.csv'
     rec = recorder(launch, namespace, path, 'format:=both')
     wait_for_rows(path, 200)
@@ -61,6 +71,11 @@ def test_both_writes_a_bag_of_every_topic_that_is_the_csv_sample_for_sample(
         wait_for_rows(path, 100)
     finally:
         ros.node.destroy_publisher(command)
+    # Paused, the sim publishes no more: once the CSV has every sample published, every
+    # message of the other topics has reached the recorder too, and the stop cuts none.
+    result, = set_parameters(ros, f'{namespace}/dpend_sim', paused=True)
+    assert result.successful
+    wait_until(lambda: rows_in(path) >= last_index(seen) + 1, what='every sample in the CSV')
     assert rec.stop(signal.SIGINT) == 0
     bag = tmp_path / 'run'
     assert f'bag: {bag}' in rec.output()
@@ -110,6 +125,10 @@ def test_a_sigkill_loses_at_most_a_flush_period_and_the_bag_still_reads(
     rec = recorder(launch, namespace, bag, 'format:=bag', 'flush_period:=0.2')
     wait_until(lambda: flushed(bag), what='a first flush')
     wait_until(lambda: last_index(seen) >= 600, what='3 s of samples')
+    # Killed once the recorder keeps up (its flushes within 100 samples of the sim), so
+    # that what the kill loses is its unflushed chunk, not a backlog of a loaded machine.
+    wait_until(lambda: flushed_samples(bag, topic(namespace, 'phase_state'))
+               >= last_index(seen) - 100, what='the recorder to keep up')
     rec.popen.kill()
     rec.popen.wait()
     published = last_index(seen)
