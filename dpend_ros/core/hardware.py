@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 from dpend_ros.core.validate import (
     check_factor, check_finite, check_measurement_delay, check_nonnegative_list,
-    check_positive, check_within)
+    check_positive, check_within, MAX_SEED)
 import numpy as np
 
 
@@ -85,19 +85,30 @@ def pulse_torques(pulses, t):
     return tuple(tau)
 
 
+def episode_seed(seed, episode):
+    """
+    Return the seed of episode ``episode``'s noise: (seed + episode) mod 2^31.
+
+    Modulo the seeds' range, so that any seed in [0, MAX_SEED] gives an episode the
+    seed s it wants: ``seed = (s - episode) mod 2^31`` (the benchmark over ROS does so).
+    """
+    return (seed + episode) % (MAX_SEED + 1)
+
+
 def episode_sensor(noise, delay, period, seed, episode):
-    """Return episode ``episode``'s :class:`Sensor`: its noise draws from seed + episode."""
-    return Sensor(noise, delay, period, seed + episode)
+    """Return episode ``episode``'s :class:`Sensor`: its noise draws from its episode_seed."""
+    return Sensor(noise, delay, period, episode_seed(seed, episode))
 
 
 def episode_actuator(limits, response, noise, pulses, seed, episode):
     """
-    Return episode ``episode``'s :class:`Actuator`: it draws from (seed + episode, 1).
+    Return episode ``episode``'s :class:`Actuator`: it draws from (episode_seed, 1).
 
-    A stream apart from the sensor's of the same seed. The sim, the Gymnasium envs and so
-    the env over ROS all make their models here, so that their runs agree.
+    A stream apart from the sensor's of the same seed. The sim, the Gymnasium envs, the
+    env over ROS and the robustness battery all make their models here, so that their
+    runs agree.
     """
-    return Actuator(limits, response, noise, pulses, (seed + episode, 1))
+    return Actuator(limits, response, noise, pulses, (episode_seed(seed, episode), 1))
 
 
 def to_joint(phi1, phi2, omega1, omega2):

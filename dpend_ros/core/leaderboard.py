@@ -500,45 +500,80 @@ def trial_success(traj, version):
     return final_success(traj.x_final)
 
 
+@dataclass(frozen=True)
+class CaseResult:
+    """
+    The outcome of one :class:`Case`.
+
+    :param success: by the rule of its battery's version
+    :param final: the true joint state (q1, q2, dq1, dq2) at t_final, rad and rad/s with q2
+        relative; NaN for a run that did not finish (no body, or left the finite numbers)
+    """
+
+    success: bool
+    final: tuple = (math.nan,) * 4
+
+    def __bool__(self):
+        return self.success
+
+
+def case_models(proto, case):
+    """
+    Return the plant, sensor and actuator of one :class:`Case`, as its run has them.
+
+    The sensor and actuator are episode 0's of seed ``case.seed``
+    (:func:`hardware.episode_sensor` and :func:`hardware.episode_actuator`): a dpend_sim
+    given the same models and ``noise_seed`` makes the same draws.
+
+    :raises ValueError: when the varied plant is no body (its mass matrix not positive
+        definite)
+    """
+    params, dt, limits = proto.params, proto.dt, proto.limits
+    noise, delay = (0.0, 0.0, 0.0, 0.0), 0.0
+    response, torque_noise, pulses = 1.0, (0.0, 0.0), ()
+    if case.criterion == 'model':
+        params = varied_plant(params, case.name, case.value)
+    elif case.criterion == 'measurement_noise':
+        noise = (0.0, 0.0, case.value, case.value)
+    elif case.criterion == 'u_noise':
+        torque_noise = (case.value, case.value)
+    elif case.criterion == 'u_responsiveness':
+        response = case.value
+    elif case.criterion == 'delay':
+        delay = case.value
+    elif case.criterion == 'perturbation':
+        pulses = random_pulses(np.random.default_rng(case.seed), proto.t_final)
+    sensor = hardware.episode_sensor(noise, delay, dt, case.seed, 0)
+    actuator = hardware.episode_actuator(limits, response, torque_noise, pulses, case.seed, 0)
+    return params, sensor, actuator
+
+
 def run_case(make_controller, proto, case):
     """
     Run one :class:`Case` with a controller made by ``make_controller(proto)``.
 
-    Returns True on success, by the rule of ``proto.version``. A varied plant that is no
-    body (its mass matrix not positive definite) fails, as would its simulation.
+    Returns its :class:`CaseResult` (true when it succeeded). A varied plant that is no
+    body fails, as would its simulation.
     """
-    params, dt = proto.params, proto.dt
-    sensor = actuator = None
-    if case.criterion == 'model':
-        try:
-            params = varied_plant(params, case.name, case.value)
-        except ValueError:
-            return False
-    elif case.criterion == 'measurement_noise':
-        sensor = hardware.Sensor((0.0, 0.0, case.value, case.value), period=dt,
-                                 seed=case.seed)
-    elif case.criterion == 'u_noise':
-        actuator = hardware.Actuator(proto.limits, noise=(case.value, case.value),
-                                     seed=case.seed)
-    elif case.criterion == 'u_responsiveness':
-        actuator = hardware.Actuator(proto.limits, response=case.value)
-    elif case.criterion == 'delay':
-        sensor = hardware.Sensor(delay=case.value, period=dt)
-    elif case.criterion == 'perturbation':
-        pulses = random_pulses(np.random.default_rng(case.seed), proto.t_final)
-        actuator = hardware.Actuator(proto.limits, pulses=pulses)
+    try:
+        params, sensor, actuator = case_models(proto, case)
+    except ValueError:
+        return CaseResult(False)
     try:
         # A plant that runs away overflows on its way out: its failure is the result.
         with np.errstate(over='ignore', invalid='ignore'):
             traj = run_trial(make_controller(proto), proto, sensor, actuator, params)
     except (ArithmeticError, ValueError):
-        return False  # the run left the finite numbers
-    return trial_success(traj, proto.version)
+        return CaseResult(False)  # the run left the finite numbers
+    return CaseResult(trial_success(traj, proto.version),
+                      tuple(float(v) for v in traj.x_final))
 
 
 def robustness_scores(results):
     """
     Return ``{criterion: score}`` and the overall score of ``{case: success}``.
+
+    A success is a bool or a :class:`CaseResult`.
 
     A noisy point passes when its repetitions succeed more than half the time. Only the
     criteria with results count (an interrupted battery scores what it did).
@@ -548,7 +583,7 @@ def robustness_scores(results):
         points = {}
         for case, succeeded in results.items():
             if case.criterion == criterion:
-                points.setdefault((case.name, case.value), []).append(succeeded)
+                points.setdefault((case.name, case.value), []).append(bool(succeeded))
         if points:
             passed = [np.mean(s) > 0.5 if criterion in ('measurement_noise', 'u_noise')
                       else all(s) for s in points.values()]

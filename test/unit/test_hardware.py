@@ -57,3 +57,15 @@ def test_the_response_filter_clamp_and_pulses_follow_the_dfki_order():
 def test_bad_models_are_named(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+def test_an_episode_draws_from_its_seed_modulo_the_range_so_any_seed_can_be_given():
+    assert hardware.episode_seed(5, 3) == 8
+    assert hardware.episode_seed(hardware.MAX_SEED, 1) == 0
+    # A sim at episode 7 given noise_seed (s - 7) mod 2^31 draws episode 7 from s.
+    for seed, episode in ((0, 7), (3, 1), (hardware.MAX_SEED, 2)):
+        noise_seed = (seed - episode) % (hardware.MAX_SEED + 1)
+        assert hardware.episode_seed(noise_seed, episode) == seed
+        given = hardware.episode_sensor((0.1,) * 4, 0.0, 0.002, noise_seed, episode)
+        direct = hardware.Sensor((0.1,) * 4, period=0.002, seed=seed)
+        assert given.measure(0.0, 0.0, 0.0, 0.0) == direct.measure(0.0, 0.0, 0.0, 0.0)

@@ -150,8 +150,24 @@ def test_a_nominal_case_succeeds_and_a_broken_plant_fails():
     proto = leaderboard.protocol('v2', 'acrobot')
     nominal = leaderboard.Case('delay', 'delay s', 0.0, 0, 0)
     assert leaderboard.run_case(controller, proto, nominal)
+    result = leaderboard.run_case(controller, proto, nominal)
+    assert leaderboard.final_success(np.array(result.final))
     hopeless = leaderboard.Case('model', 'I2', 1e-6, 0, 1)  # no body: refused, a failure
-    assert not leaderboard.run_case(controller, proto, hopeless)
+    failed = leaderboard.run_case(controller, proto, hopeless)
+    assert not failed and all(math.isnan(v) for v in failed.final)
+
+
+def test_a_case_has_the_models_a_sim_makes_for_its_episode_from_its_seed():
+    proto = leaderboard.protocol('v2', 'pendubot')
+    noisy = leaderboard.Case('u_noise', 'torque noise sigma', 0.5, 0, 41)
+    _params, sensor, actuator = leaderboard.case_models(proto, noisy)
+    # The sim's episode e with noise_seed (41 - e) mod 2^31: the same draws.
+    sim = hardware.episode_actuator(proto.limits, 1.0, (0.5, 0.5), (), 41 - 3, 3)
+    assert [actuator.apply((1.0, 0.0), 0.0) for _ in range(5)] == \
+        [sim.apply((1.0, 0.0), 0.0) for _ in range(5)]
+    varied, _sensor, _actuator = leaderboard.case_models(
+        proto, leaderboard.Case('model', 'b1', -0.1, 0, 0))
+    assert varied.b1 == -0.1 and varied.m1 == proto.params.m1
 
 
 def test_robustness_v1_has_no_perturbations_and_succeeds_on_reaching_the_top():
