@@ -14,14 +14,17 @@
     l2: 1.0
     # Gravitational acceleration, m/s^2 (>= 0; within [0, 1000])
     g: 9.80665
-    # Viscous damping at the shoulder, N m s/rad (>= 0; within [0, 1000])
+    # Viscous damping at the shoulder, N m s/rad (>= 0, or within [-1000, 1000] with
+    # allow_negative_losses)
     b1: 0.0
-    # Viscous damping at the elbow, N m s/rad (>= 0; within [0, 1000])
+    # Viscous damping at the elbow, N m s/rad (>= 0, or within [-1000, 1000] with
+    # allow_negative_losses)
     b2: 0.0
     # Coulomb friction torque at the shoulder, N m, smoothed as cf1 tanh(w / friction_velocity) (>=
-    # 0; within [0, 1000])
+    # 0, or within [-1000, 1000] with allow_negative_losses)
     cf1: 0.0
-    # Coulomb friction torque at the elbow, N m (>= 0; within [0, 1000])
+    # Coulomb friction torque at the elbow, N m (>= 0, or within [-1000, 1000] with
+    # allow_negative_losses)
     cf2: 0.0
     # Joint speed over which Coulomb friction is smoothed, rad/s (> 0; within [1e-09, 1000])
     friction_velocity: 0.01
@@ -45,6 +48,9 @@
     # Shape of the smoothed Coulomb friction: tanh, cf tanh(w / friction_velocity), or atan, cf
     # atan(w / friction_velocity), the dfki plant's cf atan(100 w) at friction_velocity 0.01
     friction_shape: "tanh"
+    # Accept negative damping b1, b2 and friction cf1, cf2, which put energy in, as the RealAIGym
+    # robustness batteries vary them through 0; W still balances H - H0
+    allow_negative_losses: false
     # A dfki double_pendulum model_parameters.yml, or a shipped design: design_A.0/model_2.0,
     # design_C.0/model_3.0, design_C.1/model_1.0. At startup its values (with the atan friction
     # shape, and max_effort from tl1, tl2) replace the defaults of the plant parameters; parameters

@@ -15,7 +15,7 @@ from dpend_ros.core.commands import DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT
 from dpend_ros.core.simulation import DEFAULT_GHOST_OFFSET, InitialConditions
 from dpend_ros.core.validate import (
     check_command_timeout, check_factor, check_finite, check_ghost_offset, check_ghosts,
-    check_lockstep_timeout, check_max_effort, check_measurement_delay, check_nonnegative,
+    check_lockstep_timeout, check_max_effort, check_measurement_delay,
     check_nonnegative_list, check_publish_rate, check_real_time_factor, check_seed,
     check_sim_dt, check_state)
 
@@ -37,6 +37,7 @@ DEFAULT_VALUES = {
     'ghost_offset': DEFAULT_GHOST_OFFSET,
     'measurement_noise': [0.0, 0.0, 0.0, 0.0], 'measurement_delay': 0.0, 'noise_seed': 0,
     'torque_response': 1.0, 'torque_noise': [0.0, 0.0], 'perturbations': [],
+    'allow_negative_losses': False,
 }
 #: The names of the sensor model.
 SENSOR_NAMES = ('measurement_noise', 'measurement_delay', 'noise_seed')
@@ -91,8 +92,14 @@ class SimConfig:
         :raises ValueError: naming the first value that is wrong and why
         """
         for name in physics.SIGNED_NAMES:
-            # Params takes losses that put energy in (robustness tests); the sim does not.
-            check_nonnegative(name, values[name], physics.PARAM_UNITS[name])
+            # Params takes losses that put energy in (robustness batteries); the sim only
+            # when asked to, since a negative damping is far more often a typo.
+            value = check_finite(name, values[name], physics.PARAM_UNITS[name])
+            if value < 0.0 and values['allow_negative_losses'] is not True:
+                raise ValueError(
+                    f'{name} must be a finite number >= 0 {physics.PARAM_UNITS[name]}, '
+                    f'got {value!r}; set allow_negative_losses to true for a loss that '
+                    'puts energy in')
         params = physics.Params(*(values[name] for name in physics.PARAM_NAMES))
         initial = InitialConditions(*(check_finite(name, values[name])
                                       for name in INITIAL_NAMES))

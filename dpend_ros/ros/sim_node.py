@@ -90,6 +90,10 @@ PHYSICAL = {
 
 def _physical(name, text):
     low, high = physics.PARAM_BOUNDS[name]
+    if name in physics.SIGNED_NAMES:
+        # Negative with allow_negative_losses: the on-set callback decides, and names why.
+        return descriptor(f'{text} (>= 0, or within [{-high:g}, {high:g}] with '
+                          'allow_negative_losses)', -high, high)
     # The declared range starts at 0 whatever the bound: a value at or below it reaches
     # the on-set callback, whose refusal names the bound ("must be a finite number > 0").
     return descriptor(f'{text} ({"> 0" if low else ">= 0"}; within [{low:g}, {high:g}])',
@@ -103,6 +107,9 @@ PARAMETERS = {
         'Shape of the smoothed Coulomb friction: tanh, cf tanh(w / friction_velocity), or '
         "atan, cf atan(w / friction_velocity), the dfki plant's cf atan(100 w) at "
         'friction_velocity 0.01', additional='one of: ' + ', '.join(physics.FRICTION_SHAPES))),
+    'allow_negative_losses': (DEFAULTS['allow_negative_losses'], descriptor(
+        'Accept negative damping b1, b2 and friction cf1, cf2, which put energy in, as the '
+        'RealAIGym robustness batteries vary them through 0; W still balances H - H0')),
     'plant_file': ('', descriptor(
         'A dfki double_pendulum model_parameters.yml, or a shipped design: '
         + ', '.join(plant.DESIGNS) + '. At startup its values (with the atan friction '

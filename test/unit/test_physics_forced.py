@@ -128,8 +128,15 @@ def test_losses_that_put_energy_in_are_a_plant_but_not_the_sims():
     assert abs(physics.hamiltonian(state, params) - h0 - work) < 1e-9
     for name in ('b1', 'cf2'):
         values = dict(DEFAULT_VALUES, **{name: -0.1})
-        with pytest.raises(ValueError, match=f'{name} must be a finite number >= 0'):
+        with pytest.raises(ValueError, match=f'{name} must be a finite number >= 0.*'
+                                             'allow_negative_losses'):
             SimConfig.from_values(values)
+        # The robustness batteries' negative losses, on request: the same Params.
+        config = SimConfig.from_values(dict(values, allow_negative_losses=True))
+        assert getattr(config.params, name) == -0.1
+        with pytest.raises(ValueError, match=f'{name} must be a finite number'):
+            SimConfig.from_values(dict(values, allow_negative_losses=True,
+                                       **{name: math.nan}))
 
 
 @pytest.mark.parametrize('kwargs, text', [
