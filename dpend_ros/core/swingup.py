@@ -160,6 +160,10 @@ class Controller:
                             for i, v in enumerate(max_effort))
         self.h_top = physics.hamiltonian(UPRIGHT, params)
         self._k, self._s = lqr(params, mode, period, gains)
+        self.reset()
+
+    def reset(self):
+        """Forget the past (the command filter's last torque): start as a new controller."""
         #: True while the LQR balances (for the log).
         self.balancing = False
         self._last = (0.0, 0.0)

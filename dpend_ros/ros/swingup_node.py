@@ -12,6 +12,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 NODE_NAME = 'dpend_swingup'
 #: The sim's parameters that the controller is designed from.
@@ -88,6 +89,8 @@ class SwingUpNode(node.DpendNode):
         self._publisher = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                 event_callbacks=QUIET)
         self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
+        # A new episode of the sim (its reset) needs a controller with no past: ~/reset.
+        self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self._remote = RemoteParameters(self, self._sim, PLANT, self._on_plant,
@@ -149,6 +152,14 @@ class SwingUpNode(node.DpendNode):
             self.get_logger().info(
                 f'{"balancing with the LQR" if self._balancing else "swinging up"} '
                 f'at t = {stamp:.2f} s')
+
+    def _on_reset(self, _request, response):
+        if self._controller is not None:
+            self._controller.reset()
+        self._balancing = False
+        response.success = True
+        response.message = 'the controller starts afresh: no past command is filtered'
+        return response
 
     # Parameters -------------------------------------------------------------------------
 

@@ -83,3 +83,16 @@ def test_bad_modes_and_gains_are_named():
         Gains(energy_gain=-1.0)
     with pytest.raises(ValueError, match='lqr_q must be four'):
         Gains(lqr_q=(1.0, 1.0))
+
+
+def test_a_reset_controller_answers_as_a_new_one():
+    gains = Gains(smoothing=0.2)
+    used = Controller(PLANT, 'pendubot', 0.01, (5.0, 5.0), gains)
+    for k in range(30):
+        used.torques(0.1 * k, 0.0, 1.0, 0.5)
+    assert used.torques(0.3, 0.2, 0.1, 0.0) != \
+        Controller(PLANT, 'pendubot', 0.01, (5.0, 5.0), gains).torques(0.3, 0.2, 0.1, 0.0)
+    used.reset()
+    fresh = Controller(PLANT, 'pendubot', 0.01, (5.0, 5.0), gains)
+    assert [used.torques(0.1 * k, 0.0, 1.0, 0.5) for k in range(5)] == \
+        [fresh.torques(0.1 * k, 0.0, 1.0, 0.5) for k in range(5)]
