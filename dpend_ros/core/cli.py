@@ -1,6 +1,7 @@
 """What the command-line tools share (plot, chaos, benchmark): pure Python, no rclpy."""
 
 import argparse
+import math
 import signal
 import sys
 
@@ -36,6 +37,17 @@ def count(text):
         raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
     if value < 1:
         raise argparse.ArgumentTypeError(f'must be >= 1, got {text}')
+    return value
+
+
+def positive(text):
+    """Parse a finite number > 0 from the command line (an argparse ``type``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'must be a finite number > 0, got {text}')
     return value
 
 

@@ -19,8 +19,11 @@ deterministic controller the two ways give the same trajectory, bit for bit.
 
 ``benchmark robustness --version v1|v2 --robot R --output DIR`` runs that robustness
 battery (:func:`dpend_ros.core.leaderboard.robustness_cases`) on the shipped controller
-in process, on ``--workers`` processes, and writes ``robustness.csv`` (every run),
-``leaderboard_entry.csv`` and ``robustness.png``; Ctrl-C keeps the runs done.
+in process, on ``--workers`` processes, and writes ``robustness.csv`` (every run, with
+its final state), ``leaderboard_entry.csv`` and ``robustness.png``; Ctrl-C keeps the runs
+done. ``--node NAME`` (with ``--start``) runs it on a ROS controller instead, on
+``--sims`` lockstep sims in namespaces (:mod:`dpend_ros.ros.battery`); for a
+deterministic controller every run ends in the in-process run's state, bit for bit.
 
 Exit codes: 0 done (whatever the score), 1 an error named on stderr, 2 a usage error,
 130 interrupted. The in-process modes need no rclpy; only ``--node`` imports it.
@@ -42,6 +45,9 @@ import numpy as np
 INTERRUPTED = cli.INTERRUPTED
 #: The controllers shipped to run in process, by name.
 CONTROLLERS = ('swingup',)
+#: robustness.csv's columns after the case and its success: the true joint state at
+#: t_final (rad, rad/s, q2 relative), NaN for a run that did not finish.
+ROBUSTNESS_FINAL = ('final_pos1', 'final_pos2', 'final_vel1', 'final_vel2')
 
 
 class BenchmarkError(Exception):
@@ -85,9 +91,11 @@ def draw(traj, path, title):
     plt.close(fig)
 
 
-def sim_arguments(proto, namespace):
+def sim_arguments(proto, namespace, **extra):
     """
     Return the dpend_sim command line that runs ``proto`` in lockstep in ``namespace``.
+
+    ``extra`` are more parameters (the battery's ``allow_negative_losses``).
 
     It starts paused: the benchmark resumes it once its own reader of phase_state has
     matched, so that no sample is lost however long discovery takes on a loaded machine.
@@ -97,7 +105,7 @@ def sim_arguments(proto, namespace):
               'real_time_factor': 0.0, 'lockstep_timeout': 10.0, 'command_timeout': 0.0,
               'publish_clock': False, 'initial_phi1': 0.0, 'initial_phi2': 0.0,
               'initial_omega1': 0.0, 'initial_omega2': 0.0,
-              'max_effort': list(proto.limits), 'paused': True}
+              'max_effort': list(proto.limits), 'paused': True, **extra}
     return processes.ros_arguments(namespace, values)
 
 
@@ -143,7 +151,7 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
             commands.append(tuple(msg.data[:2]))
         reader = node.create_subscription(Float64MultiArray, phase_state.TOPIC, on_sample,
                                           phase_state.qos(proto.steps + 10))
-        heard = effort.subscribe(node, on_command, depth=proto.steps)
+        heard = effort.hear(node, on_command, proto.steps + 10)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         if start:
@@ -153,12 +161,12 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0):
         # The controller's commands are recorded as they go out: its publisher must be
         # matched before the first sample, or the first commands would be missed.
         deadline = time.monotonic() + answer_timeout
-        while not any(s.get_publisher_count() for s in heard):
+        while not heard.get_publisher_count():
             executor.spin_once(timeout_sec=0.05)
             _check_running(started)
             if time.monotonic() > deadline:
                 raise BenchmarkError(
-                    f'nothing publishes effort_commands in {namespace} after '
+                    f'nothing publishes effort_commands (reliable) in {namespace} after '
                     f'{answer_timeout:g} s: is the controller {node_name} running there?')
         started.append(subprocess.Popen([processes.executable('sim')]
                                         + sim_arguments(proto, namespace)))
@@ -292,6 +300,10 @@ def draw_robustness(scores, path, title):
 def robustness(options, parser):
     """Run the robustness battery; write its files (what is done, on Ctrl-C too)."""
     proto = leaderboard.protocol(options.version, options.robot)
+    if options.start and not options.node:
+        parser.error('--start needs --node NAME')
+    if options.sims > 1 and not options.node:
+        parser.error('--sims needs --node NAME (in process, use --workers)')
     cases = leaderboard.robustness_cases(proto, options.points, options.repetitions,
                                          options.perturbations, options.seed)
     try:
@@ -301,38 +313,62 @@ def robustness(options, parser):
     results = {}
     interrupted = False
     bar = _progress(len(cases))
-    chunks = [cases[i:i + 8] for i in range(0, len(cases), 8)]
     began = time.monotonic()
+
+    def take(case, result):
+        results[case] = result
+        bar.update(1)
     try:
-        if options.workers == 1:
-            for chunk in chunks:
-                results.update(zip(chunk, _run_cases(proto, chunk)))
-                bar.update(len(chunk))
+        if options.node:
+            _battery_over_ros(proto, cases, options, take)
         else:
-            with ProcessPoolExecutor(options.workers, initializer=_ignore_sigint) as pool:
-                futures = {pool.submit(_run_cases, proto, chunk): chunk for chunk in chunks}
-                try:
-                    for future in as_completed(futures):
-                        results.update(zip(futures[future], future.result()))
-                        bar.update(len(futures[future]))
-                except KeyboardInterrupt:
-                    for future in futures:
-                        future.cancel()
-                    raise
+            _battery_in_process(proto, cases, options.workers, take)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
     wall = time.monotonic() - began
+    name = options.node or 'swingup'
     scores, overall = leaderboard.robustness_scores(results)
-    _write_robustness(options, proto, results, scores, overall)
+    _write_robustness(options, proto, name, results, scores, overall)
     for criterion, value in scores.items():
         print(f'{criterion}: {100.0 * value:.1f} %')
-    print(f'{len(results)} of {len(cases)} runs in {wall:.1f} s with {options.workers} '
-          f'worker(s)' + (' (interrupted: the score is of the runs done)' if interrupted
-                          else ''))
+    how = (f'{options.sims} lockstep sim(s) over ROS' if options.node
+           else f'{options.workers} worker(s)')
+    print(f'{len(results)} of {len(cases)} runs in {wall:.1f} s with {how}'
+          + (' (interrupted: the score is of the runs done)' if interrupted else ''))
     print(f'score: {overall:.6f}')
     return INTERRUPTED if interrupted else 0
+
+
+def _battery_in_process(proto, cases, workers, take):
+    """Run ``cases`` with the shipped controller on ``workers`` processes."""
+    chunks = [cases[i:i + 8] for i in range(0, len(cases), 8)]
+    if workers == 1:
+        for chunk in chunks:
+            for case, result in zip(chunk, _run_cases(proto, chunk)):
+                take(case, result)
+        return
+    with ProcessPoolExecutor(workers, initializer=_ignore_sigint) as pool:
+        futures = {pool.submit(_run_cases, proto, chunk): chunk for chunk in chunks}
+        try:
+            for future in as_completed(futures):
+                for case, result in zip(futures[future], future.result()):
+                    take(case, result)
+        except KeyboardInterrupt:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _battery_over_ros(proto, cases, options, take):
+    """Run ``cases`` on lockstep sims in namespaces, answered by the ROS controller."""
+    from dpend_ros.ros import battery
+    try:
+        battery.run_battery(proto, cases, options.node, options.namespace, options.start,
+                            options.sims, options.timeout, take)
+    except battery.BatteryError as error:
+        raise BenchmarkError(str(error)) from None
 
 
 def _ignore_sigint():
@@ -357,27 +393,29 @@ def _progress(total):
     return tqdm(total=total, unit='run', file=sys.stderr, mininterval=1.0)
 
 
-def _write_robustness(options, proto, results, scores, overall):
+def _write_robustness(options, proto, name, results, scores, overall):
     out = options.output
     try:
         with open(os.path.join(out, 'robustness.csv'), 'w', encoding='utf-8') as f:
-            f.write('criterion,name,value,repetition,seed,success\n')
-            for case, succeeded in sorted(results.items(), key=lambda kv: kv[0].seed):
+            f.write('criterion,name,value,repetition,seed,success,'
+                    + ','.join(ROBUSTNESS_FINAL) + '\n')
+            for case, result in sorted(results.items(), key=lambda kv: kv[0].seed):
+                final = ','.join(repr(v) for v in result.final)
                 f.write(f'{case.criterion},{case.name},{case.value!r},{case.repetition},'
-                        f'{case.seed},{int(succeeded)}\n')
+                        f'{case.seed},{int(bool(result))},{final}\n')
         # v1's leaderboard has no perturbation column.
         criteria = leaderboard.robustness_criteria(proto.version)
         header = (['Controller', 'Short Controller Description']
                   + [leaderboard.ROBUSTNESS_HEADERS[c] for c in criteria]
                   + ['Overall Robustness Score', 'Username'])
-        row = (['swingup', f'dpend_ros swingup ({proto.robot})']
+        row = ([name, f'dpend_ros {name} ({proto.robot})']
                + [f'{100.0 * scores[c]:.1f}' if c in scores else '' for c in criteria]
                + [f'{overall:.3f}', 'dpend_ros'])
         with open(os.path.join(out, 'leaderboard_entry.csv'), 'w', encoding='utf-8') as f:
             f.write(','.join(header) + '\n' + ','.join(row) + '\n')
         if scores:
             draw_robustness(scores, os.path.join(out, 'robustness.png'),
-                            f'swingup on robustness {proto.version}, {proto.robot}: '
+                            f'{name} on robustness {proto.version}, {proto.robot}: '
                             f'{overall:.3f}')
     except OSError as error:
         raise BenchmarkError(f'cannot write in {out}: {error.strerror}') from None
@@ -398,23 +436,12 @@ def make_parser():
     sim.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for sim_swingup.csv, leaderboard_entry.csv and '
                           'timeseries.png')
-    sim.add_argument('--node', metavar='NAME',
-                     help='a ROS controller node to run instead, answering joint_states '
-                          'with effort_commands; the benchmark starts a lockstep dpend_sim '
-                          'beside it')
-    sim.add_argument('--namespace', default='/dpend_benchmark',
-                     help="the controller's namespace, where the sim starts (default "
-                          '/dpend_benchmark)')
-    sim.add_argument('--timeout', type=float, default=10.0, metavar='S',
-                     help='wall seconds without a sample before the run is given up '
-                          '(default 10)')
-    sim.add_argument('--start', action='store_true',
-                     help='start the shipped swingup node as NAME, with the leaderboard '
-                          'gains')
+    _add_node_options(sim)
     sim.set_defaults(run=simulation, parser=sim)
     rob = commands.add_parser(
         'robustness', help='the robustness battery: model, noise, response, delay and '
-                           'perturbations (v2), the shipped swing-up in process')
+                           'perturbations (v2), the shipped swing-up in process or a ROS '
+                           'controller (--node)')
     rob.add_argument('--version', choices=leaderboard.VERSIONS, default='v2',
                      help='v1 (five criteria, success on reaching the upright) or v2 (with '
                           'perturbations, success on the final state); default v2')
@@ -433,9 +460,30 @@ def make_parser():
                           f'{leaderboard.PERTURBATION_RUNS})')
     rob.add_argument('--seed', type=int, default=0, help='the seed of the first run (default 0)')
     rob.add_argument('--workers', type=cli.count, default=1,
-                     help='processes running the battery (default 1)')
+                     help='processes running the battery in process (default 1)')
+    _add_node_options(rob)
+    rob.add_argument('--sims', type=cli.count, default=1,
+                     help='with --node: lockstep sims side by side, in NAMESPACE_0, '
+                          'NAMESPACE_1, ... (default 1, in NAMESPACE), each answered by '
+                          'a controller NAME of its own')
     rob.set_defaults(run=robustness, parser=rob)
     return parser
+
+
+def _add_node_options(parser):
+    parser.add_argument('--node', metavar='NAME',
+                        help='a ROS controller node to run instead, answering joint_states '
+                             'with effort_commands; the benchmark starts a lockstep '
+                             'dpend_sim beside it')
+    parser.add_argument('--namespace', default='/dpend_benchmark',
+                        help="the controller's namespace, where the sim starts (default "
+                             '/dpend_benchmark)')
+    parser.add_argument('--timeout', type=cli.positive, default=10.0, metavar='S',
+                        help='wall seconds without a sample before the run is given up '
+                             '(default 10)')
+    parser.add_argument('--start', action='store_true',
+                        help='start the shipped swingup node as NAME, with the leaderboard '
+                             'gains (and, in the battery, the nominal plant)')
 
 
 def main(args=None):

@@ -1,6 +1,7 @@
 """The installed `benchmark`: its files and score, and a ROS controller's run bit for bit."""
 
 import csv
+import os
 import re
 import signal
 import subprocess
@@ -109,6 +110,47 @@ def test_robustness_writes_its_runs_and_the_mean_of_its_criteria(tmp_path):
     score = float(re.findall(r'^score: (\S+)$', done.stdout, re.MULTILINE)[0])
     assert score == pytest.approx(float(row[8]), abs=5e-4)
     assert 'Traceback' not in done.stderr
+
+
+def test_a_ros_controller_runs_the_robustness_battery_as_in_process_bit_for_bit(
+        tmp_path, namespace):
+    # One point a criterion: b1 = -0.1 and cf1 = -0.2 among them, so the sims take losses
+    # that put energy in; noise, a slow motor, a delay and pulses on the sims' models.
+    small = ('--robot', 'pendubot', '--points', '1', '--repetitions', '1',
+             '--perturbations', '1')
+    done = run_tool('benchmark', 'robustness', *small, '--output', str(tmp_path / 'in'),
+                    timeout=300)
+    assert done.returncode == 0, done.stderr
+    done = run_tool('benchmark', 'robustness', *small, '--output', str(tmp_path / 'ros'),
+                    '--node', 'dpend_swingup', '--start', '--sims', '2', '--namespace',
+                    namespace, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr[-4000:]
+    assert 'Traceback' not in done.stderr and 'with 2 lockstep sim(s)' in done.stdout
+    # The controller keeps the nominal plant and starts each run afresh (~/reset), as a
+    # controller made anew in process: every final state is the same, bit for bit.
+    ours = (tmp_path / 'ros' / 'robustness.csv').read_text()
+    assert ours == (tmp_path / 'in' / 'robustness.csv').read_text()
+    with open(tmp_path / 'ros' / 'robustness.csv', newline='') as f:
+        runs = list(csv.DictReader(f))
+    assert len(runs) == 15 and {r['criterion'] for r in runs} == set(leaderboard.ROBUSTNESS)
+    assert {(r['name'], float(r['value'])) for r in runs} >= {('b1', -0.1), ('cf1', -0.2)}
+    assert all(r['final_pos1'] != 'nan' for r in runs)
+    row = (tmp_path / 'ros' / 'leaderboard_entry.csv').read_text().splitlines()[1]
+    assert row.startswith('dpend_swingup,')
+    assert not running_with(f'__ns:={namespace}_'), 'the battery stops its sims and controllers'
+
+
+def running_with(text):
+    """Return the pids of the processes whose command line holds ``text``."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                if text.encode() in f.read():
+                    found.append(int(pid))
+        except OSError:
+            pass  # gone meanwhile
+    return found
 
 
 def test_robustness_v1_runs_five_criteria_on_its_own_plant(tmp_path):

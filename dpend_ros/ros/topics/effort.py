@@ -62,6 +62,25 @@ def subscribe(node, callback, depth=10):
     ]
 
 
+def hear(node, callback, depth):
+    """
+    Subscribe ``callback(msg)`` to effort_commands with one reliable subscription.
+
+    For a reader that must keep every command and their order (the benchmark's record of
+    a controller), with ``depth`` as deep as the commands it may fall behind by. Two
+    subscriptions (:func:`subscribe`) would deliver a reliable publisher's commands
+    twice, from two queues that a reader behind drains at different paces, so out of
+    order. A best-effort publisher does not match it.
+
+    Returns the subscription.
+    """
+    return node.create_subscription(
+        Float64MultiArray, TOPIC, callback,
+        QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                   reliability=ReliabilityPolicy.RELIABLE),
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+
 def make_command(tau1, tau2, labelled=False):
     """Return a command message for torques tau1, tau2 (N m)."""
     msg = Float64MultiArray()
