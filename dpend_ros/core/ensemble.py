@@ -251,12 +251,20 @@ class InPlaceRK4:
         for e, tau, b, cf, w in ((e1, tau1, k.b1, k.cf1, w1), (e2, tau2, k.b2, k.cf2, elbow)):
             np.multiply(b, w, out=t)
             np.subtract(tau, t, out=e)
-            if np.ndim(cf) == 0 and cf == 0.0:
-                continue  # exact: e - 0 cf shape(w / v) is e
-            np.multiply(w, k.inv_v, out=t)
-            t[:] = self._shape(t)
-            t *= cf
-            e -= t
+            if np.ndim(cf) == 0:
+                if cf == 0.0:
+                    continue  # exact: e - 0 cf shape(w / v) is e
+                np.multiply(w, k.inv_v, out=t)
+                t[:] = self._shape(t)
+                t *= cf
+                e -= t
+                continue
+            # Per pendulum: the C library's shape (element by element, the costly part)
+            # only where cf is not 0, the same operations there.
+            rows = np.flatnonzero(cf)
+            if len(rows):
+                inv_v = k.inv_v[rows] if np.ndim(k.inv_v) else k.inv_v
+                e[rows] -= self._shape(w[rows] * inv_v) * cf[rows]
         dp1 += e1
         dp1 -= e2
         dp2 += e2
