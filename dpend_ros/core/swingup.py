@@ -140,6 +140,25 @@ def upright_error(state):
                      math.remainder(state[1] - math.pi, 2.0 * math.pi), state[2], state[3]])
 
 
+def quadratic(x, s):
+    """
+    Return x' S x for a 4-vector x and a 4 x 4 S (nested lists), summed in a fixed order.
+
+    The same operations on floats and on arrays of rows: :class:`Controller` and
+    :class:`BatchController` agree bit for bit (a BLAS product sums in its own order).
+    """
+    total = 0.0
+    for i in range(4):
+        row = s[i][0] * x[0] + s[i][1] * x[1] + s[i][2] * x[2] + s[i][3] * x[3]
+        total = total + x[i] * row
+    return total
+
+
+def feedback(k, x):
+    """Return -K x for the gain rows ``k`` (nested lists), in :func:`quadratic`'s order."""
+    return [-(r[0] * x[0] + r[1] * x[1] + r[2] * x[2] + r[3] * x[3]) for r in k]
+
+
 class Controller:
     """
     Energy-pumping swing-up with an LQR catch, for one plant, mode and control period.
@@ -160,7 +179,13 @@ class Controller:
                             for i, v in enumerate(max_effort))
         self.h_top = physics.hamiltonian(UPRIGHT, params)
         self._k, self._s = lqr(params, mode, period, gains)
+        # Nested lists of floats, for quadratic() and feedback() in their fixed order.
+        self.gain_rows, self.cost_rows = self._k.tolist(), self._s.tolist()
         self.reset()
+
+    def batch(self, n):
+        """Return this controller's law over n rows (:class:`BatchController`)."""
+        return BatchController(self, n)
 
     def reset(self):
         """Forget the past (the command filter's last torque): start as a new controller."""
@@ -171,12 +196,12 @@ class Controller:
     def torques(self, phi1, phi2, omega1, omega2):
         """Return (tau1, tau2), N m, for angles phi (rad) and velocities omega (rad/s)."""
         state = physics.state_from_omega(phi1, phi2, omega1, omega2, self.params)
-        x = upright_error(state)
+        x = upright_error(state).tolist()
         tau = [0.0, 0.0]
-        self.balancing = float(x @ self._s @ x) < self.gains.catch_cost
+        self.balancing = quadratic(x, self.cost_rows) < self.gains.catch_cost
         if self.balancing:
-            for joint, value in zip(ACTUATED[self.mode], -(self._k @ x)):
-                tau[joint] = float(value)
+            for joint, value in zip(ACTUATED[self.mode], feedback(self.gain_rows, x)):
+                tau[joint] = value
         else:
             gap = self.h_top - physics.hamiltonian(state, self.params)
             pump = self.gains.energy_gain * gap
@@ -197,3 +222,68 @@ class Controller:
             tau = tuple(last + a * (new - last) for last, new in zip(self._last, tau))
         self._last = tau
         return tau
+
+
+def remainder(x, y):
+    """
+    Return the IEEE remainder of each element of x by a finite y > 0, exactly.
+
+    As math.remainder, elementwise over an array.
+
+    numpy's remainder floors; the IEEE one rounds the quotient to the nearest (ties to
+    even). fmod is exact, and so is its step to the nearest multiple (Sterbenz: y/2 <=
+    |r| <= y), so each element equals math.remainder's, bit for bit (NaN for inf).
+    """
+    with np.errstate(invalid='ignore'):
+        r = np.fmod(x, y)
+        half = 0.5 * y
+        # A tie goes to the even quotient: |fmod(x, 2y)| > y when the quotient is odd.
+        odd = np.abs(np.fmod(x, 2.0 * y)) > y
+        step = (np.abs(r) > half) | ((np.abs(r) == half) & odd)
+    return np.where(step, r - np.copysign(y, r), r)
+
+
+class BatchController:
+    """
+    :class:`Controller`'s law over N rows at once: arrays in, arrays out, bit for bit.
+
+    Row i answers as a :class:`Controller` of its own would (the same design, each row
+    with its own command filter), so that N runs step together on the ensemble core.
+
+    :param controller: the :class:`Controller` whose design every row uses
+    :param n: the number of rows
+    """
+
+    def __init__(self, controller, n):
+        self.controller = controller
+        self._last = (np.zeros(n), np.zeros(n))
+
+    def torques(self, phi1, phi2, omega1, omega2):
+        """Return (tau1, tau2), arrays (N,) in N m, for arrays (N,) of rad and rad/s."""
+        c = self.controller
+        p1, p2 = physics.omega_to_momentum(phi1, phi2, omega1, omega2, c.params, np)
+        x = [remainder(phi1 - math.pi, 2.0 * math.pi),
+             remainder(phi2 - math.pi, 2.0 * math.pi), p1, p2]
+        balancing = quadratic(x, c.cost_rows) < c.gains.catch_cost
+        caught = feedback(c.gain_rows, x)
+        gap = c.h_top - physics.hamiltonian((phi1, phi2, p1, p2), c.params, np)
+        pump = c.gains.energy_gain * gap
+        least = np.where(gap > 0.0, c.gains.start_torque, 0.0)
+        speeds = (omega1, omega2 - omega1)
+        tau = [np.zeros_like(phi1), np.zeros_like(phi1)]
+        for row, joint in enumerate(ACTUATED[c.mode]):
+            swing = pump * speeds[joint]
+            swing = np.where(np.abs(swing) < least, np.copysign(least, speeds[joint]), swing)
+            if c.mode == 'acrobot' and joint == 1:
+                elbow = remainder(phi2 - phi1, 2.0 * math.pi)
+                swing = swing - c.gains.elbow_stiffness * elbow
+            tau[joint] = np.where(balancing, caught[row], swing)
+        # commands.clamp's min(limit, max(-limit, v)), with Python's choice on ties.
+        for joint, limit in enumerate(c.limits):
+            low = np.where(tau[joint] > -limit, tau[joint], -limit)
+            tau[joint] = np.where(low < limit, low, limit)
+        a = c.gains.smoothing
+        if a != 1.0:
+            tau = [last + a * (new - last) for last, new in zip(self._last, tau)]
+        self._last = tuple(tau)
+        return tau[0], tau[1]
