@@ -13,8 +13,9 @@ setup(
     name=package_name,
     version=version,
     packages=find_packages(exclude=['test']),
-    # The identified designs, read by dpend_ros.core.plant without ament.
-    package_data={'dpend_ros.core': ['designs/*.yml']},
+    # The identified designs, read by dpend_ros.core.plant without ament, and the TVLQR
+    # swing-up's plans (dpend_ros.core.tvlqr).
+    package_data={'dpend_ros.core': ['designs/*.yml', 'designs/plans/*.csv']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -25,7 +26,7 @@ setup(
         ('share/' + package_name + '/web', glob('dpend_ros/web/static/*')),
         ('share/' + package_name + '/foxglove', glob('foxglove/*.json')),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'aiohttp', 'mcap'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'threadpoolctl', 'aiohttp', 'mcap'],
     extras_require={
         'plot': ['matplotlib'],
         'chaos': ['matplotlib', 'tqdm', 'dask[distributed]'],

@@ -143,6 +143,43 @@ SWINGUP_GAINS = {
 }
 
 
+@dataclass(frozen=True)
+class TvlqrSpec:
+    """
+    The trajectory-optimised swing-up on one leaderboard (:mod:`dpend_ros.core.tvlqr`).
+
+    :param duration: the plan's length (s), from hanging to the upright
+    :param weights: the plan's cost weights (torque, joint speed, torque change)
+    :param catch_cost: after the plan, the upright LQR's cost-to-go below which it
+        balances (above, the energy pumping swings up again): the swing-up's gains
+        otherwise
+    :param lqr_r: the upright LQR's torque weight
+    """
+
+    duration: float = 2.0
+    weights: tuple = (1.0, 1.0, 30.0)
+    catch_cost: float = 1e6
+    lqr_r: float = 10.0
+
+    def gains(self, version, robot):
+        """Return the upright controller's gains: the swing-up's, with this catch."""
+        return replace(SWINGUP_GAINS[(version, robot)], catch_cost=self.catch_cost,
+                       lqr_r=self.lqr_r)
+
+
+#: The TVLQR swing-up on each leaderboard's plant, by (version, robot): a 2 s plan (of
+#: 1.4 to 3 s, tried by hand on simulation v2, 2 s scored best) and the catch of
+#: bench/bench_leaderboard.py's grid, the best for robustness v2 (the simulation score
+#: does not depend on it); the acrobot's upright LQR weighs its torque 30 (of 0.3 to
+#: 1000, tried by hand on robustness v2).
+TVLQR_SPECS = {
+    ('v1', 'pendubot'): TvlqrSpec(),
+    ('v1', 'acrobot'): TvlqrSpec(),
+    ('v2', 'pendubot'): TvlqrSpec(),
+    ('v2', 'acrobot'): TvlqrSpec(catch_cost=1e7, lqr_r=30.0),
+}
+
+
 def protocol(version, robot):
     """Return the :class:`Protocol` of a simulation leaderboard; ValueError names the choices."""
     if (version, robot) not in PROTOCOLS:
