@@ -19,7 +19,8 @@ deterministic controller the two ways give the same trajectory, bit for bit.
 
 ``benchmark robustness --version v1|v2 --robot R --output DIR`` runs that robustness
 battery (:func:`dpend_ros.core.leaderboard.robustness_cases`) on the shipped controller
-in process, on ``--workers`` processes, and writes ``robustness.csv`` (every run, with
+in process, on ``--workers`` processes (batched on the ensemble core, or
+``--engine loop``: a per-step loop a run), and writes ``robustness.csv`` (every run, with
 its final state), ``leaderboard_entry.csv`` and ``robustness.png``; Ctrl-C keeps the runs
 done. ``--node NAME`` (with ``--start``) runs it on a ROS controller instead, on
 ``--sims`` lockstep sims in namespaces (:mod:`dpend_ros.ros.battery`); for a
@@ -31,23 +32,33 @@ Exit codes: 0 done (whatever the score), 1 an error named on stderr, 2 a usage e
 
 import argparse
 from concurrent.futures import as_completed, ProcessPoolExecutor
+import contextlib
+import functools
+import math
+import multiprocessing
 import os
 import signal
 import subprocess
 import sys
 import time
 
-from dpend_ros.core import cli, fields, hardware, leaderboard, swingup
+from dpend_ros.core import battery, cli, fields, hardware, leaderboard, swingup, tvlqr
 from dpend_ros.core.commands import clamp
 from dpend_ros.ros import processes
 import numpy as np
 
 INTERRUPTED = cli.INTERRUPTED
 #: The controllers shipped to run in process, by name.
-CONTROLLERS = ('swingup',)
+#: swingup: energy pumping and the LQR (also a node); tvlqr: a trajectory-optimised
+#: swing-up tracked by a time-varying LQR (dpend_ros.core.tvlqr), in process only.
+CONTROLLERS = ('swingup', 'tvlqr')
 #: robustness.csv's columns after the case and its success: the true joint state at
 #: t_final (rad, rad/s, q2 relative), NaN for a run that did not finish.
 ROBUSTNESS_FINAL = ('final_pos1', 'final_pos2', 'final_vel1', 'final_vel2')
+#: How the in-process battery runs: batched on the ensemble core, or a loop a run.
+ENGINES = ('batch', 'loop')
+#: The most rows of one batch (see chunks_of).
+BATCH = 512
 
 
 class BenchmarkError(Exception):
@@ -60,10 +71,25 @@ def shipped_controller(proto):
                               leaderboard.SWINGUP_GAINS[(proto.version, proto.robot)])
 
 
+@functools.lru_cache(maxsize=None)
+def _tvlqr(version, robot):
+    """Return the TVLQR swing-up of a leaderboard on its shipped plan (once a process)."""
+    proto = leaderboard.protocol(version, robot)
+    try:
+        plan = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+    except ValueError as error:
+        raise BenchmarkError(str(error)) from None
+    return tvlqr.TvlqrController(proto.params, proto.robot, plan, proto.limits,
+                                 leaderboard.TVLQR_SPECS[(version, robot)].gains(version,
+                                                                                 robot))
+
+
 def make_controller(name, proto):
-    """Return the in-process controller ``name`` for protocol ``proto``."""
+    """Return a fresh in-process controller ``name`` for protocol ``proto``."""
     if name == 'swingup':
         return shipped_controller(proto)
+    if name == 'tvlqr':
+        return _tvlqr(proto.version, proto.robot).fresh()
     raise BenchmarkError(f'no controller {name!r}; the shipped ones are '
                          f"{', '.join(CONTROLLERS)}")
 
@@ -275,9 +301,10 @@ def simulation(options, parser):
     return 0
 
 
-def _run_cases(proto, cases):
-    """Run a chunk of cases in a worker; return their successes."""
-    return [leaderboard.run_case(shipped_controller, proto, case) for case in cases]
+def _run_cases(proto, cases, name='swingup'):
+    """Run a chunk of cases in a worker, a per-step loop each; return their results."""
+    return [leaderboard.run_case(functools.partial(make_controller, name), proto, case)
+            for case in cases]
 
 
 def draw_robustness(scores, path, title):
@@ -322,35 +349,61 @@ def robustness(options, parser):
         if options.node:
             _battery_over_ros(proto, cases, options, take)
         else:
-            _battery_in_process(proto, cases, options.workers, take)
+            _battery_in_process(proto, cases, options.workers, options.engine,
+                                options.controller, take)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
     wall = time.monotonic() - began
-    name = options.node or 'swingup'
+    name = options.node or options.controller
     scores, overall = leaderboard.robustness_scores(results)
     _write_robustness(options, proto, name, results, scores, overall)
     for criterion, value in scores.items():
         print(f'{criterion}: {100.0 * value:.1f} %')
     how = (f'{options.sims} lockstep sim(s) over ROS' if options.node
-           else f'{options.workers} worker(s)')
+           else f'{options.workers} worker(s), {options.engine}')
     print(f'{len(results)} of {len(cases)} runs in {wall:.1f} s with {how}'
           + (' (interrupted: the score is of the runs done)' if interrupted else ''))
     print(f'score: {overall:.6f}')
     return INTERRUPTED if interrupted else 0
 
 
-def _battery_in_process(proto, cases, workers, take):
-    """Run ``cases`` with the shipped controller on ``workers`` processes."""
-    chunks = [cases[i:i + 8] for i in range(0, len(cases), 8)]
+def _run_batch(proto, cases, name='swingup'):
+    """Run a chunk of cases batched on the ensemble core; return their results."""
+    results = battery.run_batch(make_controller(name, proto), proto, cases)
+    return [results[case] for case in cases]
+
+
+def chunks_of(cases, workers, engine):
+    """
+    Split ``cases`` into the chunks the workers take.
+
+    A per-step loop takes 8 runs a chunk. A batch takes up to :data:`BATCH` rows: a
+    whole chunk is done at once, so chunks small enough for the progress bar and
+    Ctrl-C, large enough to share each step's numpy work, and as many for each worker.
+    """
+    if engine == 'loop':
+        size = 8
+    else:
+        parts = max(1, workers * math.ceil(len(cases) / (BATCH * workers)))
+        size = max(1, math.ceil(len(cases) / parts))
+    return [cases[i:i + size] for i in range(0, len(cases), size)]
+
+
+def _battery_in_process(proto, cases, workers, engine, name, take):
+    """Run ``cases`` with the in-process controller ``name`` on ``workers`` processes."""
+    run = _run_batch if engine == 'batch' else _run_cases
+    chunks = chunks_of(cases, workers, engine)
     if workers == 1:
         for chunk in chunks:
-            for case, result in zip(chunk, _run_cases(proto, chunk)):
+            for case, result in zip(chunk, run(proto, chunk, name)):
                 take(case, result)
         return
-    with ProcessPoolExecutor(workers, initializer=_ignore_sigint) as pool:
-        futures = {pool.submit(_run_cases, proto, chunk): chunk for chunk in chunks}
+    with _one_blas_thread(), ProcessPoolExecutor(
+            workers, mp_context=multiprocessing.get_context('spawn'),
+            initializer=_ignore_sigint) as pool:
+        futures = {pool.submit(run, proto, chunk, name): chunk for chunk in chunks}
         try:
             for future in as_completed(futures):
                 for case, result in zip(futures[future], future.result()):
@@ -369,6 +422,28 @@ def _battery_over_ros(proto, cases, options, take):
                             options.sims, options.timeout, take)
     except battery.BatteryError as error:
         raise BenchmarkError(str(error)) from None
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """
+    Start the workers with one BLAS thread each: they are the parallelism.
+
+    Spawned, they read it as they load numpy (a forked worker would inherit this
+    process's thread pool); a plan's matrices are small, and the workers' BLAS threads
+    would otherwise contend for the cores (3 times slower on two).
+    """
+    names = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ.update(dict.fromkeys(names, '1'))
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _ignore_sigint():
@@ -446,6 +521,8 @@ def make_parser():
                      help='v1 (five criteria, success on reaching the upright) or v2 (with '
                           'perturbations, success on the final state); default v2')
     rob.add_argument('--robot', choices=leaderboard.ROBOTS, required=True)
+    rob.add_argument('--controller', choices=CONTROLLERS, default='swingup',
+                     help='the in-process controller (default swingup)')
     rob.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for robustness.csv, leaderboard_entry.csv and '
                           'robustness.png')
@@ -461,6 +538,10 @@ def make_parser():
     rob.add_argument('--seed', type=int, default=0, help='the seed of the first run (default 0)')
     rob.add_argument('--workers', type=cli.count, default=1,
                      help='processes running the battery in process (default 1)')
+    rob.add_argument('--engine', choices=ENGINES, default='batch',
+                     help='in process: batch (default), the runs as rows of one ensemble '
+                          'stepped together, or loop, a per-step loop a run; the same '
+                          'results bit for bit')
     _add_node_options(rob)
     rob.add_argument('--sims', type=cli.count, default=1,
                      help='with --node: lockstep sims side by side, in NAMESPACE_0, '

@@ -153,6 +153,33 @@ def running_with(text):
     return found
 
 
+@pytest.mark.parametrize('controller', benchmark.CONTROLLERS)
+def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path, controller):
+    small = ('--robot', 'acrobot', '--points', '2', '--repetitions', '2',
+             '--perturbations', '2', '--seed', '5', '--controller', controller)
+    for engine, workers in (('loop', '2'), ('batch', '1'), ('batch', '2')):
+        done = run_tool('benchmark', 'robustness', *small, '--engine', engine, '--workers',
+                        workers, '--output', str(tmp_path / f'{engine}{workers}'), timeout=300)
+        assert done.returncode == 0, done.stderr
+        assert f'with {workers} worker(s), {engine}' in done.stdout
+    loop = (tmp_path / 'loop2' / 'robustness.csv').read_text()
+    assert loop == (tmp_path / 'batch1' / 'robustness.csv').read_text()
+    assert loop == (tmp_path / 'batch2' / 'robustness.csv').read_text()
+    row = (tmp_path / 'batch2' / 'leaderboard_entry.csv').read_text().splitlines()[1]
+    assert row.startswith(f'{controller},')
+
+
+def test_the_tvlqr_controller_scores_above_the_published_tvlqr_on_simulation_v2(tmp_path):
+    done = simulate(tmp_path / 'tv', 'pendubot', '--controller', 'tvlqr')
+    score = float(re.findall(r'^score: (\S+)$', done.stdout, re.MULTILINE)[0])
+    assert score > leaderboard.PUBLISHED_V2['pendubot']['TVLQR']
+    # Scored by the published formula from the CSV alone, as any entry is.
+    columns = read_trajectory(tmp_path / 'tv' / 'sim_swingup.csv')
+    params = leaderboard.protocol('v2', 'pendubot').params
+    values = criteria(columns, params.l1, params.l2)
+    assert abs(score - score_v2(values, values['swingup_time'] < columns['time'][-1])) < 1e-6
+
+
 def test_robustness_v1_runs_five_criteria_on_its_own_plant(tmp_path):
     out = tmp_path / 'rob1'
     done = run_tool('benchmark', 'robustness', '--version', 'v1', '--robot', 'pendubot',
