@@ -6,7 +6,10 @@ leaderboard), the shipped swing-up runs in process with its leaderboard gains
 (leaderboard.SWINGUP_GAINS) and is scored by the leaderboard's rules. A grid over the
 gains shows whether better ones exist (the shipped ones should be the grid's best), and
 the same run over ROS (the benchmark's --node mode, a lockstep dpend_sim answered by the
-swingup node) gives the lockstep rate and must equal the in-process trajectory.
+swingup node) gives the lockstep rate and must equal the in-process trajectory. The
+robustness batteries (v2 and v1) run batched on the ensemble core; the v2 pendubot one
+also as per-step loops, the anchor of the batch's speed-up, and over ROS on a short
+battery.
 
 The published entries are those the RealAIGym leaderboard lists for simulation v2
 (dfki-ric-underactuated-lab/real_ai_gym_leaderboard), as quoted in this project's issue.
@@ -14,6 +17,7 @@ The published entries are those the RealAIGym leaderboard lists for simulation v
 Run with `make bench`, or in the built environment `python bench/bench_leaderboard.py`.
 """
 
+import dataclasses
 import itertools
 import os
 import subprocess
@@ -22,8 +26,10 @@ import tempfile
 import time
 
 import benchlib
-from dpend_ros.core import leaderboard, swingup
+from dpend_ros.core import battery as batch, leaderboard, swingup, tvlqr
 
+#: The TVLQR's catch costs tried on robustness v2.
+CATCHES = (1e3, 1e5, 1e6, 1e7, 1e12)
 #: The grid over the gains: energy_gain, catch_cost, start_torque, smoothing, lqr_r.
 GRID = ((0.5, 1.0, 2.0), (1e2, 1e3), (0.5, 2.0), (1.0, 0.2, 0.05), (1.0, 10.0))
 
@@ -36,6 +42,14 @@ def run(proto, gains):
     values = leaderboard.criteria(traj, proto.params, proto.t_final)
     succeeded = leaderboard.success(traj, values)
     return leaderboard.score(values, succeeded, proto.version), values, succeeded, cpu, traj
+
+
+def scored(proto, controller):
+    """Return (score, criteria, success) of ``controller`` on ``proto``."""
+    traj = leaderboard.run_trial(controller, proto)
+    values = leaderboard.criteria(traj, proto.params, proto.t_final)
+    succeeded = leaderboard.success(traj, values)
+    return leaderboard.score(values, succeeded, proto.version), values, succeeded
 
 
 def grid_best(proto):
@@ -70,13 +84,14 @@ def over_ros(version, robot, folder):
         return wall, a.read() == b.read()
 
 
-def battery(robot, workers, folder, version='v2'):
+def battery(robot, workers, folder, version='v2', *extra):
     """Run a robustness battery through the installed command; return its outputs."""
     command = [os.path.join(os.path.dirname(benchmark_executable()), 'benchmark'),
                'robustness', '--version', version, '--robot', robot, '--output', folder,
-               '--workers', str(workers)]
+               '--workers', str(workers), *extra]
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='91')
     began = time.monotonic()
-    done = subprocess.run(command, check=True, capture_output=True, text=True)
+    done = subprocess.run(command, check=True, capture_output=True, text=True, env=env)
     wall = time.monotonic() - began
     values = dict(line.split(': ', 1) for line in done.stdout.splitlines() if ': ' in line)
     return wall, values
@@ -111,14 +126,41 @@ def main():
                   f'{values["tau_smoothness"]:.3f} | {values["velocity_cost"]:.1f} | '
                   f'{best:.3f} | {cpu:.2f} |')
         print()
+        print('Our TVLQR swing-up (`--controller tvlqr`, dpend_ros.core.tvlqr): the shipped '
+              '2 s plan, tracked by a time-varying LQR, then the upright LQR; and the same '
+              'plan made anew in this run (SLSQP, one BLAS thread), with its time:')
+        print()
+        print('| leaderboard | robot | TVLQR | success | swing-up time (s) | energy (J) | '
+              'torque cost | smoothness | velocity cost | plan made anew | planning (s) |')
+        print('|---|---|---|---|---|---|---|---|---|---|---|')
+        ours = {}
+        for (version, robot), proto in sorted(leaderboard.PROTOCOLS.items()):
+            spec = leaderboard.TVLQR_SPECS[(version, robot)]
+            gains = spec.gains(version, robot)
+            plan = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+            result, values, succeeded = scored(proto, tvlqr.TvlqrController(
+                proto.params, robot, plan, proto.limits, gains))
+            ours[(version, robot)] = result
+            began = time.monotonic()
+            anew = tvlqr.make_plan(proto.params, robot, proto.dt, proto.limits,
+                                   spec.duration, spec.weights)
+            planning = time.monotonic() - began
+            again = scored(proto, tvlqr.TvlqrController(proto.params, robot, anew,
+                                                        proto.limits, gains))[0]
+            print(f'| simulation {version} | {robot} | {result:.3f} | {int(succeeded)} | '
+                  f'{values["swingup_time"]:.2f} | {values["energy"]:.2f} | '
+                  f'{values["tau_cost"]:.2f} | {values["tau_smoothness"]:.3f} | '
+                  f'{values["velocity_cost"]:.1f} | {again:.3f} | {planning:.1f} |')
+            benchlib.figure(f'tvlqr_{version}_{robot}', f'{result:.3f}')
+        print()
         print('Beside the published simulation v2 entries (RealAIGym leaderboard):')
         print()
-        print('| robot | dpend_ros swing-up | TVLQR | History SAC |')
-        print('|---|---|---|---|')
+        print('| robot | dpend_ros swing-up | dpend_ros TVLQR | TVLQR | History SAC |')
+        print('|---|---|---|---|---|')
         for robot in ('pendubot', 'acrobot'):
             published = leaderboard.PUBLISHED_V2[robot]
-            print(f'| {robot} | {shipped[("v2", robot)]:.3f} | {published["TVLQR"]:.3f} | '
-                  f'{published["History SAC"]:.3f} |')
+            print(f'| {robot} | {shipped[("v2", robot)]:.3f} | {ours[("v2", robot)]:.3f} | '
+                  f'{published["TVLQR"]:.3f} | {published["History SAC"]:.3f} |')
         for robot in ('pendubot', 'acrobot'):
             benchlib.figure(f'v2_{robot}', f'{shipped[("v2", robot)]:.3f}')
         print()
@@ -140,47 +182,123 @@ def main():
         print(f'The battery of {cases} runs (the published protocol has as many: 10 x 21 '
               'model, 21 x 10 velocity noise, 21 x 10 torque noise, 21 torque response, '
               '21 delay, 50 perturbation), in process, the shipped swing-up with its v2 '
-              'gains, each run a per-step loop on the scalar core:')
+              'gains and the TVLQR, batched on the ensemble core (`--engine batch`, the '
+              'default):')
         print()
         names = [leaderboard.ROBUSTNESS_HEADERS[c] for c in leaderboard.ROBUSTNESS]
-        print('| robot | ' + ' | '.join(names) + ' | score | published TVLQR | '
-              'published best | wall time, 2 workers (s) |')
-        print('|---|' + '---|' * (len(names) + 4))
+        print('| robot | controller | ' + ' | '.join(names) + ' | score | published TVLQR | '
+              'published best | wall time, 2 workers, batched (s) |')
+        print('|---|---|' + '---|' * (len(names) + 4))
         with tempfile.TemporaryDirectory() as folder:
-            walls = {}
-            for robot in ('pendubot', 'acrobot'):
-                wall, values = battery(robot, 2, f'{folder}/{robot}')
-                walls[robot] = wall
+            for robot, controller in itertools.product(('pendubot', 'acrobot'),
+                                                       ('swingup', 'tvlqr')):
+                wall, values = battery(robot, 2, f'{folder}/{robot}{controller}', 'v2',
+                                       '--controller', controller)
                 published = leaderboard.PUBLISHED_ROBUSTNESS_V2[robot]
                 best = max((v, k) for k, v in published.items() if k != 'TVLQR')
-                print(f'| {robot} | ' + ' | '.join(
+                print(f'| {robot} | {controller} | ' + ' | '.join(
                     values[c].replace(' %', '') for c in leaderboard.ROBUSTNESS)
                     + f' | {float(values["score"]):.3f} | {published["TVLQR"]:.3f} | '
                     f'{best[0]:.3f} ({best[1]}) | {wall:.1f} |')
-                benchlib.figure(f'robustness_{robot}', f'{float(values["score"]):.3f}')
-            one, _values = battery('pendubot', 1, f'{folder}/one')
+                name = f'robustness_{robot}' if controller == 'swingup' \
+                    else f'tvlqr_robustness_{robot}'
+                benchlib.figure(name, f'{float(values["score"]):.3f}')
+            print()
+            print("The TVLQR's catch after its plan (the upright LQR's cost-to-go below "
+                  'which it balances; above, energy pumping swings up again), over the v2 '
+                  'battery, batched in this process; the shipped one in bold:')
+            print()
+            print('| robot | ' + ' | '.join(f'{c:g}' for c in CATCHES) + ' |')
+            print('|---|' + '---|' * len(CATCHES))
+            for robot in ('pendubot', 'acrobot'):
+                proto = leaderboard.protocol('v2', robot)
+                spec = leaderboard.TVLQR_SPECS[('v2', robot)]
+                plan = tvlqr.load_plan(tvlqr.plan_path('v2', robot))
+                cases = leaderboard.robustness_cases(proto)
+                cells = []
+                for catch in CATCHES:
+                    gains = dataclasses.replace(spec.gains('v2', robot), catch_cost=catch)
+                    made = tvlqr.TvlqrController(proto.params, robot, plan, proto.limits,
+                                                 gains)
+                    results = batch.run_batch(made, proto, cases)
+                    value = f'{leaderboard.robustness_scores(results)[1]:.3f}'
+                    cells.append(f'**{value}**' if catch == spec.catch_cost else value)
+                print(f'| {robot} | ' + ' | '.join(cells) + ' |')
+            print()
+            print('The pendubot battery by engine and workers, against the anchor, a '
+                  'per-step loop a run on one worker (`--engine loop --workers 1`), in '
+                  'the same run; every way writes the same robustness.csv:')
+            print()
+            print('| engine | workers | wall time (s) | speed-up | same runs |')
+            print('|---|---|---|---|---|')
+            anchor = None
+            for engine, workers in (('loop', 1), ('loop', 2), ('batch', 1), ('batch', 2)):
+                out = f'{folder}/{engine}{workers}'
+                wall, _values = battery('pendubot', workers, out, 'v2', '--engine', engine)
+                with open(f'{out}/robustness.csv') as f:
+                    runs = f.read()
+                if anchor is None:
+                    anchor, reference = wall, runs
+                print(f'| {engine} | {workers} | {wall:.1f} | {anchor / wall:.1f} | '
+                      f'{"yes" if runs == reference else "NO"} |')
+                if engine == 'batch':
+                    benchlib.figure(f'batch_speedup_{workers}', f'{anchor / wall:.0f}')
+                    benchlib.figure(f'batch_wall_{workers}', f'{wall:.1f}')
+            benchlib.figure('loop_wall_1', f'{anchor:.0f}')
         print()
-        print(f'One worker takes {one:.1f} s for the pendubot battery: 2 workers run it '
-              f'{one / walls["pendubot"]:.2f} times as fast on this 2-core machine.')
+        print('The wall times include starting the command (about a second).')
+        print()
+        print('Over ROS: `benchmark robustness --node dpend_swingup --start`, lanes of a '
+              'lockstep dpend_sim answered by the swingup node, on a short battery (one '
+              'point a criterion, 15 runs) beside the same battery in process (1 worker):')
+        print()
+        print('| lanes (--sims) | runs | wall time (s) | s a run | in process, s a run | '
+              'final states equal |')
+        print('|---|---|---|---|---|---|')
+        small = ('--points', '1', '--repetitions', '1', '--perturbations', '1')
+        full = len(leaderboard.robustness_cases(leaderboard.protocol('v2', 'pendubot')))
+        with tempfile.TemporaryDirectory() as folder:
+            inside, _values = battery('pendubot', 1, f'{folder}/in', 'v2', *small)
+            with open(f'{folder}/in/robustness.csv') as f:
+                reference = f.read()
+            runs = reference.count('\n') - 1
+            for sims in (1, 2):
+                wall, _values = battery('pendubot', 1, f'{folder}/ros{sims}', 'v2', *small,
+                                        '--node', 'dpend_swingup', '--start', '--sims',
+                                        str(sims), '--namespace', f'/bench_battery{sims}')
+                with open(f'{folder}/ros{sims}/robustness.csv') as f:
+                    equal = f.read() == reference
+                print(f'| {sims} | {runs} | {wall:.1f} | {wall / runs:.2f} | '
+                      f'{inside / runs:.2f} | {"yes" if equal else "NO"} |')
+                if sims == 1:
+                    benchlib.figure('ros_battery_run', f'{wall / runs:.1f}')
+                    benchlib.figure('ros_battery_minutes', f'{full * wall / runs / 60:.0f}')
+        print()
+        print('The wall times include starting the lanes (a sim and a controller each).')
         print()
         print('## Robustness v1')
         print()
         criteria = leaderboard.robustness_criteria('v1')
         cases = len(leaderboard.robustness_cases(leaderboard.protocol('v1', 'pendubot')))
         print(f'The v1 battery of {cases} runs on the v1 plants (pendubot design A.0 model '
-              '2.0, acrobot design C.0 model 3.0), the shipped swing-up with its v1 gains; a '
-              'run succeeds when any state comes within (0.1, 0.1, 0.5, 0.5) of the upright:')
+              '2.0, acrobot design C.0 model 3.0), the shipped swing-up with its v1 gains and '
+              'the TVLQR on its v1 plans; a run succeeds when any state comes within (0.1, '
+              '0.1, 0.5, 0.5) of the upright:')
         print()
         names = [leaderboard.ROBUSTNESS_HEADERS[c] for c in criteria]
-        print('| robot | ' + ' | '.join(names) + ' | score | wall time, 2 workers (s) |')
-        print('|---|' + '---|' * (len(names) + 2))
+        print('| robot | controller | ' + ' | '.join(names) + ' | score | wall time, 2 '
+              'workers, batched (s) |')
+        print('|---|---|' + '---|' * (len(names) + 2))
         with tempfile.TemporaryDirectory() as folder:
-            for robot in ('pendubot', 'acrobot'):
-                wall, values = battery(robot, 2, f'{folder}/{robot}', 'v1')
-                print(f'| {robot} | ' + ' | '.join(
+            for robot, controller in itertools.product(('pendubot', 'acrobot'),
+                                                       ('swingup', 'tvlqr')):
+                wall, values = battery(robot, 2, f'{folder}/{robot}{controller}', 'v1',
+                                       '--controller', controller)
+                print(f'| {robot} | {controller} | ' + ' | '.join(
                     values[c].replace(' %', '') for c in criteria)
                     + f' | {float(values["score"]):.3f} | {wall:.1f} |')
-                benchlib.figure(f'robustness_v1_{robot}', f'{float(values["score"]):.3f}')
+                name = 'robustness_v1' if controller == 'swingup' else 'tvlqr_robustness_v1'
+                benchlib.figure(f'{name}_{robot}', f'{float(values["score"]):.3f}')
 
 
 if __name__ == '__main__':
