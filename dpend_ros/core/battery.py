@@ -14,6 +14,7 @@ Units: rad, rad/s, N m, s.
 """
 
 from dpend_ros.core import ensemble, hardware, leaderboard
+from dpend_ros.core.commands import clamp_rows
 import numpy as np
 
 
@@ -129,13 +130,8 @@ def run_batch(controller, proto, cases):
                 reached |= leaderboard.near_upright(joint, leaderboard.EPSILON_V1)
             seen = models.measure(k, true)
             tau1, tau2 = law.torques(*seen)
-            # run_trial's clamp(command, limits) before the actuator: commands.clamp's
-            # min(limit, max(-limit, v)), with Python's choice on ties.
-            clamped = []
-            for tau, limit in zip((tau1, tau2), limits):
-                low = np.where(tau > -limit, tau, -limit)
-                clamped.append(np.where(low < limit, low, limit))
-            applied = models.apply(k, k * dt, *clamped)
+            # run_trial's clamp(command, limits) before the actuator.
+            applied = models.apply(k, k * dt, *clamp_rows((tau1, tau2), limits))
             plants.step(*applied)
         y = plants.states
         w = ensemble.omegas(y, params)

@@ -13,6 +13,7 @@ import math
 from typing import NamedTuple
 
 from dpend_ros.core.validate import check_command_timeout, check_max_effort
+import numpy as np
 
 #: Joint torque limits (N m) when none are given.
 DEFAULT_MAX_EFFORT = (10.0, 10.0)
@@ -45,6 +46,20 @@ def clamp(tau, limits):
     received = (float(tau[0]), float(tau[1]))
     clamped = tuple(min(limit, max(-limit, value)) for value, limit in zip(received, limits))
     return Command(received, clamped, tuple(limits))
+
+
+def clamp_rows(tau, limits):
+    """
+    Return :func:`clamp`'s torques over rows: arrays (N,) tau1, tau2 in N m.
+
+    The same min(limit, max(-limit, v)) for each element, with Python's choice between
+    equal values (a -0.0 against a 0.0 limit), so that a row equals its scalar clamp.
+    """
+    out = []
+    for values, limit in zip(tau, limits):
+        low = np.where(values > -limit, values, -limit)
+        out.append(np.where(low < limit, low, limit))
+    return tuple(out)
 
 
 class CommandHold:

@@ -278,10 +278,7 @@ class BatchController:
                 elbow = remainder(phi2 - phi1, 2.0 * math.pi)
                 swing = swing - c.gains.elbow_stiffness * elbow
             tau[joint] = np.where(balancing, caught[row], swing)
-        # commands.clamp's min(limit, max(-limit, v)), with Python's choice on ties.
-        for joint, limit in enumerate(c.limits):
-            low = np.where(tau[joint] > -limit, tau[joint], -limit)
-            tau[joint] = np.where(low < limit, low, limit)
+        tau = list(commands.clamp_rows(tau, c.limits))
         a = c.gains.smoothing
         if a != 1.0:
             tau = [last + a * (new - last) for last, new in zip(self._last, tau)]

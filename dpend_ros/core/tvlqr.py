@@ -339,10 +339,7 @@ class BatchTvlqr:
                  p1 - nominal[6], p2 - nominal[7]]
         tau = [np.zeros_like(phi1), np.zeros_like(phi1)]
         tau[c._joint] = nominal[8] + swingup.feedback([nominal[:4]], error)[0]
-        for joint, limit in enumerate(c.limits):
-            low = np.where(tau[joint] > -limit, tau[joint], -limit)
-            tau[joint] = np.where(low < limit, low, limit)
-        return tau[0], tau[1]
+        return commands.clamp_rows(tau, c.limits)
 
 
 def straight_guess(params, dt, duration, steps=20, swing=0.0):

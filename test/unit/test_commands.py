@@ -4,6 +4,7 @@ import math
 
 from dpend_ros.core import commands
 from dpend_ros.core.commands import CommandHold
+import numpy as np
 import pytest
 
 
@@ -48,3 +49,15 @@ def test_new_limits_clamp_the_request_again():
     with pytest.raises(ValueError, match=r'max_effort must be two finite numbers >= 0 N m'):
         hold.set_max_effort((1.0, math.nan), 0.2)
     assert hold.max_effort == (3.0, 10.0)
+
+
+def test_the_clamp_over_rows_is_the_scalar_clamp_of_each_row_signed_zeros_and_nan_included():
+    values = [-7.0, -6.0, -0.0, 0.0, 1e-300, 5.9, 6.0, 6.5, math.inf, -math.inf, math.nan]
+    for limits in ((6.0, 0.0), (0.0, 6.0), (2.5, 2.5)):
+        tau1 = np.array(values)
+        tau2 = np.array(values[::-1])
+        rows = commands.clamp_rows((tau1, tau2), limits)
+        for i in range(len(values)):
+            alone = commands.clamp((tau1[i], tau2[i]), limits).tau
+            for a, b in zip(alone, (rows[0][i], rows[1][i])):
+                assert a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
