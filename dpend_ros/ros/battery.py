@@ -20,10 +20,10 @@ A run of a :class:`~dpend_ros.core.leaderboard.Case`, between runs the sim pause
 4. a reset, the controller's answer to its sample, and ``paused`` false;
 5. the run to sample N of the episode (t_final), and ``paused`` true.
 
-Each command heard is checked against the torque that the sim took after it, so that a
-run driven by a command of another run would be found (and run again, once). For a
-deterministic controller a run's final state equals the in-process run's bit for bit
-(tested).
+Each command heard is checked against the torque that the sim took after its sample,
+matched by the publisher's sequence numbers, so that a run driven by a command of
+another run is found and run again (:data:`ATTEMPTS` in all). For a deterministic
+controller a run's final state equals the in-process run's bit for bit (tested).
 """
 
 import collections
