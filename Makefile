@@ -27,7 +27,7 @@ PIP := -m pip install --quiet --disable-pip-version-check
 #   ros-jazzy-rclpy[fastrtps]      rclpy, rcl and the Fast DDS middleware (the extra is needed)
 #   ros-jazzy-common-interfaces    sensor_msgs, std_msgs, std_srvs, rosgraph_msgs, ...
 #   numpy, scipy                   the core (scipy: swingup's LQR, the TVLQR's plan)
-#   threadpoolctl                  one BLAS thread for the TVLQR's plan: the same in every process
+#   threadpoolctl                  one BLAS thread for the TVLQR's plan, whatever the thread count
 #   aiohttp                        the view's HTTP and WebSocket server (one library, asyncio)
 #   mcap                           the recorder's rosbag2 bags (MCAP) and the replay's reader
 #   colcon-common-extensions, ros-jazzy-ament-package   the ROS user's build, `colcon build`

@@ -366,7 +366,9 @@ def make_plan(params, mode, dt, limits, duration, weights):
 
     From :func:`straight_guess` (a rod rising smoothly), the optimiser finds the swing
     back and up that this start leads to. With one BLAS thread (threadpoolctl): SLSQP's
-    products sum in an order that depends on the threads, and its iterates on that.
+    products sum in an order that depends on the threads, and its iterates follow the
+    last bits (which memory alignment moves too), so a plan made again may differ: the
+    plans that the controllers use are shipped as data (:func:`plan_path`).
 
     :raises ValueError: when the optimiser does not converge, with its message
     """
