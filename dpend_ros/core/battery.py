@@ -2,9 +2,10 @@
 The robustness battery batched on the ensemble core: many runs stepped together.
 
 :func:`run_batch` runs a list of :class:`~dpend_ros.core.leaderboard.Case` as the rows
-of one :class:`~dpend_ros.core.ensemble.Ensemble` with per-row plants, with the shipped
-swing-up's law over the rows (:class:`~dpend_ros.core.swingup.BatchController`) and the
-sensor and actuator models of :mod:`dpend_ros.core.hardware` over arrays. Each row is
+of one :class:`~dpend_ros.core.ensemble.Ensemble` with per-row plants, with the
+controller's law over the rows (:class:`~dpend_ros.core.swingup.BatchController`,
+:class:`~dpend_ros.core.tvlqr.BatchTvlqr`) and the sensor and actuator models of
+:mod:`dpend_ros.core.hardware` over arrays. Each row is
 the per-step loop of :func:`~dpend_ros.core.leaderboard.run_case` bit for bit: the same
 operations in the same order, each row's noise from its own Generator, drawn in the same
 sequence (tested). Only the numpy work is shared between the rows, which is what makes

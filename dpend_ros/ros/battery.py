@@ -28,6 +28,7 @@ controller a run's final state equals the in-process run's bit for bit (tested).
 
 import collections
 import multiprocessing
+import os
 import queue
 import signal
 import subprocess
@@ -57,7 +58,8 @@ NODE_NAME = 'dpend_benchmark'
 RESET_DISCOVERY = 3.0
 #: Start-up waits take this many timeouts: processes start slowly on a loaded machine.
 STARTUP = 3.0
-#: Attempts at a run that took another run's command, or lost samples that it needs.
+#: Attempts at a run that took another run's command, or lost samples that it needs
+#: (its final one, or for v1 any).
 ATTEMPTS = 3
 #: The lane's readers keep this many runs' samples and commands: none is lost while the
 #: lane's executor catches up with a sim that runs ahead of it.
@@ -331,11 +333,13 @@ class Lane:
         rows = {}  # by index in the run: sample - the first's
 
         def collect():
+            # Up to sample N or past it: a lane that lagged may have lost N itself (the
+            # sim runs on until it is paused), which would otherwise be waited for.
             for row in self._drain():
                 if row.episode == episode:
                     first = rows[0].sample if rows else row.sample
                     rows[int(row.sample - first)] = row
-            return n in rows
+            return bool(rows) and max(rows) >= n
 
         def first_answered():
             collect()
@@ -360,6 +364,8 @@ class Lane:
                     'with effort_commands?')
             self._spin()
         self._set({'paused': True}, 'the pause')
+        if n not in rows:
+            raise _Crossed(f'the final sample of run {case} in {self.namespace} was lost')
         self._check(case, rows)
         last = rows[n]
         final = hardware.to_joint(last.phi1, last.phi2, last.omega1, last.omega2)
@@ -451,11 +457,23 @@ def _lane_work(proto, namespace, controller, start, timeout, todo, done, stop):
     done.put((None, None))
 
 
+class _Stop:
+    """A lane process's stop: the parent's event, or the parent gone (killed)."""
+
+    def __init__(self, event):
+        self._event = event
+        self._parent = os.getppid()
+
+    def is_set(self):
+        return self._event.is_set() or os.getppid() != self._parent
+
+
 def _lane_process(*args):
     # Ctrl-C is the parent's: it sets the stop event, and each lane stops its processes.
+    # A parent that is killed sets nothing: the lane sees it gone, and stops them too.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        _lane_work(*args)
+        _lane_work(*args[:-1], _Stop(args[-1]))
     except BaseException as error:  # told to the parent, which stops the other lanes
         args[-2].put((None, f'a lane failed: {error!r}'))
         args[-2].put((None, None))

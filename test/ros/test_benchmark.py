@@ -140,6 +140,27 @@ def test_a_ros_controller_runs_the_robustness_battery_as_in_process_bit_for_bit(
     assert not running_with(f'__ns:={namespace}_'), 'the battery stops its sims and controllers'
 
 
+def test_a_killed_battery_leaves_no_lane_sim_or_controller_running(tmp_path, namespace):
+    process = subprocess.Popen(
+        [executable('benchmark'), 'robustness', '--robot', 'acrobot', '--points', '1',
+         '--repetitions', '1', '--perturbations', '1', '--output', str(tmp_path),
+         '--node', 'dpend_swingup', '--start', '--sims', '2', '--namespace', namespace],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        # Both lanes' sims up: each lane is a process of its own, with its children.
+        wait_until(lambda: running_with(f'__ns:={namespace}_0')
+                   and running_with(f'__ns:={namespace}_1'), 60, what='two lanes')
+        process.kill()  # no Ctrl-C, no stop event: the lanes must see their parent gone
+        process.wait(10)
+        wait_until(lambda: not running_with(f'__ns:={namespace}_'), 60,
+                   what='the lanes, their sims and controllers stopped')
+    finally:
+        if process.poll() is None:
+            process.kill()
+        for pid in running_with(f'__ns:={namespace}_'):
+            os.kill(pid, signal.SIGKILL)
+
+
 def running_with(text):
     """Return the pids of the processes whose command line holds ``text``."""
     found = []
