@@ -178,9 +178,10 @@ class Controller:
         self.limits = tuple(float(v) if i in ACTUATED[mode] else 0.0
                             for i, v in enumerate(max_effort))
         self.h_top = physics.hamiltonian(UPRIGHT, params)
-        self._k, self._s = lqr(params, mode, period, gains)
-        # Nested lists of floats, for quadratic() and feedback() in their fixed order.
-        self.gain_rows, self.cost_rows = self._k.tolist(), self._s.tolist()
+        k, s = lqr(params, mode, period, gains)
+        #: The LQR's gain K and cost-to-go S as nested lists of floats, for quadratic()
+        #: and feedback() in their fixed order.
+        self.gain_rows, self.cost_rows = k.tolist(), s.tolist()
         self.reset()
 
     def batch(self, n):

@@ -91,12 +91,19 @@ def load_plan(path):
     return Plan(dt, steps, data[:, 1:5], data[:, 5])
 
 
-def _segments(params, dt, steps, joint, x0, u0, u1):
-    """Return each row's state after a segment from x0 (N, 4) with u linear u0 -> u1."""
+def _segments(params, dt, steps, joint, x0, u0, u1, visit=None):
+    """
+    Return each row's state after a segment from x0 (N, 4) with u linear u0 -> u1.
+
+    ``visit(j, states, u)``, when given, sees the rows' states (N, 4) and torques (N,) at
+    the start of each step j.
+    """
     plants = ensemble.Ensemble(x0, params, dt, 'rk4', backend='numpy')
     zero = np.zeros(len(x0))
     for j in range(steps):
         u = u0 + (u1 - u0) * (j / steps)
+        if visit is not None:
+            visit(j, plants.states, u)
         plants.step(*((u, zero) if joint == 0 else (zero, u)))
     return plants.states
 
@@ -184,34 +191,6 @@ def plan_swingup(params, mode, dt, limit, initial, steps=20, weights=(1.0, 0.05,
     return Plan(dt, steps, x, u), result
 
 
-def first_guess(params, mode, dt, limits, gains, duration, steps=20):
-    """
-    Return a :class:`Plan` sampled from the energy-pumping swing-up's rollout.
-
-    Its torques are the swing-up's at the knots; its last knot is moved to the upright
-    (the rollout is near it once the swing-up has caught it).
-    """
-    controller = swingup.Controller(params, mode, dt, limits, gains)
-    step = physics.make_forced_step('rk4', params, dt)
-    state = physics.state_from_omega(0.0, 0.0, 0.0, 0.0, params)
-    joint = swingup.ACTUATED[mode][0]
-    knots = int(round(duration / (steps * dt)))
-    xs, us = [], []
-    for i in range(knots * steps + 1):
-        omega = physics.momentum_to_omega(state, params)
-        tau = controller.torques(state[0], state[1], *omega)
-        if i % steps == 0:
-            xs.append(state)
-            us.append(tau[joint])
-        state, _work = step(state, *tau)
-    x = np.array(xs)
-    # The upright nearest the rollout's end: its angles' branch (pi + 2 pi n).
-    x[-1, :2] = [math.pi + 2.0 * math.pi * round((v - math.pi) / (2.0 * math.pi))
-                 for v in x[-1, :2]]
-    x[-1, 2:] = 0.0
-    return Plan(dt, steps, x, np.array(us))
-
-
 class TvlqrController:
     """
     Tracks a :class:`Plan` with a time-varying LQR, then balances with the upright LQR.
@@ -239,18 +218,15 @@ class TvlqrController:
 
     def _nominal(self):
         """Integrate each segment from its knot: the plan at each control period."""
-        p, dt, n = self.plan, self.plan.dt, self.plan.steps
+        p, n = self.plan, self.plan.steps
         k = len(p.u) - 1
-        xs, us = [], []
-        for s in range(k):
-            x = p.x[s:s + 1].copy()
-            for j in range(n):
-                u = p.u[s] + (p.u[s + 1] - p.u[s]) * (j / n)
-                xs.append(x[0].copy())
-                us.append(u)
-                x = _segments(self.params, dt, 1, self._joint, x, np.array([u]),
-                              np.array([u]))
-        self.x_nominal, self.u_nominal = np.array(xs), np.array(us)
+        # Period j of segment s is row s * n + j: all segments stepped together.
+        x, u = np.empty((k, n, 4)), np.empty((k, n))
+
+        def keep(j, states, torque):
+            x[:, j], u[:, j] = states, torque
+        _segments(self.params, p.dt, n, self._joint, p.x[:-1], p.u[:-1], p.u[1:], keep)
+        self.x_nominal, self.u_nominal = x.reshape(k * n, 4), u.reshape(k * n)
 
     def _gains(self, q, r):
         """Solve the discrete Riccati equation backwards along the plan, from the top's S."""
@@ -269,18 +245,18 @@ class TvlqrController:
         a = np.stack([(ends[:, 2 * c] - ends[:, 2 * c + 1]) / (2 * _EPS) for c in range(4)],
                      axis=2)
         b = ((ends[:, 8] - ends[:, 9]) / (2 * _EPS))[:, :, None]
-        s = self.top._s
-        self._k = np.empty((n, 4))
+        s = np.array(self.top.cost_rows)
+        gains = np.empty((n, 4))
         for i in range(n - 1, -1, -1):
             ai, bi = a[i], b[i]
             bs = bi.T @ s
             gain = np.linalg.solve(r + bs @ bi, bs @ ai)
             s = q + ai.T @ s @ (ai - bi @ gain)
             s = 0.5 * (s + s.T)
-            self._k[i] = gain[0]
+            gains[i] = gain[0]
         # Each period's gain row, nominal state and torque as floats: [K (4), x (4), u],
         # for the fixed order of swingup.feedback (a BLAS product sums in its own).
-        self.gain_rows = np.column_stack([self._k, self.x_nominal, self.u_nominal]).tolist()
+        self.gain_rows = np.column_stack([gains, self.x_nominal, self.u_nominal]).tolist()
 
     def reset(self):
         """Start the plan again (a new episode)."""
@@ -342,18 +318,17 @@ class BatchTvlqr:
         return commands.clamp_rows(tau, c.limits)
 
 
-def straight_guess(params, dt, duration, steps=20, swing=0.0):
+def straight_guess(params, dt, duration, steps=20):
     """
     Return a :class:`Plan` that rises as one straight rod, smoothly, with no torque.
 
-    Angles phi1 = phi2 = pi (1 - cos(pi s)) / 2 + swing sin(pi s) over s = t / duration in
-    [0, 1], momenta from their rates: a guess for the optimiser, not a motion.
+    Angles phi1 = phi2 = pi (1 - cos(pi s)) / 2 over s = t / duration in [0, 1], momenta
+    from their rates: a guess for the optimiser, not a motion.
     """
     knots = int(round(duration / (steps * dt)))
     s = np.linspace(0.0, 1.0, knots + 1)
-    phi = math.pi * (1.0 - np.cos(math.pi * s)) / 2.0 + swing * np.sin(math.pi * s)
-    rate = (math.pi * math.pi / 2.0 * np.sin(math.pi * s)
-            + swing * math.pi * np.cos(math.pi * s)) / duration
+    phi = math.pi * (1.0 - np.cos(math.pi * s)) / 2.0
+    rate = math.pi * math.pi / 2.0 * np.sin(math.pi * s) / duration
     x = ensemble.states_from_omega(phi, phi, rate, rate, params)
     x[0] = physics.state_from_omega(0.0, 0.0, 0.0, 0.0, params)
     x[-1] = UPRIGHT
