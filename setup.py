@@ -13,9 +13,10 @@ setup(
     name=package_name,
     version=version,
     packages=find_packages(exclude=['test']),
-    # The identified designs, read by dpend_ros.core.plant without ament, and the TVLQR
-    # swing-up's plans (dpend_ros.core.tvlqr).
-    package_data={'dpend_ros.core': ['designs/*.yml', 'designs/plans/*.csv']},
+    # The identified designs, read by dpend_ros.core.model.plant without ament, and the
+    # TVLQR swing-up's plans (dpend_ros.core.control.tvlqr).
+    package_data={'dpend_ros.core.model': ['designs/*.yml'],
+                  'dpend_ros.core.control': ['plans/*.csv']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -41,14 +42,14 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim = dpend_ros.ros.sim_node:main',
-            'recorder = dpend_ros.ros.recorder_node:main',
+            'sim = dpend_ros.ros.nodes.sim_node:main',
+            'recorder = dpend_ros.ros.nodes.recorder_node:main',
             'plot = dpend_ros.tools.plot:main',
-            'swingup = dpend_ros.ros.swingup_node:main',
-            'view = dpend_ros.ros.view_node:main',
+            'swingup = dpend_ros.ros.nodes.swingup_node:main',
+            'view = dpend_ros.ros.nodes.view_node:main',
             'chaos = dpend_ros.tools.chaos:main',
-            'benchmark = dpend_ros.ros.benchmark:main',
-            'replay = dpend_ros.ros.replay_node:main',
+            'benchmark = dpend_ros.ros.harness.benchmark:main',
+            'replay = dpend_ros.ros.nodes.replay_node:main',
         ],
         # Read by Gymnasium releases that load env plugins (before 1.0); 1.x registers
         # the ids when dpend_ros.envs (or dpend_ros, after gymnasium) is imported.

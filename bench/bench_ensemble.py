@@ -3,7 +3,7 @@ Benchmark of the ensemble core against a plain C loop of the same RK4, in the sa
 
 Run with `make bench`, or in the built environment `python bench/bench_ensemble.py`. The C
 loop is compiled here with `cc -O2` (no -ffast-math, no -march, so no FMA contraction):
-the same operations in the same order as dpend_ros.core.physics, one pendulum after another.
+the same operations in the same order as dpend_ros.core.model.physics, one pendulum after another.
 Both run on one core; the final states are compared bit for bit. The ensemble core is
 measured twice: with numpy alone (the scalar core below ensemble.SMALL pendulums), and
 with the optional numba backend where it is installed.
@@ -17,7 +17,7 @@ import tempfile
 import time
 
 import benchlib
-from dpend_ros.core import ensemble, ensemble_numba, physics
+from dpend_ros.core.model import ensemble, ensemble_numba, physics
 import numpy as np
 
 C_SOURCE = r"""

@@ -12,7 +12,7 @@ import time
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 from bench_sim import cpu_seconds  # noqa: E402, I100
 from dds import TestNode  # noqa: E402
-from dpend_ros.core import ensemble_numba  # noqa: E402
+from dpend_ros.core.model import ensemble_numba  # noqa: E402
 from dpend_ros.ros.topics import ghost_states  # noqa: E402
 from processes import RosProcess  # noqa: E402
 from sim_helpers import sim_args  # noqa: E402

@@ -12,7 +12,7 @@ import time
 
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 from bench_lockstep import ROUNDS, share_of_floor  # noqa: E402, I100
-from dpend_ros.core import ensemble, ensemble_numba  # noqa: E402
+from dpend_ros.core.model import ensemble, ensemble_numba  # noqa: E402
 import dpend_ros.envs  # noqa: E402, F401  (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv  # noqa: E402
 import gymnasium  # noqa: E402

@@ -3,7 +3,7 @@ The RealAIGym simulation leaderboards: our swing-up's scores beside the publishe
 
 For each simulation leaderboard (v1 and v2, pendubot and acrobot; dpend_ros.core.
 leaderboard), the shipped swing-up runs in process with its leaderboard gains
-(leaderboard.SWINGUP_GAINS) and is scored by the leaderboard's rules. A grid over the
+(entries.SWINGUP_GAINS) and is scored by the leaderboard's rules. A grid over the
 gains shows whether better ones exist (the shipped ones should be the grid's best), and
 the same run over ROS (the benchmark's --node mode, a lockstep dpend_sim answered by the
 swingup node) gives the lockstep rate and must equal the in-process trajectory. The
@@ -26,7 +26,9 @@ import tempfile
 import time
 
 import benchlib
-from dpend_ros.core import battery as batch, leaderboard, swingup, tvlqr
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import battery as batch, protocols, robustness, scores
+from dpend_ros.core.control import swingup, tvlqr
 
 #: The TVLQR's catch costs tried on robustness v2.
 CATCHES = (1e3, 1e5, 1e6, 1e7, 1e12)
@@ -37,19 +39,19 @@ GRID = ((0.5, 1.0, 2.0), (1e2, 1e3), (0.5, 2.0), (1.0, 0.2, 0.05), (1.0, 10.0))
 def run(proto, gains):
     controller = swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits, gains)
     began = time.process_time()
-    traj = leaderboard.run_trial(controller, proto)
+    traj = protocols.run_trial(controller, proto)
     cpu = time.process_time() - began
-    values = leaderboard.criteria(traj, proto.params, proto.t_final)
-    succeeded = leaderboard.success(traj, values)
-    return leaderboard.score(values, succeeded, proto.version), values, succeeded, cpu, traj
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    succeeded = scores.success(traj, values)
+    return scores.score(values, succeeded, proto.version), values, succeeded, cpu, traj
 
 
 def scored(proto, controller):
     """Return (score, criteria, success) of ``controller`` on ``proto``."""
-    traj = leaderboard.run_trial(controller, proto)
-    values = leaderboard.criteria(traj, proto.params, proto.t_final)
-    succeeded = leaderboard.success(traj, values)
-    return leaderboard.score(values, succeeded, proto.version), values, succeeded
+    traj = protocols.run_trial(controller, proto)
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    succeeded = scores.success(traj, values)
+    return scores.score(values, succeeded, proto.version), values, succeeded
 
 
 def grid_best(proto):
@@ -108,15 +110,15 @@ def main():
         print()
         print('RK4 at dt = 0.002 s for 10 s from hanging at rest, 6 N m on the actuated '
               'joint, the design less Ir, b and cf; scored by the rules of the leaderboard '
-              '(dpend_ros.core.leaderboard).')
+              '(dpend_ros.core.benchmark).')
         print()
         print('| leaderboard | robot | design | shipped swing-up | success | swing-up time '
               '(s) | energy (J) | torque cost | smoothness | velocity cost | grid best | '
               'CPU per run (s) |')
         print('|---|---|---|---|---|---|---|---|---|---|---|---|')
         shipped = {}
-        for (version, robot), proto in sorted(leaderboard.PROTOCOLS.items()):
-            gains = leaderboard.SWINGUP_GAINS[(version, robot)]
+        for (version, robot), proto in sorted(protocols.PROTOCOLS.items()):
+            gains = entries.SWINGUP_GAINS[(version, robot)]
             result, values, succeeded, cpu, _traj = run(proto, gains)
             shipped[(version, robot)] = result
             best, _gains = grid_best(proto)
@@ -126,16 +128,16 @@ def main():
                   f'{values["tau_smoothness"]:.3f} | {values["velocity_cost"]:.1f} | '
                   f'{best:.3f} | {cpu:.2f} |')
         print()
-        print('Our TVLQR swing-up (`--controller tvlqr`, dpend_ros.core.tvlqr): the shipped '
-              '2 s plan, tracked by a time-varying LQR, then the upright LQR; and the same '
-              'plan made anew in this run (SLSQP, one BLAS thread), with its time:')
+        print('Our TVLQR swing-up (`--controller tvlqr`, dpend_ros.core.control.tvlqr): the '
+              'shipped 2 s plan, tracked by a time-varying LQR, then the upright LQR; and the '
+              'same plan made anew in this run (SLSQP, one BLAS thread), with its time:')
         print()
         print('| leaderboard | robot | TVLQR | success | swing-up time (s) | energy (J) | '
               'torque cost | smoothness | velocity cost | plan made anew | planning (s) |')
         print('|---|---|---|---|---|---|---|---|---|---|---|')
         ours = {}
-        for (version, robot), proto in sorted(leaderboard.PROTOCOLS.items()):
-            spec = leaderboard.TVLQR_SPECS[(version, robot)]
+        for (version, robot), proto in sorted(protocols.PROTOCOLS.items()):
+            spec = entries.TVLQR_SPECS[(version, robot)]
             gains = spec.gains(version, robot)
             plan = tvlqr.load_plan(tvlqr.plan_path(version, robot))
             result, values, succeeded = scored(proto, tvlqr.TvlqrController(
@@ -158,7 +160,7 @@ def main():
         print('| robot | dpend_ros swing-up | dpend_ros TVLQR | TVLQR | History SAC |')
         print('|---|---|---|---|---|')
         for robot in ('pendubot', 'acrobot'):
-            published = leaderboard.PUBLISHED_V2[robot]
+            published = protocols.PUBLISHED_V2[robot]
             print(f'| {robot} | {shipped[("v2", robot)]:.3f} | {ours[("v2", robot)]:.3f} | '
                   f'{published["TVLQR"]:.3f} | {published["History SAC"]:.3f} |')
         for robot in ('pendubot', 'acrobot'):
@@ -178,14 +180,14 @@ def main():
         print()
         print('## Robustness v2')
         print()
-        cases = len(leaderboard.robustness_cases(leaderboard.protocol('v2', 'pendubot')))
+        cases = len(robustness.robustness_cases(protocols.protocol('v2', 'pendubot')))
         print(f'The battery of {cases} runs (the published protocol has as many: 10 x 21 '
               'model, 21 x 10 velocity noise, 21 x 10 torque noise, 21 torque response, '
               '21 delay, 50 perturbation), in process, the shipped swing-up with its v2 '
               'gains and the TVLQR, batched on the ensemble core (`--engine batch`, the '
               'default):')
         print()
-        names = [leaderboard.ROBUSTNESS_HEADERS[c] for c in leaderboard.ROBUSTNESS]
+        names = [robustness.ROBUSTNESS_HEADERS[c] for c in robustness.ROBUSTNESS]
         print('| robot | controller | ' + ' | '.join(names) + ' | score | published TVLQR | '
               'published best | wall time, 2 workers, batched (s) |')
         print('|---|---|' + '---|' * (len(names) + 4))
@@ -194,10 +196,10 @@ def main():
                                                        ('swingup', 'tvlqr')):
                 wall, values = battery(robot, 2, f'{folder}/{robot}{controller}', 'v2',
                                        '--controller', controller)
-                published = leaderboard.PUBLISHED_ROBUSTNESS_V2[robot]
+                published = protocols.PUBLISHED_ROBUSTNESS_V2[robot]
                 best = max((v, k) for k, v in published.items() if k != 'TVLQR')
                 print(f'| {robot} | {controller} | ' + ' | '.join(
-                    values[c].replace(' %', '') for c in leaderboard.ROBUSTNESS)
+                    values[c].replace(' %', '') for c in robustness.ROBUSTNESS)
                     + f' | {float(values["score"]):.3f} | {published["TVLQR"]:.3f} | '
                     f'{best[0]:.3f} ({best[1]}) | {wall:.1f} |')
                 name = f'robustness_{robot}' if controller == 'swingup' \
@@ -211,17 +213,17 @@ def main():
             print('| robot | ' + ' | '.join(f'{c:g}' for c in CATCHES) + ' |')
             print('|---|' + '---|' * len(CATCHES))
             for robot in ('pendubot', 'acrobot'):
-                proto = leaderboard.protocol('v2', robot)
-                spec = leaderboard.TVLQR_SPECS[('v2', robot)]
+                proto = protocols.protocol('v2', robot)
+                spec = entries.TVLQR_SPECS[('v2', robot)]
                 plan = tvlqr.load_plan(tvlqr.plan_path('v2', robot))
-                cases = leaderboard.robustness_cases(proto)
+                cases = robustness.robustness_cases(proto)
                 cells = []
                 for catch in CATCHES:
                     gains = dataclasses.replace(spec.gains('v2', robot), catch_cost=catch)
                     made = tvlqr.TvlqrController(proto.params, robot, plan, proto.limits,
                                                  gains)
                     results = batch.run_batch(made, proto, cases)
-                    value = f'{leaderboard.robustness_scores(results)[1]:.3f}'
+                    value = f'{robustness.robustness_scores(results)[1]:.3f}'
                     cells.append(f'**{value}**' if catch == spec.catch_cost else value)
                 print(f'| {robot} | ' + ' | '.join(cells) + ' |')
             print()
@@ -256,7 +258,7 @@ def main():
               'final states equal |')
         print('|---|---|---|---|---|---|')
         small = ('--points', '1', '--repetitions', '1', '--perturbations', '1')
-        full = len(leaderboard.robustness_cases(leaderboard.protocol('v2', 'pendubot')))
+        full = len(robustness.robustness_cases(protocols.protocol('v2', 'pendubot')))
         with tempfile.TemporaryDirectory() as folder:
             inside, _values = battery('pendubot', 1, f'{folder}/in', 'v2', *small)
             with open(f'{folder}/in/robustness.csv') as f:
@@ -278,14 +280,14 @@ def main():
         print()
         print('## Robustness v1')
         print()
-        criteria = leaderboard.robustness_criteria('v1')
-        cases = len(leaderboard.robustness_cases(leaderboard.protocol('v1', 'pendubot')))
+        criteria = robustness.robustness_criteria('v1')
+        cases = len(robustness.robustness_cases(protocols.protocol('v1', 'pendubot')))
         print(f'The v1 battery of {cases} runs on the v1 plants (pendubot design A.0 model '
               '2.0, acrobot design C.0 model 3.0), the shipped swing-up with its v1 gains and '
               'the TVLQR on its v1 plans; a run succeeds when any state comes within (0.1, '
               '0.1, 0.5, 0.5) of the upright:')
         print()
-        names = [leaderboard.ROBUSTNESS_HEADERS[c] for c in criteria]
+        names = [robustness.ROBUSTNESS_HEADERS[c] for c in criteria]
         print('| robot | controller | ' + ' | '.join(names) + ' | score | wall time, 2 '
               'workers, batched (s) |')
         print('|---|---|' + '---|' * (len(names) + 2))

@@ -10,8 +10,8 @@ import time
 
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 from dds import TestNode  # noqa: E402
-from dpend_ros.core import physics  # noqa: E402
-from dpend_ros.core.simulation import InitialConditions, Simulation  # noqa: E402
+from dpend_ros.core.model import physics  # noqa: E402
+from dpend_ros.core.simulation.simulation import InitialConditions, Simulation  # noqa: E402
 from dpend_ros.ros.topics import phase_state  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 

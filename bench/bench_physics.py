@@ -1,5 +1,5 @@
 """
-Benchmark of dpend_ros.core.physics: speed, work-precision and long-run energy drift.
+Benchmark of dpend_ros.core.model.physics: speed, work-precision and long-run energy drift.
 
 Run with `make bench` or, in the built environment, `python bench/bench_physics.py`.
 Ratios are measured in the same run, so they hold on a noisy machine better than the
@@ -11,7 +11,7 @@ import os
 import sys
 import time
 
-from dpend_ros.core import physics
+from dpend_ros.core.model import physics
 import numpy as np
 from scipy.integrate import solve_ivp
 

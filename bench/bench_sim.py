@@ -13,7 +13,7 @@ import numpy as np
 
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
 from dds import TestNode  # noqa: E402
-from dpend_ros.core import physics  # noqa: E402
+from dpend_ros.core.model import physics  # noqa: E402
 from processes import RosProcess  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 

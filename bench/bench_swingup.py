@@ -15,11 +15,11 @@ import os
 import time
 
 import benchlib
-from dpend_ros.core.commands import clamp
-from dpend_ros.core.config import SimConfig
-from dpend_ros.core.simulation import Simulation
-from dpend_ros.core.swingup import Controller, Gains
-from dpend_ros.ros.sim_node import PARAMETERS
+from dpend_ros.core.control.swingup import Controller, Gains
+from dpend_ros.core.simulation.commands import clamp
+from dpend_ros.core.simulation.config import SimConfig
+from dpend_ros.core.simulation.simulation import Simulation
+from dpend_ros.ros.nodes.sim_node import PARAMETERS
 import yaml
 
 #: Simulated time of each run (s).

@@ -15,12 +15,13 @@ def make_env(backend='process', **options):
     Return the env of ``options`` on ``backend``: process (default) or ros.
 
     ``ros`` takes ``node`` (a running dpend_sim's name; None starts one) and
-    ``namespace`` besides the env's options (:class:`dpend_ros.ros.gym_env.RosPendulumEnv`).
+    ``namespace`` besides the env's options
+    (:class:`dpend_ros.ros.harness.gym_env.RosPendulumEnv`).
     """
     if backend == 'process':
         from dpend_ros.envs.pendulum import PendulumEnv
         return PendulumEnv(**options)
     if backend == 'ros':
-        from dpend_ros.ros.gym_env import RosPendulumEnv
+        from dpend_ros.ros.harness.gym_env import RosPendulumEnv
         return RosPendulumEnv(**options)
     raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")

@@ -4,7 +4,7 @@ Train a swing-up policy with the cross-entropy method on the vector env, then ru
 The policy is energy shaping with a catch: below the top's energy it pumps,
 tau = k_E (H_top - H) w1 with at least ``start_torque`` N m with the motion, and once the
 LQR's cost-to-go x' S x falls below ``catch_cost`` it balances with u = -K x (K and S from
-dpend_ros.core.swingup.lqr, on the env's own plant); the torque then passes a low-pass
+dpend_ros.core.control.swingup.lqr, on the env's own plant); the torque then passes a low-pass
 filter of factor ``smoothing``. The method learns the four numbers (log10 k_E,
 start_torque, log10 catch_cost, smoothing): each generation samples a population, runs
 every candidate as one env of a PendulumVectorEnv through a whole 10 s RealAIGym v2
@@ -23,7 +23,8 @@ import math
 import os
 import time
 
-from dpend_ros.core import physics, swingup
+from dpend_ros.core.control import swingup
+from dpend_ros.core.model import physics
 import dpend_ros.envs  # noqa: F401 (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv
 import gymnasium

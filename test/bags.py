@@ -3,7 +3,7 @@
 import os
 import struct
 
-from dpend_ros.core import fields
+from dpend_ros.core.simulation import fields
 
 
 def mcap_file(bag):

@@ -1,7 +1,8 @@
 """Recorder-style rows made by the core alone, with no ROS: what a CSV of a run holds."""
 
-from dpend_ros.core import fields, physics
-from dpend_ros.core.simulation import InitialConditions, Simulation
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation import fields
+from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 
 
 def recorded_rows(start, every, steps, dt=1e-3, **params):

@@ -1,14 +1,23 @@
 """
-The core of dpend_ros, in numpy and scipy only, with no ROS.
+The core of dpend_ros, in numpy and scipy only, with no ROS: one subpackage a concept.
 
-The physics, the simulation and its real-time loop, the controllers and the analysis.
+From the bottom up, each using only those below it (setup.cfg's import-linter contracts):
 
-Every quantity is in SI units and radians, named in each docstring. The modules, from the
-bottom up: :mod:`validate` (every validator), :mod:`physics` (Hamilton's equations and the
-integrators), :mod:`ensemble` and :mod:`ensemble_numba` (N pendulums in arrays),
-:mod:`commands` (clamp, hold, timeout), :mod:`simulation` (state and schedule),
-:mod:`config` (a validated configuration), :mod:`realtime` (the paced thread and the
-lockstep gate), :mod:`swingup` (energy pumping and LQR), :mod:`analysis` (flip maps,
-Lyapunov exponents, Poincare sections) and :mod:`fields` (the data of the topic
-contracts). An import-linter contract (setup.cfg) keeps ROS out.
+- :mod:`validate` every validator, one module (as scipy's ``integrate/_ivp/common.py``);
+  :mod:`cli` what the commands share (pure Python);
+- :mod:`model` the plant: Hamilton's equations, the integrators as data, the identified
+  designs, and N pendulums as arrays (the ensemble);
+- :mod:`simulation` the plant in time: the state and schedule of samples, commands,
+  sensors and actuators, a whole configuration, the real-time loop, the fields of a
+  sample, and the interface of a controller;
+- :mod:`control` the controllers: energy pumping and the LQR, the TVLQR; they know no
+  protocol;
+- :mod:`benchmark` the RealAIGym protocols: their loop, trajectories, criteria, scores
+  and robustness batteries; they run a controller through its interface only;
+- :mod:`chaos` flip maps, Lyapunov exponents, Poincare sections;
+- :mod:`entries` the shipped controllers tuned for each board, the one module that names
+  a controller and a protocol together; :mod:`tvlqr` the ``python -m dpend_ros.core.tvlqr``
+  command that plans them anew.
+
+Every quantity is in SI units and radians, named in each docstring.
 """

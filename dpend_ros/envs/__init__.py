@@ -10,7 +10,7 @@ Importing this package registers the ids of :data:`IDS` with Gymnasium::
 ``dpend_ros`` itself registers them when it is imported after gymnasium, so that
 ``gymnasium.make('dpend_ros:dpend_ros/Pendubot-v0')`` works too; the package's
 ``gymnasium.envs`` entry point serves Gymnasium releases that still load plugins (before
-1.0). ``backend='ros'`` gives the same env over ROS (:mod:`dpend_ros.ros.gym_env`);
+1.0). ``backend='ros'`` gives the same env over ROS (:mod:`dpend_ros.ros.harness.gym_env`);
 ``gymnasium.make_vec(ID, num_envs=N, vectorization_mode='vector_entry_point')`` the
 vector env (:mod:`dpend_ros.envs.vector`). The options are
 :func:`dpend_ros.envs.options.make_options`'s.

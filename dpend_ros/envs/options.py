@@ -3,7 +3,7 @@ The options of the Gymnasium environments, validated whole, and what they derive
 
 :func:`make_options` takes the keyword arguments of ``gymnasium.make`` and returns an
 :class:`EnvOptions`, or raises ValueError naming the option that is wrong. The checks are
-the core's (:mod:`dpend_ros.core.validate`, :mod:`dpend_ros.core.hardware`), so an env
+the core's (:mod:`dpend_ros.core.validate`, :mod:`dpend_ros.core.simulation.hardware`), so an env
 refuses what dpend_sim refuses, with the same words.
 
 Units: s, rad, rad/s, N m; the reward weights per rad^2, (rad/s)^2 and (N m)^2.
@@ -12,9 +12,11 @@ Units: s, rad, rad/s, N m; the reward weights per rad^2, (rad/s)^2 and (N m)^2.
 from dataclasses import dataclass
 import math
 
-from dpend_ros.core import hardware, physics, plant
-from dpend_ros.core.commands import clamp
-from dpend_ros.core.leaderboard import episode_result, Protocol
+from dpend_ros.core.benchmark.protocols import Protocol
+from dpend_ros.core.benchmark.scores import episode_result
+from dpend_ros.core.model import physics, plant
+from dpend_ros.core.simulation import hardware
+from dpend_ros.core.simulation.commands import clamp
 from dpend_ros.core.validate import (
     check_choice, check_finite, check_measurement_delay, check_nonnegative_list,
     check_positive, check_publish_rate, check_sim_dt, check_within, MAX_SEED)
@@ -39,7 +41,7 @@ class EnvOptions:
     A validated set of options.
 
     :param robot: a key of :data:`ROBOTS`
-    :param params: the plant, :class:`dpend_ros.core.physics.Params`
+    :param params: the plant, :class:`dpend_ros.core.model.physics.Params`
     :param dt: the integration step (s)
     :param control_period: the time between two actions (s), a whole number of steps
     :param integrator: rk4 or gl4
@@ -48,7 +50,7 @@ class EnvOptions:
     :param measurement_delay: s, whole control periods
     :param torque_response: the actuator's k in (0, 2]
     :param torque_noise: sigmas on (tau1, tau2), N m
-    :param perturbations: :class:`dpend_ros.core.hardware.Pulse`, times from each reset
+    :param perturbations: :class:`dpend_ros.core.simulation.hardware.Pulse`, times from each reset
     :param episode_time: the time limit (s): an episode is truncated after it
     :param start_state: (phi1, phi2, omega1, omega2) at a reset, rad and rad/s
     :param start_spread: half-widths of the uniform spread around start_state
@@ -132,7 +134,7 @@ class EnvOptions:
 
     def command(self, action):
         """
-        Return the :class:`~dpend_ros.core.commands.Command` of an action, clamped.
+        Return the :class:`~dpend_ros.core.simulation.commands.Command` of an action, clamped.
 
         :param action: the driven joints' torques (N m), or fractions of the limits
         :raises ValueError: for an action of the wrong size or not finite
@@ -184,7 +186,7 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
     ``make_vec``). docs/gym.md's table is made from this list.
 
     :param robot: pendubot (shoulder driven), acrobot (elbow) or double (both)
-    :param design: the plant: a name of dpend_ros.core.plant.DESIGNS, a dfki
+    :param design: the plant: a name of dpend_ros.core.model.plant.DESIGNS, a dfki
         model_parameters.yml, or None for dpend_sim's point-mass defaults
     :param plant_params: ``{name: value}`` of dpend_sim's plant parameters (m1, l1, r1,
         I1, Ir, gr, b1, cf1, friction_shape, ...) over the design; None for the

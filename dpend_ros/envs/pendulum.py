@@ -4,10 +4,10 @@ The single Gymnasium environment: one double pendulum, stepped as dpend_sim step
 :class:`PendulumEnv` is what ``gymnasium.make('dpend_ros/Pendubot-v0')`` returns (and
 Acrobot, DoublePendulum: :data:`dpend_ros.envs.IDS`). Its physics is a
 :class:`Simulator`: :class:`LocalSimulator` runs the core's
-:class:`~dpend_ros.core.simulation.Simulation` in process, the very object dpend_sim
+:class:`~dpend_ros.core.simulation.simulation.Simulation` in process, the very object dpend_sim
 paces, in lockstep: each action is one effort command, held for one control period
 (a whole number of steps of dt), and each observation is the sensor's reading of the
-sample at its end. :class:`dpend_ros.ros.gym_env.RosSimulator` drives a dpend_sim over
+sample at its end. :class:`dpend_ros.ros.harness.gym_env.RosSimulator` drives a dpend_sim over
 ROS the same way, so that the two give the same numbers bit for bit.
 
 Spaces (float64):
@@ -27,8 +27,8 @@ why). ``reset(seed=s)`` seeds ``np_random``, which draws the start (``start_stat
 import importlib.util
 import math
 
-from dpend_ros.core import hardware
-from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
+from dpend_ros.core.simulation import hardware
+from dpend_ros.core.simulation.simulation import BlowUpError, InitialConditions, Simulation
 from dpend_ros.envs import render, rewards
 from dpend_ros.envs.options import make_options
 import gymnasium as gym
@@ -57,7 +57,7 @@ class LocalSimulator:
 
     def step(self, command):
         """
-        Apply a clamped :class:`~dpend_ros.core.commands.Command` for one control period.
+        Apply a clamped :class:`~dpend_ros.core.simulation.commands.Command` for a control period.
 
         Returns the measured state after it.
         """

@@ -23,7 +23,7 @@ Rewards (per action, from the measured state after it and the command that led t
 
 import math
 
-from dpend_ros.core import physics
+from dpend_ros.core.model import physics
 import numpy as np
 
 OBSERVATION_SIZE = 6

@@ -6,7 +6,7 @@ vectorization_mode='vector_entry_point')`` returns a :class:`PendulumVectorEnv`.
 env is the single env (:class:`dpend_ros.envs.pendulum.PendulumEnv`) with the same seed
 and actions, bit for bit: the same start draws, the same schedule of steps, the same
 free or forced RK4 step of the scalar core row by row
-(:class:`dpend_ros.core.ensemble.RowStepper`, compiled by numba where installed), the
+(:class:`dpend_ros.core.model.ensemble.RowStepper`, compiled by numba where installed), the
 same observations and rewards. ``reset(seed=s)`` seeds env i with s + i, as Gymnasium's
 SyncVectorEnv does; an env that ends is reset on its own at the next ``step``
 (Gymnasium's next-step autoreset): its action is ignored, and it returns its first
@@ -17,7 +17,8 @@ env does, in a Python loop over the envs: exact, but far slower than the ideal p
 An env whose state stops being finite terminates, keeping its last sound state.
 """
 
-from dpend_ros.core import ensemble, hardware, physics
+from dpend_ros.core.model import ensemble, physics
+from dpend_ros.core.simulation import hardware
 from dpend_ros.envs import rewards
 from dpend_ros.envs.options import make_options
 from gymnasium import spaces

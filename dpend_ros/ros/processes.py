@@ -1,7 +1,7 @@
 """
 Start and stop the package's installed executables, as `ros2 run` would run them.
 
-Shared by ``benchmark`` and the ROS env (:mod:`dpend_ros.ros.gym_env`), which start a
+Shared by ``benchmark`` and the ROS env (:mod:`dpend_ros.ros.harness.gym_env`), which start a
 dpend_sim (and a controller) of their own.
 """
 

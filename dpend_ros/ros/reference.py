@@ -9,8 +9,8 @@ Gymnasium's docs are generated from its environments' docstrings.
 
 import textwrap
 
-from dpend_ros.ros import recorder_node, replay_node, sim_node, swingup_node, view_node
 from dpend_ros.ros.describe import range_text, type_name, value_text
+from dpend_ros.ros.nodes import recorder_node, replay_node, sim_node, swingup_node, view_node
 
 #: The nodes, in the order the reference lists them: (executable, node name, module).
 NODES = (

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import os
 import re
 
-from dpend_ros.core.fields import PHASE_FIELDS, PHASE_LABEL
+from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL
 from dpend_ros.ros.bag import BagError
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState

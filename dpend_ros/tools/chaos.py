@@ -20,7 +20,10 @@ import os
 import sys
 import time
 
-from dpend_ros.core import analysis, cli, ensemble, fields, physics
+from dpend_ros.core import cli
+from dpend_ros.core.chaos import analysis
+from dpend_ros.core.model import ensemble, physics
+from dpend_ros.core.simulation import fields
 import numpy as np
 
 #: Exit code after Ctrl-C, as a shell reports a process that SIGINT ended.

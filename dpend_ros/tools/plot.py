@@ -11,9 +11,10 @@ import math
 import os
 import sys
 
-from dpend_ros.core import fields, physics
 from dpend_ros.core.cli import without_ros_args
-from dpend_ros.core.fields import PHASE_LABEL
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation import fields
+from dpend_ros.core.simulation.fields import PHASE_LABEL
 
 #: Columns the plot needs; the recorder writes these and more.
 REQUIRED = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'H')

@@ -22,13 +22,26 @@ def lint_imports(root):
 def test_the_contracts_are_kept():
     run = lint_imports(SOURCE)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert 'Contracts: 3 kept, 0 broken.' in run.stdout
+    assert 'Contracts: 8 kept, 0 broken.' in run.stdout
 
 
 @pytest.mark.parametrize('module, line, contract', [
-    ('core/physics.py', 'import rclpy', 'The core imports no ROS'),
-    ('core/simulation.py', 'from dpend_ros.ros.topics import phase_state', 'The ROS adapters'),
-    ('tools/plot.py', 'from dpend_ros.ros import sim_node', 'The ROS adapters'),
+    ('core/model/physics.py', 'import rclpy', 'The core imports no ROS'),
+    ('core/simulation/simulation.py', 'from dpend_ros.ros.topics import phase_state',
+     'The ROS adapters'),
+    ('tools/plot.py', 'from dpend_ros.ros.nodes import sim_node', 'The ROS adapters'),
+    ('core/control/swingup.py', 'from dpend_ros.core.benchmark import protocols',
+     'Controllers never import a protocol'),
+    ('core/benchmark/battery.py', 'from dpend_ros.core.control import swingup',
+     'Protocols run a controller through its interface only'),
+    ('core/model/physics.py', 'from dpend_ros.core.simulation import commands',
+     'The core by concept'),
+    ('core/chaos/analysis.py', 'from dpend_ros.core.benchmark import scores',
+     'The core by concept'),
+    ('ros/nodes/sim_node.py', 'from dpend_ros.ros.harness import lockstep',
+     'The ROS floor: the nodes and the harness'),
+    ('ros/topics/effort.py', 'from dpend_ros.ros.nodes import sim_node',
+     'The ROS floor: the nodes and the harness'),
     ('web/protocol.py', 'from std_msgs.msg import Float64MultiArray', 'without rclpy'),
 ])
 def test_breaking_a_contract_on_purpose_fails(tmp_path, module, line, contract):

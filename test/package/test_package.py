@@ -42,7 +42,7 @@ def test_one_version():
 
 
 def test_params_yaml_lists_every_sim_parameter_with_its_default():
-    from dpend_ros.ros.sim_node import PARAMETERS
+    from dpend_ros.ros.nodes.sim_node import PARAMETERS
     with open(os.path.join(get_package_share_directory('dpend_ros'),
                            'config', 'params.yaml')) as f:
         shipped = yaml.safe_load(f)['/**/dpend_sim']['ros__parameters']
@@ -61,8 +61,8 @@ def test_launch_file_parses(name):
 
 @pytest.mark.parametrize('mode', ['pendubot', 'acrobot'])
 def test_swingup_configs_name_real_parameters(mode):
-    from dpend_ros.ros.sim_node import PARAMETERS as SIM
-    from dpend_ros.ros.swingup_node import PARAMETERS as SWINGUP
+    from dpend_ros.ros.nodes.sim_node import PARAMETERS as SIM
+    from dpend_ros.ros.nodes.swingup_node import PARAMETERS as SWINGUP
     with open(os.path.join(get_package_share_directory('dpend_ros'), 'config',
                            f'swingup_{mode}.yaml')) as f:
         shipped = yaml.safe_load(f)
@@ -91,7 +91,7 @@ def test_generated_docs_are_current(path):
 
 
 def test_params_yaml_reads_back_as_the_declared_types():
-    from dpend_ros.ros import recorder_node
+    from dpend_ros.ros.nodes import recorder_node
     with open(os.path.join(SOURCE, 'config', 'params.yaml')) as f:
         shipped = yaml.safe_load(f)['/**/dpend_recorder']['ros__parameters']
     for name, (default, _desc) in recorder_node.PARAMETERS.items():
@@ -102,7 +102,7 @@ def test_the_foxglove_layout_is_installed_and_names_what_the_sim_publishes():
     import json
     import re
     from ament_index_python.packages import get_package_share_directory
-    from dpend_ros.core.fields import PHASE_FIELDS
+    from dpend_ros.core.simulation.fields import PHASE_FIELDS
     from dpend_ros.ros.topics import recorded
     path = os.path.join(get_package_share_directory('dpend_ros'), 'foxglove', 'dpend.json')
     with open(path) as f:

@@ -9,8 +9,8 @@ import subprocess
 import sys
 
 from ament_index_python.packages import get_package_share_directory
-from dpend_ros.core import fields
-from dpend_ros.ros import sim_node
+from dpend_ros.core.simulation import fields
+from dpend_ros.ros.nodes import sim_node
 from processes import executable, run_tool
 import pytest
 from recordings import recorded_rows

@@ -3,8 +3,9 @@
 import os
 import time
 
-from dpend_ros.core import fields, physics
-from dpend_ros.core.fields import PHASE_FIELDS as FIELDS
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation import fields
+from dpend_ros.core.simulation.fields import PHASE_FIELDS as FIELDS
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import (
     DescribeParameters, GetParameters, SetParameters, SetParametersAtomically)

@@ -6,8 +6,9 @@ import re
 import signal
 import subprocess
 
-from dpend_ros.core import leaderboard
-from dpend_ros.ros import benchmark
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols, robustness
+from dpend_ros.ros.harness import trial
 from processes import executable, run_tool
 import pytest
 from realaigym_reference import criteria, read_trajectory, score_v2
@@ -22,7 +23,7 @@ def simulate(out, robot, *args, timeout=300):
     return done
 
 
-@pytest.mark.parametrize('robot', leaderboard.ROBOTS)
+@pytest.mark.parametrize('robot', protocols.ROBOTS)
 def test_a_started_ros_controller_gives_the_in_process_run_bit_for_bit(
         tmp_path, namespace, robot):
     simulate(tmp_path / 'in_process', robot)
@@ -37,8 +38,8 @@ def test_a_started_ros_controller_gives_the_in_process_run_bit_for_bit(
 
 
 def test_an_already_running_controller_is_benchmarked(tmp_path, launch, namespace):
-    proto = leaderboard.protocol('v2', 'acrobot')
-    controller = launch('swingup', *benchmark.swingup_arguments(proto, namespace, 'mine'))
+    proto = protocols.protocol('v2', 'acrobot')
+    controller = launch('swingup', *trial.swingup_arguments(proto, namespace, 'mine'))
     simulate(tmp_path / 'ros', 'acrobot', '--node', 'mine', '--namespace', namespace)
     simulate(tmp_path / 'in_process', 'acrobot')
     assert (tmp_path / 'ros' / 'sim_swingup.csv').read_bytes() == \
@@ -55,7 +56,7 @@ def test_no_controller_is_one_message_and_every_process_stops(tmp_path, namespac
     assert 'Traceback' not in done.stderr
 
 
-@pytest.mark.parametrize('robot', leaderboard.ROBOTS)
+@pytest.mark.parametrize('robot', protocols.ROBOTS)
 def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robot):
     out = tmp_path / 'run'
     done = run_tool('benchmark', 'simulation', '--version', 'v2', '--robot', robot,
@@ -67,7 +68,7 @@ def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robo
         'sim_swingup.csv', 'leaderboard_entry.csv', 'timeseries.png'}
     # The score, recomputed by the published formula from the CSV alone.
     columns = read_trajectory(out / 'sim_swingup.csv')
-    params = leaderboard.protocol('v2', robot).params
+    params = protocols.protocol('v2', robot).params
     values = criteria(columns, params.l1, params.l2)
     succeeded = values['swingup_time'] < columns['time'][-1]
     assert succeeded
@@ -132,7 +133,7 @@ def test_a_ros_controller_runs_the_robustness_battery_as_in_process_bit_for_bit(
     assert ours == (tmp_path / 'in' / 'robustness.csv').read_text()
     with open(tmp_path / 'ros' / 'robustness.csv', newline='') as f:
         runs = list(csv.DictReader(f))
-    assert len(runs) == 15 and {r['criterion'] for r in runs} == set(leaderboard.ROBUSTNESS)
+    assert len(runs) == 15 and {r['criterion'] for r in runs} == set(robustness.ROBUSTNESS)
     assert {(r['name'], float(r['value'])) for r in runs} >= {('b1', -0.1), ('cf1', -0.2)}
     assert all(r['final_pos1'] != 'nan' for r in runs)
     row = (tmp_path / 'ros' / 'leaderboard_entry.csv').read_text().splitlines()[1]
@@ -174,7 +175,7 @@ def running_with(text):
     return found
 
 
-@pytest.mark.parametrize('controller', benchmark.CONTROLLERS)
+@pytest.mark.parametrize('controller', entries.CONTROLLERS)
 def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path, controller):
     small = ('--robot', 'acrobot', '--points', '2', '--repetitions', '2',
              '--perturbations', '2', '--seed', '5', '--controller', controller)
@@ -193,10 +194,10 @@ def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path
 def test_the_tvlqr_controller_scores_above_the_published_tvlqr_on_simulation_v2(tmp_path):
     done = simulate(tmp_path / 'tv', 'pendubot', '--controller', 'tvlqr')
     score = float(re.findall(r'^score: (\S+)$', done.stdout, re.MULTILINE)[0])
-    assert score > leaderboard.PUBLISHED_V2['pendubot']['TVLQR']
+    assert score > protocols.PUBLISHED_V2['pendubot']['TVLQR']
     # Scored by the published formula from the CSV alone, as any entry is.
     columns = read_trajectory(tmp_path / 'tv' / 'sim_swingup.csv')
-    params = leaderboard.protocol('v2', 'pendubot').params
+    params = protocols.protocol('v2', 'pendubot').params
     values = criteria(columns, params.l1, params.l2)
     assert abs(score - score_v2(values, values['swingup_time'] < columns['time'][-1])) < 1e-6
 

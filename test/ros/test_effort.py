@@ -6,7 +6,7 @@ import threading
 import time
 
 from ament_index_python.packages import get_package_share_directory
-from dpend_ros.core import physics
+from dpend_ros.core.model import physics
 from dpend_ros.ros.topics.effort import make_command
 from hypothesis import given, settings, strategies as st
 import pytest

@@ -1,4 +1,4 @@
-"""dpend_ros.ros.gym_env: the Gymnasium env over ROS, against the env in process."""
+"""dpend_ros.ros.harness.gym_env: the Gymnasium env over ROS, against the env in process."""
 
 import subprocess
 import sys

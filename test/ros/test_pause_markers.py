@@ -3,7 +3,7 @@
 import math
 import time
 
-from dpend_ros.core import physics
+from dpend_ros.core.model import physics
 from dpend_ros.ros.topics import markers
 from sim_helpers import (
     check_consecutive, phase_rows, row_params, set_parameters, sim_args, wait_until)

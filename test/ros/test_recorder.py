@@ -6,7 +6,7 @@ import os
 import signal
 import time
 
-from dpend_ros.core import physics
+from dpend_ros.core.model import physics
 from processes import run_tool
 import pytest
 from sim_helpers import (
@@ -227,7 +227,7 @@ def test_recorder_parameters_are_described(ros, launch, namespace, tmp_path):
 def test_gaps_are_reported(ros, launch, namespace, tmp_path):
     """A sample index that jumps is counted and logged, not silently skipped."""
     from dpend_ros.ros.topics import phase_state
-    from dpend_ros.core.simulation import Sample
+    from dpend_ros.core.simulation.simulation import Sample
     path = tmp_path / 'gaps.csv'
     recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
                       '-p', f'output_path:={path}')

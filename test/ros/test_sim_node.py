@@ -5,8 +5,8 @@ import re
 import signal
 import time
 
-from dpend_ros.core import physics, plant
-from dpend_ros.core.simulation import InitialConditions, Simulation
+from dpend_ros.core.model import physics, plant
+from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 from dpend_ros.ros.topics import phase_state
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy

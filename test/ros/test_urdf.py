@@ -4,8 +4,8 @@ import math
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from dpend_ros.core import physics, plant
-from dpend_ros.ros import sim_node
+from dpend_ros.core.model import physics, plant
+from dpend_ros.ros.nodes import sim_node
 from dpend_ros.ros.topics import markers
 import numpy as np
 import pinocchio

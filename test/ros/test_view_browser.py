@@ -5,7 +5,7 @@ import math
 import os
 import shutil
 
-from dpend_ros.core import fields
+from dpend_ros.core.simulation import fields
 from needs import need
 import pytest
 from recordings import recorded_rows

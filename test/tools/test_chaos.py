@@ -7,7 +7,9 @@ import signal
 import subprocess
 import time
 
-from dpend_ros.core import analysis, fields, physics
+from dpend_ros.core.chaos import analysis
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation import fields
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 from processes import executable

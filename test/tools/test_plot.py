@@ -3,7 +3,7 @@
 import csv
 import math
 
-from dpend_ros.core import fields
+from dpend_ros.core.simulation import fields
 from dpend_ros.tools import plot
 from dpend_ros.tools.plot import energy_drift, wrap
 from hypothesis import given, HealthCheck, settings, strategies as st

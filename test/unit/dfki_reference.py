@@ -4,7 +4,7 @@ An independent reference: the equations of the dfki double_pendulum plant, on it
 Written here from the equations that the dfki-ric-underactuated-lab/double_pendulum
 project's plant (src/python/double_pendulum/model/plant.py, its "UnderactuatedLecture"
 formulas) states, not from its code. Its second angle q2 is relative to link 1, and
-its velocities are joint velocities. Nothing here comes from dpend_ros.core.physics.
+its velocities are joint velocities. Nothing here comes from dpend_ros.core.model.physics.
 
 M(q) ddq + C(q, dq) dq = G(q) + tau - F(dq), with
   M11 = I1 + I2 + m2 l1^2 + 2 m2 l1 r2 cos q2 + gr^2 Ir + Ir

@@ -1,7 +1,7 @@
 """
 An independent reference: the Newton/Lagrange form in (phi, omega), solved by DOP853.
 
-It shares no code with dpend_ros.core.physics: the mass-matrix equations are written out here
+It shares no code with dpend_ros.core.model.physics: the mass-matrix equations are written out here
 from the Lagrangian L = T - U and solved with numpy, so an error in the Hamiltonian
 derivation cannot hide in both.
 """

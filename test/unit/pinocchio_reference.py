@@ -7,7 +7,7 @@ joints and their rotational inertia about the centre of mass (the inertia I abou
 joint less m r^2, by the parallel-axis theorem), and the elbow joint measured relative to
 link 1. Then x and z of the chain are x and y of physics.positions, q = (phi1,
 phi2 - phi1), and the joint torques are the motor torques less damping and friction at
-each joint. Nothing here comes from dpend_ros.core.physics.
+each joint. Nothing here comes from dpend_ros.core.model.physics.
 
 The motor inertia Ir behind gear ratio gr enters the dfki plant's mass matrix on q as
 gr^2 Ir on both diagonal entries (Pinocchio's armature) plus the constant

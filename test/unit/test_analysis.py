@@ -1,8 +1,9 @@
-"""dpend_ros.core.analysis: against the scalar core and against known behaviour."""
+"""dpend_ros.core.chaos.analysis: against the scalar core and against known behaviour."""
 
 import math
 
-from dpend_ros.core import analysis, ensemble, physics
+from dpend_ros.core.chaos import analysis
+from dpend_ros.core.model import ensemble, physics
 import numpy as np
 import pytest
 from recordings import recorded_rows

@@ -1,9 +1,9 @@
-"""dpend_ros.core.commands: the clamp, the hold and the timeout of torque commands."""
+"""dpend_ros.core.simulation.commands: the clamp, the hold and the timeout of torque commands."""
 
 import math
 
-from dpend_ros.core import commands
-from dpend_ros.core.commands import CommandHold
+from dpend_ros.core.simulation import commands
+from dpend_ros.core.simulation.commands import CommandHold
 import numpy as np
 import pytest
 

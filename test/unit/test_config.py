@@ -1,11 +1,11 @@
-"""dpend_ros.core.config: any values a parameter can take are applied or refused, soundly."""
+"""core.simulation.config: any values a parameter can take are applied or refused, soundly."""
 
 import math
 
-from dpend_ros.core import physics
-from dpend_ros.core.config import DEFAULT_VALUES, SimConfig
-from dpend_ros.core.realtime import RealTimeLoop
-from dpend_ros.core.simulation import InitialConditions, Simulation
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
+from dpend_ros.core.simulation.realtime import RealTimeLoop
+from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 from hypothesis import given, HealthCheck, settings, strategies as st
 import pytest
 

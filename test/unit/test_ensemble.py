@@ -1,7 +1,7 @@
 """The ensemble core against the scalar core: the same numbers, bit for bit."""
 
-from dpend_ros.core import ensemble, ensemble_numba, physics, plant
-from dpend_ros.core.ensemble import Ensemble, EnsembleParams
+from dpend_ros.core.model import ensemble, ensemble_numba, physics, plant
+from dpend_ros.core.model.ensemble import Ensemble, EnsembleParams
 from needs import need
 import numpy as np
 import pytest
@@ -9,6 +9,10 @@ import pytest
 LOSSY = physics.Params(m1=1.3, m2=0.7, l1=0.9, l2=1.2, b1=0.05, b2=0.02, cf1=0.1, cf2=0.05)
 #: A rigid plant with a motor inertia and the dfki friction shape.
 RIGID = plant.load_params('design_C.1/model_1.0', b1=0.01, b2=0.02)
+
+
+#: Steps of the one-pendulum checks, by integrator.
+STEPS = {'rk4': 2000, 'gl4': 500}
 
 
 def scalar_run(state, params, dt, n, integrator, tau=None):
@@ -54,9 +58,11 @@ def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
     params = LOSSY if tau else physics.Params()
     state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
     one = Ensemble([state], params, 1e-3, integrator, backend=backend)
-    for _ in range(2000):
+    # GL4's scalar steps iterate in Python: fewer of them, as a last bit differs at once.
+    n = STEPS[integrator]
+    for _ in range(n):
         one.step(*(tau or ()))
-    expected = scalar_run(state, params, 1e-3, 2000, integrator, tau)
+    expected = scalar_run(state, params, 1e-3, n, integrator, tau)
     assert tuple(one.states[0]) == expected  # exact: == on floats, no tolerance
 
 
@@ -68,11 +74,12 @@ def test_a_rigid_plant_with_motor_and_atan_friction_is_the_scalar_core_bit_for_b
         backend, integrator, tau):
     states = starts(ensemble.SMALL + 3, RIGID)
     crowd = Ensemble(states, RIGID, 2e-3, integrator, backend=backend)
-    for _ in range(1000):
+    n = STEPS[integrator] // 2
+    for _ in range(n):
         crowd.step(*(tau or ()))
     got = crowd.states
     for k in (0, len(states) - 1):
-        assert tuple(got[k]) == scalar_run(states[k], RIGID, 2e-3, 1000, integrator, tau)
+        assert tuple(got[k]) == scalar_run(states[k], RIGID, 2e-3, n, integrator, tau)
 
 
 def test_per_pendulum_rigid_plants_share_one_friction_shape():

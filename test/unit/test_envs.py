@@ -4,7 +4,11 @@ import importlib.util
 import math
 import warnings
 
-from dpend_ros.core import ensemble_numba, hardware, leaderboard, physics, swingup
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols, scores
+from dpend_ros.core.control import swingup
+from dpend_ros.core.model import ensemble_numba, physics
+from dpend_ros.core.simulation import hardware
 from needs import need
 import numpy as np
 import pytest
@@ -141,20 +145,20 @@ def test_the_vector_env_scores_its_episodes_as_the_single_env():
 
 
 def test_the_episode_score_is_the_benchmarks_for_the_shipped_controller():
-    proto = leaderboard.protocol('v2', 'pendubot')
+    proto = protocols.protocol('v2', 'pendubot')
     controller = swingup.Controller(proto.params, 'pendubot', proto.dt, proto.limits,
-                                    leaderboard.SWINGUP_GAINS[('v2', 'pendubot')])
+                                    entries.SWINGUP_GAINS[('v2', 'pendubot')])
     env = gymnasium.make('dpend_ros/Pendubot-v0')  # the v2 protocol's plant and run
     _obs, info = env.reset(seed=0)
     truncated = False
     while not truncated:
         tau = controller.torques(*info['measured'])
         _obs, _reward, _terminated, truncated, info = env.step([tau[0]])
-    traj = leaderboard.run_trial(
+    traj = protocols.run_trial(
         swingup.Controller(proto.params, 'pendubot', proto.dt, proto.limits,
-                           leaderboard.SWINGUP_GAINS[('v2', 'pendubot')]), proto)
-    values = leaderboard.criteria(traj, proto.params, proto.t_final)
-    expected = leaderboard.score(values, leaderboard.success(traj, values), 'v2')
+                           entries.SWINGUP_GAINS[('v2', 'pendubot')]), proto)
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    expected = scores.score(values, scores.success(traj, values), 'v2')
     assert info['realaigym_v2']['success'] and expected > 0.2
     assert info['realaigym_v2']['score'] == expected
 

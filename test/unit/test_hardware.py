@@ -2,7 +2,7 @@
 
 import math
 
-from dpend_ros.core import hardware
+from dpend_ros.core.simulation import hardware
 import numpy as np
 import pytest
 

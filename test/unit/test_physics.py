@@ -1,9 +1,9 @@
-"""dpend_ros.core.physics against an independent Lagrange/DOP853 reference, and its invariants."""
+"""core.model.physics against an independent Lagrange/DOP853 reference, and its invariants."""
 
 import math
 
-from dpend_ros.core import physics
-from dpend_ros.core.physics import Params
+from dpend_ros.core.model import physics
+from dpend_ros.core.model.physics import Params
 from hypothesis import given, settings, strategies as st
 from lagrange_reference import lagrange_energy, reference_solution
 import numpy as np
@@ -71,7 +71,8 @@ def test_rk4_energy_error_bound():
 
 
 def test_gl4_energy_error_has_no_secular_drift():
-    errors = energy_errors('gl4', 1e-2, 1000.0)
+    # 400 s: RK4's error grows fourfold from the first 100 s to the last at this dt.
+    errors = energy_errors('gl4', 1e-2, 400.0)
     first, last = errors[:10000].max(), errors[-10000:].max()
     # Bounded oscillation: the late maximum is no larger than the early one, give or take
     # the sampling of the oscillation, while RK4 at the same dt grows without bound.

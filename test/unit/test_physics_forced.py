@@ -2,8 +2,8 @@
 
 import math
 
-from dpend_ros.core import physics
-from dpend_ros.core.config import DEFAULT_VALUES, SimConfig
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
 import numpy as np
 from pinocchio_reference import Reference
 import pytest

@@ -3,7 +3,7 @@
 import math
 
 from dfki_reference import DfkiPlant
-from dpend_ros.core import physics, plant
+from dpend_ros.core.model import physics, plant
 from hypothesis import given, settings, strategies as st
 import numpy as np
 from pinocchio_reference import Reference

@@ -1,6 +1,6 @@
 """core.plant: the dfki model_parameters.yml files and the shipped identified designs."""
 
-from dpend_ros.core import physics, plant
+from dpend_ros.core.model import physics, plant
 import pytest
 
 

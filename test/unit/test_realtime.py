@@ -1,14 +1,14 @@
-"""dpend_ros.core.realtime: pacing, the loop's thread, lockstep and pause, with no ROS."""
+"""core.simulation.realtime: pacing, the loop's thread, lockstep and pause, with no ROS."""
 
 import logging
 import math
 import threading
 import time
 
-from dpend_ros.core import physics
-from dpend_ros.core.config import DEFAULT_VALUES, SimConfig
-from dpend_ros.core.realtime import LOCKSTEP_QUEUE, Pacer, RealTimeLoop
-from dpend_ros.core.simulation import InitialConditions, Simulation
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
+from dpend_ros.core.simulation.realtime import LOCKSTEP_QUEUE, Pacer, RealTimeLoop
+from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 import pytest
 
 PARAMS = physics.Params(m1=1.0, m2=2.0, l1=1.0, l2=0.7)

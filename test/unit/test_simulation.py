@@ -1,10 +1,14 @@
-"""dpend_ros.core.simulation: the sample schedule, torques, losses, energy and ghosts."""
+"""core.simulation.simulation: the sample schedule, torques, losses, energy and ghosts."""
 
 from dataclasses import replace
 import math
 
-from dpend_ros.core import ensemble_numba, hardware, leaderboard, physics, swingup
-from dpend_ros.core.simulation import BlowUpError, InitialConditions, Simulation
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols
+from dpend_ros.core.control import swingup
+from dpend_ros.core.model import ensemble_numba, physics
+from dpend_ros.core.simulation import hardware
+from dpend_ros.core.simulation.simulation import BlowUpError, InitialConditions, Simulation
 from dpend_ros.core.validate import check_publish_rate
 from needs import need
 import numpy as np
@@ -315,7 +319,7 @@ def test_a_reset_restarts_the_sensors_history_and_draws_the_episodes_own_noise()
 
 def test_the_actuator_in_the_sim_is_the_leaderboards_loop_bit_for_bit():
     # Lockstep by hand, as dpend_sim runs it: one command per sample, one step per sample.
-    proto = leaderboard.protocol('v2', 'pendubot')
+    proto = protocols.protocol('v2', 'pendubot')
     pulses = [(1.0, 0.05, 1.5, 0), (2.5, 0.08, -1.0, 1)]
     sim = Simulation(proto.params, InitialConditions(), dt=proto.dt,
                      publish_rate=1.0 / proto.dt, integrator='rk4', max_effort=proto.limits,
@@ -326,7 +330,7 @@ def test_the_actuator_in_the_sim_is_the_leaderboards_loop_bit_for_bit():
 
     def controller():
         return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
-                                  leaderboard.SWINGUP_GAINS[('v2', 'pendubot')])
+                                  entries.SWINGUP_GAINS[('v2', 'pendubot')])
     control = controller()
     sample = sim.sample()
     samples = [sample]
@@ -336,8 +340,8 @@ def test_the_actuator_in_the_sim_is_the_leaderboards_loop_bit_for_bit():
         samples.append(sample)
     sensor = hardware.Sensor((0.0, 0.0, 0.1, 0.1), 2 * proto.dt, proto.dt, 4)
     actuator = hardware.Actuator(proto.limits, 0.6, (0.2, 0.0), pulses, (4, 1))
-    trial = leaderboard.run_trial(controller(), replace(proto, t_final=1500 * proto.dt),
-                                  sensor, actuator)
+    trial = protocols.run_trial(controller(), replace(proto, t_final=1500 * proto.dt),
+                                sensor, actuator)
     joint = np.array([hardware.to_joint(*s.state[:2], *s.omega) for s in samples])
     np.testing.assert_array_equal(joint[:-1], trial.x)
     np.testing.assert_array_equal(joint[-1], trial.x_final)

@@ -2,9 +2,10 @@
 
 import math
 
-from dpend_ros.core import physics
-from dpend_ros.core.swingup import (
-    ACTUATED, check_mode, Controller, discretise, Gains, linearise, lqr)
+from dpend_ros.core.control.swingup import (
+    ACTUATED, check_mode, Controller, discretise, Gains, linearise, lqr
+)
+from dpend_ros.core.model import physics
 import numpy as np
 import pytest
 

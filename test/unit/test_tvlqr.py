@@ -1,33 +1,37 @@
-"""core.tvlqr: the planned swing-up, its shipped plans, and its tracking controller."""
+"""core.control.tvlqr: the planned swing-up, its shipped plans, and its tracking controller."""
 
 import math
 
-from dpend_ros.core import battery, leaderboard, physics, tvlqr
+from batteries import assert_rows_are_the_loops, battery_cases, protocol, tvlqr_maker
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols, scores
+from dpend_ros.core.control import tvlqr
+from dpend_ros.core.model import physics
 import numpy as np
 import pytest
 
-SPECS = sorted(leaderboard.TVLQR_SPECS)
+SPECS = sorted(entries.TVLQR_SPECS)
 
 
 def controller(version, robot):
-    proto = leaderboard.protocol(version, robot)
+    proto = protocols.protocol(version, robot)
     return tvlqr.TvlqrController(proto.params, robot,
                                  tvlqr.load_plan(tvlqr.plan_path(version, robot)),
                                  proto.limits,
-                                 leaderboard.TVLQR_SPECS[(version, robot)].gains(version, robot))
+                                 entries.TVLQR_SPECS[(version, robot)].gains(version, robot))
 
 
 def score(version, robot, ctrl):
-    proto = leaderboard.protocol(version, robot)
-    traj = leaderboard.run_trial(ctrl, proto)
-    values = leaderboard.criteria(traj, proto.params, proto.t_final)
-    return leaderboard.score(values, leaderboard.success(traj, values), version)
+    proto = protocols.protocol(version, robot)
+    traj = protocols.run_trial(ctrl, proto)
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    return scores.score(values, scores.success(traj, values), version)
 
 
 @pytest.mark.parametrize('version, robot', SPECS)
 def test_a_shipped_plan_goes_from_hanging_to_the_top_through_the_plants_own_steps(
         version, robot):
-    proto = leaderboard.protocol(version, robot)
+    proto = protocols.protocol(version, robot)
     plan = tvlqr.load_plan(tvlqr.plan_path(version, robot))
     assert plan.dt == proto.dt and np.all(plan.x[0] == 0.0)
     assert abs(math.remainder(plan.x[-1, 0] - math.pi, 2 * math.pi)) < 1e-12
@@ -52,8 +56,8 @@ def test_the_tvlqr_swing_up_scores_above_the_published_tvlqr_on_simulation_v2(
 
 
 def test_a_plan_is_made_anew_from_a_rising_rod_and_swings_the_plant_up():
-    proto = leaderboard.protocol('v2', 'pendubot')
-    spec = leaderboard.TVLQR_SPECS[('v2', 'pendubot')]
+    proto = protocols.protocol('v2', 'pendubot')
+    spec = entries.TVLQR_SPECS[('v2', 'pendubot')]
     plan = tvlqr.make_plan(proto.params, 'pendubot', proto.dt, proto.limits, spec.duration,
                            spec.weights)
     made = tvlqr.TvlqrController(proto.params, 'pendubot', plan, proto.limits,
@@ -87,12 +91,7 @@ def test_a_fresh_controller_starts_the_plan_again():
 
 @pytest.mark.parametrize('robot', ['pendubot', 'acrobot'])
 def test_the_tvlqr_batched_gives_each_run_the_per_step_loops_result_bit_for_bit(robot):
-    proto = leaderboard.protocol('v2', robot)
-    cases = leaderboard.robustness_cases(proto, points=2, repetitions=1,
-                                         perturbation_runs=2, seed=3)
-    made = controller('v2', robot)
-    batched = battery.run_batch(made.fresh(), proto, cases)
-    for case in cases:
-        alone = leaderboard.run_case(lambda _proto: made.fresh(), proto, case)
-        assert bool(batched[case]) == bool(alone) and batched[case].final == alone.final, \
-            case
+    # Through the 2 s plan and past it, on short runs (the full-size battery:
+    # test/package/test_battery_full.py).
+    assert_rows_are_the_loops(tvlqr_maker('v2', robot), protocol('v2', robot, t_final=2.5),
+                              battery_cases(protocol('v2', robot, 2.5), 1, 2, seed=3))

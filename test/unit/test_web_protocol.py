@@ -3,7 +3,7 @@
 import json
 import math
 
-from dpend_ros.core.fields import PHASE_FIELDS as FIELDS
+from dpend_ros.core.simulation.fields import PHASE_FIELDS as FIELDS
 from dpend_ros.web import protocol
 from dpend_ros.web.protocol import decode_request, FrameBuilder, RequestError
 from hypothesis import given, settings, strategies as st

@@ -7,5 +7,5 @@ So phase_state, ghost_states and effort_commands are std_msgs/Float64MultiArray 
 labelled layout, which every ROS tool (ros2 topic echo, rosbag2, Foxglove, PlotJuggler)
 reads as it is; each module here checks the label on the way in, so that a reader never
 trusts an index. markers is visualization_msgs/MarkerArray. The field lists themselves
-are core data (:mod:`dpend_ros.core.fields`), known to the tools without rclpy.
+are core data (:mod:`dpend_ros.core.simulation.fields`), known to the tools without rclpy.
 """

@@ -4,7 +4,7 @@ The `/diagnostics` topic: the sim's health as diagnostic_msgs/DiagnosticArray, a
 As ROS drivers do (diagnostic_updater is not on the registries, so the array is built
 here), so that rqt_robot_monitor, Foxglove and `ros2 topic echo /diagnostics` show it. One
 DiagnosticStatus per sim, named after the node, with the level (OK, WARN, ERROR), the
-reason, and the figures of :class:`dpend_ros.core.realtime.Health` as key-value pairs.
+reason, and the figures of :class:`dpend_ros.core.simulation.realtime.Health` as key-value pairs.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue

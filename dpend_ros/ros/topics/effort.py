@@ -11,7 +11,7 @@ two values in one dimension.
 import collections
 import math
 
-from dpend_ros.core.fields import EFFORT_LABEL as LABEL
+from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension

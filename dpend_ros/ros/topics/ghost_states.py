@@ -8,7 +8,7 @@ and ``t,phi1,phi2``: the sample's simulated time (s, equal to phase_state's t, f
 matching the two) and the ghost's absolute angles (rad, from the downward vertical).
 """
 
-from dpend_ros.core.fields import GHOST_COLUMNS as COLUMNS, GHOST_ROWS as ROWS
+from dpend_ros.core.simulation.fields import GHOST_COLUMNS as COLUMNS, GHOST_ROWS as ROWS
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 

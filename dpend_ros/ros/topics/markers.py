@@ -12,7 +12,7 @@ only feeds it samples.
 import collections
 
 from builtin_interfaces.msg import Duration
-from dpend_ros.core import physics
+from dpend_ros.core.model import physics
 from dpend_ros.core.validate import check_trail_length
 from geometry_msgs.msg import Point
 from rclpy.qos import QoSProfile, ReliabilityPolicy

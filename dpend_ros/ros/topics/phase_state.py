@@ -2,12 +2,12 @@
 The `phase_state` topic: its name, QoS and message encoding (the fields are core).
 
 std_msgs/Float64MultiArray carries one whole sample of dpend_sim per message, with
-:data:`dpend_ros.core.fields.PHASE_FIELDS` as its values. Its single layout dimension's
+:data:`dpend_ros.core.simulation.fields.PHASE_FIELDS` as its values. Its single layout dimension's
 label names the fields, comma-separated, so that a reader checks what it reads instead
 of trusting an index.
 """
 
-from dpend_ros.core.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
+from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 

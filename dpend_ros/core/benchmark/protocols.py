@@ -1,0 +1,142 @@
+"""
+The RealAIGym simulation protocols as data, and their loop on this package's plant.
+
+The dfki-ric-underactuated-lab double_pendulum project ranks swing-up controllers for
+the acrobot and the pendubot on identified models of its robots (its leaderboard/
+folders, and analysis/leaderboard.py for the criteria). This module holds their
+simulation protocols as data (:data:`PROTOCOLS`) and runs a controller through one
+(:func:`run_trial`) with this package's physics; :mod:`.scores` scores the trajectory
+by the leaderboard's rules. Nothing here is their code: the numbers and rules are
+theirs, with their source named.
+
+Coordinates: a controller sees and commands this package's absolute angles (rad, rad/s)
+and joint torques (N m). The trajectory, its CSV and the criteria are in the dfki
+project's coordinates, pos2 and vel2 relative to link 1, so that its tools read our runs
+and ours read theirs (:mod:`.trajectory`).
+
+The loop is the dfki simulator's: at each control step of dt (s) the sensor measures, the
+controller answers, the actuator applies, and one RK4 step of dt follows with the torque
+held. The trajectory rows are the states at the start of each step, with the torque
+applied over it, the measurement and the controller's command, as the dfki
+``save_trajectory`` writes them (the final state is not a row).
+"""
+
+from dataclasses import dataclass, field
+
+from dpend_ros.core.benchmark.trajectory import Trajectory
+from dpend_ros.core.model import physics, plant
+from dpend_ros.core.simulation import hardware
+from dpend_ros.core.simulation.commands import clamp
+import numpy as np
+
+ROBOTS = ('acrobot', 'pendubot')
+VERSIONS = ('v1', 'v2')
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """
+    One leaderboard's simulation: the plant, the torque limits, the run and the score.
+
+    :param design: a name of :data:`dpend_ros.core.plant.DESIGNS`
+    :param robot: acrobot (elbow actuated) or pendubot (shoulder actuated)
+    :param version: v1 or v2, the score's formula
+    :param dt: control period and RK4 step (s)
+    :param t_final: the run's length (s)
+    :param max_tau: torque limit of the actuated joint (N m); the other is 0
+    """
+
+    design: str
+    robot: str
+    version: str
+    dt: float = 0.002
+    t_final: float = 10.0
+    max_tau: float = 6.0
+    #: The leaderboards take the identified design less its motor inertia and losses.
+    overrides: dict = field(default_factory=lambda: {'Ir': 0.0, 'b1': 0.0, 'b2': 0.0,
+                                                     'cf1': 0.0, 'cf2': 0.0})
+
+    @property
+    def params(self):
+        """Return the plant as :class:`physics.Params`."""
+        return plant.load_params(self.design, **self.overrides)
+
+    @property
+    def limits(self):
+        """Return the torque limits in N m: 0 on the passive joint."""
+        return (0.0, self.max_tau) if self.robot == 'acrobot' else (self.max_tau, 0.0)
+
+    @property
+    def steps(self):
+        """Return the number of control steps of a run."""
+        return round(self.t_final / self.dt)
+
+
+#: The simulation leaderboards (leaderboard/{robot}/simulation_v{1,2}/sim_parameters.py):
+#: v1 on design A.0 model 2.0 (pendubot) and C.0 model 3.0 (acrobot), v2 on C.1 model 1.0.
+PROTOCOLS = {
+    ('v1', 'pendubot'): Protocol('design_A.0/model_2.0', 'pendubot', 'v1'),
+    ('v1', 'acrobot'): Protocol('design_C.0/model_3.0', 'acrobot', 'v1'),
+    ('v2', 'pendubot'): Protocol('design_C.1/model_1.0', 'pendubot', 'v2'),
+    ('v2', 'acrobot'): Protocol('design_C.1/model_1.0', 'acrobot', 'v2'),
+}
+#: The published simulation scores to compare with (real_ai_gym_leaderboard), v2.
+PUBLISHED_V2 = {
+    'pendubot': {'TVLQR': 0.526, 'History SAC': 0.682},
+    'acrobot': {'TVLQR': 0.504, 'History SAC': 0.655},
+}
+#: The published robustness v2 scores to compare with: TVLQR and the best entries.
+PUBLISHED_ROBUSTNESS_V2 = {
+    'pendubot': {'TVLQR': 0.767, 'AR-EAPO': 0.913},
+    'acrobot': {'TVLQR': 0.607, 'History SAC': 0.751},
+}
+
+
+def protocol(version, robot):
+    """Return the :class:`Protocol` of a simulation leaderboard; ValueError names the choices."""
+    if (version, robot) not in PROTOCOLS:
+        raise ValueError(f'no simulation leaderboard {version} for {robot!r}; there are '
+                         f"{', '.join(VERSIONS)} for {', '.join(ROBOTS)}")
+    return PROTOCOLS[(version, robot)]
+
+
+def run_trial(controller, proto, sensor=None, actuator=None, params=None, start=None):
+    """
+    Run ``controller`` through protocol ``proto``; return its :class:`Trajectory`.
+
+    :param controller: a :class:`~dpend_ros.core.simulation.controller.Controller`:
+        ``torques(phi1, phi2, omega1, omega2) -> (tau1, tau2)`` on absolute angles (rad,
+        rad/s) and N m
+    :param sensor: a :class:`hardware.Sensor` (default: ideal)
+    :param actuator: a :class:`hardware.Actuator` (default: ideal, the protocol's limits)
+    :param params: the plant, when it differs from the protocol's (robustness)
+    :param start: absolute (phi1, phi2, omega1, omega2); default hanging at rest
+    """
+    params = params or proto.params
+    dt = proto.dt
+    sensor = sensor or hardware.Sensor(period=dt)
+    actuator = actuator or hardware.Actuator(proto.limits)
+    step = physics.make_forced_step('rk4', params, dt)
+    state = physics.state_from_omega(*(start or (0.0, 0.0, 0.0, 0.0)), params)
+    n = proto.steps
+    t = np.arange(n) * dt
+    x = np.empty((n, 4))
+    x_meas = np.empty((n, 4))
+    u = np.empty((n, 2))
+    u_con = np.empty((n, 2))
+    for i in range(n):
+        omega = physics.momentum_to_omega(state, params)
+        x[i] = hardware.to_joint(state[0], state[1], *omega)
+        seen = sensor.measure(state[0], state[1], *omega)
+        x_meas[i] = hardware.to_joint(*seen)
+        command = controller.torques(*seen)
+        u_con[i] = command
+        # Clamped first, as the sim clamps each effort command before its actuator: the
+        # two loops agree bit for bit (dfki's filters the raw command, which differs only
+        # for a command beyond the limits with a torque response other than 1).
+        applied = actuator.apply(clamp(command, actuator.limits).tau, t[i])
+        u[i] = applied
+        state, _work = step(state, *applied)
+    omega = physics.momentum_to_omega(state, params)
+    final = np.array(hardware.to_joint(state[0], state[1], *omega))
+    return Trajectory(t, x, u, x_meas, u_con, final)

@@ -1,0 +1,121 @@
+"""
+The shipped controllers as entries of the RealAIGym boards: their gains and plans.
+
+The one module that names both a controller (:mod:`dpend_ros.core.control`) and a
+protocol (:mod:`dpend_ros.core.benchmark`): each board's tuned swing-up gains
+(:data:`SWINGUP_GAINS`), the TVLQR's plan and catch (:data:`TVLQR_SPECS`), and
+:func:`make_controller`, which builds a shipped controller for a protocol by name. The
+protocols run a controller through its interface only
+(:class:`dpend_ros.core.simulation.controller.Controller`).
+"""
+
+from dataclasses import dataclass, replace
+import functools
+import os
+
+from dpend_ros.core.benchmark import protocols
+from dpend_ros.core.control import swingup, tvlqr
+
+#: The controllers shipped to run in process, by name.
+#: swingup: energy pumping and the LQR (also a node); tvlqr: a trajectory-optimised
+#: swing-up tracked by a time-varying LQR (dpend_ros.core.control.tvlqr), in process only.
+CONTROLLERS = ('swingup', 'tvlqr')
+#: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
+#: best of bench/bench_leaderboard.py's grid, by (version, robot).
+SWINGUP_GAINS = {
+    ('v1', 'pendubot'): swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=2.0,
+                                      smoothing=0.05),
+    ('v1', 'acrobot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=0.5,
+                                     elbow_stiffness=0.0),
+    ('v2', 'pendubot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=2.0,
+                                      lqr_r=10.0, smoothing=0.2),
+    ('v2', 'acrobot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=0.5,
+                                     elbow_stiffness=0.0, lqr_r=10.0, smoothing=0.05),
+}
+
+
+@dataclass(frozen=True)
+class TvlqrSpec:
+    """
+    The trajectory-optimised swing-up on one leaderboard (:mod:`dpend_ros.core.tvlqr`).
+
+    :param duration: the plan's length (s), from hanging to the upright
+    :param weights: the plan's cost weights (torque, joint speed, torque change)
+    :param catch_cost: after the plan, the upright LQR's cost-to-go below which it
+        balances (above, the energy pumping swings up again): the swing-up's gains
+        otherwise
+    :param lqr_r: the upright LQR's torque weight
+    """
+
+    duration: float = 2.0
+    weights: tuple = (1.0, 1.0, 30.0)
+    catch_cost: float = 1e6
+    lqr_r: float = 10.0
+
+    def gains(self, version, robot):
+        """Return the upright controller's gains: the swing-up's, with this catch."""
+        return replace(SWINGUP_GAINS[(version, robot)], catch_cost=self.catch_cost,
+                       lqr_r=self.lqr_r)
+
+
+#: The TVLQR swing-up on each leaderboard's plant, by (version, robot): a 2 s plan (of
+#: 1.4 to 3 s, tried by hand on simulation v2, 2 s scored best) and the catch of
+#: bench/bench_leaderboard.py's grid, the best for robustness v2 (the simulation score
+#: does not depend on it); the acrobot's upright LQR weighs its torque 30 (of 0.3 to
+#: 1000, tried by hand on robustness v2).
+TVLQR_SPECS = {
+    ('v1', 'pendubot'): TvlqrSpec(),
+    ('v1', 'acrobot'): TvlqrSpec(),
+    ('v2', 'pendubot'): TvlqrSpec(),
+    ('v2', 'acrobot'): TvlqrSpec(catch_cost=1e7, lqr_r=30.0),
+}
+
+
+def swingup_gains(proto):
+    """Return the shipped swing-up's :class:`~.swingup.Gains` on protocol ``proto``."""
+    return SWINGUP_GAINS[(proto.version, proto.robot)]
+
+
+def shipped_controller(proto):
+    """Return the shipped swing-up with its gains for ``proto`` (picklable, for workers)."""
+    return swingup.Controller(proto.params, proto.robot, proto.dt, proto.limits,
+                              swingup_gains(proto))
+
+
+@functools.lru_cache(maxsize=None)
+def _tvlqr(version, robot):
+    """
+    Return the TVLQR swing-up of a leaderboard on its shipped plan (once a process).
+
+    :raises ValueError: naming the plan file when it cannot be read
+    """
+    proto = protocols.protocol(version, robot)
+    plan = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+    return tvlqr.TvlqrController(proto.params, proto.robot, plan, proto.limits,
+                                 TVLQR_SPECS[(version, robot)].gains(version, robot))
+
+
+def make_controller(name, proto):
+    """
+    Return a fresh in-process controller ``name`` for protocol ``proto``.
+
+    :raises ValueError: naming the shipped controllers when ``name`` is none of them, or
+        the plan file that cannot be read
+    """
+    if name == 'swingup':
+        return shipped_controller(proto)
+    if name == 'tvlqr':
+        return _tvlqr(proto.version, proto.robot).fresh()
+    raise ValueError(f'no controller {name!r}; the shipped ones are '
+                     f"{', '.join(CONTROLLERS)}")
+
+
+def make_plans():
+    """Plan the shipped TVLQR swing-ups anew, each into its file (:func:`tvlqr.plan_path`)."""
+    os.makedirs(tvlqr.PLANS, exist_ok=True)
+    for (version, robot), spec in sorted(TVLQR_SPECS.items()):
+        proto = protocols.protocol(version, robot)
+        plan = tvlqr.make_plan(proto.params, robot, proto.dt, proto.limits, spec.duration,
+                               spec.weights)
+        tvlqr.save_plan(plan, tvlqr.plan_path(version, robot))
+        print(f'wrote {tvlqr.plan_path(version, robot)}')

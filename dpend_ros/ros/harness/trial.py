@@ -1,0 +1,139 @@
+"""
+One RealAIGym protocol run on a ROS controller, beside a lockstep dpend_sim.
+
+:func:`run_over_ros` is ``benchmark simulation --node NAME``: it starts a dpend_sim in
+lockstep with the protocol's plant (:func:`sim_arguments`) in the controller's
+namespace, records its ``phase_state`` and the controller's ``effort_commands``, and
+returns the run as the in-process loop's :class:`~dpend_ros.core.benchmark.trajectory.
+Trajectory`; with ``start`` it starts the shipped swing-up node as NAME first, with the
+board's gains (:func:`swingup_arguments`). For a deterministic controller the two ways
+give the same trajectory, bit for bit.
+
+Units: s, rad, rad/s, N m.
+"""
+
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark.trajectory import Trajectory
+from dpend_ros.core.simulation import fields, hardware
+from dpend_ros.core.simulation.commands import clamp
+from dpend_ros.ros import processes
+from dpend_ros.ros.harness.lockstep import Driver, LockstepError
+from dpend_ros.ros.topics import effort, phase_state
+import numpy as np
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Float64MultiArray
+
+#: The benchmark's node in the controller's namespace: it hears phase_state and
+#: effort_commands, and holds the nominal plant when a lane's controller designs from it.
+NODE_NAME = 'dpend_benchmark'
+#: Start-up waits take this many timeouts: processes start slowly on a loaded machine.
+STARTUP = 3.0
+
+
+def sim_arguments(proto, namespace, **extra):
+    """
+    Return the dpend_sim command line that runs ``proto`` in lockstep in ``namespace``.
+
+    ``extra`` are more parameters (the battery's ``allow_negative_losses``).
+
+    It starts paused: the benchmark resumes it once its own reader of phase_state has
+    matched, so that no sample is lost however long discovery takes on a loaded machine.
+    """
+    values = {'plant_file': proto.design, **proto.overrides, 'dt': proto.dt,
+              'publish_rate': 1.0 / proto.dt, 'integrator': 'rk4', 'lockstep': True,
+              'real_time_factor': 0.0, 'lockstep_timeout': 10.0, 'command_timeout': 0.0,
+              'publish_clock': False, 'initial_phi1': 0.0, 'initial_phi2': 0.0,
+              'initial_omega1': 0.0, 'initial_omega2': 0.0,
+              'max_effort': list(proto.limits), 'paused': True, **extra}
+    return processes.ros_arguments(namespace, values)
+
+
+def swingup_arguments(proto, namespace, name):
+    """Return the swingup command line with the leaderboard's gains, named ``name``."""
+    gains = entries.swingup_gains(proto)
+    values = {'mode': proto.robot, 'energy_gain': gains.energy_gain,
+              'elbow_stiffness': gains.elbow_stiffness, 'catch_cost': gains.catch_cost,
+              'lqr_q': list(gains.lqr_q), 'lqr_r': gains.lqr_r,
+              'start_torque': gains.start_torque, 'smoothing': gains.smoothing}
+    return processes.ros_arguments(namespace, values, name)
+
+
+def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
+                 error=LockstepError):
+    """
+    Run ``proto`` with the ROS controller ``node_name``; return its Trajectory.
+
+    The sim publishes sample k, the controller's command k drives the step to sample
+    k + 1, and sample k + 1 carries that command as its torque: so the trajectory's row k
+    is sample k with the torques of sample k + 1 (the command in force over step k and
+    what the actuator applied), and the controller's command k.
+
+    :param answer_timeout: wall s without a new sample before the run is taken as stuck
+    :param error: the exception class of the problems named (the command's own)
+    """
+    driver = Driver(namespace, answer_timeout, error=error, signals=True)
+    samples, commands = {}, []
+    try:
+        node = driver.node(NODE_NAME)
+
+        def on_sample(msg):
+            values = phase_state.decode(msg)
+            if values['episode'] == 0:
+                samples[values['sample']] = values
+
+        def on_command(msg):
+            commands.append(tuple(msg.data[:2]))
+        reader = node.create_subscription(Float64MultiArray, phase_state.TOPIC, on_sample,
+                                          phase_state.qos(proto.steps + 10))
+        heard = effort.hear(node, on_command, proto.steps + 10)
+        if start:
+            driver.start('swingup', swingup_arguments(proto, namespace, node_name),
+                         log_level=None)
+        # The controller's commands are recorded as they go out: its publisher must be
+        # matched before the first sample, or the first commands would be missed.
+        driver.wait(lambda: heard.get_publisher_count() > 0,
+                    f'nothing publishes effort_commands (reliable) in {namespace}: is the '
+                    f'controller {node_name} running there?', STARTUP * answer_timeout)
+        driver.start('sim', sim_arguments(proto, namespace), log_level=None)
+        sim = AsyncParameterClient(node, f"{namespace.rstrip('/')}/dpend_sim")
+        driver.wait(lambda: reader.get_publisher_count() > 0 and sim.services_are_ready(),
+                    f'the sim in {namespace} did not come up', STARTUP * answer_timeout)
+        driver.set_parameters(sim, {'paused': False}, 'the resume', STARTUP * answer_timeout)
+        driver.wait(lambda: proto.steps in samples and len(commands) >= proto.steps,
+                    lambda: f'no sample after {len(samples)} of {proto.steps}: is the '
+                    f'controller {node_name} running in {namespace}, answering joint_states '
+                    'with effort_commands?', progress=lambda: len(samples) + len(commands))
+    finally:
+        driver.close()
+    return _trajectory(proto, samples, commands, namespace, error)
+
+
+def _trajectory(proto, samples, commands, namespace, error):
+    """Return the run's Trajectory from its samples and commands, each checked."""
+    missing = [k for k in range(proto.steps + 1) if k not in samples]
+    if missing:
+        raise error(f'{len(missing)} samples of phase_state were not received, the first '
+                    f'{missing[0]}')
+    rows = [samples[k] for k in range(proto.steps + 1)]
+    t = np.array([r['t'] for r in rows[:-1]])
+    x = np.array([hardware.to_joint(r['phi1'], r['phi2'], r['omega1'], r['omega2'])
+                  for r in rows[:-1]])
+    # Sample k + 1 tells the command in force over step k and what the actuator applied.
+    commanded = [(r['tau1'], r['tau2']) for r in rows[1:]]
+    u = np.array([(r['tau1_applied'], r['tau2_applied']) for r in rows[1:]])
+    u_con = np.array(commands[:proto.steps])
+    x_meas = np.array([hardware.to_joint(r['phi1_measured'], r['phi2_measured'],
+                                         r['omega1_measured'], r['omega2_measured'])
+                       for r in rows[:-1]])
+    # Each command heard is the torque the sim applied next, clamped: none was missed.
+    for k in range(proto.steps):
+        if clamp(commands[k], proto.limits).tau != commanded[k]:
+            raise error(
+                f'the command heard for sample {k}, {list(commands[k])} N m, is not the '
+                f'torque the sim took after it, {list(commanded[k])} N m: a command was lost '
+                'or another node publishes effort_commands in ' + namespace)
+    # The sim's plant must be the protocol's: the controller was scored on it.
+    if fields.row_params(rows[0]) != proto.params:
+        raise error(f'the sim ran {fields.row_params(rows[0])}, not the plant of the '
+                    f'protocol, {proto.params}')
+    return Trajectory(t, x, u, x_meas, u_con)

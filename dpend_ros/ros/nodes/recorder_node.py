@@ -1,0 +1,384 @@
+"""
+The dpend_recorder node: the sim's samples, none lost, as a CSV and as a rosbag2 bag.
+
+``format`` csv (the default) writes one CSV row per phase_state sample; bag writes a
+rosbag2 bag in MCAP (:mod:`dpend_ros.ros.bag`) of the ``topics``, the serialized bytes
+as they came; both writes the CSV at output_path and the bag beside it. The same rules
+hold for both: phase_state from sample 0 (transient local), exact gap reporting, a clean
+close on SIGINT and SIGTERM, one error and exit 1 on a full disk, an existing output
+refused unless ``if_exists`` allows it, and at most ``flush_period`` lost to a SIGKILL.
+"""
+
+import csv
+from datetime import datetime
+import io
+import os
+import time
+
+from dpend_ros.core.simulation.fields import PHASE_FIELDS
+from dpend_ros.ros import node
+from dpend_ros.ros.bag import BagError, BagWriter
+from dpend_ros.ros.node import declare_all, descriptor, StartupError
+from dpend_ros.ros.topics import phase_state, recorded
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
+
+NODE_NAME = 'dpend_recorder'
+
+#: The CSV header: the phase_state fields, in their order. The first eight are the
+#: original contract; later fields are only ever appended.
+COLUMNS = PHASE_FIELDS
+#: Buffered rows are written in one os.write once they pass this size (bytes), so that
+#: even a hard kill leaves the file ending on a complete line.
+WRITE_CHUNK = 1 << 16
+#: After SIGINT or SIGTERM, keep taking samples this long (s) so that those already on
+#: their way from the sim reach the file too.
+DRAIN_TIME = 0.2
+
+IF_EXISTS = ('error', 'overwrite', 'append')
+FORMATS = ('csv', 'bag', 'both')
+
+PARAMETERS = {
+    'output_path': ('', descriptor(
+        'CSV file to write (the bag directory with format bag); empty for '
+        'dpend_YYYY_MM_DD-HH_MM_SS.csv (or the directory of that name less .csv) in the '
+        'working directory', read_only=True)),
+    'format': ('csv', descriptor(
+        'csv: the phase-space CSV at output_path; bag: a rosbag2 bag in MCAP, the '
+        'directory output_path; both: the CSV at output_path and the bag beside it, the '
+        'same name less .csv', read_only=True, additional='one of: ' + ', '.join(FORMATS))),
+    'topics': (list(recorded.DEFAULT), descriptor(
+        'Topics the bag records, relative names in the namespace; any of: '
+        + ', '.join(recorded.TYPES), read_only=True)),
+    'if_exists': ('error', descriptor(
+        'What to do when output_path exists: error (never truncate), overwrite or append',
+        read_only=True, additional='one of: ' + ', '.join(IF_EXISTS))),
+    'topic': (phase_state.TOPIC, descriptor(
+        'Full-state topic of dpend_sim (std_msgs/Float64MultiArray)', read_only=True)),
+    'flush_period': (0.5, descriptor(
+        'Wall time between writes to the OS, s; a hard kill loses at most this much',
+        0.01, 10.0, read_only=True)),
+    'queue_depth': (10000, descriptor(
+        'Depth of the reliable subscription, samples (10 s at 1 kHz)', read_only=True)),
+}
+
+
+def default_path(now=None):
+    """Return a rosbag2-style timestamped file name in the working directory."""
+    stamp = (now or datetime.now()).strftime('%Y_%m_%d-%H_%M_%S')
+    return os.path.abspath(f'dpend_{stamp}.csv')
+
+
+def bag_path_of(path, fmt):
+    """Return the bag directory for ``path`` (the output_path in force) and the format."""
+    if fmt == 'both':
+        return path[:-4] if path.endswith('.csv') else path + '_bag'
+    return path[:-4] if path.endswith('.csv') and not os.path.exists(path) else path
+
+
+def header_line():
+    return ','.join(COLUMNS) + '\n'
+
+
+def open_output(path, if_exists):
+    """
+    Open ``path`` for appending rows, following ``if_exists``, and return its fd.
+
+    :raises StartupError: naming the path, for an existing file under 'error', a foreign
+        or damaged file under 'append', or any OS error (missing directory, permission,
+        full disk).
+    """
+    if if_exists not in IF_EXISTS:
+        raise StartupError(f"if_exists must be one of {', '.join(IF_EXISTS)}, "
+                           f'got {if_exists!r}')
+    exists = os.path.exists(path)
+    if exists and os.path.isdir(path):
+        raise StartupError(f'output_path {path} is a directory')
+    if exists and if_exists == 'error':
+        raise StartupError(f'output_path {path} exists; refusing to overwrite it '
+                           '(set if_exists to overwrite or append)')
+    try:
+        if exists and if_exists == 'append' and os.path.getsize(path) > 0:
+            check_appendable(path)
+            return os.open(path, os.O_WRONLY | os.O_APPEND)
+        flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if if_exists == 'overwrite' else 0)
+        fd = os.open(path, flags | (0 if exists else os.O_EXCL), 0o644)
+        write_all(fd, header_line().encode())
+        return fd
+    except OSError as error:
+        raise StartupError(f'cannot write {path}: {error.strerror}') from None
+
+
+def check_appendable(path):
+    with open(path, newline='') as f:
+        first = f.readline()
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+    if first != header_line():
+        raise StartupError(f'cannot append to {path}: its header is not {header_line()!r}')
+    with open(path, 'rb') as f:
+        f.seek(size - 1)
+        if f.read(1) != b'\n':
+            raise StartupError(f'cannot append to {path}: its last line is incomplete')
+
+
+def write_all(fd, data):
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view)
+        view = view[written:]
+
+
+class RecorderNode(node.DpendNode):
+    """Subscribes to the sim's phase_state and appends each sample to the CSV file."""
+
+    EXECUTABLE = 'recorder'
+    PARAMETERS = PARAMETERS
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare_all(self, PARAMETERS)
+        depth = values['queue_depth']
+        if depth < 1:
+            raise StartupError(f'queue_depth must be >= 1, got {depth}')
+        fmt = values['format']
+        if fmt not in FORMATS:
+            raise StartupError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+        topics = list(values['topics'])
+        unknown = [t for t in topics if t not in recorded.TYPES]
+        if unknown:
+            raise StartupError(f"topics: no topic {', '.join(unknown)} to record; the "
+                               f"sim's are {', '.join(recorded.TYPES)}")
+        path = os.path.abspath(values['output_path'] or default_path())
+        self.path = path if fmt != 'bag' else None
+        self.bag_path = bag_path_of(path, fmt) if fmt != 'csv' else None
+        if self.bag_path is not None and values['if_exists'] == 'append':
+            raise StartupError('if_exists append is for a CSV; a bag is written whole (use '
+                               'error or overwrite)')
+        self._fd = None
+        self._bag = None
+        if self.path is not None:
+            self._fd = open_output(self.path, values['if_exists'])
+        if self.bag_path is not None:
+            try:
+                self._bag = BagWriter(self.bag_path, values['if_exists'])
+            except BagError as error:
+                if self._fd is not None:
+                    os.close(self._fd)
+                raise StartupError(str(error)) from None
+        self._buffer = io.StringIO()
+        self._writer = csv.writer(self._buffer, lineterminator='\n')
+        self._index = None
+        self._first = None
+        self._received = 0
+        self._missing = 0
+        self._rejected = 0
+        self.failure = None
+        self.stop_requested = False
+        raw = self._bag is not None
+        self._subscription = self.create_subscription(
+            Float64MultiArray, values['topic'], self._on_raw_sample if raw else self._on_sample,
+            phase_state.qos(depth), raw=raw)
+        # The bag's subscriptions by topic name; phase_state's is the one above.
+        self._bag_topics = {phase_state.TOPIC: self._subscription}
+        self._phase_in_bag = raw and (phase_state.TOPIC in topics or values['topic'] in topics)
+        if raw:
+            self._subscribe_bag_topics(topics, values['topic'], depth)
+        self.create_timer(values['flush_period'], self.flush)
+        where = ' and '.join(p for p in (self.path, self.bag_path) if p)
+        self.get_logger().info(f'recording {self._subscription.topic_name} to {where}')
+        if self.bag_path is not None:
+            # The one line a user looks for: where the bag is.
+            self.get_logger().info(f'bag: {self.bag_path}')
+
+    def _subscribe_bag_topics(self, topics, phase_topic, depth):
+        """Subscribe raw to the bag's other topics: reliable, the history deep."""
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        for name in topics:
+            if name == phase_state.TOPIC or name == phase_topic:
+                continue
+            kind, _type_name = recorded.TYPES[name]
+            self._bag_topics[name] = self.create_subscription(
+                kind, name, lambda data, info, name=name: self._record(name, data, info),
+                qos, raw=True)
+
+    def _record(self, name, data, info):
+        """Add one raw message to the bag, registering its topic at its first message."""
+        if self.failure is not None:
+            return
+        subscription = self._bag_topics[name]
+        full = subscription.topic_name
+        try:
+            if not self._bag.has_topic(full):
+                # The QoS that the publisher offers, as rosbag2 records it.
+                offered = [i.qos_profile for i in self.get_publishers_info_by_topic(full)]
+                self._bag.add_topic(full, recorded.TYPES[name][1],
+                                    offered[0] if offered else subscription.qos_profile)
+            self._bag.write(full, data, time.time_ns(), info['source_timestamp'])
+        except BagError as error:
+            self._fail(str(error))
+        except OSError as error:  # a full chunk is written as it fills
+            self._fail(f'cannot write {self.bag_path}: {error.strerror}')
+            self._bag.abandon()
+
+    def _on_raw_sample(self, data, info):
+        """Put a phase_state sample (bytes) in the bag, then decode it for the CSV and gaps."""
+        if self.failure is not None:
+            return
+        if self._phase_in_bag:
+            self._record(phase_state.TOPIC, data, info)
+        try:
+            msg = deserialize_message(data, Float64MultiArray)
+        except Exception as error:  # rclpy raises a bare RMWError for bytes of another type
+            self._rejected += 1
+            self.get_logger().error(f'dropping a phase_state message that does not decode: '
+                                    f'{error}', throttle_duration_sec=5.0)
+            return
+        self._on_sample(msg)
+
+    def _on_sample(self, msg):
+        if self.failure is not None:
+            return
+        try:
+            sample = phase_state.decode(msg)
+        except ValueError as error:
+            self._rejected += 1
+            self.get_logger().error(f'dropping a malformed phase_state message: {error}',
+                                    throttle_duration_sec=5.0)
+            return
+        if self._fd is not None:
+            self._writer.writerow(sample[c] for c in COLUMNS)
+        self._received += 1
+        self._check_gap(sample['sample'])
+        if self._buffer.tell() >= WRITE_CHUNK:
+            self.flush()
+
+    def _check_gap(self, index):
+        if self._index is None:
+            self._first = index
+            self._missed_start(index, 'before this recorder matched the sim')
+        elif index > self._index + 1:
+            missed = index - self._index - 1
+            self._missing += missed
+            self.get_logger().warning(
+                f'missed {missed} sample(s) between sample {self._index} and {index}: '
+                f'could not get samples {self._index + 1} to {index - 1}')
+        elif index <= self._index:
+            self.get_logger().warning(
+                f'sample index went from {self._index} to {index}: the sim restarted')
+            self._missed_start(index, 'of the restarted sim')
+        self._index = index
+
+    def _missed_start(self, index, when):
+        """Say which samples before ``index``, a run's first one recorded, it could not get."""
+        if index == 0:
+            return
+        self._missing += index
+        self.get_logger().warning(
+            f'could not get samples 0 to {index - 1} ({index} sample(s)) {when}: they '
+            f'had left the history that phase_state keeps (depth {phase_state.DEPTH}); '
+            f'recording from sample {index}')
+
+    def flush(self):
+        """Write the buffered rows (in one write: only whole lines land), and the bag's chunk."""
+        if self._bag is not None and self.failure is None and not self._bag.closed:
+            try:
+                self._bag.flush()
+            except OSError as error:
+                self._fail(f'cannot write {self.bag_path}: {error.strerror}')
+                self._bag.abandon()
+        data = self._buffer.getvalue()
+        if not data or self.failure is not None or self._fd is None:
+            return
+        self._buffer.seek(0)
+        self._buffer.truncate()
+        end = None
+        try:
+            end = os.lseek(self._fd, 0, os.SEEK_END)
+            write_all(self._fd, data.encode())
+        except OSError as error:
+            self._fail(f'cannot write {self.path}: {error.strerror}')
+            # A full disk can take part of the chunk: cut back to the last whole line.
+            if end is not None:
+                try:
+                    os.ftruncate(self._fd, end)
+                except OSError:
+                    pass  # nothing more can be done for the file; the error is reported
+
+    def _fail(self, failure):
+        """Stop on the first write failure: one error, then exit 1."""
+        self.failure = failure
+        self.get_logger().error(failure)
+        self.request_stop()
+
+    def request_stop(self, *_signal_args):
+        """Ask spin() to drain and stop; safe to call from a signal handler."""
+        self.stop_requested = True
+
+    def signal_handler(self):
+        """
+        Return the SIGINT and SIGTERM handler: a request to drain and stop.
+
+        Not KeyboardInterrupt: raised inside the sample callback, it could lose the sample
+        in hand, and rclpy's own handlers would shut the context down at once, losing the
+        samples still queued. The request is seen between callbacks.
+        """
+        return self.request_stop
+
+    def spin(self):
+        """Take samples until a stop is asked for, then those still on their way."""
+        # One executor for the whole run: rclpy.spin_once(node) would add and remove the
+        # node on every call.
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        try:
+            while not self.stop_requested:
+                executor.spin_once()
+            self.drain(executor)
+        finally:
+            executor.shutdown()
+
+    def drain(self, executor):
+        """Take the samples still arriving for DRAIN_TIME seconds."""
+        deadline = time.monotonic() + DRAIN_TIME
+        while self.failure is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=max(0.0, deadline - time.monotonic()))
+
+    def exit_code(self):
+        """Return 1 when the file could not be written (a full disk), else 0."""
+        return 1 if self.failure else 0
+
+    def destroy_node(self):
+        self.flush()
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        bag = ''
+        if self._bag is not None and not self._bag.closed:
+            try:
+                self._bag.close()
+            except OSError as error:
+                self._fail(f'cannot write {self.bag_path}: {error.strerror}')
+                self._bag.abandon()
+        if self._bag is not None:
+            bag = f' and {self._bag.message_count} messages to the bag {self.bag_path}'
+        first = f' from sample {self._first}' if self._first is not None else ''
+        gaps = (f', {self._missing} missing (listed above)' if self._missing
+                else ', no gaps' if self._first is not None else '')
+        rejected = f', {self._rejected} malformed dropped' if self._rejected else ''
+        where = f' to {self.path}' if self.path else ''
+        self.get_logger().info(
+            f'recorded {self._received} samples{where}{bag}{first}{gaps}{rejected}')
+        super().destroy_node()
+
+
+def main(args=None):
+    """Run dpend_recorder (``ros2 run dpend_ros recorder``)."""
+    node.main(RecorderNode, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    main()
