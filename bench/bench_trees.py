@@ -38,9 +38,12 @@ ROUNDS = 2
 RK4 = """
 import time
 try:
-    from dpend_ros.core import physics
+    from dpend_ros.core.model import physics
 except ImportError:
-    from dpend_ros import physics
+    try:
+        from dpend_ros.core import physics
+    except ImportError:
+        from dpend_ros import physics
 params = physics.Params()
 step = physics.make_rk4_step(params, 1e-3)
 state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
@@ -143,17 +146,6 @@ MEASURES = (
 )
 
 
-def build(rev, work):
-    root = os.path.join(work, rev)
-    os.makedirs(root)
-    archive = subprocess.run(['git', 'archive', rev], cwd=benchlib.SOURCE, check=True,
-                             capture_output=True).stdout
-    subprocess.run(['tar', '-x', '-C', root], input=archive, check=True)
-    subprocess.run(['colcon', 'build', '--event-handlers', 'console_direct-'], cwd=root,
-                   check=True, capture_output=True)
-    return root
-
-
 def compare(old, new):
     print(f'## {old.name} against {new.name}, alternating, {ROUNDS} rounds each (median)')
     print()
@@ -178,8 +170,8 @@ def main():
     parser.add_argument('--house', default=HOUSE, help="the house's tree (%(default)s)")
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as work:
-        before = Tree(f'before ({options.base})', build(options.base, work))
-        house = Tree(f'the house ({options.house})', build(options.house, work))
+        before = Tree(f'before ({options.base})', benchlib.build(options.base, work))
+        house = Tree(f'the house ({options.house})', benchlib.build(options.house, work))
         compare(before, house)
         compare(house, Tree('this tree', benchlib.SOURCE))
 

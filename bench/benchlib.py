@@ -29,6 +29,19 @@ VERSIONS = ('dpend_ros', 'numpy', 'scipy', 'numba', 'rclpy', 'aiohttp', 'dask', 
             'gymnasium', 'playwright')
 
 
+def build(rev, work):
+    """Build the tree of commit ``rev`` (git archive, colcon build) under ``work``; its root."""
+    import subprocess
+    root = os.path.join(work, rev)
+    os.makedirs(root)
+    archive = subprocess.run(['git', 'archive', rev], cwd=SOURCE, check=True,
+                             capture_output=True).stdout
+    subprocess.run(['tar', '-x', '-C', root], input=archive, check=True)
+    subprocess.run(['colcon', 'build', '--event-handlers', 'console_direct-'], cwd=root,
+                   check=True, capture_output=True)
+    return root
+
+
 def machine():
     """Return one line naming the machine: CPU, cores, memory, kernel and Python."""
     cpu = platform.processor() or platform.machine()

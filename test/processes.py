@@ -7,23 +7,46 @@ import tempfile
 import time
 
 
-def executable(name):
-    """Path of an executable of dpend_ros, found the way `ros2 run` finds it."""
+def executable(name, install=None):
+    """
+    Path of an executable of dpend_ros, found the way `ros2 run` finds it.
+
+    ``install``: the prefix of another build of the package (install/dpend_ros of another
+    tree, as bench_lockstep's A/B run has it), instead of the one on AMENT_PREFIX_PATH.
+    """
     from ament_index_python.packages import get_package_prefix
-    path = os.path.join(get_package_prefix('dpend_ros'), 'lib', 'dpend_ros', name)
+    path = os.path.join(install or get_package_prefix('dpend_ros'), 'lib', 'dpend_ros', name)
     assert os.access(path, os.X_OK), f'{path} is not an installed executable'
     return path
+
+
+def install_env(install):
+    """Return the environment that runs the executables of the build at prefix ``install``."""
+    import glob
+    site = glob.glob(os.path.join(install, 'lib', 'python3*', 'site-packages'))
+    assert site, f'{install} holds no Python packages'
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([site[0]] + [p for p in env.get(
+        'PYTHONPATH', '').split(os.pathsep) if p and 'dpend_ros' not in p])
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join([install] + [p for p in env.get(
+        'AMENT_PREFIX_PATH', '').split(os.pathsep) if p and 'dpend_ros' not in p])
+    return env
 
 
 class RosProcess:
     """One of the package's executables, run as a subprocess with its output in a file."""
 
-    def __init__(self, name, *args, cwd=None, prefix=()):
-        """Run ``name`` with ``args``; ``prefix`` (such as `ip netns exec A env ...`) execs it."""
+    def __init__(self, name, *args, cwd=None, prefix=(), install=None):
+        """
+        Run ``name`` with ``args``; ``prefix`` (such as `ip netns exec A env ...`) execs it.
+
+        ``install``: run it from another build of the package (:func:`executable`).
+        """
         self.log = tempfile.NamedTemporaryFile('w+', prefix=f'dpend_{name}_', suffix='.log')
         self.popen = subprocess.Popen(
-            [*prefix, executable(name), *args], stdout=self.log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, cwd=cwd)
+            [*prefix, executable(name, install), *args], stdout=self.log,
+            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=cwd,
+            env=install_env(install) if install else None)
 
     def output(self):
         self.log.flush()
