@@ -19,8 +19,9 @@ Balance. The LQR gain comes from this package's own physics: the forced vector f
 physics.py is linearised at the upright (pi, pi, 0, 0) by central differences, in the
 canonical coordinates x = (phi1 - pi, phi2 - pi, p1, p2), discretised for a zero-order
 hold over the control period (matrix exponential), and the discrete Riccati equation is
-solved by scipy.linalg. The LQR takes over when its cost-to-go x' S x falls below
-``catch_cost``.
+solved, all in a fixed order of operations (:mod:`.linalg`), so that the gains are the
+same bits on every machine, whatever its BLAS. The LQR takes over when its cost-to-go
+x' S x falls below ``catch_cost``.
 
 Every torque is clamped to the limits of the mode's actuated joints.
 """
@@ -28,6 +29,7 @@ Every torque is clamped to the limits of the mode's actuated joints.
 from dataclasses import dataclass
 import math
 
+from dpend_ros.core.control import linalg
 from dpend_ros.core.model import physics
 from dpend_ros.core.simulation import commands
 from dpend_ros.core.validate import (
@@ -110,12 +112,11 @@ def linearise(params):
 
 def discretise(a, b, period):
     """Return (Ad, Bd) of dx/dt = A x + B u with u held over ``period`` (s)."""
-    from scipy.linalg import expm
     n, m = b.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = a
     block[:n, n:] = b
-    exp = expm(block * period)
+    exp = linalg.expm(block * period)
     return exp[:n, :n], exp[:n, n:]
 
 
@@ -123,15 +124,18 @@ def lqr(params, mode, period, gains):
     """
     Return (K, S): the discrete LQR gain for the actuated joints and the Riccati solution.
 
-    u = -K x, with u the torques (N m) of ACTUATED[mode], held over ``period`` (s).
+    u = -K x, with u the torques (N m) of ACTUATED[mode], held over ``period`` (s). In a
+    fixed order of operations (:mod:`.linalg`): the same bits on every machine.
+
+    :raises ValueError: when the Riccati equation has no stabilising solution
     """
-    from scipy.linalg import solve_discrete_are
     a, b = linearise(params)
     ad, bd = discretise(a, b[:, list(ACTUATED[mode])], period)
     q = np.diag(gains.lqr_q)
     r = np.eye(bd.shape[1]) * gains.lqr_r
-    s = solve_discrete_are(ad, bd, q, r)
-    k = np.linalg.solve(r + bd.T @ s @ bd, bd.T @ s @ ad)
+    s = linalg.dare(ad, bd, q, r)
+    bs = linalg.matmul(linalg.transpose(bd), s)
+    k = linalg.solve(r + linalg.matmul(bs, bd), linalg.matmul(bs, ad))
     return k, s
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import math
 import os
 
-from dpend_ros.core.control import swingup
+from dpend_ros.core.control import linalg, swingup
 from dpend_ros.core.model import ensemble, physics
 from dpend_ros.core.simulation import commands
 import numpy as np
@@ -251,12 +251,14 @@ class TvlqrController:
         b = ((ends[:, 8] - ends[:, 9]) / (2 * _EPS))[:, :, None]
         s = np.array(self.top.cost_rows)
         gains = np.empty((n, 4))
+        # In a fixed order of operations (linalg): the same gains on every machine.
+        matmul, transpose = linalg.matmul, linalg.transpose
         for i in range(n - 1, -1, -1):
             ai, bi = a[i], b[i]
-            bs = bi.T @ s
-            gain = np.linalg.solve(r + bs @ bi, bs @ ai)
-            s = q + ai.T @ s @ (ai - bi @ gain)
-            s = 0.5 * (s + s.T)
+            bs = matmul(transpose(bi), s)
+            gain = linalg.solve(r + matmul(bs, bi), matmul(bs, ai))
+            s = q + matmul(matmul(transpose(ai), s), ai - matmul(bi, gain))
+            s = 0.5 * (s + transpose(s))
             gains[i] = gain[0]
         # Each period's gain row, nominal state and torque as floats: [K (4), x (4), u],
         # for the fixed order of swingup.feedback (a BLAS product sums in its own).
