@@ -237,3 +237,44 @@ def test_ctrl_c_keeps_the_robustness_runs_done(tmp_path):
     with open(out / 'robustness.csv', newline='') as f:
         runs = list(csv.DictReader(f))
     assert 0 < len(runs) < 722
+    # No overall score from part of a battery: it and the unfinished criteria are blank,
+    # and the criteria are named.
+    with open(out / 'leaderboard_entry.csv', newline='') as f:
+        entry = dict(zip(*csv.reader(f)))
+    assert entry['Overall Robustness Score'] == '' and entry['Perturbations [%]'] == ''
+    assert 'did not finish' in stdout and 'perturbation' in stdout.split('score: ')[-1]
+
+
+#: Machines a score must not depend on: OpenBLAS's kernels and threads, and numpy's SIMD
+#: dispatch (its AVX2, FMA and AVX-512 paths off), as test_linalg has them for the gains.
+MACHINES = [
+    {'OPENBLAS_CORETYPE': 'Haswell', 'OPENBLAS_NUM_THREADS': '1'},
+    {'OPENBLAS_CORETYPE': 'SandyBridge', 'OPENBLAS_NUM_THREADS': '2'},
+    {'OPENBLAS_CORETYPE': 'Nehalem', 'OPENBLAS_NUM_THREADS': '2'},
+    {'NPY_DISABLE_CPU_FEATURES': 'X86_V3 X86_V4', 'OPENBLAS_NUM_THREADS': '1'},
+]
+
+
+def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_count(tmp_path):
+    # The simulation protocol with the TVLQR (its gains through a Riccati pass along the
+    # plan), and a battery of every criterion, batched on two workers, with both
+    # controllers: every file byte for byte the same.
+    small = ('--points', '2', '--repetitions', '1', '--perturbations', '2')
+    outputs = []
+    for k, machine in enumerate(MACHINES):
+        env = dict(os.environ, **machine)
+        out = tmp_path / str(k)
+        for args in (('simulation', '--robot', 'acrobot', '--controller', 'tvlqr',
+                      '--output', str(out / 'sim')),
+                     ('robustness', '--robot', 'acrobot', '--controller', 'tvlqr', *small,
+                      '--workers', '2', '--output', str(out / 'tvlqr')),
+                     ('robustness', '--robot', 'pendubot', *small, '--output',
+                      str(out / 'swingup'))):
+            done = run_tool('benchmark', *args, env=env, timeout=300)
+            assert done.returncode == 0, (machine, done.stderr)
+        outputs.append({name: (out / name).read_bytes() for name in (
+            'sim/sim_swingup.csv', 'sim/leaderboard_entry.csv', 'tvlqr/robustness.csv',
+            'tvlqr/leaderboard_entry.csv', 'swingup/robustness.csv')})
+    for machine, files in zip(MACHINES[1:], outputs[1:]):
+        for name, data in files.items():
+            assert data == outputs[0][name], (machine, name)

@@ -1,5 +1,6 @@
 """core.benchmark.robustness: the batteries' cases, models, success rule and scores."""
 
+import dataclasses
 import math
 
 from dpend_ros.core import entries
@@ -133,3 +134,23 @@ def test_one_success_rule_decides_v1_by_any_state_and_v2_by_the_final_one():
     # The trajectory's rule is the same one.
     traj = trajectory.Trajectory(None, passed, None, None, None, np.array(down))
     assert robustness.trial_success(traj, 'v1') and not robustness.trial_success(traj, 'v2')
+
+
+@pytest.mark.parametrize('robot, passive', [('acrobot', 0), ('pendubot', 1)])
+def test_pulses_act_through_the_actuation_matrix_as_in_the_protocols_plant(robot, passive):
+    # dfki's plant multiplies the applied torques, pulses included, by B (0 on the passive
+    # joint): a pulse drawn for the passive joint does nothing there.
+    proto = protocols.protocol('v2', robot)
+    case = next(c for c in robustness.robustness_cases(proto) if c.criterion == 'perturbation')
+    drawn = robustness.random_pulses(np.random.default_rng(case.seed), proto.t_final)
+    assert {p.joint for p in drawn} == {0, 1}
+    _params, _sensor, actuator = robustness.case_models(proto, case)
+    assert actuator.pulses == tuple(p for p in drawn if p.joint != passive)
+    traj = protocols.run_trial(controller(proto), proto, actuator=actuator)
+    assert np.all(traj.u[:, passive] == 0.0)
+    # The push on both joints stays an option, which is not the published protocol.
+    pushed = dataclasses.replace(proto, pulses_on_passive=True)
+    _params, _sensor, actuator = robustness.case_models(pushed, case)
+    assert actuator.pulses == drawn
+    traj = protocols.run_trial(controller(proto), pushed, actuator=actuator)
+    assert np.max(np.abs(traj.u[:, passive])) > 0.25

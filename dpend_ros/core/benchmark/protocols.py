@@ -44,6 +44,10 @@ class Protocol:
     :param dt: control period and RK4 step (s)
     :param t_final: the run's length (s)
     :param max_tau: torque limit of the actuated joint (N m); the other is 0
+    :param pulses_on_passive: False, the protocol's rule: the plant multiplies the torques
+        and the perturbation pulses by its actuation matrix B (dfki's plant.B, 0 on the
+        passive joint), so a pulse on the passive joint does nothing; True applies every
+        pulse to its joint, as a push would (not the published protocol)
     """
 
     design: str
@@ -55,6 +59,7 @@ class Protocol:
     #: The leaderboards take the identified design less its motor inertia and losses.
     overrides: dict = field(default_factory=lambda: {'Ir': 0.0, 'b1': 0.0, 'b2': 0.0,
                                                      'cf1': 0.0, 'cf2': 0.0})
+    pulses_on_passive: bool = False
 
     @property
     def params(self):

@@ -228,7 +228,10 @@ def case_models(proto, case):
 
     The sensor and actuator are episode 0's of seed ``case.seed``
     (:func:`hardware.episode_sensor` and :func:`hardware.episode_actuator`): a dpend_sim
-    given the same models and ``noise_seed`` makes the same draws.
+    given the same models and ``noise_seed`` makes the same draws. The pulses are drawn
+    on both joints, as dfki's benchmark draws them; by the protocol's rule (its plant's B)
+    those on the passive joint do nothing, so they are left out, unless
+    ``proto.pulses_on_passive``.
 
     :raises ValueError: when the varied plant is no body (its mass matrix not positive
         definite)
@@ -247,7 +250,9 @@ def case_models(proto, case):
     elif case.criterion == 'delay':
         delay = case.value
     elif case.criterion == 'perturbation':
-        pulses = random_pulses(np.random.default_rng(case.seed), proto.t_final)
+        pulses = tuple(p for p in random_pulses(np.random.default_rng(case.seed),
+                                                proto.t_final)
+                       if proto.pulses_on_passive or limits[p.joint] != 0.0)
     sensor = hardware.episode_sensor(noise, delay, dt, case.seed, 0)
     actuator = hardware.episode_actuator(limits, response, torque_noise, pulses, case.seed, 0)
     return params, sensor, actuator

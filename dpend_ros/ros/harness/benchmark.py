@@ -33,6 +33,7 @@ Exit codes: 0 done (whatever the score), 1 an error named on stderr, 2 a usage e
 import argparse
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import contextlib
+import dataclasses
 import functools
 import math
 import multiprocessing
@@ -157,7 +158,8 @@ def draw_robustness(scores, path, title):
 
 def robustness_command(options, parser):
     """Run the robustness battery; write its files (what is done, on Ctrl-C too)."""
-    proto = protocols.protocol(options.version, options.robot)
+    proto = dataclasses.replace(protocols.protocol(options.version, options.robot),
+                                pulses_on_passive=options.pulses_on_passive)
     if options.start and not options.node:
         parser.error('--start needs --node NAME')
     if options.sims > 1 and not options.node:
@@ -189,14 +191,22 @@ def robustness_command(options, parser):
     wall = time.monotonic() - began
     name = options.node or options.controller
     scores, overall = robustness.robustness_scores(results)
-    _write_robustness(options, proto, name, results, scores, overall)
+    # A criterion with runs left to do has no score, and the battery no overall one.
+    unfinished = [c for c in robustness.robustness_criteria(proto.version)
+                  if any(case.criterion == c and case not in results for case in cases)]
+    _write_robustness(options, proto, name, results, scores, overall, unfinished)
     for criterion, value in scores.items():
-        print(f'{criterion}: {100.0 * value:.1f} %')
+        print(f'{criterion}: {100.0 * value:.1f} %'
+              + (' (unfinished: of the runs done)' if criterion in unfinished else ''))
     how = (f'{options.sims} lockstep sim(s) over ROS' if options.node
            else f'{options.workers} worker(s), {options.engine}')
     print(f'{len(results)} of {len(cases)} runs in {wall:.1f} s with {how}'
-          + (' (interrupted: the score is of the runs done)' if interrupted else ''))
-    print(f'score: {overall:.6f}')
+          + (' (interrupted)' if interrupted else ''))
+    if unfinished:
+        print(f"score: none: {', '.join(unfinished)} did not finish (leaderboard_entry.csv "
+              'leaves them and the overall score blank)')
+    else:
+        print(f'score: {overall:.6f}')
     return INTERRUPTED if interrupted else 0
 
 
@@ -299,7 +309,12 @@ def _progress(total):
     return tqdm(total=total, unit='run', file=sys.stderr, mininterval=1.0)
 
 
-def _write_robustness(options, proto, name, results, scores, overall):
+def _write_robustness(options, proto, name, results, scores, overall, unfinished):
+    """
+    Write robustness.csv (every run done), leaderboard_entry.csv and the figure.
+
+    The entry leaves blank each criterion in ``unfinished`` and then the overall score.
+    """
     out = options.output
     try:
         with open(os.path.join(out, 'robustness.csv'), 'w', encoding='utf-8') as f:
@@ -315,14 +330,15 @@ def _write_robustness(options, proto, name, results, scores, overall):
                   + [robustness.ROBUSTNESS_HEADERS[c] for c in criteria]
                   + ['Overall Robustness Score', 'Username'])
         row = ([name, f'dpend_ros {name} ({proto.robot})']
-               + [f'{100.0 * scores[c]:.1f}' if c in scores else '' for c in criteria]
-               + [f'{overall:.3f}', 'dpend_ros'])
+               + [f'{100.0 * scores[c]:.1f}' if c in scores and c not in unfinished else ''
+                  for c in criteria]
+               + ['' if unfinished else f'{overall:.3f}', 'dpend_ros'])
         with open(os.path.join(out, 'leaderboard_entry.csv'), 'w', encoding='utf-8') as f:
             f.write(','.join(header) + '\n' + ','.join(row) + '\n')
         if scores:
             draw_robustness(scores, os.path.join(out, 'robustness.png'),
                             f'{name} on robustness {proto.version}, {proto.robot}: '
-                            f'{overall:.3f}')
+                            + ('unfinished' if unfinished else f'{overall:.3f}'))
     except OSError as error:
         raise BenchmarkError(f'cannot write in {out}: {error.strerror}') from None
 
@@ -367,6 +383,10 @@ def make_parser():
                      help=f'runs with random perturbations, v2 (default '
                           f'{robustness.PERTURBATION_RUNS})')
     rob.add_argument('--seed', type=int, default=0, help='the seed of the first run (default 0)')
+    rob.add_argument('--pulses-on-passive', action='store_true',
+                     help='apply the perturbation pulses drawn for the passive joint too, as '
+                          "a push would; the protocol's plant multiplies them by its B, so "
+                          'there they do nothing (not the published protocol)')
     rob.add_argument('--workers', type=cli.count, default=1,
                      help='processes running the battery in process (default 1)')
     rob.add_argument('--engine', choices=ENGINES, default='batch',
