@@ -104,6 +104,7 @@ class PendulumEnv(gym.Env):
         self._measured = None
         self._steps = 0
         self._record = None
+        self._ended = self._warned = False
         self._window = None
 
     def reset(self, *, seed=None, options=None):
@@ -119,6 +120,7 @@ class PendulumEnv(gym.Env):
         self._measured = self._simulator.reset(*o.draw_start(self.np_random))
         self._steps = 0
         self._record = ([], []) if o.score else None
+        self._ended = self._warned = False
         return (rewards.observe_one(self._measured, o.max_velocity),
                 {'time': 0.0, 'measured': self._measured})
 
@@ -144,11 +146,19 @@ class PendulumEnv(gym.Env):
         info['time'] = self._steps * o.control_period
         info['tau'] = tau
         info['measured'] = measured
-        if self._record is not None:
+        if self._ended:
+            # Past the end, a step costs what any step costs: the episode's record is
+            # closed and its score was given once; warned once, as Gymnasium's envs do.
+            if not self._warned:
+                gym.logger.warn('step() was called after the episode ended (terminated or '
+                                'truncated): call reset() to start the next one')
+                self._warned = True
+        elif self._record is not None:
             self._record[0].append(hardware.to_joint(*before))
             self._record[1].append(tau)
             if terminated or truncated:
                 info['realaigym_v2'] = o.score_of(*self._record)
+        self._ended = self._ended or terminated or truncated
         if self.render_mode == 'human':
             self.render()
         return (rewards.observe_one(measured, o.max_velocity), reward, terminated,

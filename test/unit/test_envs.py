@@ -243,3 +243,26 @@ def test_sensor_and_actuator_options_are_the_cores_models():
     quiet = gymnasium.make('dpend_ros/Pendubot-v0')
     still, _ = quiet.reset(seed=3)
     assert not np.array_equal(obs, still) and obs[0] == still[0]
+
+
+def test_a_step_past_the_end_costs_what_any_step_costs_and_warns_once():
+    import time
+    import warnings
+    env = gymnasium.make('dpend_ros/Pendubot-v0', episode_time=1.0, score=True).unwrapped
+    env.reset(seed=3)
+
+    def timed(n):
+        began = time.perf_counter()
+        for _ in range(n):
+            result = env.step([0.5])
+        return (time.perf_counter() - began) / n, result
+    within, _ = timed(499)
+    *_, truncated, info = env.step([0.5])
+    assert truncated and 'realaigym_v2' in info
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        past, (*_, truncated, info) = timed(2000)
+    assert truncated and 'realaigym_v2' not in info  # the score was given once, at the end
+    assert len([w for w in caught if 'call reset()' in str(w.message)]) == 1
+    # No growing cost (the score was once recomputed over the whole run at every step).
+    assert past < 3.0 * within + 1e-4, (past, within)
