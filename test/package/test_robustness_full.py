@@ -1,0 +1,111 @@
+"""
+core.benchmark.robustness at full size, against dfki's models and rules transcribed.
+
+test/realaigym_battery.py is an independent reference for the battery, written from
+dfki's simulator and benchmark code: the measurement (the state delay periods ago, then
+Gaussian noise), the torque the plant takes (the response filter on the last applied
+torque, noise, the clip, the pulse array, the plant's B), their success rules and
+benchmark_scores' aggregation. Runs of every criterion of both versions go through our
+battery; the reference takes each run's true states and commands and must give its
+measurements and applied torques, draw for draw, and its success and scores.
+
+The whole loop is not compared run for run: their RK4 steps (q1, q2 relative, dq1, dq2)
+and ours (phi, p), one step differs by about 1e-7 near a swing-up, and a swing-up that
+goes round more than once is chaotic enough to end elsewhere (for example the torque
+response k = 1.05 balances here and tumbles there). That needs the protocol's own
+integration (docs/limits.md).
+"""
+
+import dataclasses
+
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols, robustness
+from dpend_ros.core.simulation import hardware
+import numpy as np
+import pytest
+from realaigym_battery import (criterion_score, joint_controller, Measurement, Motor,
+                               plant_of, run, succeeded)
+
+#: Our pulses end beyond 6 widths, theirs never: at most 5 N m x exp(-18) apart.
+PULSE_TAIL = 1e-7
+
+
+def picked(proto):
+    """Return a few cases of every criterion of the battery: the ends and a middle point."""
+    cases = robustness.robustness_cases(proto, points=3, repetitions=2, perturbation_runs=3,
+                                        seed=20_000)
+    return [c for c in cases
+            if c.criterion != 'model' or c.name in ('m2', 'b1', 'cf2', 'I1')]
+
+
+def check_models_and_success(proto, case):
+    """Assert the run's measurements, torques and success are the reference's; its success."""
+    params, sensor, actuator = robustness.case_models(proto, case)
+    # The reference takes every pulse drawn, on both joints, as dfki's simulator does.
+    _p, _s, pushed = robustness.case_models(
+        dataclasses.replace(proto, pulses_on_passive=True), case)
+    ours = robustness.run_case(entries.shipped_controller, proto, case)
+    try:
+        with np.errstate(over='ignore', invalid='ignore'):
+            traj = protocols.run_trial(entries.shipped_controller(proto), proto, sensor,
+                                       actuator, params)
+    except (ArithmeticError, ValueError):
+        # A plant that runs away (energy put in by b or cf < 0) leaves the finite
+        # numbers: a failure by either rule.
+        assert not ours, case
+        return False
+    seed = hardware.episode_seed(case.seed, 0)
+    measure = Measurement(proto.dt, sensor.delay, sensor.noise, np.random.default_rng(seed))
+    motor = Motor(proto.dt, proto.limits, proto.t_final, actuator.response, actuator.noise,
+                  np.random.default_rng((seed, 1)),
+                  [(p.time, p.width, p.amplitude, p.joint) for p in pushed.pulses])
+    for k in range(len(traj.t)):
+        np.testing.assert_allclose(measure.measure(traj.x[:k + 1]), traj.x_meas[k],
+                                   rtol=0.0, atol=1e-12, err_msg=f'{case} at {k}')
+        # At step k: their time, summed step by step, reads the pulse array a step late
+        # at some steps (int(t / dt) of 4.96 - 1e-15 is 2479); ours applies each pulse at
+        # its time (docs/limits.md).
+        _nu, applied = motor.apply(traj.u_con[k], traj.t[k], index=k)
+        np.testing.assert_allclose(applied, traj.u[k], rtol=0.0, atol=PULSE_TAIL,
+                                   err_msg=f'{case} at {k}')
+    states = np.vstack([traj.x, traj.x_final])
+    assert bool(ours) == succeeded(states, only_final=proto.version == 'v2'), case
+    assert ours.final == tuple(float(v) for v in traj.x_final)  # the same run
+    return bool(ours)
+
+
+@pytest.mark.parametrize('version, robot', [('v2', 'pendubot'), ('v1', 'acrobot')])
+def test_every_criterions_runs_are_the_transcribed_protocols(version, robot):
+    proto = protocols.protocol(version, robot)
+    cases = picked(proto)
+    assert {c.criterion for c in cases} == set(robustness.robustness_criteria(version))
+    successes = {case: check_models_and_success(proto, case) for case in cases}
+    assert any(successes.values()) and not all(successes.values())
+    # The criteria's scores and their mean, as benchmark_scores.py aggregates them.
+    scores, overall = robustness.robustness_scores(successes)
+    for criterion, score in scores.items():
+        points = {}
+        for case in cases:
+            if case.criterion == criterion:
+                points.setdefault((case.name, case.value), []).append(successes[case])
+        noisy = criterion in ('measurement_noise', 'u_noise')
+        assert score == pytest.approx(criterion_score(points, noisy), abs=1e-12), criterion
+    assert overall == pytest.approx(np.mean(list(scores.values())), abs=1e-12)
+
+
+def test_a_pulse_on_the_passive_joint_does_nothing_in_their_loop():
+    # Their plant's B zeroes the shoulder's pulses of the acrobot: the reference's own run
+    # with every pulse drawn is its run with the elbow's only, to the bit.
+    proto = protocols.protocol('v2', 'acrobot')
+    case = next(c for c in robustness.robustness_cases(proto, seed=20_000)
+                if c.criterion == 'perturbation')
+    _params, _sensor, pushed = robustness.case_models(
+        dataclasses.replace(proto, pulses_on_passive=True), case)
+    pulses = [(p.time, p.width, p.amplitude, p.joint) for p in pushed.pulses]
+    assert {p[3] for p in pulses} == {0, 1}
+    runs = []
+    for kept in (pulses, [p for p in pulses if p[3] == 1]):
+        controller = entries.shipped_controller(proto)
+        runs.append(run(plant_of(proto.params), joint_controller(controller), proto.limits,
+                        proto.t_final, proto.dt, pulses=kept))
+    assert np.array_equal(runs[0], runs[1])
