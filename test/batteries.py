@@ -24,15 +24,18 @@ def same(a, b):
                                       for x, y in zip(a.final, b.final))
 
 
-def battery_cases(proto, repetitions=2, perturbation_runs=2, seed=11):
+def battery_cases(proto, repetitions=2, perturbation_runs=2, seed=11, model=None):
     """
     Return two points a criterion, and a plant with no body last.
 
     The model's ends (negative losses among them), noise of 0 and of the largest sigma,
     the slowest and the overshooting motor, no delay and the longest, and pulses.
+
+    :param model: the model parameters varied (default: all ten)
     """
     cases = robustness.robustness_cases(proto, points=2, repetitions=repetitions,
                                         perturbation_runs=perturbation_runs, seed=seed)
+    cases = [c for c in cases if c.criterion != 'model' or model is None or c.name in model]
     return cases + [robustness.Case('model', 'I2', 1e-6, 0, 99)]
 
 

@@ -1,7 +1,7 @@
 """
 core.benchmark.battery: the robustness battery batched on the ensemble core, as the loop.
 
-On short runs (2.5 s of the protocols' 10 s) so that the unit suite stays quick; the
+On short runs (1.5 s of the protocols' 10 s) so that the unit suite stays quick; the
 full-size batteries are checked the same way in test/package/test_battery_full.py.
 """
 
@@ -16,7 +16,7 @@ import pytest
 
 @pytest.mark.parametrize('version, robot', [('v2', 'pendubot'), ('v1', 'acrobot')])
 def test_a_batch_gives_each_run_the_per_step_loops_result_bit_for_bit(version, robot):
-    proto = protocol(version, robot, t_final=2.5)
+    proto = protocol(version, robot, t_final=1.5)
     cases = battery_cases(proto)
     batched = assert_rows_are_the_loops(shipped, proto, cases)
     # The runs went apart (the cases change them), and the one with no body failed.

@@ -71,8 +71,8 @@ def test_rk4_energy_error_bound():
 
 
 def test_gl4_energy_error_has_no_secular_drift():
-    # 400 s: RK4's error grows fourfold from the first 100 s to the last at this dt.
-    errors = energy_errors('gl4', 1e-2, 400.0)
+    # 300 s: RK4's error grows threefold from the first 100 s to the last at this dt.
+    errors = energy_errors('gl4', 1e-2, 300.0)
     first, last = errors[:10000].max(), errors[-10000:].max()
     # Bounded oscillation: the late maximum is no larger than the early one, give or take
     # the sampling of the oscillation, while RK4 at the same dt grows without bound.

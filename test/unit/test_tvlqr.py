@@ -93,5 +93,7 @@ def test_a_fresh_controller_starts_the_plan_again():
 def test_the_tvlqr_batched_gives_each_run_the_per_step_loops_result_bit_for_bit(robot):
     # Through the 2 s plan and past it, on short runs (the full-size battery:
     # test/package/test_battery_full.py).
-    assert_rows_are_the_loops(tvlqr_maker('v2', robot), protocol('v2', robot, t_final=2.5),
-                              battery_cases(protocol('v2', robot, 2.5), 1, 2, seed=3))
+    # The model's losses and a mass, of its ten parameters (all ten at full size).
+    proto = protocol('v2', robot, t_final=2.5)
+    assert_rows_are_the_loops(tvlqr_maker('v2', robot), proto, battery_cases(
+        proto, 1, 2, seed=3, model=('b1', 'cf2', 'm2', 'Ir')))
