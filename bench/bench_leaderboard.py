@@ -1,15 +1,15 @@
 """
 The RealAIGym simulation leaderboards: our swing-up's scores beside the published ones.
 
-For each simulation leaderboard (v1 and v2, pendubot and acrobot; dpend_ros.core.
-leaderboard), the shipped swing-up runs in process with its leaderboard gains
+For each simulation leaderboard (v1 and v2, pendubot and acrobot;
+dpend_ros.core.benchmark), the shipped swing-up runs in process with its leaderboard gains
 (entries.SWINGUP_GAINS) and is scored by the leaderboard's rules. A grid over the
 gains shows whether better ones exist (the shipped ones should be the grid's best), and
 the same run over ROS (the benchmark's --node mode, a lockstep dpend_sim answered by the
 swingup node) gives the lockstep rate and must equal the in-process trajectory. The
-robustness batteries (v2 and v1) run batched on the ensemble core; the v2 pendubot one
-also as per-step loops, the anchor of the batch's speed-up, and over ROS on a short
-battery.
+robustness batteries (v2 and v1) run batched on the ensemble core, on five seed sets
+that did not tune anything (the mean and range reported); the v2 pendubot one also as
+per-step loops, the anchor of the batch's speed-up, and over ROS on a short battery.
 
 The published entries are those the RealAIGym leaderboard lists for simulation v2
 (dfki-ric-underactuated-lab/real_ai_gym_leaderboard), as quoted in this project's issue.
@@ -32,6 +32,11 @@ from dpend_ros.core.control import swingup, tvlqr
 
 #: The TVLQR's catch costs tried on robustness v2.
 CATCHES = (1e3, 1e5, 1e6, 1e7, 1e12)
+#: The battery seed that tuned the gains, catches and plans (each run of a battery of
+#: seed s draws from s + its index, so s = 0 covers 0 to 721), and the seeds of the
+#: batteries reported, disjoint from it and from each other.
+TUNING_SEED = 0
+REPORT_SEEDS = (10_000, 20_000, 30_000, 40_000, 50_000)
 #: The grid over the gains: energy_gain, catch_cost, start_torque, smoothing, lqr_r.
 GRID = ((0.5, 1.0, 2.0), (1e2, 1e3), (0.5, 2.0), (1.0, 0.2, 0.05), (1.0, 10.0))
 
@@ -93,10 +98,34 @@ def battery(robot, workers, folder, version='v2', *extra):
                '--workers', str(workers), *extra]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='91')
     began = time.monotonic()
-    done = subprocess.run(command, check=True, capture_output=True, text=True, env=env)
+    done = subprocess.run(command, capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command[1:4])} failed: {done.stderr[-2000:]}")
     wall = time.monotonic() - began
     values = dict(line.split(': ', 1) for line in done.stdout.splitlines() if ': ' in line)
     return wall, values
+
+
+def seed_sets(robot, version, controller, folder):
+    """
+    Run the battery once for each of REPORT_SEEDS; return its table cells and the mean.
+
+    Each criterion as the mean over the seed sets, the score as the mean and its range,
+    and the wall time of one battery (2 workers, batched).
+    """
+    runs = []
+    for seed in REPORT_SEEDS:
+        runs.append(battery(robot, 2, f'{folder}/{robot}{controller}{version}{seed}', version,
+                            '--controller', controller, '--seed', str(seed)))
+    criteria = robustness.robustness_criteria(version)
+    means = [sum(float(v[c].replace(' %', '')) for _w, v in runs) / len(runs)
+             for c in criteria]
+    totals = [float(v['score']) for _w, v in runs]
+    mean = sum(totals) / len(totals)
+    cells = ([f'{m:.1f}' for m in means]
+             + [f'{mean:.3f} ({min(totals):.3f} to {max(totals):.3f})',
+                f'{sum(w for w, _v in runs) / len(runs):.1f}'])
+    return cells, mean
 
 
 def benchmark_executable():
@@ -185,30 +214,34 @@ def main():
               'model, 21 x 10 velocity noise, 21 x 10 torque noise, 21 torque response, '
               '21 delay, 50 perturbation), in process, the shipped swing-up with its v2 '
               'gains and the TVLQR, batched on the ensemble core (`--engine batch`, the '
-              'default):')
+              "default). The pulses act through the protocol's actuation matrix (none on "
+              'the passive joint). Each figure is the mean over '
+              f'{len(REPORT_SEEDS)} batteries of seeds {", ".join(map(str, REPORT_SEEDS))} '
+              f'(`--seed`), none of them the seed that tuned the gains ({TUNING_SEED}); the '
+              'score with its range over them:')
         print()
         names = [robustness.ROBUSTNESS_HEADERS[c] for c in robustness.ROBUSTNESS]
-        print('| robot | controller | ' + ' | '.join(names) + ' | score | published TVLQR | '
-              'published best | wall time, 2 workers, batched (s) |')
+        print('| robot | controller | ' + ' | '.join(names) + ' | score, mean (range) | '
+              'published TVLQR | published best | wall time a battery, 2 workers, batched '
+              '(s) |')
         print('|---|---|' + '---|' * (len(names) + 4))
         with tempfile.TemporaryDirectory() as folder:
             for robot, controller in itertools.product(('pendubot', 'acrobot'),
                                                        ('swingup', 'tvlqr')):
-                wall, values = battery(robot, 2, f'{folder}/{robot}{controller}', 'v2',
-                                       '--controller', controller)
+                cells, mean = seed_sets(robot, 'v2', controller, folder)
                 published = protocols.PUBLISHED_ROBUSTNESS_V2[robot]
                 best = max((v, k) for k, v in published.items() if k != 'TVLQR')
-                print(f'| {robot} | {controller} | ' + ' | '.join(
-                    values[c].replace(' %', '') for c in robustness.ROBUSTNESS)
-                    + f' | {float(values["score"]):.3f} | {published["TVLQR"]:.3f} | '
-                    f'{best[0]:.3f} ({best[1]}) | {wall:.1f} |')
+                print(f'| {robot} | {controller} | ' + ' | '.join(cells[:-1])
+                      + f' | {published["TVLQR"]:.3f} | {best[0]:.3f} ({best[1]}) | '
+                      f'{cells[-1]} |')
                 name = f'robustness_{robot}' if controller == 'swingup' \
                     else f'tvlqr_robustness_{robot}'
-                benchlib.figure(name, f'{float(values["score"]):.3f}')
+                benchlib.figure(name, f'{mean:.3f}')
             print()
             print("The TVLQR's catch after its plan (the upright LQR's cost-to-go below "
                   'which it balances; above, energy pumping swings up again), over the v2 '
-                  'battery, batched in this process; the shipped one in bold:')
+                  f'battery of the tuning seed {TUNING_SEED}, batched in this process; the '
+                  'shipped one in bold:')
             print()
             print('| robot | ' + ' | '.join(f'{c:g}' for c in CATCHES) + ' |')
             print('|---|' + '---|' * len(CATCHES))
@@ -216,7 +249,7 @@ def main():
                 proto = protocols.protocol('v2', robot)
                 spec = entries.TVLQR_SPECS[('v2', robot)]
                 plan = tvlqr.load_plan(tvlqr.plan_path('v2', robot))
-                cases = robustness.robustness_cases(proto)
+                cases = robustness.robustness_cases(proto, seed=TUNING_SEED)
                 cells = []
                 for catch in CATCHES:
                     gains = dataclasses.replace(spec.gains('v2', robot), catch_cost=catch)
@@ -265,9 +298,12 @@ def main():
                 reference = f.read()
             runs = reference.count('\n') - 1
             for sims in (1, 2):
+                # A patient --timeout: on a loaded or slow machine a lane's reset can take
+                # longer than the default 10 s (issue 26's patience is still to come).
                 wall, _values = battery('pendubot', 1, f'{folder}/ros{sims}', 'v2', *small,
                                         '--node', 'dpend_swingup', '--start', '--sims',
-                                        str(sims), '--namespace', f'/bench_battery{sims}')
+                                        str(sims), '--namespace', f'/bench_battery{sims}',
+                                        '--timeout', '60')
                 with open(f'{folder}/ros{sims}/robustness.csv') as f:
                     equal = f.read() == reference
                 print(f'| {sims} | {runs} | {wall:.1f} | {wall / runs:.2f} | '
@@ -285,22 +321,19 @@ def main():
         print(f'The v1 battery of {cases} runs on the v1 plants (pendubot design A.0 model '
               '2.0, acrobot design C.0 model 3.0), the shipped swing-up with its v1 gains and '
               'the TVLQR on its v1 plans; a run succeeds when any state comes within (0.1, '
-              '0.1, 0.5, 0.5) of the upright:')
+              '0.1, 0.5, 0.5) of the upright. The mean over the same seed sets:')
         print()
         names = [robustness.ROBUSTNESS_HEADERS[c] for c in criteria]
-        print('| robot | controller | ' + ' | '.join(names) + ' | score | wall time, 2 '
-              'workers, batched (s) |')
+        print('| robot | controller | ' + ' | '.join(names) + ' | score, mean (range) | '
+              'wall time a battery, 2 workers, batched (s) |')
         print('|---|---|' + '---|' * (len(names) + 2))
         with tempfile.TemporaryDirectory() as folder:
             for robot, controller in itertools.product(('pendubot', 'acrobot'),
                                                        ('swingup', 'tvlqr')):
-                wall, values = battery(robot, 2, f'{folder}/{robot}{controller}', 'v1',
-                                       '--controller', controller)
-                print(f'| {robot} | {controller} | ' + ' | '.join(
-                    values[c].replace(' %', '') for c in criteria)
-                    + f' | {float(values["score"]):.3f} | {wall:.1f} |')
+                cells, mean = seed_sets(robot, 'v1', controller, folder)
+                print(f'| {robot} | {controller} | ' + ' | '.join(cells) + ' |')
                 name = 'robustness_v1' if controller == 'swingup' else 'tvlqr_robustness_v1'
-                benchlib.figure(f'{name}_{robot}', f'{float(values["score"]):.3f}')
+                benchlib.figure(f'{name}_{robot}', f'{mean:.3f}')
 
 
 if __name__ == '__main__':

@@ -38,7 +38,7 @@ class Protocol:
     """
     One leaderboard's simulation: the plant, the torque limits, the run and the score.
 
-    :param design: a name of :data:`dpend_ros.core.plant.DESIGNS`
+    :param design: a name of :data:`dpend_ros.core.model.plant.DESIGNS`
     :param robot: acrobot (elbow actuated) or pendubot (shoulder actuated)
     :param version: v1 or v2, the score's formula
     :param dt: control period and RK4 step (s)
