@@ -62,6 +62,8 @@ class BenchmarkError(Exception):
 
 def make_controller(name, proto):
     """Return a fresh in-process controller ``name`` (:func:`entries.make_controller`)."""
+    # Not a ValueError: run_case takes one from its controller for a failed run, and a
+    # plan file that cannot be read must stop the battery instead.
     try:
         return entries.make_controller(name, proto)
     except ValueError as error:

@@ -165,13 +165,13 @@ class Driver:
         return response
 
     def close(self):
-        """Stop the started processes (the last first), the nodes and the context."""
+        """Stop the started processes (the last first), the nodes and the context; once."""
         for process in reversed(self._started):
             processes.stop(process)
         self._started.clear()
         try:
             self.executor.shutdown()
-            for node in self._nodes:
-                node.destroy_node()
+            while self._nodes:
+                self._nodes.pop().destroy_node()
         finally:
             rclpy.try_shutdown(context=self.context)
