@@ -35,6 +35,18 @@ def test_installed_layout():
         assert os.path.isfile(os.path.join(share, path)), path
 
 
+def test_no_file_the_package_ships_is_ignored_by_git():
+    # A clean clone is what CI and users build: a shipped file that .gitignore hides
+    # (the TVLQR plans once were) is on the developer's disk and nowhere else.
+    if not os.path.isdir(os.path.join(SOURCE, '.git')):
+        pytest.fail(f'{SOURCE} is no git checkout: this test reads the tracked files')
+    shipped = ('dpend_ros', 'config', 'launch', 'urdf', 'rviz', 'foxglove', 'resource')
+    ignored = subprocess.run(
+        ['git', 'ls-files', '--others', '--ignored', '--exclude-standard', '--', *shipped],
+        cwd=SOURCE, capture_output=True, text=True, check=True).stdout.split()
+    assert [path for path in ignored if '__pycache__' not in path] == []
+
+
 def test_one_version():
     xml_version = ElementTree.parse(os.path.join(SOURCE, 'package.xml')).findtext('version')
     from importlib.metadata import version
