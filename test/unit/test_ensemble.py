@@ -12,7 +12,7 @@ RIGID = plant.load_params('design_C.1/model_1.0', b1=0.01, b2=0.02)
 
 
 #: Steps of the one-pendulum checks, by integrator.
-STEPS = {'rk4': 2000, 'gl4': 500}
+STEPS = {'rk4': 2000, 'gl4': 500, 'rk4_joint': 2000}
 
 
 def scalar_run(state, params, dt, n, integrator, tau=None):
@@ -52,7 +52,7 @@ def _numba_where_asked(request):
 
 @pytest.mark.parametrize('backend, integrator', [
     ('scalar', 'rk4'), ('scalar', 'gl4'), ('numpy', 'rk4'), ('numpy', 'gl4'),
-    ('numba', 'rk4')])  # numba steps rk4 only
+    ('scalar', 'rk4_joint'), ('numpy', 'rk4_joint'), ('numba', 'rk4')])  # numba: rk4 only
 @pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
 def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
     params = LOSSY if tau else physics.Params()
@@ -68,7 +68,7 @@ def test_one_pendulum_is_the_scalar_core_bit_for_bit(backend, integrator, tau):
 
 @pytest.mark.parametrize('backend, integrator', [
     ('scalar', 'rk4'), ('scalar', 'gl4'), ('numpy', 'rk4'), ('numpy', 'gl4'),
-    ('numba', 'rk4')])
+    ('scalar', 'rk4_joint'), ('numpy', 'rk4_joint'), ('numba', 'rk4')])
 @pytest.mark.parametrize('tau', [None, (0.4, -0.3)])
 def test_a_rigid_plant_with_motor_and_atan_friction_is_the_scalar_core_bit_for_bit(
         backend, integrator, tau):
@@ -98,7 +98,7 @@ def test_per_pendulum_rigid_plants_share_one_friction_shape():
 
 
 @pytest.mark.parametrize('integrator, backend', [
-    ('rk4', 'numpy'), ('gl4', 'numpy'), ('rk4', 'numba')])
+    ('rk4', 'numpy'), ('gl4', 'numpy'), ('rk4_joint', 'numpy'), ('rk4', 'numba')])
 def test_every_pendulum_of_a_large_ensemble_is_its_scalar_trajectory(integrator, backend):
     params = physics.Params()
     states = starts(ensemble.SMALL * 3, params)
@@ -110,17 +110,19 @@ def test_every_pendulum_of_a_large_ensemble_is_its_scalar_trajectory(integrator,
         assert tuple(got[k]) == scalar_run(states[k], params, 2e-3, 500, integrator)
 
 
-def test_per_pendulum_parameters_and_torques():
-    plist = [physics.Params(m1=1.0 + 0.1 * k, l2=0.5 + 0.05 * k, b1=0.01 * k, cf2=0.02)
-             for k in range(30)]
+@pytest.mark.parametrize('integrator', ['rk4', 'rk4_joint'])
+def test_per_pendulum_parameters_and_torques(integrator):
+    # Friction on some pendulums only (cf2 = 0 on every third): the rows without skip it.
+    plist = [physics.Params(m1=1.0 + 0.1 * k, l2=0.5 + 0.05 * k, b1=0.01 * k,
+                            cf2=0.02 * (k % 3 != 0)) for k in range(30)]
     each = EnsembleParams.of(plist)
     states = [starts(1, p, seed=k)[0] for k, p in enumerate(plist)]
     tau1 = np.linspace(-1.0, 1.0, 30)
-    crowd = Ensemble(states, each, 1e-3)
+    crowd = Ensemble(states, each, 1e-3, integrator)
     for _ in range(300):
         crowd.step(tau1, 0.2)
     for k in (0, 11, 29):
-        expected = scalar_run(states[k], plist[k], 1e-3, 300, 'rk4', (tau1[k], 0.2))
+        expected = scalar_run(states[k], plist[k], 1e-3, 300, integrator, (tau1[k], 0.2))
         assert tuple(crowd.states[k]) == expected
     assert each[3] == plist[3]
 
@@ -212,7 +214,7 @@ def test_numba_takes_torques_per_pendulum_and_refuses_what_it_cannot_do():
 
 
 @pytest.mark.parametrize('backend, integrator', [('numba', 'rk4'), ('numpy', 'rk4'),
-                                                 ('scalar', 'gl4')])
+                                                 ('scalar', 'gl4'), ('numpy', 'rk4_joint')])
 def test_each_row_takes_the_scalar_cores_step_of_its_kind(backend, integrator, monkeypatch):
     if backend == 'numba':
         need(ensemble_numba.available(), 'numba is not installed')

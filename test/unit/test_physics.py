@@ -188,7 +188,8 @@ def test_bad_state_raises(state, name):
 
 
 def test_unknown_integrator_raises():
-    with pytest.raises(ValueError, match="integrator must be one of gl4, rk4, got 'euler'"):
+    with pytest.raises(ValueError,
+                       match="integrator must be one of gl4, rk4, rk4_joint, got 'euler'"):
         physics.make_step('euler', UNEQUAL, 1e-3)
 
 

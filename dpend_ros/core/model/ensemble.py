@@ -415,10 +415,16 @@ class Ensemble:
         self._build()
         if kind == 'scalar':
             self._y = [tuple(map(float, row)) for row in states]
+            if self.integrator == 'rk4_joint':
+                # A free and forced pair per pendulum: each carries its own joint state.
+                self._pairs = [physics.make_rk4_joint_steps(self._params, self.dt)
+                               for _ in self._y]
         elif kind == 'numba':
             self._y = np.array(states, dtype=float, order='C')
         else:
             self._y = np.ascontiguousarray(states.T)
+            if self.integrator == 'rk4_joint':
+                self._x = self._joint.to_joint(tuple(self._y))
 
     def _build(self):
         name, params, dt = self.integrator, self._params, self.dt
@@ -427,6 +433,8 @@ class Ensemble:
         elif self._kind == 'scalar':
             self._free = physics.make_step(name, params, dt)
             self._forced = physics.make_forced_step(name, params, dt)
+        elif name == 'rk4_joint':
+            self._joint = physics.JointRK4(params, dt, np, (libm(math.tanh), libm(math.atan)))
         elif name == 'rk4':
             self._blocks = []
             for start in range(0, self._n, BLOCK):
@@ -475,6 +483,11 @@ class Ensemble:
         forced = tau1 is not None
         if self._kind == 'numba':
             self._numba_step(forced, tau1, tau2)
+        elif self._kind == 'scalar' and self.integrator == 'rk4_joint':
+            if forced:
+                self._y = [pair[1](y, tau1, tau2)[0] for pair, y in zip(self._pairs, self._y)]
+            else:
+                self._y = [pair[0](y) for pair, y in zip(self._pairs, self._y)]
         elif self._kind == 'scalar':
             if forced:
                 step = self._forced
@@ -482,6 +495,10 @@ class Ensemble:
             else:
                 step = self._free
                 self._y = [step(y) for y in self._y]
+        elif self.integrator == 'rk4_joint':
+            self._x, _work = self._joint.advance(self._x, tau1 if forced else 0.0,
+                                                 tau2 if forced else 0.0, forced)
+            self._y = np.array(self._joint.to_canonical(self._x))
         elif self.integrator == 'rk4':
             for index, free, with_inputs in self._blocks:
                 y = self._y[:, index]  # a view: each block is stepped in place
@@ -522,13 +539,21 @@ class RowStepper:
     state, forced or free as given (bit for bit: test_ensemble): numba's compiled loop
     for rk4 where it is installed, else numpy over the rows of each kind, and the scalar
     core for gl4 (a row whose iteration fails becomes NaN, for the caller to refuse).
+    rk4_joint's rows carry their joint states as the scalar core's steps do
+    (:func:`~dpend_ros.core.model.physics.make_rk4_joint_steps`), over numpy.
     """
 
     def __init__(self, params, dt, integrator=physics.DEFAULT_INTEGRATOR):
         self._params = params
         self.dt = check_dt(dt)
         self.integrator = physics.check_integrator(integrator)
-        if self.integrator != 'rk4':
+        if self.integrator == 'rk4_joint':
+            self.backend = 'numpy'
+            self._joint = physics.JointRK4(params, self.dt, np,
+                                           (libm(math.tanh), libm(math.atan)))
+            # Each row's joint state, and the canonical state it was last turned into.
+            self._made = self._x = None
+        elif self.integrator != 'rk4':
             self.backend = 'scalar'
             self._free = physics.make_step(self.integrator, params, self.dt)
             self._forced = physics.make_forced_step(self.integrator, params, self.dt)
@@ -551,6 +576,9 @@ class RowStepper:
         if self.backend == 'numba':
             ensemble_numba.rk4_rows(y, self.dt, self._c, mode, tau1, tau2)
             return
+        if self.integrator == 'rk4_joint':
+            self._step_joint(y, mode, tau1, tau2)
+            return
         for kind in (1, 2):
             rows = np.flatnonzero(mode == kind)
             if len(rows) == 0:
@@ -571,3 +599,25 @@ class RowStepper:
                             else self._free(state))
                 except (physics.ConvergenceError, OverflowError, ValueError):
                     y[i] = math.nan
+
+    def _step_joint(self, y, mode, tau1, tau2):
+        # As make_rk4_joint_steps per row: a row that is still the state this stepper
+        # made continues from its joint state; any other (a reset) is turned into one.
+        if self._made is None or self._made.shape != y.shape:
+            self._made = np.full(y.shape, np.nan)
+            self._x = np.zeros((4, len(y)))
+        fresh = ~(y == self._made).all(axis=1)
+        if fresh.any():
+            x = self._joint.to_joint(tuple(np.ascontiguousarray(y[fresh].T)))
+            self._x[:, fresh] = np.array(x)
+        for kind in (1, 2):
+            rows = np.flatnonzero(mode == kind)
+            if len(rows) == 0:
+                continue
+            forced = kind == 2
+            x, _work = self._joint.advance(tuple(self._x[:, rows]),
+                                           tau1[rows] if forced else 0.0,
+                                           tau2[rows] if forced else 0.0, forced)
+            self._x[:, rows] = np.array(x)
+            y[rows] = np.array(self._joint.to_canonical(x)).T
+            self._made[rows] = y[rows]

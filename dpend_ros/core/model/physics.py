@@ -600,16 +600,204 @@ def make_forced_gl4_step(params, dt):
     return step
 
 
+class JointConstants(NamedTuple):
+    """
+    The constants of the equations of motion on the joint coordinates, computed once.
+
+    On (q1, q2) = (phi1, phi2 - phi1), the angles of the dfki plant and of the RealAIGym
+    protocol's simulator, the mass matrix is ((k11 + 2 beta cos q2, k12 + beta cos q2),
+    (k12 + beta cos q2, delta)): S^T M S for the absolute one M and S = ((1, 0), (1, 1)),
+    so its determinant is M's, computed as :class:`FieldConstants` has it.
+    """
+
+    k11: float  #: I1 + I2 + m2 l1^2 + (gr^2 + 1) Ir, kg m^2
+    k12: float  #: I2 - gr Ir, kg m^2
+
+
+def joint_constants(params):
+    """Return the :class:`JointConstants` of ``params`` (a Params or per-pendulum arrays)."""
+    ir, gr = params.Ir, params.gr
+    i2 = params.inertia2
+    return JointConstants(params.inertia1 + i2 + params.m2 * params.l1 * params.l1
+                          + (gr * gr + 1.0) * ir, i2 - gr * ir)
+
+
+def subtract_friction(e, cf, x, shape):
+    """
+    Return e - cf shape(x) (N m), and e itself where cf is 0 (exactly as the subtraction).
+
+    Scalars, or arrays over pendulums (cf per pendulum or shared), where ``shape`` is
+    only called on the rows whose cf is not 0: the C library's shape, element by element,
+    is the costly part of a step.
+    """
+    if isinstance(cf, float) or not hasattr(cf, 'ndim') or cf.ndim == 0:
+        return e if cf == 0.0 else e - cf * shape(x)
+    rows = cf.nonzero()[0]
+    if len(rows):  # e is a new array (its operands are columns): changed in place
+        e[rows] = e[rows] - cf[rows] * shape(x[rows])
+    return e
+
+
+def make_joint_vector_field(params, losses=True, sin=math.sin, cos=math.cos,
+                            shapes=(math.tanh, math.atan)):
+    """
+    Return ``f(q1, q2, dq1, dq2, tau1, tau2) -> (dq1, dq2, ddq1, ddq2, dW)`` on joint angles.
+
+    The dfki plant's M(q) ddq + C(q, dq) dq = G(q) + tau - F(dq) with F_i = b_i dq_i +
+    cf_i shape(dq_i / v): q1 and q2 (rad) the shoulder and the elbow, dq (rad/s), ddq
+    (rad/s^2), torques (N m) and dW = (tau - F) . dq (W). The same plant as
+    :func:`make_forced_vector_field`, on the coordinates that the protocol's RK4 steps;
+    ``losses`` False leaves F out (the free step's field). The functions may be numpy's,
+    with the shapes (tanh, atan) elementwise from the C library as the scalar core's.
+    """
+    k = field_constants(params)
+    k11, k12 = joint_constants(params)
+    delta, beta, det0, beta2, two_bg, neg_grav1, neg_grav2 = (
+        k.delta, k.beta, k.det0, k.beta2, k.two_beta_gamma, k.neg_grav1, k.neg_grav2)
+    b1, b2, cf1, cf2, inv_v = (k.b1, k.b2, k.cf1, k.cf2, k.inv_v) if losses else \
+        (0.0, 0.0, 0.0, 0.0, 1.0)
+    shape = shapes[1] if k.atan else shapes[0]
+    if not losses:
+        shape = None
+
+    def f(q1, q2, dq1, dq2, tau1, tau2):
+        s = sin(q2)
+        c = cos(q2)
+        m12 = k12 + beta * c
+        m11 = k11 + 2.0 * beta * c
+        inv = 1.0 / (det0 + beta2 * s * s - two_bg * c)
+        h = beta * s
+        gravity2 = neg_grav2 * sin(q1 + q2)
+        e1 = subtract_friction(tau1 - b1 * dq1, cf1, dq1 * inv_v, shape)
+        e2 = subtract_friction(tau2 - b2 * dq2, cf2, dq2 * inv_v, shape)
+        # G + tau - F - C dq, with C dq = (-h dq2 (2 dq1 + dq2), h dq1^2).
+        f1 = neg_grav1 * sin(q1) + gravity2 + e1 + h * dq2 * (2.0 * dq1 + dq2)
+        f2 = gravity2 + e2 - h * dq1 * dq1
+        return (dq1, dq2, (delta * f1 - m12 * f2) * inv, (m11 * f2 - m12 * f1) * inv,
+                e1 * dq1 + e2 * dq2)
+
+    return f
+
+
+class JointRK4:
+    """
+    The RealAIGym protocol's RK4: classical RK4 on the joint state (q1, q2, dq1, dq2).
+
+    q2 = phi2 - phi1 is the elbow's angle (rad), dq the joint velocities (rad/s), as the
+    dfki double_pendulum simulator holds its state: :meth:`advance` steps it as that
+    simulator does, x + dt (k1 + 2 (k2 + k3) + k4) / 6 with the torques held. The
+    canonical state is a view of it (:meth:`to_canonical`); a joint state is carried
+    from step to step rather than made again from the canonical one, because p = M omega
+    and back rounds the velocities (by about 1e-16 relative a step, which a swing-up
+    grows to 1e-9). Scalars with math's functions, or columns over pendulums with
+    ``lib`` numpy's: the same operations either way.
+    """
+
+    def __init__(self, params, dt, lib=math, shapes=(math.tanh, math.atan)):
+        """Build for ``params`` (a Params or per-pendulum arrays) and dt (s)."""
+        self.params = params
+        self.dt = check_dt(dt)
+        self._lib = lib
+        self._forced = make_joint_vector_field(params, True, lib.sin, lib.cos, shapes)
+        self._free = make_joint_vector_field(params, False, lib.sin, lib.cos, shapes)
+
+    def to_joint(self, state):
+        """Return the joint state (rad, rad/s) of a canonical one (rad, kg m^2/s)."""
+        phi1, phi2 = state[0], state[1]
+        w1, w2 = momentum_to_omega(state, self.params, self._lib)
+        return phi1, phi2 - phi1, w1, w2 - w1
+
+    def to_canonical(self, x):
+        """Return the canonical state of a joint one."""
+        q1, q2, dq1, dq2 = x
+        phi2 = q1 + q2
+        return (q1, phi2) + omega_to_momentum(q1, phi2, dq1, dq1 + dq2, self.params,
+                                              self._lib)
+
+    def advance(self, x, tau1=0.0, tau2=0.0, forced=True):
+        """
+        Return the joint state dt later and the work (J) done over the step.
+
+        ``forced`` False steps the free field (no losses; the torques should be 0).
+        """
+        f = self._forced if forced else self._free
+        dt = self.dt
+        half = 0.5 * dt
+        k1 = f(*x, tau1, tau2)
+        k2 = f(*(x[i] + half * k1[i] for i in range(4)), tau1, tau2)
+        k3 = f(*(x[i] + half * k2[i] for i in range(4)), tau1, tau2)
+        k4 = f(*(x[i] + dt * k3[i] for i in range(4)), tau1, tau2)
+        y = tuple(x[i] + dt * ((k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) / 6.0)
+                  for i in range(4))
+        return y, dt * ((k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]) / 6.0)
+
+
+def make_rk4_joint_steps(params, dt):
+    """
+    Return the free and the forced steps of :class:`JointRK4`, sharing its joint state.
+
+    ``free(state) -> state`` and ``forced(state, tau1, tau2) -> (state, dW)``, as the
+    other integrators' (the free step without losses). A state that is the last one
+    either returned continues from the joint state it was made of; any other is turned
+    into one. So a pendulum stepped on carries the protocol's joint state, and a state
+    set from outside starts from its own.
+    """
+    core = JointRK4(params, dt)
+    last = [None, None]  # the canonical state last returned, and its joint state
+
+    def joint(state):
+        made = last[0]
+        if made is not None and tuple(state) == made:
+            return last[1]
+        return core.to_joint(tuple(state))
+
+    def forced(state, tau1, tau2):
+        x, work = core.advance(joint(state), tau1, tau2)
+        out = core.to_canonical(x)
+        last[0], last[1] = out, x
+        return out, work
+
+    def free(state):
+        x, _work = core.advance(joint(state), 0.0, 0.0, forced=False)
+        out = core.to_canonical(x)
+        last[0], last[1] = out, x
+        return out
+
+    return free, forced
+
+
+def make_forced_rk4_joint_step(params, dt):
+    """
+    Return ``step(state, tau1, tau2) -> (state, dW)``: the RealAIGym protocol's RK4.
+
+    Classical RK4 on the joint coordinates (q1, q2 relative, dq1, dq2), as the dfki
+    double_pendulum simulator steps its plant (:class:`JointRK4`), with the torques tau
+    (N m) held over dt (s) and the losses of ``params``. The same plant as rk4's; only
+    the coordinates that its stages are taken in differ, and with them the local errors
+    (about 1e-7 rad/s a step of 2 ms in a swing-up): a controller is scored on the
+    protocol's own numbers. dW (J) is the work of the torques and losses.
+    """
+    return make_rk4_joint_steps(params, dt)[1]
+
+
+def make_rk4_joint_step(params, dt):
+    """Return ``step(state) -> state``: :class:`JointRK4` free (no input, no losses)."""
+    return make_rk4_joint_steps(params, dt)[0]
+
+
 #: Integrators by name: each maps (params, dt) to a free step function ``step(state)``,
-#: which ignores damping and friction.
+#: which ignores damping and friction. rk4 and gl4 step the canonical state; rk4_joint is
+#: the RealAIGym protocol's RK4 on the joint state (:class:`JointRK4`).
 INTEGRATORS = {
     'rk4': make_rk4_step,
     'gl4': make_gl4_step,
+    'rk4_joint': make_rk4_joint_step,
 }
 #: The same integrators with inputs and losses: ``step(state, tau1, tau2) -> (state, dW)``.
 FORCED_INTEGRATORS = {
     'rk4': make_forced_rk4_step,
     'gl4': make_forced_gl4_step,
+    'rk4_joint': make_forced_rk4_joint_step,
 }
 
 
@@ -629,6 +817,21 @@ def make_step(name, params, dt):
     :raises ValueError: for an unknown name or an invalid dt
     """
     return INTEGRATORS[check_integrator(name)](params, dt)
+
+
+def make_steps(name, params, dt):
+    """
+    Return the free and the forced step functions of integrator ``name``, as a pair.
+
+    For rk4_joint the two share the joint state that they carry
+    (:func:`make_rk4_joint_steps`), as a simulation that steps free and forced in turn
+    needs; for the others they are :func:`make_step`'s and :func:`make_forced_step`'s.
+
+    :raises ValueError: for an unknown name or an invalid dt
+    """
+    if check_integrator(name) == 'rk4_joint':
+        return make_rk4_joint_steps(params, dt)
+    return make_step(name, params, dt), make_forced_step(name, params, dt)
 
 
 def make_forced_step(name, params, dt):

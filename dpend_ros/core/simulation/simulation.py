@@ -124,8 +124,7 @@ class Simulation:
 
     def _build_steps(self, dt=None):
         dt = self.dt if dt is None else dt
-        self._step = physics.make_step(self.integrator, self.params, dt)
-        self._forced_step = physics.make_forced_step(self.integrator, self.params, dt)
+        self._step, self._forced_step = physics.make_steps(self.integrator, self.params, dt)
         #: The energy (J) of lifting both bobs from rest through their rods' lengths, -U at
         #: rest: a scale that a sound run's energy balance error stays far below.
         self._energy_scale = -physics.potential_energy(0.0, 0.0, self.params)
