@@ -73,7 +73,8 @@
     publish_rate: 100.0
     # Simulated seconds per wall-clock second; 0 runs as fast as possible
     real_time_factor: 1.0
-    # Integrator: rk4 (classical Runge-Kutta) or gl4 (symplectic Gauss-Legendre)
+    # Integrator: rk4 (classical Runge-Kutta), gl4 (symplectic Gauss-Legendre) or rk4_joint (the
+    # RealAIGym protocol's RK4 on the joint state)
     integrator: "rk4"
     # Publish the simulated time on /clock, for nodes with use_sim_time
     publish_clock: true

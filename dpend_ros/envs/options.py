@@ -12,6 +12,7 @@ Units: s, rad, rad/s, N m; the reward weights per rad^2, (rad/s)^2 and (N m)^2.
 from dataclasses import dataclass
 import math
 
+from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.benchmark.protocols import Protocol
 from dpend_ros.core.benchmark.scores import episode_result
 from dpend_ros.core.model import physics, plant
@@ -27,6 +28,9 @@ ROBOTS = {'pendubot': (0,), 'acrobot': (1,), 'double': (0, 1)}
 #: The default plant: RealAIGym's simulation v2 (design C.1 model 1.0 less Ir, b and cf).
 DEFAULT_DESIGN = 'design_C.1/model_1.0'
 DEFAULT_PLANT = dict(Protocol(DEFAULT_DESIGN, 'pendubot', 'v2').overrides)
+#: The default integrator: the protocol's own RK4 on the joint state, as its episodes
+#: are scored by its rules.
+DEFAULT_INTEGRATOR = protocols.INTEGRATOR
 #: The built-in rewards (dpend_ros.envs.rewards).
 REWARDS = ('quadratic', 'energy')
 #: The observed angular velocities are clipped to this (rad/s), so that the Box is finite.
@@ -44,7 +48,7 @@ class EnvOptions:
     :param params: the plant, :class:`dpend_ros.core.model.physics.Params`
     :param dt: the integration step (s)
     :param control_period: the time between two actions (s), a whole number of steps
-    :param integrator: rk4 or gl4
+    :param integrator: a name of :data:`dpend_ros.core.model.physics.INTEGRATORS`
     :param limits: torque limits (tau1_max, tau2_max), N m, 0 on a passive joint
     :param measurement_noise: sigmas on (q1, q2, dq1, dq2), rad and rad/s
     :param measurement_delay: s, whole control periods
@@ -172,7 +176,7 @@ def _pair_or_scalar(name, value, actuated):
 
 
 def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=0.002,
-                 control_period=None, integrator='rk4', max_effort=6.0,
+                 control_period=None, integrator=DEFAULT_INTEGRATOR, max_effort=6.0,
                  measurement_noise=(0.0, 0.0, 0.0, 0.0), measurement_delay=0.0,
                  torque_response=1.0, torque_noise=(0.0, 0.0), perturbations=(),
                  episode_time=10.0, start_state=(0.0, 0.0, 0.0, 0.0),
@@ -194,7 +198,8 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
     :param dt: the integration step, s
     :param control_period: the time between two actions, s, a whole multiple of dt;
         None for dt
-    :param integrator: rk4 or gl4
+    :param integrator: rk4_joint (the RealAIGym protocol's RK4 on the joint state, q2
+        relative), rk4 (RK4 on the canonical state) or gl4 (symplectic Gauss-Legendre)
     :param max_effort: the torque limit, N m: one number for the driven joints, or a pair
     :param measurement_noise: sigmas on (q1, q2, dq1, dq2), the encoders' coordinates,
         rad and rad/s

@@ -9,11 +9,10 @@ benchmark_scores' aggregation. Runs of every criterion of both versions go throu
 battery; the reference takes each run's true states and commands and must give its
 measurements and applied torques, draw for draw, and its success and scores.
 
-The whole loop is not compared run for run: their RK4 steps (q1, q2 relative, dq1, dq2)
-and ours (phi, p), one step differs by about 1e-7 near a swing-up, and a swing-up that
-goes round more than once is chaotic enough to end elsewhere (for example the torque
-response k = 1.05 balances here and tumbles there). That needs the protocol's own
-integration (docs/limits.md).
+The whole loop is compared too, run for run: the battery steps the protocol's own RK4
+on the joint state (rk4_joint), so each run succeeds or fails as theirs does, and one
+that balances ends where theirs ends (to 1e-6; their pulse array, read a step late at
+some steps, and a run that tumbles, chaotic, part the two further).
 """
 
 import dataclasses
@@ -69,8 +68,22 @@ def check_models_and_success(proto, case):
         np.testing.assert_allclose(applied, traj.u[k], rtol=0.0, atol=PULSE_TAIL,
                                    err_msg=f'{case} at {k}')
     states = np.vstack([traj.x, traj.x_final])
-    assert bool(ours) == succeeded(states, only_final=proto.version == 'v2'), case
+    only_final = proto.version == 'v2'
+    assert bool(ours) == succeeded(states, only_final), case
     assert ours.final == tuple(float(v) for v in traj.x_final)  # the same run
+    # Their whole loop, on their plant and RK4 with the same draws: the same success. A
+    # run that balances ends where ours does; one that fails may tumble elsewhere.
+    with np.errstate(over='ignore', invalid='ignore'):
+        theirs = run(plant_of(params), joint_controller(entries.shipped_controller(proto)),
+                     proto.limits, proto.t_final, proto.dt, sensor.delay, sensor.noise,
+                     np.random.default_rng(seed), actuator.response, actuator.noise,
+                     np.random.default_rng((seed, 1)),
+                     [(p.time, p.width, p.amplitude, p.joint) for p in pushed.pulses])
+    assert bool(ours) == (bool(np.isfinite(theirs).all()) and succeeded(theirs, only_final)), \
+        case
+    if ours:
+        np.testing.assert_allclose(traj.x_final, theirs[-1], rtol=0.0, atol=1e-6,
+                                   err_msg=str(case))
     return bool(ours)
 
 

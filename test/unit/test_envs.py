@@ -65,7 +65,9 @@ def test_a_trajectory_under_given_actions_is_the_scalar_cores():
     start = np.array(o.start_state) + draws.uniform(-np.array(o.start_spread),
                                                     np.array(o.start_spread))
     state = physics.state_from_omega(*start, o.params)
-    forced = physics.make_forced_step('rk4', o.params, o.dt)
+    # The RealAIGym protocol's RK4, the envs' default.
+    assert o.integrator == 'rk4_joint'
+    forced = physics.make_forced_step('rk4_joint', o.params, o.dt)
     for _ in range(200):
         action = rng.uniform(-8.0, 8.0, 2)
         obs, reward, terminated, truncated, info = env.step(action)
@@ -99,15 +101,18 @@ def run_single(env_id, seed, actions, **options):
     return np.array(out), np.array(gains), np.array(ends)
 
 
-@pytest.mark.parametrize('backend', ['numba', 'numpy'])
+@pytest.mark.parametrize('integrator, backend', [('rk4', 'numba'), ('rk4', 'numpy'),
+                                                 ('rk4_joint', 'numpy')])
 @pytest.mark.parametrize('models', [{}, HARDWARE], ids=['ideal', 'noisy'])
-def test_each_vector_env_is_the_single_env_with_its_seed(backend, models, monkeypatch):
+def test_each_vector_env_is_the_single_env_with_its_seed(integrator, backend, models,
+                                                         monkeypatch):
     if backend == 'numba':
         need(ensemble_numba.available(), 'numba is not installed')
     else:
         monkeypatch.setenv(ensemble_numba.SWITCH, '0')
     n, steps = 5, 160
-    options = dict(SPREAD, episode_time=0.1, control_period=0.004, **models)
+    options = dict(SPREAD, episode_time=0.1, control_period=0.004, integrator=integrator,
+                   **models)
     actions = np.random.default_rng(7).uniform(-7.0, 7.0, (steps, n, 1))
     venv = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
                               vectorization_mode='vector_entry_point', **options)

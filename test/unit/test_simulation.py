@@ -322,7 +322,8 @@ def test_the_actuator_in_the_sim_is_the_leaderboards_loop_bit_for_bit():
     proto = protocols.protocol('v2', 'pendubot')
     pulses = [(1.0, 0.05, 1.5, 0), (2.5, 0.08, -1.0, 1)]
     sim = Simulation(proto.params, InitialConditions(), dt=proto.dt,
-                     publish_rate=1.0 / proto.dt, integrator='rk4', max_effort=proto.limits,
+                     publish_rate=1.0 / proto.dt, integrator=proto.integrator,
+                     max_effort=proto.limits,
                      command_timeout=0.0)
     sim.hold_commands(True)
     sim.set_sensor((0.0, 0.0, 0.1, 0.1), 2 * proto.dt, 4)

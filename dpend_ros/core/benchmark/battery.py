@@ -116,7 +116,7 @@ def run_batch(controller, proto, cases):
     params = ensemble.EnsembleParams.of(r[1] for r in rows)
     zero = np.zeros(n)
     plants = ensemble.Ensemble(ensemble.states_from_omega(zero, zero, zero, zero, params),
-                               params, dt, 'rk4', backend='numpy')
+                               params, dt, proto.integrator, backend='numpy')
     models = _Models([r[2] for r in rows], [r[3] for r in rows], steps, dt)
     law = controller.batch(n)
     limits = proto.limits

@@ -16,9 +16,11 @@ and ours read theirs (:mod:`.trajectory`).
 
 The loop is the dfki simulator's: at each control step of dt (s) the sensor measures, the
 controller answers, the actuator applies, and one RK4 step of dt follows with the torque
-held. The trajectory rows are the states at the start of each step, with the torque
-applied over it, the measurement and the controller's command, as the dfki
-``save_trajectory`` writes them (the final state is not a row).
+held: the protocol's own RK4, on the joint state (q1, q2 relative, dq1, dq2) as theirs
+steps it (:class:`~dpend_ros.core.model.physics.JointRK4`, the integrator rk4_joint).
+The trajectory rows are the states at the start of each step, with the torque applied
+over it, the measurement and the controller's command, as the dfki ``save_trajectory``
+writes them (the final state is not a row).
 """
 
 from dataclasses import dataclass, field
@@ -31,6 +33,8 @@ import numpy as np
 
 ROBOTS = ('acrobot', 'pendubot')
 VERSIONS = ('v1', 'v2')
+#: The protocols' integrator: their simulator's RK4 on the joint state.
+INTEGRATOR = 'rk4_joint'
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,10 @@ class Protocol:
     :param dt: control period and RK4 step (s)
     :param t_final: the run's length (s)
     :param max_tau: torque limit of the actuated joint (N m); the other is 0
+    :param integrator: the integrator of the run, a name of
+        :data:`dpend_ros.core.model.physics.INTEGRATORS`: rk4_joint, the protocol's
+        simulator's RK4 on the joint state; rk4 (on the canonical state) scores the same
+        controller by other local errors
     :param pulses_on_passive: False, the protocol's rule: the plant multiplies the torques
         and the perturbation pulses by its actuation matrix B (dfki's plant.B, 0 on the
         passive joint), so a pulse on the passive joint does nothing; True applies every
@@ -60,6 +68,10 @@ class Protocol:
     overrides: dict = field(default_factory=lambda: {'Ir': 0.0, 'b1': 0.0, 'b2': 0.0,
                                                      'cf1': 0.0, 'cf2': 0.0})
     pulses_on_passive: bool = False
+    integrator: str = INTEGRATOR
+
+    def __post_init__(self):
+        physics.check_integrator(self.integrator)
 
     @property
     def params(self):
@@ -121,7 +133,7 @@ def run_trial(controller, proto, sensor=None, actuator=None, params=None, start=
     dt = proto.dt
     sensor = sensor or hardware.Sensor(period=dt)
     actuator = actuator or hardware.Actuator(proto.limits)
-    step = physics.make_forced_step('rk4', params, dt)
+    step = physics.make_forced_step(proto.integrator, params, dt)
     state = physics.state_from_omega(*(start or (0.0, 0.0, 0.0, 0.0)), params)
     n = proto.steps
     t = np.arange(n) * dt

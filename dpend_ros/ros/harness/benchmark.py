@@ -44,6 +44,7 @@ import time
 
 from dpend_ros.core import cli, entries
 from dpend_ros.core.benchmark import battery, protocols, robustness, scores
+from dpend_ros.core.model import physics
 from dpend_ros.ros import processes
 
 INTERRUPTED = cli.INTERRUPTED
@@ -95,7 +96,8 @@ def draw(traj, path, title):
 
 def simulation_command(options, parser):
     """Run one simulation leaderboard; write its files; print its score."""
-    proto = protocols.protocol(options.version, options.robot)
+    proto = dataclasses.replace(protocols.protocol(options.version, options.robot),
+                                integrator=options.integrator)
     if options.start and not options.node:
         parser.error('--start needs --node NAME')
     try:
@@ -161,7 +163,8 @@ def draw_robustness(scores, path, title):
 def robustness_command(options, parser):
     """Run the robustness battery; write its files (what is done, on Ctrl-C too)."""
     proto = dataclasses.replace(protocols.protocol(options.version, options.robot),
-                                pulses_on_passive=options.pulses_on_passive)
+                                pulses_on_passive=options.pulses_on_passive,
+                                integrator=options.integrator)
     if options.start and not options.node:
         parser.error('--start needs --node NAME')
     if options.sims > 1 and not options.node:
@@ -351,7 +354,8 @@ def make_parser():
         formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')
     sim = commands.add_parser(
-        'simulation', help='a simulation leaderboard (RK4, dt 0.002 s, 10 s from hanging)')
+        'simulation', help="a simulation leaderboard (the protocol's RK4, dt 0.002 s, 10 s "
+                           'from hanging)')
     sim.add_argument('--version', choices=protocols.VERSIONS, default='v2',
                      help='the leaderboard version (default v2)')
     sim.add_argument('--robot', choices=protocols.ROBOTS, required=True)
@@ -405,6 +409,13 @@ def make_parser():
 
 
 def _add_node_options(parser):
+    parser.add_argument('--integrator', choices=physics.INTEGRATOR_NAMES,
+                        default=protocols.INTEGRATOR,
+                        help=f"the plant's integrator (default {protocols.INTEGRATOR}, the "
+                             "protocol's "
+                             'RK4 on the joint state, q2 relative, as its simulator steps '
+                             'it); rk4 steps the canonical state, by other local errors '
+                             '(not the published protocol)')
     parser.add_argument('--node', metavar='NAME',
                         help='a ROS controller node to run instead, answering joint_states '
                              'with effort_commands; the benchmark starts a lockstep '

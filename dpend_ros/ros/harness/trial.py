@@ -40,7 +40,7 @@ def sim_arguments(proto, namespace, **extra):
     matched, so that no sample is lost however long discovery takes on a loaded machine.
     """
     values = {'plant_file': proto.design, **proto.overrides, 'dt': proto.dt,
-              'publish_rate': 1.0 / proto.dt, 'integrator': 'rk4', 'lockstep': True,
+              'publish_rate': 1.0 / proto.dt, 'integrator': proto.integrator, 'lockstep': True,
               'real_time_factor': 0.0, 'lockstep_timeout': 10.0, 'command_timeout': 0.0,
               'publish_clock': False, 'initial_phi1': 0.0, 'initial_phi2': 0.0,
               'initial_omega1': 0.0, 'initial_omega2': 0.0,

@@ -137,7 +137,8 @@ PARAMETERS = {
     'real_time_factor': (DEFAULTS['real_time_factor'], descriptor(
         'Simulated seconds per wall-clock second; 0 runs as fast as possible', 0.0, 1e3)),
     'integrator': (DEFAULTS['integrator'], descriptor(
-        'Integrator: rk4 (classical Runge-Kutta) or gl4 (symplectic Gauss-Legendre)',
+        'Integrator: rk4 (classical Runge-Kutta), gl4 (symplectic Gauss-Legendre) or '
+        "rk4_joint (the RealAIGym protocol's RK4 on the joint state)",
         additional='one of: ' + ', '.join(sorted(physics.INTEGRATORS)))),
     'publish_clock': (True, descriptor(
         'Publish the simulated time on /clock, for nodes with use_sim_time')),
