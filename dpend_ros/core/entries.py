@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import functools
 import os
 
-from dpend_ros.core.benchmark import protocols
+from dpend_ros.core.benchmark import protocols, scores
 from dpend_ros.core.control import swingup, tvlqr
 
 #: The controllers shipped to run in process, by name.
@@ -21,12 +21,16 @@ from dpend_ros.core.control import swingup, tvlqr
 #: swing-up tracked by a time-varying LQR (dpend_ros.core.control.tvlqr), in process only.
 CONTROLLERS = ('swingup', 'tvlqr')
 #: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
-#: best of bench/bench_leaderboard.py's grid, by (version, robot).
+#: best of bench/bench_leaderboard.py's grid on the simulation protocol (deterministic,
+#: no seed), by (version, robot), on the protocol's integration (rk4_joint). Except on
+#: v1's pendubot: the grid's best there (0.411, energy_gain 0.5, catch 100, no smoothing)
+#: scores 0.06 on the robustness v1 battery of the tuning seed 0, these (0.371) 0.21.
+#: v1's acrobot gains were the rk4 grid's best; on rk4_joint they do not swing up in 10 s.
 SWINGUP_GAINS = {
     ('v1', 'pendubot'): swingup.Gains(energy_gain=2.0, catch_cost=1e3, start_torque=2.0,
                                       smoothing=0.05),
     ('v1', 'acrobot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=0.5,
-                                     elbow_stiffness=0.0),
+                                     elbow_stiffness=0.0, lqr_r=10.0, smoothing=0.05),
     ('v2', 'pendubot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=2.0,
                                       lqr_r=10.0, smoothing=0.2),
     ('v2', 'acrobot'): swingup.Gains(energy_gain=0.5, catch_cost=1e3, start_torque=0.5,
@@ -110,12 +114,65 @@ def make_controller(name, proto):
                      f"{', '.join(CONTROLLERS)}")
 
 
+#: The starts of a plan (:func:`make_plan`): the swing on the way up of
+#: :func:`~dpend_ros.core.control.tvlqr.straight_guess`, rad, in the order tried.
+PLAN_SWINGS = (0.0, -0.5, 0.5, -1.0, 1.0)
+
+
+def plan_score(proto, plan):
+    """Return the simulation score of the TVLQR on ``plan`` through protocol ``proto``."""
+    spec = TVLQR_SPECS[(proto.version, proto.robot)]
+    controller = tvlqr.TvlqrController(proto.params, proto.robot, plan, proto.limits,
+                                       spec.gains(proto.version, proto.robot))
+    traj = protocols.run_trial(controller, proto)
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    return scores.score(values, scores.success(traj, values), proto.version)
+
+
+def make_plan(version, robot, progress=None):
+    """
+    Return the shipped TVLQR plan of a leaderboard made anew, and its simulation score.
+
+    The rule: the plan is optimised from each start of :data:`PLAN_SWINGS`, and the one
+    whose TVLQR scores best on the simulation protocol (deterministic: the gains are
+    computed in a fixed order) is kept, the first on a tie. SLSQP ends a start at its
+    optimum to about 1e-8 on any machine, though its path there differs; keeping the best
+    of several starts makes the rule stand when one start strays to another optimum.
+
+    :param progress: ``progress(swing, score)`` after each start (score None when it did
+        not converge), or None
+    :raises ValueError: when no start converges
+    """
+    proto = protocols.protocol(version, robot)
+    spec = TVLQR_SPECS[(version, robot)]
+    best, errors = None, []
+    for swing in PLAN_SWINGS:
+        try:
+            plan = tvlqr.make_plan(proto.params, robot, proto.dt, proto.limits,
+                                   spec.duration, spec.weights, swing)
+        except ValueError as error:
+            errors.append(f'swing {swing} rad: {error}')
+            if progress is not None:
+                progress(swing, None)
+            continue
+        score = plan_score(proto, plan)
+        if progress is not None:
+            progress(swing, score)
+        if best is None or score > best[1]:
+            best = (plan, score)
+    if best is None:
+        raise ValueError(f'no start of the {version} {robot} plan converged: '
+                         + '; '.join(errors))
+    return best
+
+
 def make_plans():
     """Plan the shipped TVLQR swing-ups anew, each into its file (:func:`tvlqr.plan_path`)."""
     os.makedirs(tvlqr.PLANS, exist_ok=True)
-    for (version, robot), spec in sorted(TVLQR_SPECS.items()):
-        proto = protocols.protocol(version, robot)
-        plan = tvlqr.make_plan(proto.params, robot, proto.dt, proto.limits, spec.duration,
-                               spec.weights)
+    for version, robot in sorted(TVLQR_SPECS):
+        def progress(swing, score):
+            outcome = 'did not converge' if score is None else f'simulation score {score:.4f}'
+            print(f'{version} {robot}: from a swing of {swing:g} rad, {outcome}', flush=True)
+        plan, score = make_plan(version, robot, progress)
         tvlqr.save_plan(plan, tvlqr.plan_path(version, robot))
-        print(f'wrote {tvlqr.plan_path(version, robot)}')
+        print(f'wrote {tvlqr.plan_path(version, robot)} (simulation score {score:.4f})')

@@ -144,7 +144,9 @@ def plan_swingup(params, mode, dt, limit, initial, steps=20, weights=(1.0, 0.05,
         u, x = split(z)
         d1, d2 = _joint_speeds(x, params)
         du = np.diff(u)
-        value = h * (w_u * u @ u + w_v * (d1 @ d1 + d2 @ d2)) + w_s * du @ du / h
+        # Sums exactly rounded (fsum), in no order that a BLAS or the CPU chooses.
+        value = h * (w_u * _sum(u * u) + w_v * (_sum(d1 * d1) + _sum(d2 * d2))) \
+            + w_s * _sum(du * du) / h
         grad_u = 2.0 * h * w_u * u
         grad_u[:-1] -= 2.0 * w_s * du / h
         grad_u[1:] += 2.0 * w_s * du / h
@@ -324,37 +326,49 @@ class BatchTvlqr:
         return commands.clamp_rows(tau, c.limits)
 
 
-def straight_guess(params, dt, duration, steps=20):
+def _sum(values):
+    """Return the sum of an array, exactly rounded (math.fsum): the same on every machine."""
+    return math.fsum(values.tolist())
+
+
+def straight_guess(params, dt, duration, steps=20, swing=0.0):
     """
     Return a :class:`Plan` that rises as one straight rod, smoothly, with no torque.
 
-    Angles phi1 = phi2 = pi (1 - cos(pi s)) / 2 over s = t / duration in [0, 1], momenta
-    from their rates: a guess for the optimiser, not a motion.
+    Angles phi1 = phi2 = pi (1 - cos(pi s)) / 2 + swing sin^2(pi s) sin(2 pi s) over
+    s = t / duration in [0, 1] (``swing`` in rad: a swing back and forth on the way up,
+    0 none), momenta from their rates: a guess for the optimiser, not a motion.
     """
     knots = int(round(duration / (steps * dt)))
     s = np.linspace(0.0, 1.0, knots + 1)
-    phi = math.pi * (1.0 - np.cos(math.pi * s)) / 2.0
-    rate = math.pi * math.pi / 2.0 * np.sin(math.pi * s) / duration
+    sin, cos = np.sin(math.pi * s), np.cos(math.pi * s)
+    sin2, cos2 = np.sin(2.0 * math.pi * s), np.cos(2.0 * math.pi * s)
+    phi = math.pi * (1.0 - cos) / 2.0 + swing * sin * sin * sin2
+    # d phi / ds, over the duration: rad/s.
+    rate = (math.pi * math.pi / 2.0 * sin + swing * 2.0 * math.pi
+            * (sin * cos * sin2 + sin * sin * cos2)) / duration
     x = ensemble.states_from_omega(phi, phi, rate, rate, params)
     x[0] = physics.state_from_omega(0.0, 0.0, 0.0, 0.0, params)
     x[-1] = UPRIGHT
     return Plan(dt, steps, x, np.zeros(knots + 1))
 
 
-def make_plan(params, mode, dt, limits, duration, weights):
+def make_plan(params, mode, dt, limits, duration, weights, swing=0.0):
     """
     Return the optimised :class:`Plan` of ``duration`` s from hanging at rest to the top.
 
-    From :func:`straight_guess` (a rod rising smoothly), the optimiser finds the swing
-    back and up that this start leads to. With one BLAS thread (threadpoolctl): SLSQP's
-    products sum in an order that depends on the threads, and its iterates follow the
-    last bits (which memory alignment moves too), so a plan made again may differ: the
-    plans that the controllers use are shipped as data (:func:`plan_path`).
+    From :func:`straight_guess` (a rod rising smoothly, with a swing of ``swing`` rad on
+    the way), the optimiser finds the swing back and up that this start leads to. Its
+    cost sums exactly rounded, but SLSQP's own products go through a BLAS whose last bits
+    move with the CPU kernel, the threads and memory alignment: its iterates differ, and
+    end at the same optimum to about 1e-8 (or, from some starts, at another optimum).
+    :func:`dpend_ros.core.entries.make_plan` keeps the best of several starts; the plans
+    that the controllers use are shipped as data (:func:`plan_path`).
 
     :raises ValueError: when the optimiser does not converge, with its message
     """
     from threadpoolctl import threadpool_limits
-    guess = straight_guess(params, dt, duration)
+    guess = straight_guess(params, dt, duration, swing=swing)
     with threadpool_limits(1):
         plan, result = plan_swingup(params, mode, dt, max(limits), guess, weights=weights,
                                     iterations=500)

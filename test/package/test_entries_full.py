@@ -1,0 +1,29 @@
+"""
+core.entries at full size: every shipped TVLQR plan made again by its rule.
+
+``python -m dpend_ros.core.tvlqr`` runs entries.make_plans; make_plan is its rule for one
+leaderboard (SLSQP from each start of PLAN_SWINGS, the best simulation score kept). A
+plan made again must be the shipped one: the same swing-up, to SLSQP's tolerance (its
+BLAS moves the last bits of its path, not its optimum), and scoring the same.
+"""
+
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols
+from dpend_ros.core.control import tvlqr
+import numpy as np
+import pytest
+
+
+@pytest.mark.parametrize('version, robot', sorted(entries.TVLQR_SPECS))
+def test_each_shipped_plan_is_made_again_by_its_rule(version, robot):
+    shipped = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+    scored = []
+    plan, score = entries.make_plan(version, robot,
+                                    lambda swing, value: scored.append((swing, value)))
+    assert [swing for swing, _value in scored] == list(entries.PLAN_SWINGS)
+    assert score == max(value for _swing, value in scored if value is not None)
+    assert (plan.dt, plan.steps, plan.x.shape) == (shipped.dt, shipped.steps, shipped.x.shape)
+    np.testing.assert_allclose(plan.x, shipped.x, rtol=0.0, atol=1e-6)
+    np.testing.assert_allclose(plan.u, shipped.u, rtol=0.0, atol=1e-6)
+    proto = protocols.protocol(version, robot)
+    assert score == pytest.approx(entries.plan_score(proto, shipped), abs=1e-6)
