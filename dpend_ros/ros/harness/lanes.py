@@ -248,7 +248,10 @@ class Lane:
         def reset_heard():
             self._drain()
             return self._episode > before
-        self._driver.wait(reset_heard, 'the first sample after a reset did not come')
+        # A reset is a service call and a new episode's first sample: on a loaded machine
+        # as slow as a start, so it gets the start-up's patience.
+        self._driver.wait(reset_heard, 'the first sample after a reset did not come',
+                          STARTUP * self.timeout)
         self._settle(time.monotonic())
 
     def _settle(self, since):
