@@ -128,6 +128,39 @@ def seed_sets(robot, version, controller, folder):
     return cells, mean
 
 
+def integrators():
+    """Print how the scores move between the protocol's RK4 (rk4_joint) and rk4."""
+    print()
+    print("The protocol's integration: the same controllers on the protocol's RK4 on the "
+          'joint state (`rk4_joint`, the default, as their simulator steps it) and on RK4 '
+          'on the canonical state (`rk4`, `--integrator rk4`, which the scores were '
+          'measured on before), simulation and the robustness v2 battery of seed '
+          f'{REPORT_SEEDS[0]}, batched in this process:')
+    print()
+    print('| leaderboard | robot | controller | rk4_joint | rk4 |')
+    print('|---|---|---|---|---|')
+    for (version, robot), proto in sorted(protocols.PROTOCOLS.items()):
+        for controller in entries.CONTROLLERS:
+            cells = []
+            for name in ('rk4_joint', 'rk4'):
+                varied = dataclasses.replace(proto, integrator=name)
+                made = entries.make_controller(controller, varied)
+                cells.append(f'{scored(varied, made)[0]:.3f}')
+            print(f'| simulation {version} | {robot} | {controller} | ' + ' | '.join(cells)
+                  + ' |')
+    for robot in ('pendubot', 'acrobot'):
+        proto = protocols.protocol('v2', robot)
+        cases = robustness.robustness_cases(proto, seed=REPORT_SEEDS[0])
+        for controller in entries.CONTROLLERS:
+            cells = []
+            for name in ('rk4_joint', 'rk4'):
+                varied = dataclasses.replace(proto, integrator=name)
+                results = batch.run_batch(entries.make_controller(controller, varied), varied,
+                                          cases)
+                cells.append(f'{robustness.robustness_scores(results)[1]:.3f}')
+            print(f'| robustness v2 | {robot} | {controller} | ' + ' | '.join(cells) + ' |')
+
+
 def benchmark_executable():
     from ament_index_python.packages import get_package_prefix
     return os.path.join(get_package_prefix('dpend_ros'), 'lib', 'dpend_ros', 'benchmark')
@@ -137,9 +170,9 @@ def main():
     with benchlib.report('leaderboard'):
         print('# RealAIGym simulation leaderboards')
         print()
-        print('RK4 at dt = 0.002 s for 10 s from hanging at rest, 6 N m on the actuated '
-              'joint, the design less Ir, b and cf; scored by the rules of the leaderboard '
-              '(dpend_ros.core.benchmark).')
+        print("The protocol's RK4 on the joint state (`rk4_joint`) at dt = 0.002 s for 10 s "
+              'from hanging at rest, 6 N m on the actuated joint, the design less Ir, b and '
+              'cf; scored by the rules of the leaderboard (dpend_ros.core.benchmark).')
         print()
         print('| leaderboard | robot | design | shipped swing-up | success | swing-up time '
               '(s) | energy (J) | torque cost | smoothness | velocity cost | grid best | '
@@ -159,11 +192,15 @@ def main():
         print()
         print('Our TVLQR swing-up (`--controller tvlqr`, dpend_ros.core.control.tvlqr): the '
               'shipped 2 s plan, tracked by a time-varying LQR, then the upright LQR; and the '
-              'same plan made anew in this run (SLSQP, one BLAS thread), with its time:')
+              'same plan made anew in this run by its rule (entries.make_plan: SLSQP from '
+              f'{len(entries.PLAN_SWINGS)} starts, one BLAS thread, the best by the simulation '
+              'score kept), its score, its largest distance from the shipped plan in the '
+              'state, and its time:')
         print()
         print('| leaderboard | robot | TVLQR | success | swing-up time (s) | energy (J) | '
-              'torque cost | smoothness | velocity cost | plan made anew | planning (s) |')
-        print('|---|---|---|---|---|---|---|---|---|---|---|')
+              'torque cost | smoothness | velocity cost | plan made anew | from the shipped '
+              'plan | planning (s) |')
+        print('|---|---|---|---|---|---|---|---|---|---|---|---|')
         ours = {}
         for (version, robot), proto in sorted(protocols.PROTOCOLS.items()):
             spec = entries.TVLQR_SPECS[(version, robot)]
@@ -173,15 +210,14 @@ def main():
                 proto.params, robot, plan, proto.limits, gains))
             ours[(version, robot)] = result
             began = time.monotonic()
-            anew = tvlqr.make_plan(proto.params, robot, proto.dt, proto.limits,
-                                   spec.duration, spec.weights)
+            anew, again = entries.make_plan(version, robot)
             planning = time.monotonic() - began
-            again = scored(proto, tvlqr.TvlqrController(proto.params, robot, anew,
-                                                        proto.limits, gains))[0]
+            distance = float(abs(anew.x - plan.x).max())
             print(f'| simulation {version} | {robot} | {result:.3f} | {int(succeeded)} | '
                   f'{values["swingup_time"]:.2f} | {values["energy"]:.2f} | '
                   f'{values["tau_cost"]:.2f} | {values["tau_smoothness"]:.3f} | '
-                  f'{values["velocity_cost"]:.1f} | {again:.3f} | {planning:.1f} |')
+                  f'{values["velocity_cost"]:.1f} | {again:.3f} | {distance:.1e} | '
+                  f'{planning:.1f} |')
             benchlib.figure(f'tvlqr_{version}_{robot}', f'{result:.3f}')
         print()
         print('Beside the published simulation v2 entries (RealAIGym leaderboard):')
@@ -194,6 +230,7 @@ def main():
                   f'{published["TVLQR"]:.3f} | {published["History SAC"]:.3f} |')
         for robot in ('pendubot', 'acrobot'):
             benchlib.figure(f'v2_{robot}', f'{shipped[("v2", robot)]:.3f}')
+        integrators()
         print()
         print('Over ROS: `benchmark simulation --node dpend_swingup --start`, a lockstep '
               'dpend_sim answered by the swingup node, 5000 periods:')
