@@ -1,7 +1,7 @@
 """
 Launch the sim, the recorder, the swing-up controller and the view (ROS installs).
 
-    ros2 launch dpend_ros swingup.launch.py [mode:=pendubot|acrobot] [view:=false]
+    ros2 launch dpend_ros swingup.launch.py [mode:=pendubot|acrobot|full] [view:=false]
 
 The mode picks config/swingup_<mode>.yaml, which holds the sim's and the controller's
 parameters together; an unknown mode is one error line naming the choices, and nothing
@@ -18,7 +18,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 #: The modes that have a config of their own.
-MODES = ('pendubot', 'acrobot')
+MODES = ('pendubot', 'acrobot', 'full')
 
 
 def nodes(context):
@@ -47,7 +47,7 @@ def nodes(context):
 def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('mode', default_value='pendubot',
-                              description='pendubot or acrobot (picks the config file)'),
+                              description='pendubot, acrobot or full (picks the config file)'),
         DeclareLaunchArgument('namespace', default_value='', description='For every node'),
         DeclareLaunchArgument('record', default_value='true', description='Start the recorder'),
         DeclareLaunchArgument('output_path', default_value='',

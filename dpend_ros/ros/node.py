@@ -7,7 +7,9 @@ user's mistake found there is one line and exit 1), spin, and on KeyboardInterru
 ExternalShutdownException destroy the node and try_shutdown, as Jazzy's demos do.
 """
 
+import difflib
 import os
+import re
 import signal
 import sys
 import threading
@@ -23,6 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
+import yaml
 
 
 class StartupError(Exception):
@@ -116,6 +119,133 @@ def declare_all(node, specs):
     return values
 
 
+def _ros_arguments(argv):
+    """Return the tokens of the ``--ros-args`` sections of ``argv``."""
+    out, inside = [], False
+    for token in argv:
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif inside:
+            out.append(token)
+    return out
+
+
+def _option_values(tokens, names):
+    """Return the values that follow each of ``names`` (``-p``, ``--params-file``)."""
+    return [tokens[i + 1] for i, token in enumerate(tokens[:-1]) if token in names]
+
+
+def read_params_files(argv):
+    """
+    Read the ``--params-file`` files of ``argv`` before rclpy does; return {path: content}.
+
+    rclpy.init would refuse a missing or broken file with a traceback of the rcl parser.
+
+    :raises StartupError: naming the file and what is wrong with it, in one line
+    """
+    files = {}
+    for path in _option_values(_ros_arguments(argv), ('--params-file',)):
+        try:
+            with open(path, encoding='utf-8') as f:
+                content = yaml.safe_load(f)
+        except OSError as error:
+            raise StartupError(f'cannot read the params file {path}: '
+                               f'{error.strerror}') from None
+        except yaml.YAMLError as error:
+            where = getattr(error, 'problem_mark', None)
+            line = f' at line {where.line + 1}' if where is not None else ''
+            problem = getattr(error, 'problem', None) or str(error).split('\n')[0]
+            raise StartupError(f'the params file {path} is not YAML{line}: '
+                               f'{problem}') from None
+        if not isinstance(content, dict):
+            raise StartupError(f'the params file {path} is no mapping of node names to '
+                               'ros__parameters')
+        files[path] = content
+    return files
+
+
+def _flatten(values, prefix=''):
+    """Return the dotted names of a ros__parameters mapping (nested names join with .)."""
+    names = []
+    for key, value in (values or {}).items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            names.extend(_flatten(value, name + '.'))
+        else:
+            names.append(name)
+    return names
+
+
+def _sections(content, path=''):
+    """Yield (node pattern, parameter names) of each ros__parameters in a params file."""
+    for key, value in content.items():
+        if key == 'ros__parameters':
+            yield '/' + path.strip('/'), _flatten(value)
+        elif isinstance(value, dict):
+            yield from _sections(value, f'{path}/{key}')
+
+
+def _matches(pattern, fqn):
+    """Return whether a params file's node pattern (``/**``, ``*``) names node ``fqn``."""
+    # ** is any namespace, the root's too; * any one name.
+    regex = re.escape(pattern).replace(r'\*\*', '.*').replace(r'\*', '[^/]*')
+    return re.fullmatch(regex.replace('/.*/', '(/.*)?/'), fqn) is not None
+
+
+def given_parameters(node, argv, files):
+    """
+    Return {name: where} of the parameters given to this node by name.
+
+    ``-p name:=value`` (or ``-p node:name:=value`` for this node), and the params files'
+    sections whose node name is this node's: not a wildcard's (``/**:``, which may hold
+    the parameters of other nodes too).
+    """
+    fqn = node.get_fully_qualified_name()
+    given = {}
+    for rule in _option_values(_ros_arguments(argv), ('-p', '--param')):
+        name = rule.split(':=', 1)[0]
+        if ':' in name:
+            target, name = name.rsplit(':', 1)
+            if target not in (node.get_name(), fqn):
+                continue
+        given[name] = f'-p {rule}'
+    for path, content in files.items():
+        for pattern, names in _sections(content):
+            if '*' in pattern.rsplit('/', 1)[-1] or not _matches(pattern, fqn):
+                continue
+            for name in names:
+                given.setdefault(name, f'{path} ({pattern.lstrip("/") or "/"})')
+    return given
+
+
+#: Parameters that rclpy declares by itself, or as a publisher is made.
+_ROS_OWN = ('qos_overrides.',)
+
+
+def refuse_unknown_parameters(node, argv, files):
+    """
+    Refuse a parameter given by name that ``node`` does not have, with the closest names.
+
+    rclpy ignores them silently, so a misspelt ``-p m11:=2.0`` would run the defaults.
+
+    :raises StartupError: naming each unknown parameter, where it was given and the
+        node's parameters closest to it
+    """
+    known = sorted(node.get_parameters_by_prefix(''))
+    problems = []
+    for name, where in given_parameters(node, argv, files).items():
+        if node.has_parameter(name) or name.startswith(_ROS_OWN):
+            continue
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+        hint = f"; did you mean {', '.join(close)}?" if close else ''
+        problems.append(f'no parameter {name!r} (given as {where}){hint}')
+    if problems:
+        raise StartupError('; '.join(problems) + f' (ros2 run dpend_ros '
+                           f'{node.EXECUTABLE} --help lists them)')
+
+
 #: What pybind11 says when a Python exception (a KeyboardInterrupt) is pending as it
 #: converts a taken message; test/ros/test_node.py checks that main stops cleanly then.
 PYBIND_INTERRUPTED = 'Unable to convert call argument'
@@ -199,7 +329,8 @@ def main(node_class, name, args=None):
     ``-h`` or ``--help`` before any ``--ros-args`` prints the usage and the node's
     parameters (``node_class.PARAMETERS``, ``node_class.EXECUTABLE``) and exits 0, with no
     node started. A :class:`StartupError` while the node is built is the user's mistake:
-    one line on stderr and exit code 1, no traceback.
+    one line on stderr and exit code 1, no traceback; so are a missing or broken
+    ``--params-file`` and a parameter given by a name the node does not have.
     """
     argv = sys.argv if args is None else args
     own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
@@ -208,6 +339,11 @@ def main(node_class, name, args=None):
         print(describe.usage(node_class.EXECUTABLE, name, summary, node_class.PARAMETERS),
               end='')
         sys.exit(0)
+    try:
+        files = read_params_files(argv)
+    except StartupError as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        sys.exit(1)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # A signal that comes while the node is being built (it may have printed that it is
     # ready already) is kept, and handed to the node's own handler once there is one.
@@ -218,6 +354,13 @@ def main(node_class, name, args=None):
         node = node_class()
     except StartupError as error:
         print(f'{name}: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)
+    try:
+        refuse_unknown_parameters(node, argv, files)
+    except StartupError as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        node.destroy_node()
         rclpy.try_shutdown()
         sys.exit(1)
     own_handler = node.signal_handler()

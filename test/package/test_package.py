@@ -71,7 +71,7 @@ def test_launch_file_parses(name):
     assert 'generate_launch_description' in names
 
 
-@pytest.mark.parametrize('mode', ['pendubot', 'acrobot'])
+@pytest.mark.parametrize('mode', ['pendubot', 'acrobot', 'full'])
 def test_swingup_configs_name_real_parameters(mode):
     from dpend_ros.ros.nodes.sim_node import PARAMETERS as SIM
     from dpend_ros.ros.nodes.swingup_node import PARAMETERS as SWINGUP

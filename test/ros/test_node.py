@@ -82,3 +82,47 @@ def test_an_interrupt_that_surfaces_as_pybinds_runtime_error_is_a_clean_stop(
     else:
         # Without a signal it is a real error, and main does not hide it.
         assert done.returncode != 0 and 'RuntimeError' in done.stderr
+
+
+@pytest.mark.parametrize('source', ['command line', 'params file'])
+def test_a_misspelt_parameter_is_refused_with_the_closest_names(tmp_path, source):
+    # rclpy ignores a parameter that no node declares: the defaults would run silently.
+    if source == 'command line':
+        args = ['-p', 'm11:=2.0', '-p', 'publish_rat:=50.0']
+        where = '-p m11:=2.0'
+    else:
+        path = tmp_path / 'params.yaml'
+        path.write_text('/**/dpend_sim:\n  ros__parameters:\n    m11: 2.0\n'
+                        '    publish_rat: 50.0\n')
+        args = ['--params-file', str(path)]
+        where = f'{path} (**/dpend_sim)'
+    done = run_tool('sim', '--ros-args', *args, cwd=tmp_path, timeout=60)
+    assert done.returncode == 1, done.stderr
+    assert 'Traceback' not in done.stderr
+    line, = [line for line in done.stderr.splitlines() if 'no parameter' in line]
+    assert line.startswith("dpend_sim: no parameter 'm11'")
+    assert f"'m11' (given as {where}); did you mean m1?" in line
+    assert "'publish_rat'" in line and 'did you mean publish_rate' in line
+    assert line.endswith('(ros2 run dpend_ros sim --help lists them)')
+
+
+def test_a_shared_params_file_may_hold_other_nodes_parameters(launch, tmp_path, namespace):
+    # A /** section is every node's: names that are not the sim's belong to another node.
+    path = tmp_path / 'shared.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    my_gain: 3.0\n    m1: 2.0\n')
+    sim = launch('sim', '--ros-args', '-r', f'__ns:={namespace}', '--params-file', str(path))
+    sim.wait_for_output('simulating m1=2.0 kg', timeout=60.0)
+
+
+@pytest.mark.parametrize('content, message', [
+    (None, 'cannot read the params file {path}: No such file or directory'),
+    ('/**/dpend_sim:\n  ros__parameters: [1, 2\n', 'the params file {path} is not YAML at '
+     "line 3: expected ',' or ']', but got '<stream end>'"),
+    ('- 1\n- 2\n', 'the params file {path} is no mapping of node names to ros__parameters')])
+def test_a_missing_or_broken_params_file_is_one_line(tmp_path, content, message):
+    path = tmp_path / 'params.yaml'
+    if content is not None:
+        path.write_text(content)
+    done = run_tool('sim', '--ros-args', '--params-file', str(path), cwd=tmp_path, timeout=60)
+    assert done.returncode == 1
+    assert done.stderr.splitlines() == [f'dpend_sim: {message.format(path=path)}']

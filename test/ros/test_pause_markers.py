@@ -5,6 +5,7 @@ import time
 
 from dpend_ros.core.model import physics
 from dpend_ros.ros.topics import markers
+import pytest
 from sim_helpers import (
     check_consecutive, phase_rows, row_params, set_parameters, sim_args, wait_until)
 from std_msgs.msg import Float64MultiArray
@@ -85,6 +86,20 @@ def check_markers(array, row, frame):
         assert abs(bob.pose.position.x - x) < 1e-12 and abs(bob.pose.position.z - y) < 1e-12
         assert math.isclose(bob.scale.x, markers.bob_diameter(mass), rel_tol=1e-12)
     return by_id
+
+
+@pytest.mark.parametrize('sample_rate, sent', [(100.0, 30), (1000.0, 30), (60.0, 30),
+                                               (20.0, 20)])
+def test_the_markers_pace_is_their_rate_at_samples(sample_rate, sent):
+    # Wall times of samples on a quiet machine, a second and some of them: the sends fall
+    # on samples, their rate is RATE's (or every sample, when samples are fewer).
+    pacer = markers.Pacer()
+    times = [k / sample_rate for k in range(int(3 * sample_rate))]
+    sends = [t for t in times if pacer.due(t)]
+    assert markers.RATE == 30.0
+    assert len([t for t in sends if 1.0 <= t < 2.0]) == sent
+    # After a pause of 5 s, one send, not a burst to catch up.
+    assert pacer.due(8.0) and not pacer.due(8.0 + 0.5 / markers.RATE)
 
 
 def test_markers_draw_each_state_at_a_display_rate(ros, launch, namespace):

@@ -11,7 +11,7 @@ from sim_helpers import rows_in, set_parameters, wait_until
 from test_recorder import read_csv
 
 CONFIG = os.path.join(get_package_share_directory('dpend_ros'), 'config')
-LIMITS = {'pendubot': (30.0, 0.0), 'acrobot': (0.0, 30.0)}
+LIMITS = {'pendubot': (30.0, 0.0), 'acrobot': (0.0, 30.0), 'full': (30.0, 30.0)}
 
 
 def upright(row):
@@ -57,7 +57,7 @@ def check_swing_up(rows, mode):
     return began
 
 
-@pytest.mark.parametrize('mode', ['pendubot', 'acrobot'])
+@pytest.mark.parametrize('mode', ['pendubot', 'acrobot', 'full'])
 def test_lockstep_swing_up_and_balance(launch, namespace, tmp_path, mode):
     path = tmp_path / f'{mode}.csv'
     _sim, controller, recorder = run(launch, namespace, path, mode,

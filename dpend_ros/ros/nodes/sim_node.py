@@ -277,7 +277,7 @@ class SimNode(node.DpendNode):
         self._diagnostics_pub = publish(diagnostics.TYPE, diagnostics.TOPIC, diagnostics.qos())
         self._diagnostics_msg = diagnostics.make_message()
         self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
-        self._markers_sent = -math.inf
+        self._markers = markers.Pacer()
         # The messages are reused, and only the loop's thread touches them.
         self._joint_msg = JointState()
         self._energy_msg = Float64()
@@ -371,8 +371,7 @@ class SimNode(node.DpendNode):
         if audience.markers:
             # Every sample feeds the trail; the markers go out at a display rate.
             self._painter.add(sample)
-            if now - self._markers_sent >= 1.0 / markers.RATE:
-                self._markers_sent = now
+            if self._markers.due(now):
                 self._marker_pub.publish(self._painter.paint(sample, sec, nanosec))
 
     def _publish_health(self, health):

@@ -37,6 +37,29 @@ ROD_WIDTH = 0.025
 PIVOT_DIAMETER = 0.05
 
 
+class Pacer:
+    """
+    When to send markers: :data:`RATE` a second of wall time on average, at samples.
+
+    Each send is due a period after the last one was due, not after it was sent: samples
+    at 100 Hz then give sends 30 and 40 ms apart, 30 a second (waiting a period from each
+    send would wait for the 40 ms sample every time, 25 a second). After a gap (a pause,
+    a slow sample) it starts afresh rather than sending a burst to catch up.
+    """
+
+    def __init__(self, rate=RATE):
+        self.period = 1.0 / rate
+        self._due = -float('inf')
+
+    def due(self, now):
+        """Return whether markers go out at wall time ``now`` (s); if so, count them sent."""
+        if now < self._due:
+            return False
+        following = self._due + self.period
+        self._due = following if following > now else now + self.period
+        return True
+
+
 def qos():
     """Return the markers QoS: reliable, depth 1, volatile (a display wants the latest)."""
     return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
