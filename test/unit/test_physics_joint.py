@@ -2,31 +2,23 @@
 core.model.physics's rk4_joint, the RealAIGym protocol's RK4, against a transcription.
 
 The reference is test/unit/dfki_reference.py's plant (written from the dfki plant's
-equations, on their joint state) stepped by their simulator's RK4 as
-test/realaigym_battery.py transcribes it: x + dt (k1 + 2 (k2 + k3) + k4) / 6.
+equations, on their joint state; test/realaigym_battery.py's plant_of gives it our
+parameters' values) stepped by their simulator's RK4 as test/realaigym_battery.py
+transcribes it: x + dt (k1 + 2 (k2 + k3) + k4) / 6.
 """
 
 import math
 
-from dfki_reference import DfkiPlant
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.model import physics, plant
 from dpend_ros.core.simulation import hardware
 import numpy as np
 import pytest
+from realaigym_battery import plant_of
 
 #: The identified design with its motor inertia, damping and friction: every term.
 LOSSY = plant.load_params('design_C.1/model_1.0')
-
-
-def reference(params):
-    shape = np.arctan if params.friction_shape == 'atan' else np.tanh
-    inv_v = 1.0 / params.friction_velocity
-    return DfkiPlant((params.m1, params.m2), (params.l1, params.l2),
-                     (params.com1, params.com2), (params.inertia1, params.inertia2),
-                     params.Ir, params.gr, (params.b1, params.b2), (params.cf1, params.cf2),
-                     params.g, lambda v: shape(v * inv_v))
 
 
 def reference_step(dfki, x, tau, dt):
@@ -55,7 +47,7 @@ def test_one_step_from_each_state_of_a_swing_up_is_the_protocols(robot, params):
     proto = protocols.protocol('v2', robot)
     params = params or proto.params
     traj = protocols.run_trial(entries.shipped_controller(proto), proto)
-    dfki = reference(params)
+    dfki = plant_of(params)
     dt = proto.dt
     ours = physics.make_forced_step('rk4_joint', params, dt)
     rk4 = physics.make_forced_step('rk4', params, dt)
