@@ -7,19 +7,37 @@ plan made again must be the shipped one: the same swing-up, to SLSQP's tolerance
 BLAS moves the last bits of its path, not its optimum), and scoring the same.
 """
 
+from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.control import tvlqr
 import numpy as np
 import pytest
 
+SPECS = sorted(entries.TVLQR_SPECS)
 
-@pytest.mark.parametrize('version, robot', sorted(entries.TVLQR_SPECS))
-def test_each_shipped_plan_is_made_again_by_its_rule(version, robot):
-    shipped = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+
+def made(spec):
+    """Return (plan, score, [(swing, score) of each start]) of one leaderboard's rule."""
     scored = []
-    plan, score = entries.make_plan(version, robot,
-                                    lambda swing, value: scored.append((swing, value)))
+    plan, score = entries.make_plan(*spec, lambda swing, value: scored.append((swing, value)))
+    return plan, score, scored
+
+
+@pytest.fixture(scope='module')
+def plans():
+    # Twenty optimisations: on both cores at once, each with its one BLAS thread, in
+    # processes spawned afresh (this one may hold ROS threads that a fork would copy).
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context('spawn')) as pool:
+        return dict(zip(SPECS, pool.map(made, SPECS)))
+
+
+@pytest.mark.parametrize('version, robot', SPECS)
+def test_each_shipped_plan_is_made_again_by_its_rule(plans, version, robot):
+    shipped = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+    plan, score, scored = plans[(version, robot)]
     assert [swing for swing, _value in scored] == list(entries.PLAN_SWINGS)
     assert score == max(value for _swing, value in scored if value is not None)
     assert (plan.dt, plan.steps, plan.x.shape) == (shipped.dt, shipped.steps, shipped.x.shape)

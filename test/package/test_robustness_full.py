@@ -15,7 +15,10 @@ that balances ends where theirs ends (to 1e-6; their pulse array, read a step la
 some steps, and a run that tumbles, chaotic, part the two further).
 """
 
+from concurrent.futures import ProcessPoolExecutor
 import dataclasses
+import functools
+import multiprocessing
 
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols, robustness
@@ -92,7 +95,10 @@ def test_every_criterions_runs_are_the_transcribed_protocols(version, robot):
     proto = protocols.protocol(version, robot)
     cases = picked(proto)
     assert {c.criterion for c in cases} == set(robustness.robustness_criteria(version))
-    successes = {case: check_models_and_success(proto, case) for case in cases}
+    # The runs on both cores, in processes spawned afresh (no ROS threads copied).
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context('spawn')) as pool:
+        successes = dict(zip(cases, pool.map(functools.partial(check_models_and_success,
+                                                               proto), cases)))
     assert any(successes.values()) and not all(successes.values())
     # The criteria's scores and their mean, as benchmark_scores.py aggregates them.
     scores, overall = robustness.robustness_scores(successes)

@@ -168,8 +168,11 @@ def test_closing_a_browser_leaves_the_sim_and_the_other_pages_alone(
     with_pages = achieved(200)
     stack['page'].close()
     without = achieved(200)
-    # Both at real time (a loose bound for a loaded machine), before and after.
-    assert abs(with_pages - 1.0) < 0.05 and abs(without - 1.0) < 0.05
+    # The sim goes on after the close, no slower than before it. Real time itself is a
+    # fact of the machine (bench_view): two pages drawing in software on two cores took
+    # the sim to 0.83 of it here, so only a loose floor is held.
+    assert with_pages > 0.5 and without > 0.5 and without > with_pages - 0.1, \
+        (with_pages, without)
     frames = other.value('window.dpendView.frames')
     other.until('n => window.dpendView.frames > n + 30', frames)
     assert other.errors == []

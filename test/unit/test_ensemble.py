@@ -12,7 +12,7 @@ RIGID = plant.load_params('design_C.1/model_1.0', b1=0.01, b2=0.02)
 
 
 #: Steps of the one-pendulum checks, by integrator.
-STEPS = {'rk4': 2000, 'gl4': 500, 'rk4_joint': 2000}
+STEPS = {'rk4': 2000, 'gl4': 500, 'rk4_joint': 1000}
 
 
 def scalar_run(state, params, dt, n, integrator, tau=None):

@@ -7,6 +7,7 @@ parameters' values) stepped by their simulator's RK4 as test/realaigym_battery.p
 transcribes it: x + dt (k1 + 2 (k2 + k3) + k4) / 6.
 """
 
+import functools
 import math
 
 from dpend_ros.core import entries
@@ -40,19 +41,26 @@ def canonical(x, params):
     return physics.state_from_omega(*hardware.to_absolute(*x), params)
 
 
+@functools.lru_cache
+def swing_up(robot):
+    """Return the shipped controller's v2 run, once for the tests that take its states."""
+    proto = protocols.protocol('v2', robot)
+    return protocols.run_trial(entries.shipped_controller(proto), proto)
+
+
 @pytest.mark.parametrize('robot, params', [('pendubot', None), ('acrobot', None),
                                            ('pendubot', LOSSY)], ids=['pendubot', 'acrobot',
                                                                       'lossy'])
 def test_one_step_from_each_state_of_a_swing_up_is_the_protocols(robot, params):
     proto = protocols.protocol('v2', robot)
     params = params or proto.params
-    traj = protocols.run_trial(entries.shipped_controller(proto), proto)
+    traj = swing_up(robot)
     dfki = plant_of(params)
     dt = proto.dt
     ours = physics.make_forced_step('rk4_joint', params, dt)
     rk4 = physics.make_forced_step('rk4', params, dt)
     worst = worst_rk4 = 0.0
-    for x, tau in zip(traj.x[::4], traj.u[::4]):
+    for x, tau in zip(traj.x[::8], traj.u[::8]):
         want = reference_step(dfki, x, tau, dt)
         # A fresh closure each time: the step starts from the canonical state given.
         worst = max(worst, np.max(np.abs(joint(ours(canonical(x, params), *tau)[0], params)

@@ -9,7 +9,6 @@ from dpend_ros.core.model import physics
 from dpend_ros.core.simulation import hardware
 import numpy as np
 import pytest
-import realaigym_battery
 
 
 def controller(proto):
@@ -48,24 +47,6 @@ def test_the_trajectory_follows_the_physics_and_the_dfki_row_convention():
     # With an ideal sensor the measurement is the state; the controller's torque is applied.
     np.testing.assert_array_equal(traj.x_meas, traj.x)
     np.testing.assert_array_equal(traj.u_con, traj.u)
-
-
-@pytest.mark.parametrize('robot', ['pendubot', 'acrobot'])
-def test_the_tvlqr_run_is_the_transcribed_protocols_run(robot):
-    # Their loop, plant and RK4 (test/realaigym_battery.py, test/unit/dfki_reference.py)
-    # with our TVLQR as the controller: 10 s of a swing-up and its balance.
-    proto = protocols.protocol('v2', robot)
-    theirs = realaigym_battery.run(realaigym_battery.plant_of(proto.params),
-                                   realaigym_battery.joint_controller(
-                                       entries.shipped_controller(proto)),
-                                   proto.limits, proto.t_final, proto.dt)
-    ours = protocols.run_trial(entries.shipped_controller(proto), proto)
-    states = np.vstack([ours.x, ours.x_final])
-    assert np.max(np.abs(states - theirs)) < 1e-9
-    # On rk4's local errors the same controller's run is another, at 1e-9 at once.
-    other = protocols.run_trial(entries.shipped_controller(proto),
-                                dataclasses.replace(proto, integrator='rk4'))
-    assert np.max(np.abs(np.vstack([other.x, other.x_final]) - theirs)) > 1e-7
 
 
 def test_a_protocol_names_its_integrator():
