@@ -7,13 +7,11 @@ plan made again must be the shipped one: the same swing-up, to SLSQP's tolerance
 BLAS moves the last bits of its path, not its optimum), and scoring the same.
 """
 
-from concurrent.futures import ProcessPoolExecutor
-import multiprocessing
-
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.control import tvlqr
 import numpy as np
+from pools import worker_pool
 import pytest
 
 SPECS = sorted(entries.TVLQR_SPECS)
@@ -28,9 +26,8 @@ def made(spec):
 
 @pytest.fixture(scope='module')
 def plans():
-    # Twenty optimisations: on both cores at once, each with its one BLAS thread, in
-    # processes spawned afresh (this one may hold ROS threads that a fork would copy).
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context('spawn')) as pool:
+    # Twenty optimisations, on both cores at once.
+    with worker_pool() as pool:
         return dict(zip(SPECS, pool.map(made, SPECS)))
 
 

@@ -15,15 +15,14 @@ that balances ends where theirs ends (to 1e-6; their pulse array, read a step la
 some steps, and a run that tumbles, chaotic, part the two further).
 """
 
-from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 import functools
-import multiprocessing
 
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols, robustness
 from dpend_ros.core.simulation import hardware
 import numpy as np
+from pools import worker_pool
 import pytest
 from realaigym_battery import (criterion_score, joint_controller, Measurement, Motor,
                                plant_of, run, succeeded)
@@ -95,8 +94,8 @@ def test_every_criterions_runs_are_the_transcribed_protocols(version, robot):
     proto = protocols.protocol(version, robot)
     cases = picked(proto)
     assert {c.criterion for c in cases} == set(robustness.robustness_criteria(version))
-    # The runs on both cores, in processes spawned afresh (no ROS threads copied).
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context('spawn')) as pool:
+    # The runs on both cores at once.
+    with worker_pool() as pool:
         successes = dict(zip(cases, pool.map(functools.partial(check_models_and_success,
                                                                proto), cases)))
     assert any(successes.values()) and not all(successes.values())
