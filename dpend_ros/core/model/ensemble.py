@@ -415,10 +415,6 @@ class Ensemble:
         self._build()
         if kind == 'scalar':
             self._y = [tuple(map(float, row)) for row in states]
-            if self.integrator == 'rk4_joint':
-                # A free and forced pair per pendulum: each carries its own joint state.
-                self._pairs = [physics.make_rk4_joint_steps(self._params, self.dt)
-                               for _ in self._y]
         elif kind == 'numba':
             self._y = np.array(states, dtype=float, order='C')
         else:
@@ -430,6 +426,9 @@ class Ensemble:
         name, params, dt = self.integrator, self._params, self.dt
         if self._kind == 'numba':
             self._constants = tuple(physics.field_constants(params))
+        elif self._kind == 'scalar' and name == 'rk4_joint':
+            # A free and forced pair per pendulum: each carries its own joint state.
+            self._pairs = [physics.make_rk4_joint_steps(params, dt) for _ in range(self._n)]
         elif self._kind == 'scalar':
             self._free = physics.make_step(name, params, dt)
             self._forced = physics.make_forced_step(name, params, dt)

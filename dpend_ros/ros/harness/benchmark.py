@@ -246,7 +246,7 @@ def _battery_in_process(proto, cases, workers, engine, name, take):
             for case, result in zip(chunk, run(proto, chunk, name)):
                 take(case, result)
         return
-    with _one_blas_thread(), ProcessPoolExecutor(
+    with one_blas_thread(), ProcessPoolExecutor(
             workers, mp_context=multiprocessing.get_context('spawn'),
             initializer=_ignore_sigint) as pool:
         futures = {pool.submit(run, proto, chunk, name): chunk for chunk in chunks}
@@ -271,7 +271,7 @@ def _battery_over_ros(proto, cases, options, take):
 
 
 @contextlib.contextmanager
-def _one_blas_thread():
+def one_blas_thread():
     """
     Start the workers with one BLAS thread each: they are the parallelism.
 
@@ -412,10 +412,9 @@ def _add_node_options(parser):
     parser.add_argument('--integrator', choices=physics.INTEGRATOR_NAMES,
                         default=protocols.INTEGRATOR,
                         help=f"the plant's integrator (default {protocols.INTEGRATOR}, the "
-                             "protocol's "
-                             'RK4 on the joint state, q2 relative, as its simulator steps '
-                             'it); rk4 steps the canonical state, by other local errors '
-                             '(not the published protocol)')
+                             "protocol's RK4 on the joint state, q2 relative, as its "
+                             'simulator steps it); rk4 steps the canonical state, by other '
+                             'local errors (not the published protocol)')
     parser.add_argument('--node', metavar='NAME',
                         help='a ROS controller node to run instead, answering joint_states '
                              'with effort_commands; the benchmark starts a lockstep '
