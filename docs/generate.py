@@ -23,7 +23,7 @@ from benchlib import spaced  # noqa: E402, I100
 
 SOURCE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOCS = os.path.join(SOURCE, 'docs')
-INCLUDE = re.compile(r'^<!-- include (benchmarks/[a-z_]+\.md) -->$', re.MULTILINE)
+INCLUDE = re.compile(r'^<!-- include (benchmarks/[a-z_0-9]+\.md) -->$', re.MULTILINE)
 
 
 def benchmarks_markdown():
@@ -42,7 +42,7 @@ def benchmarks_markdown():
             'docs/benchmarks/; do not edit -->\n' + INCLUDE.sub(table, template))
 
 
-FIGURE = re.compile(r'<!-- figure ([a-z_]+)\.([a-z_0-9]+) -->.*?<!-- /figure -->', re.DOTALL)
+FIGURE = re.compile(r'<!-- figure ([a-z_0-9]+)\.([a-z_0-9]+) -->.*?<!-- /figure -->', re.DOTALL)
 #: Pages whose quoted figures come from the benchmarks' .json files.
 QUOTING = ('README.md', os.path.join('docs', 'control.md'), os.path.join('docs', 'chaos.md'),
            os.path.join('docs', 'leaderboard.md'), os.path.join('docs', 'gym.md'),

@@ -100,20 +100,24 @@ def run(plant, controller, limits, t_final=10.0, dt=0.002, delay=0.0,
     t = 0.0
     x_values = [x.copy()]
 
-    def rhs(y, tau):
-        return np.concatenate([y[2:], plant.acceleration(y[:2], y[2:], tau)])
     for _ in range(round(t_final / dt)):
         u = controller(sensor.measure(x_values))
         _nu, tau = motor.apply(u, t)
-        # step: their RK4, the state advanced by dt times the weighted mean slope.
-        k1 = rhs(x, tau)
-        k2 = rhs(x + 0.5 * dt * k1, tau)
-        k3 = rhs(x + 0.5 * dt * k2, tau)
-        k4 = rhs(x + dt * k3, tau)
-        x = x + dt * (k1 + 2.0 * (k2 + k3) + k4) / 6.0
+        x = rk4_step(plant, x, tau, dt)
         t += dt
         x_values.append(x.copy())
     return np.array(x_values)
+
+
+def rk4_step(plant, x, tau, dt):
+    """Their step: RK4, the state advanced by dt times the weighted mean slope."""
+    def rhs(y):
+        return np.concatenate([y[2:], plant.acceleration(y[:2], y[2:], tau)])
+    k1 = rhs(x)
+    k2 = rhs(x + 0.5 * dt * k1)
+    k3 = rhs(x + 0.5 * dt * k2)
+    k4 = rhs(x + dt * k3)
+    return x + dt * (k1 + 2.0 * (k2 + k3) + k4) / 6.0
 
 
 def wrap_angles_top(x):

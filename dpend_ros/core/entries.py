@@ -75,9 +75,20 @@ TVLQR_SPECS = {
 }
 
 
+#: Boards that share another's plant, dt and torque limit, and so its gains and plans:
+#: v3's design C.1 model 1.1 is model 1.0 less the motor inertia and the losses, which
+#: v2 sets to 0 (test_entries checks that the two plants are equal).
+SAME_PLANT = {'v3': 'v2'}
+
+
+def tuned_on(version):
+    """Return the board whose gains and plan the shipped controllers use on ``version``."""
+    return SAME_PLANT.get(version, version)
+
+
 def swingup_gains(proto):
     """Return the shipped swing-up's :class:`~.swingup.Gains` on protocol ``proto``."""
-    return SWINGUP_GAINS[(proto.version, proto.robot)]
+    return SWINGUP_GAINS[(tuned_on(proto.version), proto.robot)]
 
 
 def shipped_controller(proto):
@@ -94,9 +105,10 @@ def _tvlqr(version, robot):
     :raises ValueError: naming the plan file when it cannot be read
     """
     proto = protocols.protocol(version, robot)
-    plan = tvlqr.load_plan(tvlqr.plan_path(version, robot))
+    board = tuned_on(version)
+    plan = tvlqr.load_plan(tvlqr.plan_path(board, robot))
     return tvlqr.TvlqrController(proto.params, proto.robot, plan, proto.limits,
-                                 TVLQR_SPECS[(version, robot)].gains(version, robot))
+                                 TVLQR_SPECS[(board, robot)].gains(board, robot))
 
 
 def make_controller(name, proto):

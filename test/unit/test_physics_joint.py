@@ -16,20 +16,10 @@ from dpend_ros.core.model import physics, plant
 from dpend_ros.core.simulation import hardware
 import numpy as np
 import pytest
-from realaigym_battery import plant_of
+from realaigym_battery import plant_of, rk4_step
 
 #: The identified design with its motor inertia, damping and friction: every term.
 LOSSY = plant.load_params('design_C.1/model_1.0')
-
-
-def reference_step(dfki, x, tau, dt):
-    def rhs(y):
-        return np.concatenate([y[2:], dfki.acceleration(y[:2], y[2:], tau)])
-    k1 = rhs(x)
-    k2 = rhs(x + 0.5 * dt * k1)
-    k3 = rhs(x + 0.5 * dt * k2)
-    k4 = rhs(x + dt * k3)
-    return x + dt * (k1 + 2.0 * (k2 + k3) + k4) / 6.0
 
 
 def joint(state, params):
@@ -61,7 +51,7 @@ def test_one_step_from_each_state_of_a_swing_up_is_the_protocols(robot, params):
     rk4 = physics.make_forced_step('rk4', params, dt)
     worst = worst_rk4 = 0.0
     for x, tau in zip(traj.x[::8], traj.u[::8]):
-        want = reference_step(dfki, x, tau, dt)
+        want = rk4_step(dfki, x, tau, dt)
         # A fresh closure each time: the step starts from the canonical state given.
         worst = max(worst, np.max(np.abs(joint(ours(canonical(x, params), *tau)[0], params)
                                          - want)))

@@ -169,6 +169,7 @@ def balance_error(integrator, dt, params, t_end=10.0):
     return worst, moved
 
 
+@pytest.mark.full
 @pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
 @pytest.mark.parametrize('shape', physics.FRICTION_SHAPES)
 def test_energy_balance_is_the_integrators_own_fourth_order_error(integrator, shape):
@@ -182,6 +183,7 @@ def test_energy_balance_is_the_integrators_own_fourth_order_error(integrator, sh
     assert fine < 1e-7 and coarse / fine > 8.0, (coarse, fine)
 
 
+@pytest.mark.full
 def test_gl4_keeps_a_rigid_plants_energy_without_drift():
     params = plant.load_params('design_A.0/model_2.0', b1=0.0, b2=0.0, cf1=0.0, cf2=0.0)
     state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)

@@ -25,8 +25,15 @@ def test_the_protocols_are_the_leaderboards():
     assert params.m1 == 0.5234602302310271 and params.friction_shape == 'atan'
     assert protocols.protocol('v1', 'acrobot').design == 'design_C.0/model_3.0'
     assert protocols.protocol('v1', 'acrobot').limits == (0.0, 6.0)
-    with pytest.raises(ValueError, match="no simulation leaderboard v3 for 'pendubot'"):
-        protocols.protocol('v3', 'pendubot')
+    with pytest.raises(ValueError, match="no simulation leaderboard v4 for 'pendubot'"):
+        protocols.protocol('v4', 'pendubot')
+    # v3 (ICRA 2025): design C.1 model 1.1, 60 s, 15 knocks; its plant is v2's.
+    v3 = protocols.protocol('v3', 'pendubot')
+    assert v3.design == 'design_C.1/model_1.1' and v3.t_final == 60.0 and v3.steps == 30000
+    assert v3.disturbances.count == 15 and v3.disturbances.length == 0.2
+    assert v3.params == protocols.protocol('v2', 'pendubot').params
+    assert entries.tuned_on('v3') == 'v2'
+    assert entries.swingup_gains(v3) == entries.SWINGUP_GAINS[('v2', 'pendubot')]
 
 
 def test_the_trajectory_follows_the_physics_and_the_dfki_row_convention():

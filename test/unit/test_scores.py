@@ -14,7 +14,11 @@ def controller(proto):
                               entries.SWINGUP_GAINS[(proto.version, proto.robot)])
 
 
-@pytest.mark.parametrize('version, robot', sorted(protocols.PROTOCOLS))
+#: v1 and v2: v3 is scored by its own rule (test_knocks).
+SCORED = sorted(k for k in protocols.PROTOCOLS if k[0] != 'v3')
+
+
+@pytest.mark.parametrize('version, robot', SCORED)
 def test_a_recorded_run_scores_as_the_published_formula(tmp_path, version, robot):
     proto = protocols.protocol(version, robot)
     traj = protocols.run_trial(controller(proto), proto)

@@ -31,6 +31,8 @@ EPSILON = (0.35, 0.35, 1.0, 1.0)
 #: v1's tolerance, which any state of the run may meet.
 EPSILON_V1 = (0.1, 0.1, 0.5, 0.5)
 #: The criteria in leaderboard order, with their CSV headers.
+#: The robustness batteries (v3 is a simulation board only).
+VERSIONS = ('v1', 'v2')
 ROBUSTNESS = ('model', 'measurement_noise', 'u_noise', 'u_responsiveness', 'delay',
               'perturbation')
 ROBUSTNESS_HEADERS = {

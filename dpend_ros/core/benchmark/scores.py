@@ -121,6 +121,60 @@ def episode_result(x_meas, u_con, period, params, t_final, version='v2'):
                 score=score(values, succeeded, version))
 
 
+#: A swing-up counts when the end effector rises above HEIGHT this long (s) after the
+#: last one counted (get_number_of_swingups' deadtime).
+SWINGUP_DEADTIME = 1.0
+
+
+def uptime(t, x, params):
+    """
+    Return the time up (s), get_uptime's height method: the sum of dt over the states up.
+
+    A state's dt is its time less the one before's (the first's, its own time: 0).
+    """
+    up = end_effector_height(x, params) > HEIGHT * (params.l1 + params.l2)
+    return float(np.sum(np.diff(t, prepend=0.0)[up]))
+
+
+def swingups(t, x, params):
+    """
+    Return the number of swing-ups, get_number_of_swingups' height method.
+
+    A state up after one that is not counts when it comes more than SWINGUP_DEADTIME
+    after the last one counted (the first, after -SWINGUP_DEADTIME).
+    """
+    up = end_effector_height(x, params) > HEIGHT * (params.l1 + params.l2)
+    count, last, before = 0, -SWINGUP_DEADTIME, False
+    for when, now in zip(t, up):
+        if now and not before and when - last > SWINGUP_DEADTIME:
+            count += 1
+            last = when
+        before = now
+    return count
+
+
+def v3_result(traj, params, t_final):
+    """
+    Return {'uptime' (s), 'swingups', 'score'} of a v3 run: uptime / t_final.
+
+    On the rows of its sim_swingup.csv (the measured states at the start of each step),
+    as their leaderboard scores the file: their save_trajectory cuts the run to its
+    commands' length, so the state after the last step is not a row.
+    """
+    t, x = traj.t, traj.x_meas
+    up = uptime(t, x, params)
+    return {'uptime': up, 'swingups': swingups(t, x, params), 'score': up / t_final}
+
+
+def v3_entry_row(name, description, result, username='dpend_ros'):
+    """Return (header, row) of a v3 leaderboard_entry.csv, in leaderboard.py's columns."""
+    header = ['Controller', 'Short Controller Description', '#swingups', 'Uptime [s]',
+              'RealAI Score', 'Username']
+    row = [name, description, str(result['swingups']), str(round(result['uptime'], 3)),
+           str(round(result['score'], 3)), username]
+    return header, row
+
+
 def entry_row(name, description, values, succeeded, result, username='dpend_ros',
               version='v2'):
     """Return (header, row) of leaderboard_entry.csv, in leaderboard.py's columns."""

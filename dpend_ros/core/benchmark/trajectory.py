@@ -33,6 +33,8 @@ class Trajectory:
     u_con: np.ndarray
     #: The true state after the last step, at t_final (not a row of the CSV).
     x_final: np.ndarray = None
+    #: v3's knocks, (start, end) in s (not in the CSV); None for v1 and v2.
+    intervals: list = None
 
     def rows(self):
         """Return the (N, 13) array of :data:`TRAJECTORY_COLUMNS`."""

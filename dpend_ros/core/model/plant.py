@@ -22,7 +22,8 @@ import os
 from dpend_ros.core.model import physics
 
 #: The shipped identified designs, by the dfki project's design and model names.
-DESIGNS = ('design_A.0/model_2.0', 'design_C.0/model_3.0', 'design_C.1/model_1.0')
+DESIGNS = ('design_A.0/model_2.0', 'design_C.0/model_3.0', 'design_C.1/model_1.0',
+           'design_C.1/model_1.1')
 #: The names a model_parameters.yml may hold; each is a physics.Params field of the same
 #: name, except the torque limits tl1 and tl2 (N m), which become max_effort.
 FILE_NAMES = ('m1', 'm2', 'l1', 'l2', 'r1', 'r2', 'I1', 'I2', 'Ir', 'gr', 'b1', 'b2',

@@ -328,6 +328,19 @@ class RealTimeLoop:
                     f'({self._clamps} clamped so far, counted on /diagnostics)'))
         return command
 
+    def knock(self, q1, q2, at, effort, length):
+        """
+        Knock the pendulum (on the stepping thread): see Simulation.knock.
+
+        :param q1: target shoulder angle (rad); ``q2`` the elbow's, relative (rad)
+        :param at: simulated time of the knock (s; -inf: the next step)
+        :param effort: the knock's torque limit on each joint (N m)
+        :param length: how long the knock drives the pendulum at least (s)
+        """
+        self._sim.knock_effort = effort
+        self._sim.knock_length = length
+        self._sim.knock(q1, q2, at)
+
     def effort_inline(self, tau):
         """
         In lockstep, take ``tau`` and step its period now, on the caller's thread.

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import math
 
 from dpend_ros.core.model import ensemble, physics
-from dpend_ros.core.simulation import hardware
+from dpend_ros.core.simulation import hardware, knocks
 from dpend_ros.core.simulation.commands import (
-    CommandHold, DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT, NO_EFFORT
+    clamp, CommandHold, DEFAULT_COMMAND_TIMEOUT, DEFAULT_MAX_EFFORT, NO_EFFORT
 )
 from dpend_ros.core.validate import (
     check_dt, check_ghost_offset, check_ghosts, check_publish_rate, check_state)
@@ -112,6 +112,10 @@ class Simulation:
         #: The torques (N m) applied over the last step, and when the episode began (s).
         self._applied = NO_EFFORT
         self._episode_start = 0.0
+        #: Knocks in this episode (a knocks.Knocker), None while there are none.
+        self._knocker = None
+        self.knock_effort = knocks.EFFORT
+        self.knock_length = knocks.LENGTH
         self._build_steps()
         self._start_from_initial()
         self.episode = 0
@@ -299,7 +303,16 @@ class Simulation:
                 until_time + slack:
             before = self.state
             forced = self._forced
-            if forced:
+            pushed = self._knocker is not None and self._knock_step(before)
+            if pushed:
+                forced = True
+                tau = pushed
+                if actuator is not None:
+                    tau = actuator.apply(tau, self._epoch_time - self._episode_start
+                                         + self._steps * dt)
+                self.state, done = forced_step(before, *tau)
+                self._applied = tau
+            elif forced:
                 tau = commands.tau
                 if actuator is not None:
                     # Time since the episode began: whole steps, exactly, after a reset.
@@ -339,6 +352,41 @@ class Simulation:
                 self._mark_good()
                 samples.append(sample)
         return taken
+
+    def _knock_step(self, state):
+        """Return the knock's torques (N m, clamped) for the step from ``state``, or None."""
+        knocker = self._knocker
+        omega = physics.momentum_to_omega(state, self.params)
+        pushed = knocker.torques(hardware.to_joint(state[0], state[1], *omega))
+        if pushed is None:
+            if not knocker.pending and not knocker.knocking:
+                self._knocker = None  # done: the next knock starts a PID afresh
+            return None
+        limit = self.knock_effort
+        return clamp(pushed, (limit, limit)).tau
+
+    def knock(self, q1, q2, at=-math.inf):
+        """
+        Knock the pendulum towards the joint angles (q1, q2), rad (q2 relative to link 1).
+
+        From the first step at or after ``at`` s since the episode began (the last reset,
+        as the perturbations' times; -inf: the next step) a PID with gravity compensation
+        drives both joints there for ``knock_length`` s, up to ``knock_effort`` N m each,
+        whatever the commands (:mod:`~dpend_ros.core.simulation.knocks`); knocks queue in
+        the order given. A reset forgets them.
+        """
+        knock = knocks.Knock(float(q1), float(q2), float(at))
+        if self._knocker is None:
+            self._knocker = knocks.Knocker(self.params, self.dt,
+                                           t0=self.time - self._episode_start,
+                                           effort=self.knock_effort,
+                                           length=self.knock_length)
+        self._knocker.add(knock)
+
+    @property
+    def knocking(self):
+        """Return True while a knock drives the pendulum."""
+        return self._knocker is not None and self._knocker.knocking
 
     def _problem(self, sample):
         """Return what makes ``sample`` unfit to publish, or None when it is sound."""
@@ -537,6 +585,7 @@ class Simulation:
         self.episode += 1
         self._restart_sensor()  # no history across a reset, and the episode's own noise
         self._applied = NO_EFFORT
+        self._knocker = None
         self._episode_start = self.time
         self._restart_actuator()
         self._start_epoch(self.time)
