@@ -52,9 +52,9 @@
     # robustness batteries vary them through 0; W still balances H - H0
     allow_negative_losses: false
     # A dfki double_pendulum model_parameters.yml, or a shipped design: design_A.0/model_2.0,
-    # design_C.0/model_3.0, design_C.1/model_1.0. At startup its values (with the atan friction
-    # shape, and max_effort from tl1, tl2) replace the defaults of the plant parameters; parameters
-    # given with -p or a params file still win
+    # design_C.0/model_3.0, design_C.1/model_1.0, design_C.1/model_1.1. At startup its values (with
+    # the atan friction shape, and max_effort from tl1, tl2) replace the defaults of the plant
+    # parameters; parameters given with -p or a params file still win
     plant_file: ""
     # Initial angle of the upper rod from the downward vertical, rad, CCW positive; applies at the
     # next reset
@@ -76,7 +76,8 @@
     # Integrator: rk4 (classical Runge-Kutta), gl4 (symplectic Gauss-Legendre) or rk4_joint (the
     # RealAIGym protocol's RK4 on the joint state)
     integrator: "rk4"
-    # Publish the simulated time on /clock, for nodes with use_sim_time
+    # Publish the simulated time on /clock, for nodes with use_sim_time, unless another node
+    # publishes /clock already (one clock for the graph)
     publish_clock: true
     # Names of the upper and lower joints in joint_states
     joint_names: ["joint1", "joint2"]
@@ -127,6 +128,11 @@
     # Simulated time without an effort command after which the torques return to zero, s (>= 0; 0
     # holds the last command forever)
     command_timeout: 0.5
+    # Torque limit of a knock (the knock topic) on each joint, whatever max_effort, N m (RealAIGym
+    # v3's 6)
+    knock_effort: 6.0
+    # How long a knock drives the pendulum towards its target at least, s (RealAIGym v3's 0.2)
+    knock_length: 0.2
 /**/dpend_recorder:
   ros__parameters:
     # CSV file to write (the bag directory with format bag); empty for dpend_YYYY_MM_DD-

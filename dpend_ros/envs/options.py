@@ -14,7 +14,7 @@ import math
 
 from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.benchmark.protocols import Protocol
-from dpend_ros.core.benchmark.scores import episode_result
+from dpend_ros.core.benchmark.scores import episode_result, swingups, uptime
 from dpend_ros.core.model import physics, plant
 from dpend_ros.core.simulation import hardware
 from dpend_ros.core.simulation.commands import clamp
@@ -65,6 +65,8 @@ class EnvOptions:
     :param max_velocity: observed velocities are clipped to +- this (rad/s)
     :param normalize_actions: actions in [-1, 1], scaled to the limits
     :param score: put the RealAIGym v2 criteria and score in the episode's last info
+    :param knocks: knocks in each episode, RealAIGym v3's, spread over episode_time
+    :param knock_seed: the knocks' seed, or None for one drawn at each reset
     """
 
     robot: str
@@ -88,6 +90,8 @@ class EnvOptions:
     max_velocity: float
     normalize_actions: bool
     score: bool
+    knocks: int = 0
+    knock_seed: int = None
 
     @property
     def actuated(self):
@@ -109,7 +113,27 @@ class EnvOptions:
         """Return True with neither sensor nor actuator model."""
         return (not any(self.measurement_noise) and self.measurement_delay == 0.0
                 and self.torque_response == 1.0 and not any(self.torque_noise)
-                and not self.perturbations)
+                and not self.perturbations and not self.knocks)
+
+    def knock_plan(self, noise_seed):
+        """
+        Return an episode's knocks (:class:`~dpend_ros.core.simulation.knocks.Knock` s).
+
+        RealAIGym v3's draws over episode_time, from knock_seed or the episode's seed.
+        """
+        if not self.knocks:
+            return []
+        seed = noise_seed if self.knock_seed is None else self.knock_seed
+        disturbances = protocols.Disturbances(count=self.knocks)
+        return disturbances.draw(seed, self.episode_time)[0]
+
+    def v3_of(self, states):
+        """Return the RealAIGym v3 result of an episode's joint states before each step."""
+        x = np.asarray(states, dtype=float)
+        t = np.arange(len(x)) * self.control_period
+        up = uptime(t, x, self.params)
+        return {'uptime': up, 'swingups': swingups(t, x, self.params),
+                'score': up / self.episode_time}
 
     def action_high(self):
         """Return the action Box's upper bounds: N m of each driven joint, or 1."""
@@ -182,7 +206,8 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
                  episode_time=10.0, start_state=(0.0, 0.0, 0.0, 0.0),
                  start_spread=(0.0, 0.0, 0.0, 0.0), reward='quadratic',
                  reward_q=(10.0, 10.0, 0.1, 0.1), reward_r=1e-3, reward_fn=None,
-                 max_velocity=DEFAULT_MAX_VELOCITY, normalize_actions=False, score=True):
+                 max_velocity=DEFAULT_MAX_VELOCITY, normalize_actions=False, score=True,
+                 knocks=0, knock_seed=None):
     """
     Validate the keyword arguments of ``gymnasium.make``; return :class:`EnvOptions`.
 
@@ -219,6 +244,12 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
     :param max_velocity: the observed velocities are clipped to +- this, rad/s
     :param normalize_actions: actions in [-1, 1], scaled to max_effort
     :param score: put the RealAIGym v2 criteria and score in the last info of an episode
+        (and with knocks, the v3 uptime, swing-ups and score)
+    :param knocks: knocks in each episode, as RealAIGym simulation v3 knocks (its 15 in
+        60 s: ``episode_time=60, knocks=15``): random targets, times spread over
+        episode_time, a PID with gravity compensation on both joints for 0.2 s each
+    :param knock_seed: the seed of the knocks' draws (numpy's RandomState, as v3's), or
+        None for the episode's own seed, drawn at each reset
     :raises ValueError: naming the option that is wrong and why
     """
     check_choice('robot', robot, tuple(ROBOTS))
@@ -259,7 +290,15 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
         actuator.pulses, episode_time, start, spread, reward, weights,
         check_within('reward_r', reward_r, 0.0, 1e6), reward_fn,
         check_within('max_velocity', max_velocity, 1e-3, 1e6, 'rad/s'),
-        bool(normalize_actions), bool(score))
+        bool(normalize_actions), bool(score), _count('knocks', knocks, 1000),
+        None if knock_seed is None else _count('knock_seed', knock_seed, MAX_SEED))
+
+
+def _count(name, value, most):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or \
+            not 0 <= value <= most:
+        raise ValueError(f'{name} must be a whole number in [0, {most}], got {value!r}')
+    return int(value)
 
 
 def _four(name, values):

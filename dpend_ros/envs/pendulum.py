@@ -53,7 +53,10 @@ class LocalSimulator:
         sim.set_initial(InitialConditions(*start))
         sim.set_sensor(o.measurement_noise, o.measurement_delay, noise_seed)
         sim.set_actuator(o.torque_response, o.torque_noise, o.perturbations, noise_seed)
-        return sim.reset().measured
+        measured = sim.reset().measured
+        for knock in o.knock_plan(noise_seed):
+            sim.knock(knock.q1, knock.q2, knock.time)
+        return measured
 
     def step(self, command):
         """
@@ -158,6 +161,8 @@ class PendulumEnv(gym.Env):
             self._record[1].append(tau)
             if terminated or truncated:
                 info['realaigym_v2'] = o.score_of(*self._record)
+                if o.knocks:
+                    info['realaigym_v3'] = o.v3_of(self._record[0])
         self._ended = self._ended or terminated or truncated
         if self.render_mode == 'human':
             self.render()

@@ -12,13 +12,15 @@ SyncVectorEnv does; an env that ends is reset on its own at the next ``step``
 (Gymnasium's next-step autoreset): its action is ignored, and it returns its first
 observation with reward 0.
 
-With sensor or actuator models set, each env keeps its own seeded models, as the single
-env does, in a Python loop over the envs: exact, but far slower than the ideal path.
+With sensor or actuator models set, or knocks (RealAIGym v3's), each env keeps its own
+seeded models and knocks, as the single env does, in a Python loop over the envs: exact,
+but far slower than the ideal path.
 An env whose state stops being finite terminates, keeping its last sound state.
 """
 
 from dpend_ros.core.model import ensemble, physics
-from dpend_ros.core.simulation import hardware
+from dpend_ros.core.simulation import hardware, knocks
+from dpend_ros.core.simulation.commands import clamp
 from dpend_ros.envs import rewards
 from dpend_ros.envs.options import make_options
 from gymnasium import spaces
@@ -72,6 +74,7 @@ class PendulumVectorEnv(VectorEnv):
         self._sensors = [None] * n
         self._actuators = [None] * n
         self._records = [None] * n
+        self._knockers = [None] * n
         self._limits = np.array(o.limits)
         self._mode = np.empty(n, dtype=np.int8)
 
@@ -121,6 +124,12 @@ class PendulumVectorEnv(VectorEnv):
         self._samples[i] = 0
         self._actions[i] = 0
         self._steps[i] = 0
+        if o.knocks:
+            # As Simulation.knock makes it at the reset, one knock after the other.
+            knocker = knocks.Knocker(o.params, o.dt)
+            for knock in o.knock_plan(noise_seed):
+                knocker.add(knock)
+            self._knockers[i] = knocker
         if o.score:
             self._records[i] = ([], [])
 
@@ -194,25 +203,44 @@ class PendulumVectorEnv(VectorEnv):
         """Take the steps with actuators: each env's applied torque, step by step."""
         o = self.options
         applied1, applied2 = tau1.copy(), tau2.copy()
+        limit = knocks.EFFORT
         for s in range(int(counts.max(initial=0))):
+            step_forced = forced.copy()
             for i in np.flatnonzero(counts > s):
+                tau = (tau1[i], tau2[i])
+                knocker = self._knockers[i]
+                if knocker is not None:
+                    # The state before the step, as Simulation._knock_step sees it.
+                    y = tuple(float(v) for v in self._y[i])
+                    pushed = knocker.torques(hardware.to_joint(
+                        y[0], y[1], *physics.momentum_to_omega(y, o.params)))
+                    if pushed is not None:
+                        tau = clamp(pushed, (limit, limit)).tau
+                        step_forced[i] = True
+                applied1[i], applied2[i] = tau
                 actuator = self._actuators[i]
                 if actuator is not None:
                     t = int(self._steps[i] + s) * o.dt
-                    applied1[i], applied2[i] = actuator.apply((tau1[i], tau2[i]), t)
-            np.copyto(self._mode, np.where(forced, 2, 1))
+                    applied1[i], applied2[i] = actuator.apply(tau, t)
+            np.copyto(self._mode, np.where(step_forced, 2, 1))
             self._mode[counts <= s] = 0
             self._stepper.step(self._y, self._mode, applied1, applied2)
 
     def _score(self, live, before, tau, ended, info):
         o = self.options
         scores = np.empty(self.num_envs, dtype=object)
+        knocked = np.empty(self.num_envs, dtype=object)
         for i in np.flatnonzero(live):
             record = self._records[i]
             record[0].append(hardware.to_joint(*before[i]))
             record[1].append(tuple(tau[i]))
             if ended[i]:
                 scores[i] = o.score_of(*record)
+                if o.knocks:
+                    knocked[i] = o.v3_of(record[0])
         if ended.any():
             info['realaigym_v2'] = scores
             info['_realaigym_v2'] = ended.copy()
+            if o.knocks:
+                info['realaigym_v3'] = knocked
+                info['_realaigym_v3'] = ended.copy()

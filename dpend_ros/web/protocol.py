@@ -11,6 +11,8 @@ Page to view, one JSON object per text message:
 - ``{"op": "set", "name": NAME, "value": V, "id": N}``: SetParameters on the sim, for
   NAME in :data:`CONTROLS`;
 - ``{"op": "reset", "id": N}``: the sim's ``reset`` service;
+- ``{"op": "knock", "id": N}``: a knock of the sim to a random state, on its ``knock``
+  topic (the view draws the target: both absolute angles uniform in [-pi, pi));
 - ``{"op": "effort", "tau": [TAU1, TAU2]}``: torques in N m on ``effort_commands``, held
   (re-sent) by the view while this page stays connected, until it sends [0, 0].
 
@@ -22,7 +24,7 @@ View to page:
 - ``{"type": "frame", ...}`` at the display rate (:meth:`FrameBuilder.frame`), with
   the ghost pendulums' angles where the sim has ghosts;
 - ``{"type": "result", "id": N, "op": OP, "ok": BOOL, "reason": TEXT, ...}``: the answer
-  to a set or a reset, with the sim's own reason when it refuses;
+  to a set, a reset or a knock, with the sim's own reason when it refuses;
 - ``{"type": "error", "reason": TEXT}`` for a message that could not be understood.
 """
 
@@ -73,8 +75,8 @@ def decode_request(text):
     Parse one message from a page into ``(op, fields)``.
 
     :param text: the WebSocket text message
-    :returns: ``('set', {'name', 'value', 'id'})``, ``('reset', {'id'})`` or
-        ``('effort', {'tau': (tau1, tau2)})`` with tau in N m
+    :returns: ``('set', {'name', 'value', 'id'})``, ``('reset', {'id'})``,
+        ``('knock', {'id'})`` or ``('effort', {'tau': (tau1, tau2)})`` with tau in N m
     :raises RequestError: naming what is wrong
     """
     try:
@@ -106,15 +108,15 @@ def decode_request(text):
         else:
             value = float(value)
         return 'set', {'name': name, 'value': value, 'id': request_id}
-    if op == 'reset':
-        return 'reset', {'id': request_id}
+    if op in ('reset', 'knock'):
+        return op, {'id': request_id}
     if op == 'effort':
         tau = request.get('tau')
         if not (isinstance(tau, list) and len(tau) == 2 and all(map(_is_number, tau))):
             raise RequestError(f'tau must be two finite numbers [tau1, tau2] in N m, '
                                f'got {_short(tau)}')
         return 'effort', {'tau': (float(tau[0]), float(tau[1]))}
-    raise RequestError(f'unknown op {_short(op)}: expected set, reset or effort')
+    raise RequestError(f'unknown op {_short(op)}: expected set, reset, knock or effort')
 
 
 def _short(value, limit=80):

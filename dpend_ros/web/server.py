@@ -29,8 +29,10 @@ from aiohttp import web, WSMsgType
 
 #: Largest WebSocket message (bytes) read from a browser; the connection closes beyond.
 MAX_MESSAGE = 65536
-#: Seconds between pings; a browser that answers none for this long is dropped.
-HEARTBEAT = 5.0
+#: Seconds between pings; a browser that answers none within half of it is dropped. A
+#: busy browser or a loaded machine answers late (5 s, its pong due in 2.5 s, dropped
+#: live test clients beside CPU-bound processes), a gone one never.
+HEARTBEAT = 20.0
 #: Replies waiting for a browser that reads nothing; beyond this it is dropped.
 MAX_REPLIES = 1000
 #: Seconds a start-up may take.

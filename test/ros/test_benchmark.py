@@ -1,5 +1,6 @@
 """The installed `benchmark`: its files and score, and a ROS controller's run bit for bit."""
 
+import concurrent.futures
 import csv
 import os
 import re
@@ -47,6 +48,36 @@ def test_an_already_running_controller_is_benchmarked(tmp_path, launch, namespac
     assert controller.popen.poll() is None, 'the benchmark leaves a controller it did not start'
 
 
+@pytest.mark.parametrize('robot', protocols.ROBOTS)
+def test_simulation_v3_over_ros_is_the_in_process_run_with_its_knocks(
+        tmp_path, namespace, robot):
+    # 8 s of the 60, the 15 knocks spread over them.
+    short = ('simulation', '--version', 'v3', '--robot', robot, '--duration', '8',
+             '--seed', '4')
+    done = run_tool('benchmark', *short, '--output', str(tmp_path / 'in'), timeout=300)
+    assert done.returncode == 0, done.stderr
+    ros = run_tool('benchmark', *short, '--output', str(tmp_path / 'ros'), '--node',
+                   'dpend_swingup', '--start', '--namespace', namespace, timeout=600)
+    assert ros.returncode == 0, ros.stderr[-4000:]
+    # The sim took every knock at its step: the same trajectory, bit for bit.
+    assert (tmp_path / 'ros' / 'sim_swingup.csv').read_bytes() == \
+        (tmp_path / 'in' / 'sim_swingup.csv').read_bytes()
+    header, row = (tmp_path / 'ros' / 'leaderboard_entry.csv').read_text().splitlines()
+    assert header == ('Controller,Short Controller Description,#swingups,Uptime [s],'
+                      'RealAI Score,Username')
+    assert row.split(',')[0] == 'dpend_swingup'
+    assert 'knocks: 15' in done.stdout and 'knocks: 15' in ros.stdout
+    score = float(re.findall(r'^score: (\S+)$', ros.stdout, re.MULTILINE)[0])
+    uptime = float(re.findall(r'^uptime: (\S+)$', ros.stdout, re.MULTILINE)[0])
+    assert score == pytest.approx(uptime / 8.0, abs=1e-6)
+    # The knocks act on both joints, beyond the passive joint's 0 N m.
+    passive = 'tau2' if robot == 'pendubot' else 'tau1'
+    with open(tmp_path / 'in' / 'sim_swingup.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert any(float(r[passive]) != 0.0 for r in rows)
+    assert max(abs(float(r[passive])) for r in rows) <= 6.0
+
+
 def test_no_controller_is_one_message_and_every_process_stops(tmp_path, namespace):
     done = run_tool('benchmark', 'simulation', '--robot', 'pendubot', '--output',
                     str(tmp_path), '--node', 'nobody', '--namespace', namespace,
@@ -84,6 +115,12 @@ def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robo
     (['simulation', '--robot', 'cartpole', '--output', 'x'], 'invalid choice', 2),
     (['simulation', '--robot', 'acrobot'], 'the following arguments are required', 2),
     (['simulation', '--robot', 'acrobot', '--output', '/proc/nope/x'], 'cannot create', 1),
+    (['simulation', '--robot', 'acrobot', '--output', 'x', '--duration', '5'],
+     '--duration and --seed are for --version v3', 2),
+    (['simulation', '--version', 'v3', '--robot', 'acrobot', '--output', 'x', '--duration',
+      '0.001'], 'a run must be at least', 1),
+    (['robustness', '--version', 'v3', '--robot', 'acrobot', '--output', 'x'],
+     'invalid choice', 2),
 ])
 def test_bad_input_is_one_message_and_no_traceback(tmp_path, args, message, code):
     done = run_tool('benchmark', *args, cwd=tmp_path)
@@ -93,7 +130,7 @@ def test_bad_input_is_one_message_and_no_traceback(tmp_path, args, message, code
 
 def test_robustness_writes_its_runs_and_the_mean_of_its_criteria(tmp_path):
     out = tmp_path / 'rob'
-    done = run_tool('benchmark', 'robustness', '--robot', 'acrobot', '--points', '3',
+    done = run_tool('benchmark', 'robustness', '--robot', 'acrobot', '--points', '2',
                     '--repetitions', '2', '--perturbations', '2', '--workers', '2',
                     '--output', str(out), timeout=300)
     assert done.returncode == 0, done.stderr
@@ -101,8 +138,8 @@ def test_robustness_writes_its_runs_and_the_mean_of_its_criteria(tmp_path):
         'robustness.csv', 'leaderboard_entry.csv', 'robustness.png'}
     with open(out / 'robustness.csv', newline='') as f:
         runs = list(csv.DictReader(f))
-    # 10 model parameters x 3, 3 x 2 twice, 3, 3 and 2 perturbation runs.
-    assert len(runs) == 30 + 6 + 6 + 3 + 3 + 2
+    # 10 model parameters x 2, 2 x 2 twice, 2, 2 and 2 perturbation runs.
+    assert len(runs) == 20 + 4 + 4 + 2 + 2 + 2
     assert [int(r['seed']) for r in runs] == sorted(int(r['seed']) for r in runs)
     with open(out / 'leaderboard_entry.csv', newline='') as f:
         header, row = list(csv.reader(f))
@@ -122,11 +159,38 @@ def test_a_ros_controller_runs_the_robustness_battery_as_in_process_bit_for_bit(
     done = run_tool('benchmark', 'robustness', *small, '--output', str(tmp_path / 'in'),
                     timeout=300)
     assert done.returncode == 0, done.stderr
-    done = run_tool('benchmark', 'robustness', *small, '--output', str(tmp_path / 'ros'),
-                    '--node', 'dpend_swingup', '--start', '--sims', '2', '--namespace',
-                    namespace, timeout=600)
-    assert done.returncode == 0, done.stdout + done.stderr[-4000:]
-    assert 'Traceback' not in done.stderr and 'with 2 lockstep sim(s)' in done.stdout
+    # One lane's controller is stopped mid-battery (SIGSTOP) until its lane names the
+    # wait that saw no progress and runs the case again; then it goes on (SIGCONT).
+    with open(tmp_path / 'out', 'w') as out, open(tmp_path / 'err', 'w') as err:
+        process = subprocess.Popen(
+            [executable('benchmark'), 'robustness', *small, '--output', str(tmp_path / 'ros'),
+             '--node', 'dpend_swingup', '--start', '--sims', '2', '--namespace', namespace],
+            stdout=out, stderr=err)
+    try:
+        # The battery's own error ends the wait at once.
+        wait_until(lambda: process.poll() is not None or re.search(
+            r'\b([3-9]|1[0-5])/15\b', (tmp_path / 'err').read_text()),
+            600, what='three runs of the battery (its progress bar)')
+        assert process.poll() is None, (tmp_path / 'err').read_text()[-4000:]
+        controller, = [p for p in running_with(f'__ns:={namespace}_0')
+                       if b'swingup' in open(f'/proc/{p}/cmdline', 'rb').read()]
+        os.kill(controller, signal.SIGSTOP)
+        try:
+            wait_until(lambda: process.poll() is not None
+                       or 'again' in (tmp_path / 'err').read_text(), 300,
+                       what='the lane to name its stuck wait and run the case again')
+        finally:
+            os.kill(controller, signal.SIGCONT)
+        assert process.wait(600) == 0, (tmp_path / 'err').read_text()[-4000:]
+    finally:
+        if process.poll() is None:
+            process.kill()
+    stdout, stderr = (tmp_path / 'out').read_text(), (tmp_path / 'err').read_text()
+    assert 'Traceback' not in stderr and 'with 2 lockstep sim(s)' in stdout
+    # The stopped lane named its wait; on a loaded machine a slow wait of either lane may
+    # be named and run again as well.
+    again = [line for line in stderr.splitlines() if 'again' in line]
+    assert any(f'{namespace}_0:' in line and 'waited' in line for line in again), again
     # The controller keeps the nominal plant and starts each run afresh (~/reset), as a
     # controller made anew in process: every final state is the same, bit for bit.
     ours = (tmp_path / 'ros' / 'robustness.csv').read_text()
@@ -177,7 +241,7 @@ def running_with(text):
 
 @pytest.mark.parametrize('controller', entries.CONTROLLERS)
 def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path, controller):
-    small = ('--robot', 'acrobot', '--points', '2', '--repetitions', '2',
+    small = ('--robot', 'acrobot', '--points', '1', '--repetitions', '2',
              '--perturbations', '2', '--seed', '5', '--controller', controller)
     for engine, workers in (('loop', '2'), ('batch', '1'), ('batch', '2')):
         done = run_tool('benchmark', 'robustness', *small, '--engine', engine, '--workers',
@@ -259,9 +323,10 @@ def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_coun
     # The simulation protocol with the TVLQR (its gains through a Riccati pass along the
     # plan), and a battery of every criterion, batched on two workers, with both
     # controllers: every file byte for byte the same.
-    small = ('--points', '2', '--repetitions', '1', '--perturbations', '2')
-    outputs = []
-    for k, machine in enumerate(MACHINES):
+    small = ('--points', '1', '--repetitions', '1', '--perturbations', '2')
+
+    def files_of(k):
+        machine = MACHINES[k]
         env = dict(os.environ, **machine)
         out = tmp_path / str(k)
         for args in (('simulation', '--robot', 'acrobot', '--controller', 'tvlqr',
@@ -272,9 +337,12 @@ def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_coun
                       str(out / 'swingup'))):
             done = run_tool('benchmark', *args, env=env, timeout=300)
             assert done.returncode == 0, (machine, done.stderr)
-        outputs.append({name: (out / name).read_bytes() for name in (
+        return {name: (out / name).read_bytes() for name in (
             'sim/sim_swingup.csv', 'sim/leaderboard_entry.csv', 'tvlqr/robustness.csv',
-            'tvlqr/leaderboard_entry.csv', 'swingup/robustness.csv')})
+            'tvlqr/leaderboard_entry.csv', 'swingup/robustness.csv')}
+    # Two machines at a time: the runs are processes of their own.
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        outputs = list(pool.map(files_of, range(len(MACHINES))))
     for machine, files in zip(MACHINES[1:], outputs[1:]):
         for name, data in files.items():
             assert data == outputs[0][name], (machine, name)

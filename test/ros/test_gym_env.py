@@ -78,3 +78,31 @@ def test_a_bad_option_is_refused_before_anything_starts(namespace):
                        torque_response=0.0)
     with pytest.raises(ValueError, match='backend must be one of process, ros'):
         gymnasium.make('dpend_ros/Pendubot-v0', backend='gazebo')
+
+
+def test_v3_episodes_over_ros_are_the_env_in_process_bit_for_bit():
+    # Knocked episodes (RealAIGym v3's rules, 3 knocks in 3 s), two of them, each with
+    # the knocks of its own seed: the same observations and the same v3 result.
+    options = {'episode_time': 3.0, 'knocks': 3, 'torque_noise': [0.0, 0.0]}
+    actions = np.random.default_rng(2).uniform(-3.0, 3.0, (1500, 1))
+
+    def episodes(env):
+        results = []
+        obs, _ = env.reset(seed=5)
+        seen = [obs]
+        for action in actions:
+            obs, _reward, terminated, truncated, info = env.step(action)
+            seen.append(obs)
+            if terminated or truncated:
+                results.append(info['realaigym_v3'])
+                obs, _ = env.reset()
+                seen.append(obs)
+        return np.array(seen), results
+    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **options)
+    try:
+        over_ros = episodes(env)
+    finally:
+        env.close()
+    in_process = episodes(gymnasium.make('dpend_ros/Pendubot-v0', **options))
+    np.testing.assert_array_equal(over_ros[0], in_process[0])
+    assert len(over_ros[1]) == 1 and over_ros[1] == in_process[1]

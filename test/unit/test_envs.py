@@ -1,5 +1,6 @@
 """dpend_ros.envs: the Gymnasium ids, the single env against the scalar core, the vector env."""
 
+import dataclasses
 import importlib.util
 import math
 import warnings
@@ -149,6 +150,7 @@ def test_the_vector_env_scores_its_episodes_as_the_single_env():
     assert info['realaigym_v2'][0] == single_info['realaigym_v2']
 
 
+@pytest.mark.full
 def test_the_episode_score_is_the_benchmarks_for_the_shipped_controller():
     proto = protocols.protocol('v2', 'pendubot')
     controller = swingup.Controller(proto.params, 'pendubot', proto.dt, proto.limits,
@@ -271,3 +273,45 @@ def test_a_step_past_the_end_costs_what_any_step_costs_and_warns_once():
     assert len([w for w in caught if 'call reset()' in str(w.message)]) == 1
     # No growing cost (the score was once recomputed over the whole run at every step).
     assert past < 3.0 * within + 1e-4, (past, within)
+
+
+@pytest.mark.full
+def test_a_v3_episode_is_the_benchmarks_run_in_the_single_and_the_vector_env():
+    # A RealAIGym v3 knock in a 3 s episode (the benchmark's run, shortened).
+    proto = dataclasses.replace(protocols.protocol('v3', 'pendubot').shortened(3.0),
+                                disturbances=protocols.Disturbances(count=1))
+    options = {'episode_time': 3.0, 'knocks': 1, 'knock_seed': 4}
+    env = gymnasium.make('dpend_ros/Pendubot-v0', **options)
+    venv = PendulumVectorEnv(num_envs=1, score=True, **options)
+    controllers = [entries.shipped_controller(proto) for _ in range(2)]
+    _obs, info = env.reset(seed=0)
+    venv.reset(seed=0)
+    truncated = False
+    while not truncated:
+        tau = controllers[0].torques(*info['measured'])
+        measured = venv._measured.copy()
+        actions = [[c.torques(*m)[0]] for c, m in zip(controllers[1:], measured)]
+        _obs, _r, _te, truncated, info = env.step([tau[0]])
+        _obs, _r, _te, vtruncated, vinfo = venv.step(np.array(actions))
+    traj = protocols.run_trial(entries.shipped_controller(proto), proto, seed=4)
+    expected = scores.v3_result(traj, proto.params, proto.t_final)
+    assert info['realaigym_v3'] == expected
+    assert vtruncated.all() and vinfo['_realaigym_v3'].all()
+    assert vinfo['realaigym_v3'][0] == expected
+    assert len(traj.intervals) == 1 and np.any(traj.u[:, 1] != 0.0), 'the knock drove q2'
+
+
+def test_check_env_passes_with_knocks():
+    env = gymnasium.make('dpend_ros/Acrobot-v0', episode_time=2.0, knocks=2,
+                         normalize_actions=True)
+    assert checked(env) == []
+
+
+@pytest.mark.parametrize('options, message', [
+    ({'knocks': -1}, 'knocks must be a whole number'),
+    ({'knocks': 2.5}, 'knocks must be a whole number'),
+    ({'knock_seed': 'x'}, 'knock_seed must be a whole number'),
+])
+def test_bad_knock_options_are_refused_by_name(options, message):
+    with pytest.raises(ValueError, match=message):
+        gymnasium.make('dpend_ros/Pendubot-v0', **options)

@@ -61,6 +61,7 @@ def test_good_requests():
     assert decode_request('{"op": "set", "name": "paused", "value": true}') == (
         'set', {'name': 'paused', 'value': True, 'id': None})
     assert decode_request('{"op": "reset", "id": 1}') == ('reset', {'id': 1})
+    assert decode_request('{"op": "knock", "id": 2}') == ('knock', {'id': 2})
     assert decode_request('{"op": "effort", "tau": [1, -0.5]}') == (
         'effort', {'tau': (1.0, -0.5)})
 
@@ -93,6 +94,7 @@ def test_ghosts_go_with_the_frames_while_they_are_published():
 
 # Every message that is not a valid request gets an error reply, never another exception.
 
+@pytest.mark.full
 @settings(max_examples=400, deadline=None)
 @given(st.one_of(st.text(max_size=protocol.MAX_REQUEST), st.binary(max_size=200),
                  st.recursive(st.none() | st.booleans() | st.integers() | st.floats()
@@ -106,7 +108,7 @@ def test_any_message_is_a_request_or_a_clean_refusal(data):
     except RequestError as error:
         assert str(error) and len(str(error)) < 400, 'the reason names the problem briefly'
     else:
-        assert op in ('set', 'reset', 'effort')
+        assert op in ('set', 'reset', 'knock', 'effort')
         protocol.encode({'type': 'result', **fields})  # whatever it took, it can answer
 
 

@@ -17,6 +17,12 @@ records its ``phase_state`` and the commands, and scores the run as it scores an
 in-process one; ``--start`` starts the shipped swing-up node under NAME first. For a
 deterministic controller the two ways give the same trajectory, bit for bit.
 
+``--version v3`` is the ICRA 2025 board: 60 s from hanging, knocked 15 times to random
+states (:mod:`dpend_ros.core.simulation.knocks`, seeded by ``--seed``), scored by the
+time up; its leaderboard_entry.csv has #swingups, Uptime [s] and RealAI Score, and its
+timeseries.png shades the knocks. Over ROS the benchmark schedules the knocks on the
+sim's ``knock`` topic.
+
 ``benchmark robustness --version v1|v2 --robot R --output DIR`` runs that robustness
 battery (:func:`dpend_ros.core.benchmark.robustness.robustness_cases`) on the shipped controller
 in process, on ``--workers`` processes (batched on the ensemble core, or
@@ -72,7 +78,11 @@ def make_controller(name, proto):
 
 
 def draw(traj, path, title):
-    """Write the swing-up's time series (angles, velocities, torques) to ``path``."""
+    """
+    Write the swing-up's time series (angles, velocities, torques) to ``path``.
+
+    A v3 run's knocks are shaded.
+    """
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
@@ -86,6 +96,9 @@ def draw(traj, path, title):
     axes[2].set_ylabel('torque (N m)')
     axes[2].set_xlabel('t (s)')
     for ax in axes:
+        for k, (start, end) in enumerate(traj.intervals or ()):
+            ax.axvspan(start, end, color='tab:red', alpha=0.3, lw=0,
+                       label='knock' if k == 0 and ax is axes[0] else None)
         ax.legend(loc='upper right')
         ax.grid(alpha=0.3)
     axes[0].set_title(title)
@@ -100,6 +113,11 @@ def simulation_command(options, parser):
                                 integrator=options.integrator)
     if options.start and not options.node:
         parser.error('--start needs --node NAME')
+    if proto.version != 'v3' and (options.duration is not None or options.seed is not None):
+        parser.error('--duration and --seed are for --version v3 (its knocks)')
+    if options.duration is not None:
+        proto = proto.shortened(options.duration)
+    seed = protocols.V3_SEED if options.seed is None else options.seed
     try:
         os.makedirs(options.output, exist_ok=True)
     except OSError as error:
@@ -107,11 +125,14 @@ def simulation_command(options, parser):
     if options.node:
         from dpend_ros.ros.harness import trial
         traj = trial.run_over_ros(proto, options.node, options.namespace, options.start,
-                                  options.timeout, BenchmarkError)
+                                  options.timeout, BenchmarkError, seed=seed)
         name = options.node
     else:
-        traj = protocols.run_trial(make_controller(options.controller, proto), proto)
+        traj = protocols.run_trial(make_controller(options.controller, proto), proto,
+                                   seed=seed)
         name = options.controller
+    if proto.version == 'v3':
+        return _write_v3(options, proto, traj, name)
     params = proto.params
     values = scores.criteria(traj, params, proto.t_final)
     succeeded = scores.success(traj, values)
@@ -134,6 +155,29 @@ def simulation_command(options, parser):
     print(f'success: {int(succeeded)}')
     print(f'wrote {csv_path}, {entry_path} and timeseries.png')
     print(f'score: {result:.6f}')
+    return 0
+
+
+def _write_v3(options, proto, traj, name):
+    """Score a v3 run, write its files, print its uptime, swing-ups and score."""
+    result = scores.v3_result(traj, proto.params, proto.t_final)
+    csv_path = os.path.join(options.output, 'sim_swingup.csv')
+    entry_path = os.path.join(options.output, 'leaderboard_entry.csv')
+    header, row = scores.v3_entry_row(name, f'dpend_ros {name} ({proto.robot})', result)
+    try:
+        traj.save(csv_path)
+        with open(entry_path, 'w', encoding='utf-8') as f:
+            f.write(','.join(header) + '\n' + ','.join(row) + '\n')
+        draw(traj, os.path.join(options.output, 'timeseries.png'),
+             f'{name} on simulation v3, {proto.robot} ({proto.design}), '
+             f'{len(traj.intervals or ())} knocks')
+    except OSError as error:
+        raise BenchmarkError(f'cannot write in {options.output}: {error.strerror}') from None
+    print(f"uptime: {result['uptime']:.6g}")
+    print(f"swingups: {result['swingups']}")
+    print(f'knocks: {len(traj.intervals or ())}')
+    print(f'wrote {csv_path}, {entry_path} and timeseries.png')
+    print(f"score: {result['score']:.6f}")
     return 0
 
 
@@ -355,7 +399,7 @@ def make_parser():
     commands = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')
     sim = commands.add_parser(
         'simulation', help="a simulation leaderboard (the protocol's RK4, dt 0.002 s, 10 s "
-                           'from hanging)')
+                           'from hanging; v3: 60 s with 15 knocks)')
     sim.add_argument('--version', choices=protocols.VERSIONS, default='v2',
                      help='the leaderboard version (default v2)')
     sim.add_argument('--robot', choices=protocols.ROBOTS, required=True)
@@ -364,13 +408,19 @@ def make_parser():
     sim.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for sim_swingup.csv, leaderboard_entry.csv and '
                           'timeseries.png')
+    sim.add_argument('--seed', type=int, default=None,
+                     help=f"v3: the seed of the knocks' times and targets (default "
+                          f'{protocols.V3_SEED})')
+    sim.add_argument('--duration', type=float, default=None, metavar='S',
+                     help="v3: the run's length, its knocks spread over it (default 60 s, "
+                          'the protocol; any other is not the published board)')
     _add_node_options(sim)
     sim.set_defaults(run=simulation_command, parser=sim)
     rob = commands.add_parser(
         'robustness', help='the robustness battery: model, noise, response, delay and '
                            'perturbations (v2), the shipped swing-up in process or a ROS '
                            'controller (--node)')
-    rob.add_argument('--version', choices=protocols.VERSIONS, default='v2',
+    rob.add_argument('--version', choices=robustness.VERSIONS, default='v2',
                      help='v1 (five criteria, success on reaching the upright) or v2 (with '
                           'perturbations, success on the final state); default v2')
     rob.add_argument('--robot', choices=protocols.ROBOTS, required=True)

@@ -28,7 +28,8 @@ from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
 from dpend_ros.ros.node import QUIET
-from dpend_ros.ros.topics import effort, phase_state
+from dpend_ros.ros.topics import effort, knock, phase_state
+from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -92,6 +93,9 @@ class RosSimulator:
                                           lambda msg: self._phases.append(msg),
                                           phase_state.qos(10))
         self._reset_client = self._control.create_client(Trigger, 'reset')
+        self._knocks = (self._control.create_publisher(Float64MultiArray, knock.TOPIC,
+                                                       knock.qos())
+                        if o.knocks else None)
         values = dict(o.sim_values(), lockstep=True, real_time_factor=0.0,
                       command_timeout=0.0, lockstep_timeout=1e3, publish_clock=False,
                       paused=False)
@@ -104,6 +108,8 @@ class RosSimulator:
         driver.wait(lambda: (self._parameters.services_are_ready()
                              and self._reset_client.service_is_ready()
                              and self._publisher.get_subscription_count() > 0
+                             and (self._knocks is None
+                                  or self._knocks.get_subscription_count() > 0)
                              and bool(self._phases)),
                     f'dpend_sim {node} in {self.namespace} did not come up')
         if not started:
@@ -143,6 +149,13 @@ class RosSimulator:
                     first = values
             return first is not None
         self._driver.wait(reset_sample, 'the first sample after the reset did not come')
+        if self._knocks is not None:
+            # The episode's knocks, each at its time since the reset, as the single env
+            # schedules them in process; taken by the sim before the first command.
+            for k in self.options.knock_plan(values['noise_seed']):
+                self._knocks.publish(knock.make_message(k.q1, k.q2, k.time))
+            if not self._knocks.wait_for_all_acked(Duration(seconds=self.timeout)):
+                raise LockstepError(f'dpend_sim in {self.namespace} did not take the knocks')
         self._episode = first['episode']
         self._last_ns = round(first['t'] * 1e9)
         self._states.clear()

@@ -13,13 +13,15 @@ Units: s, rad, rad/s, N m.
 """
 
 from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.benchmark.trajectory import Trajectory
 from dpend_ros.core.simulation import fields, hardware
 from dpend_ros.core.simulation.commands import clamp
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
-from dpend_ros.ros.topics import effort, phase_state
+from dpend_ros.ros.topics import effort, knock, phase_state
 import numpy as np
+from rclpy.duration import Duration
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray
 
@@ -39,6 +41,9 @@ def sim_arguments(proto, namespace, **extra):
     It starts paused: the benchmark resumes it once its own reader of phase_state has
     matched, so that no sample is lost however long discovery takes on a loaded machine.
     """
+    if proto.disturbances is not None:
+        extra = {'knock_effort': proto.disturbances.effort,
+                 'knock_length': proto.disturbances.length, **extra}
     values = {'plant_file': proto.design, **proto.overrides, 'dt': proto.dt,
               'publish_rate': 1.0 / proto.dt, 'integrator': proto.integrator, 'lockstep': True,
               'real_time_factor': 0.0, 'lockstep_timeout': 10.0, 'command_timeout': 0.0,
@@ -59,7 +64,7 @@ def swingup_arguments(proto, namespace, name):
 
 
 def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
-                 error=LockstepError):
+                 error=LockstepError, seed=protocols.V3_SEED):
     """
     Run ``proto`` with the ROS controller ``node_name``; return its Trajectory.
 
@@ -70,6 +75,8 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
 
     :param answer_timeout: wall s without a new sample before the run is taken as stuck
     :param error: the exception class of the problems named (the command's own)
+    :param seed: v3's knocks' seed; the benchmark sends them to the sim's ``knock`` topic,
+        each with its time, before the run starts
     """
     driver = Driver(namespace, answer_timeout, error=error, signals=True)
     samples, commands = {}, []
@@ -98,6 +105,8 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
         sim = AsyncParameterClient(node, f"{namespace.rstrip('/')}/dpend_sim")
         driver.wait(lambda: reader.get_publisher_count() > 0 and sim.services_are_ready(),
                     f'the sim in {namespace} did not come up', STARTUP * answer_timeout)
+        if proto.disturbances is not None:
+            _schedule_knocks(driver, node, proto, seed, namespace, answer_timeout)
         driver.set_parameters(sim, {'paused': False}, 'the resume', STARTUP * answer_timeout)
         driver.wait(lambda: proto.steps in samples and len(commands) >= proto.steps,
                     lambda: f'no sample after {len(samples)} of {proto.steps}: is the '
@@ -105,10 +114,24 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
                     'with effort_commands?', progress=lambda: len(samples) + len(commands))
     finally:
         driver.close()
-    return _trajectory(proto, samples, commands, namespace, error)
+    return _trajectory(proto, samples, commands, namespace, error, seed)
 
 
-def _trajectory(proto, samples, commands, namespace, error):
+def _schedule_knocks(driver, node, proto, seed, namespace, answer_timeout):
+    """Send v3's knocks to the paused sim, each at its time; return once all are taken."""
+    scheduled, _spares = proto.disturbances.draw(seed, proto.t_final)
+    publisher = node.create_publisher(Float64MultiArray, knock.TOPIC, knock.qos())
+    driver.wait(lambda: publisher.get_subscription_count() > 0,
+                f'the sim in {namespace} does not take knocks', STARTUP * answer_timeout)
+    for k in scheduled:
+        publisher.publish(knock.make_message(k.q1, k.q2, k.time))
+    # Taken by the sim's reader before the run starts: the first is due at 2.75 s at the
+    # earliest, and a late one would show in the run's check below.
+    if not publisher.wait_for_all_acked(Duration(seconds=STARTUP * answer_timeout)):
+        raise driver.error(f'the sim in {namespace} did not take the knocks')
+
+
+def _trajectory(proto, samples, commands, namespace, error, seed=protocols.V3_SEED):
     """Return the run's Trajectory from its samples and commands, each checked."""
     missing = [k for k in range(proto.steps + 1) if k not in samples]
     if missing:
@@ -136,4 +159,34 @@ def _trajectory(proto, samples, commands, namespace, error):
     if fields.row_params(rows[0]) != proto.params:
         raise error(f'the sim ran {fields.row_params(rows[0])}, not the plant of the '
                     f'protocol, {proto.params}')
-    return Trajectory(t, x, u, x_meas, u_con)
+    if proto.disturbances is None:
+        return Trajectory(t, x, u, x_meas, u_con)
+    last = rows[-1]
+    final = np.array(hardware.to_joint(last['phi1'], last['phi2'], last['omega1'],
+                                       last['omega2']))
+    traj = Trajectory(t, x, u, x_meas, u_con.copy(), final)
+    _knocked(proto, traj, commanded, seed, namespace, error)
+    return traj
+
+
+def _knocked(proto, traj, commanded, seed, namespace, error):
+    """
+    Put the knocks' commands in ``traj``; check that the sim knocked where they were due.
+
+    The knocks are a function of the states: the same knocker over the run's states gives
+    the knocks' commands (the rows' commands while a knock runs, as in process) and
+    says at which steps the sim's applied torques must be the knock's, clamped.
+    """
+    knocker = proto.disturbances.knocker(proto.params, seed, proto.t_final, proto.dt)
+    limit = proto.disturbances.effort
+    for k in range(len(traj.t)):
+        pushed = knocker.torques(tuple(traj.x_meas[k]))
+        expected = commanded[k] if pushed is None else clamp(pushed, (limit, limit)).tau
+        if tuple(traj.u[k]) != tuple(expected):
+            raise error(f'at t = {traj.t[k]:.3f} s the sim in {namespace} applied '
+                        f'{list(traj.u[k])} N m, not the '
+                        f"{'command' if pushed is None else 'knock'} {list(expected)} N m: "
+                        'was a knock taken late, or does another node knock it?')
+        if pushed is not None:
+            traj.u_con[k] = pushed
+    traj.intervals = list(knocker.intervals)

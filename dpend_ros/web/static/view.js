@@ -128,7 +128,8 @@ function takeResult(result) {
     if (result.value !== null && result.value !== undefined) view.params[name] = result.value;
   }
   if (result.ok) {
-    say(result.op === 'reset' ? result.reason : `${result.name} set to ${result.value}`, false);
+    say(result.op === 'reset' || result.op === 'knock' ? result.reason
+        : `${result.name} set to ${result.value}`, false);
   } else {
     say(`refused: ${result.reason}`, true);  // the sim's own reason
   }
@@ -166,6 +167,10 @@ function buildControls() {
   $('reset').addEventListener('click', () => {
     const id = nextId++;
     send({op: 'reset', id: id});
+  });
+  $('knock').addEventListener('click', () => {
+    const id = nextId++;
+    send({op: 'knock', id: id});
   });
   $('pause').addEventListener('click', () => setParam('paused', !view.params.paused));
   for (const joint of ['tau1', 'tau2']) {
