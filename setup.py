@@ -50,6 +50,7 @@ setup(
             'chaos = dpend_ros.tools.chaos:main',
             'benchmark = dpend_ros.ros.harness.benchmark:main',
             'replay = dpend_ros.ros.nodes.replay_node:main',
+            'recover = dpend_ros.ros.bag:main_recover',
         ],
         # Read by Gymnasium releases that load env plugins (before 1.0); 1.x registers
         # the ids when dpend_ros.envs (or dpend_ros, after gymnasium) is imported.

@@ -12,14 +12,22 @@ A bag is a directory: ``NAME_0.mcap`` (the messages) and ``metadata.yaml`` (what
 - the messages are the serialized bytes as they came off the wire, with the receive
   time as log_time and the publisher's source timestamp as publish_time;
 - :meth:`BagWriter.flush` closes the chunk in progress, writes it and rewrites
-  metadata.yaml (atomically), so that a bag cut off by SIGKILL is a valid bag up to its
-  last flush: its MCAP lacks only the summary, which readers do without.
+  metadata.yaml (atomically), so that a bag cut off by SIGKILL is whole up to its last
+  flush: its MCAP lacks only the summary and the footer;
+- :func:`recover` gives such a bag (cut off by SIGKILL, a full disk or a power cut, so
+  perhaps ending in part of a chunk) its summary, footer and metadata.yaml again, keeping
+  every message up to the last whole chunk, so that every reader opens it (rosbags'
+  AnyReader and mcap's make_reader refuse a file with no footer). The recorder recovers
+  a bag it finds at its output path before anything else; ``ros2 run dpend_ros
+  recover BAG`` does it by hand, as ``mcap recover`` and ``ros2 bag reindex`` do.
 
 Units: times in ns since the epoch, as rosbag2's.
 """
 
+import argparse
 import os
 import re
+import sys
 
 from ament_index_python.packages import get_package_share_directory
 from mcap.writer import CompressionType, Writer
@@ -34,6 +42,8 @@ PRIMITIVES = frozenset((
 _SEPARATOR = '=' * 80
 #: Chunks of this size (bytes) are closed and written even between flushes.
 CHUNK_SIZE = 1 << 20
+#: The bytes that open and close an MCAP file.
+MAGIC = b'\x89MCAP0\r\n'
 
 
 class BagError(Exception):
@@ -275,37 +285,185 @@ class BagWriter:
 
     def metadata(self):
         """Return metadata.yaml's content: rosbag2_bagfile_information, version 9."""
-        first = self._first or 0
-        duration = (self._last - first) if self._last is not None else 0
-        count = self.message_count
-        topics = [{'topic_metadata': {
-            'name': name, 'type': type_name, 'serialization_format': 'cdr',
-            'offered_qos_profiles': profiles, 'type_description_hash': ''},
-            'message_count': self._counts[name]}
-            for name, (_channel, type_name, profiles) in self._topics.items()]
-        info = {
-            'version': METADATA_VERSION,
-            'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': first},
-            'message_count': count,
-            'topics_with_message_count': topics,
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [self.file_name],
-            'files': [{'path': self.file_name,
-                       'starting_time': {'nanoseconds_since_epoch': first},
-                       'duration': {'nanoseconds': duration}, 'message_count': count}],
-            'custom_data': {},
-            'ros_distro': 'jazzy',
-        }
-        return _yaml({'rosbag2_bagfile_information': info}).lstrip('\n') + '\n'
+        topics = [(name, type_name, profiles, self._counts[name])
+                  for name, (_channel, type_name, profiles) in self._topics.items()]
+        return metadata_text(self.file_name, topics, self._first, self._last)
 
     def _write_metadata(self):
-        path = os.path.join(self.path, 'metadata.yaml')
-        temporary = path + '.part'
-        with open(temporary, 'w') as f:
-            f.write(self.metadata())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temporary, path)
+        write_atomically(os.path.join(self.path, 'metadata.yaml'), self.metadata())
+
+
+def metadata_text(file_name, topics, first, last):
+    """
+    Return a bag's metadata.yaml: rosbag2_bagfile_information, version 9.
+
+    :param topics: ``(name, type name, offered QoS profiles, message count)`` of each
+    :param first: the first message's log time, ns since the epoch (None: no message)
+    :param last: the last message's log time, ns
+    """
+    first = first or 0
+    duration = (last - first) if last is not None else 0
+    count = sum(t[3] for t in topics)
+    entries = [{'topic_metadata': {
+        'name': name, 'type': type_name, 'serialization_format': 'cdr',
+        'offered_qos_profiles': profiles, 'type_description_hash': ''},
+        'message_count': n} for name, type_name, profiles, n in topics]
+    info = {
+        'version': METADATA_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': first},
+        'message_count': count,
+        'topics_with_message_count': entries,
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [file_name],
+        'files': [{'path': file_name,
+                   'starting_time': {'nanoseconds_since_epoch': first},
+                   'duration': {'nanoseconds': duration}, 'message_count': count}],
+        'custom_data': {},
+        'ros_distro': 'jazzy',
+    }
+    return _yaml({'rosbag2_bagfile_information': info}).lstrip('\n') + '\n'
+
+
+def write_atomically(path, text):
+    """Write ``text`` to ``path`` through a temporary file, synced, then renamed."""
+    temporary = path + '.part'
+    with open(temporary, 'w') as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(temporary, path)
+
+
+def _mcap_files(path):
+    if not os.path.isdir(path):
+        raise BagError(f'{path} is not a bag directory')
+    names = sorted(n for n in os.listdir(path) if n.endswith('.mcap'))
+    if not names:
+        raise BagError(f'{path} holds no .mcap file: not a bag in MCAP')
+    return [os.path.join(path, n) for n in names]
+
+
+def _is_whole(file_name):
+    """Return True when an MCAP file ends in its footer and closing magic."""
+    with open(file_name, 'rb') as f:
+        f.seek(0, os.SEEK_END)
+        if f.tell() < 2 * len(MAGIC):
+            return False
+        f.seek(-len(MAGIC), os.SEEK_END)
+        return f.read() == MAGIC
+
+
+def needs_recovery(path):
+    """Return True when the bag directory ``path`` has an MCAP file cut off before its end."""
+    if not os.path.isdir(path):
+        return False
+    return any(not _is_whole(os.path.join(path, n)) for n in os.listdir(path)
+               if n.endswith('.mcap'))
+
+
+def _read_whole_records(file_name):
+    """Return the schemas, channels and messages up to the last whole record or chunk."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    schemas, channels, messages = {}, {}, []
+    with open(file_name, 'rb') as f:
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+        except Exception:  # noqa: B902 - a cut-off tail fails in many ways; it ends here
+            pass
+    return schemas, channels, messages
+
+
+def recover(path):
+    """
+    Recover the bag directory ``path``: every message up to its last whole chunk.
+
+    Its MCAP file, cut off before its end, is written anew (through a temporary file,
+    renamed over it) with its summary and footer, and metadata.yaml is written from what
+    it holds. A whole bag is left as it is.
+
+    :returns: the number of messages the recovered bag holds, or None for a whole bag
+    :raises BagError: for a path that is not a bag, or one that cannot be rewritten
+    """
+    import yaml
+    files = _mcap_files(path)
+    if all(_is_whole(n) for n in files):
+        return None
+    if len(files) > 1:
+        raise BagError(f'{path} holds {len(files)} .mcap files; recover rewrites a bag of '
+                       'one, as the recorder writes (ros2 bag reindex for the others)')
+    file_name = files[0]
+    schemas, channels, messages = _read_whole_records(file_name)
+    channels = {i: c for i, c in channels.items() if c.schema_id in schemas}
+    messages = [m for m in messages if m.channel_id in channels]
+    temporary = file_name + '.recovering'
+    try:
+        with open(temporary, 'wb') as stream:
+            writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+            writer.start(profile='ros2', library='dpend_ros')
+            schema_ids = {i: writer.register_schema(r.name, r.encoding, r.data)
+                          for i, r in schemas.items()}
+            channel_ids = {i: writer.register_channel(
+                r.topic, r.message_encoding, schema_ids[r.schema_id], r.metadata)
+                for i, r in channels.items()}
+            for m in messages:
+                writer.add_message(channel_ids[m.channel_id], m.log_time, m.data,
+                                   m.publish_time, m.sequence)
+            writer.finish()
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, file_name)
+    except OSError as error:
+        raise BagError(f'cannot recover {path}: {error.strerror}') from None
+    topics = {}
+    for m in messages:
+        channel = channels[m.channel_id]
+        if channel.topic not in topics:
+            try:
+                profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles', ''))
+            except yaml.YAMLError:
+                profiles = None
+            topics[channel.topic] = [schemas[channel.schema_id].name, profiles or [], 0]
+        topics[channel.topic][2] += 1
+    times = [m.log_time for m in messages]
+    entries = [(name, type_name, profiles, count)
+               for name, (type_name, profiles, count) in topics.items()]
+    try:
+        write_atomically(os.path.join(path, 'metadata.yaml'), metadata_text(
+            os.path.basename(file_name), entries, min(times, default=None),
+            max(times, default=None)))
+    except OSError as error:
+        raise BagError(f'cannot recover {path}: {error.strerror}') from None
+    return len(messages)
+
+
+def main_recover(args=None):
+    """Recover bags cut off before their end (``ros2 run dpend_ros recover BAG...``)."""
+    parser = argparse.ArgumentParser(
+        prog='recover', description='Give bags cut off before their end (SIGKILL, a full '
+        'disk, a power cut) their summary, footer and metadata.yaml, keeping every message '
+        'up to the last whole chunk, so that every reader opens them.')
+    parser.add_argument('bags', nargs='+', metavar='BAG', help='a bag directory')
+    options = parser.parse_args(sys.argv[1:] if args is None else args)
+    status = 0
+    for path in options.bags:
+        try:
+            count = recover(path)
+        except BagError as error:
+            print(f'recover: {error}', file=sys.stderr)
+            status = 1
+            continue
+        if count is None:
+            print(f'{path}: whole, left as it is')
+        else:
+            print(f'{path}: recovered, {count} messages')
+    return status

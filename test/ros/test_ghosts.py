@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import time
 
 import aiohttp
 
@@ -39,9 +40,11 @@ def test_sim_publishes_ghosts_and_draws_them(ros, launch, namespace):
     # A reset restarts them; switching them off stops the topic.
     assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
     assert set_parameters(ros, node, ghosts=0)[0].successful
-    count = len(ghosts.messages)
+    off = time.time()
     phases.wait_for(len(phases.messages) + 50)
-    assert len(ghosts.messages) <= count + 1
+    # Told by when the sim sent them (a loaded test process takes messages late): at most
+    # the one of the step that took the change.
+    assert sum(1 for sent in ghosts.sent if sent > off) <= 1
     bad = set_parameters(ros, node, ghost_offset=5.0)[0]
     assert not bad.successful and 'ghost_offset' in bad.reason
 
@@ -57,6 +60,8 @@ def test_the_view_sends_the_ghosts_to_the_page(launch, namespace):
                     data = json.loads(message.data)
                     if data['type'] == 'frame' and data.get('ghosts'):
                         return data['ghosts']
+                raise AssertionError(f'the socket closed: code {ws.close_code}, '
+                                     f'{ws.exception()!r}')
 
     ghosts = asyncio.run(asyncio.wait_for(ghosts_in_a_frame(), 30.0))
     assert len(ghosts) == 4 and all(len(g) == 2 for g in ghosts)

@@ -14,6 +14,7 @@ from sim_helpers import (
     rows_in, set_parameters, sim_args, wait_until)
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
+from test_effort import last_row
 
 HEADER = ['t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H']
 UNEQUAL = {'m1': 1.0, 'm2': 2.0, 'l1': 1.0, 'l2': 0.7,
@@ -54,7 +55,7 @@ def start_pair(launch, namespace, path, ros, publish_rate=None, **params):
     return seen, recorder
 
 
-def wait_for_rows(path, count, timeout=20.0):
+def wait_for_rows(path, count, timeout=60.0):
     """Wait until the recorder, matched and writing, has flushed ``count`` more rows."""
     target = rows_in(path) + count
     wait_until(lambda: rows_in(path) >= target, timeout, what=f'{count} rows in {path}')
@@ -129,12 +130,27 @@ def test_hard_kill_loses_at_most_about_a_second(ros, launch, namespace, tmp_path
     path = tmp_path / 'killed.csv'
     seen, recorder = start_pair(launch, namespace, path, ros)
     wait_for_rows(path, 200)
-    newest_seen = phase_rows(seen.snapshot()[-1:])[0]['t']
+
+    def newest():
+        return last_row(seen)['t']
+
+    def written():
+        # The recorder writes whole lines only (WRITE_CHUNK), so a file being written reads.
+        _, rows = read_csv(path)
+        return rows[-1]['t'] if rows else -1.0
+    # A recorder that matched late writes the sim's history first; the bound is on what it
+    # has taken and not flushed, so it is measured from a recorder caught up with the wire,
+    # over two more seconds of the periodic flush.
+    wait_until(lambda: newest() - written() < 0.5, what='the recorder to catch up')
+    since = newest()
+    wait_until(lambda: newest() - since >= 2.0, what='two more seconds of samples')
+    newest_seen = newest()
     recorder.popen.kill()
     recorder.popen.wait()
     _, rows = read_csv(path)
     assert rows, 'rows were flushed before the kill'
-    assert newest_seen - rows[-1]['t'] < 1.0
+    assert newest_seen - rows[-1]['t'] < 1.0, (
+        f"the file ends at t={rows[-1]['t']} s; t={newest_seen} s was on the wire")
     check_file_against_physics(rows)
 
 

@@ -2,14 +2,18 @@
 
 import os
 import re
+import shutil
 import signal
 
-from bags import phase_rows_of, read_with_mcap, read_with_rosbags
+from bags import mcap_file, phase_rows_of, read_with_mcap, read_with_rosbags
+from mcap.reader import make_reader
+from processes import run_tool
 import pytest
 from sim_helpers import rows_in, set_parameters, sim_args, wait_until
 from std_msgs.msg import Float64MultiArray
 from test_recorder import check_file_against_physics, read_csv, UNEQUAL, wait_for_rows
 from test_recorder_faults import last_index
+from view_helpers import start_view
 
 TYPES = {'joint_states': 'sensor_msgs/msg/JointState',
          'phase_state': 'std_msgs/msg/Float64MultiArray',
@@ -88,7 +92,7 @@ def test_both_writes_a_bag_of_every_topic_that_is_the_csv_sample_for_sample(
     by_topic = {}
     for name, msg, _stamp, _raw in records:
         by_topic.setdefault(name, []).append(msg)
-    assert set(by_topic) == {topic(namespace, n) for n in TYPES}
+    assert set(by_topic) == {topic(namespace, n) for n in TYPES}, rec.output()
     from_mcap = phase_rows_of(by_topic[topic(namespace, 'phase_state')])
     # rosbags, reading the directory through metadata.yaml.
     messages, connections = read_with_rosbags(str(bag))
@@ -122,7 +126,8 @@ def test_a_sigkill_loses_at_most_a_flush_period_and_the_bag_still_reads(
         ros, launch, namespace, tmp_path):
     seen = start_sim_late(ros, launch, namespace, after=5, publish_rate=200.0)
     bag = tmp_path / 'killed'
-    rec = recorder(launch, namespace, bag, 'format:=bag', 'flush_period:=0.2')
+    rec = recorder(launch, namespace, tmp_path / 'killed.csv', 'format:=both',
+                   'flush_period:=0.2')
     wait_until(lambda: flushed(bag), what='a first flush')
     wait_until(lambda: last_index(seen) >= 600, what='3 s of samples')
     # Killed once the recorder keeps up (its flushes within 100 samples of the sim), so
@@ -144,6 +149,52 @@ def test_a_sigkill_loses_at_most_a_flush_period_and_the_bag_still_reads(
     counted = int(re.search(r'^  message_count: (\d+)$', (bag / 'metadata.yaml').read_text(),
                             re.MULTILINE).group(1))
     assert 0 < counted <= len(records) - 1
+    # The CSV is written at the same flush: the bag is the CSV row for row, up to the
+    # flush that one of them may have had and the other not.
+    _header, csv_rows = read_csv(tmp_path / 'killed.csv')
+    common = min(len(rows), len(csv_rows))
+    assert rows[:common] == csv_rows[:common] and abs(len(rows) - len(csv_rows)) <= 40
+    check_recovery(launch, namespace, tmp_path, bag, rows)
+
+
+def read_with_make_reader(bag):
+    """Return the decoded phase_state of a bag by mcap's make_reader, its summary in use."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(mcap_file(bag), 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_summary() is not None, 'a summary, so a seeking reader'
+        return [(c.topic, m) for _s, c, _m, m in reader.iter_decoded_messages()]
+
+
+def check_recovery(launch, namespace, tmp_path, bag, rows):
+    """Recover a killed bag by hand and by the next recorder: every reader reads it."""
+    from rosbags.highlevel import AnyReader
+    by_hand = tmp_path / 'by_hand'
+    shutil.copytree(bag, by_hand)
+    # Cut off, the bag opens with neither reader (each with an error of its own).
+    with pytest.raises(Exception):  # noqa: B017
+        AnyReader([by_hand]).open()
+    with open(mcap_file(by_hand), 'rb') as f, pytest.raises(Exception):  # noqa: B017
+        list(make_reader(f).iter_messages())
+    result = run_tool('recover', str(by_hand))
+    assert result.returncode == 0 and 'recovered' in result.stdout, result
+    assert run_tool('recover', str(by_hand)).stdout.strip().endswith('whole, left as it is')
+    # The next recorder on the same path recovers it first, then refuses to overwrite.
+    rec = recorder(launch, namespace, bag, 'format:=bag')
+    assert rec.popen.wait(30) == 1
+    out = rec.output()
+    assert 'recovered it' in out and 'refusing to overwrite' in out, out
+    for recovered in (by_hand, bag):
+        decoded = read_with_make_reader(recovered)
+        phases = phase_rows_of(m for name, m in decoded
+                               if name == topic(namespace, 'phase_state'))
+        assert phases == rows, 'the recovered bag holds every message up to the last flush'
+        with AnyReader([recovered]) as reader:
+            assert reader.message_count == len(decoded)
+        messages, _connections = read_with_rosbags(recovered)
+        assert phase_rows_of(m for m, _s, _r in messages[topic(namespace, 'phase_state')]) \
+            == rows
 
 
 def test_an_existing_bag_is_refused_unless_overwrite_and_never_appended(
@@ -235,3 +286,47 @@ def test_plot_and_chaos_read_a_bag_as_they_read_the_csv(ros, launch, namespace, 
     np.testing.assert_array_equal(sections['--csv'], sections['--run'])
     done = run_tool('plot', str(tmp_path / 'nothing'))
     assert done.returncode == 1 and 'nothing' in done.stderr and 'Traceback' not in done.stderr
+
+
+#: What `ros2 topic pub --once -w N TOPIC std_msgs/msg/Float64MultiArray "{data: [...]}"`
+#: does (ros2topic's verb/pub.py, jazzy): a node of its own, its default QoS (reliable,
+#: volatile, depth 1), a wait for N matching subscriptions, one publish and 0.1 s alive.
+TOPIC_PUB_ONCE = '\n'.join((
+    'import os, sys, time',
+    'import rclpy',
+    'from std_msgs.msg import Float64MultiArray',
+    'rclpy.init()',
+    "node = rclpy.create_node(f'_ros2cli_{os.getpid()}')",
+    'pub = node.create_publisher(Float64MultiArray, sys.argv[1], 1)',
+    'while pub.get_subscription_count() < int(sys.argv[2]):',
+    '    time.sleep(0.1)',
+    'pub.publish(Float64MultiArray(data=[2.0, 0.0]))',
+    'time.sleep(0.1)'))
+
+
+def test_the_tours_one_shot_command_is_in_the_bag(ros, launch, namespace, tmp_path):
+    import subprocess
+    import sys
+    launch('sim', *sim_args(namespace))
+    path = tmp_path / 'tour.csv'
+    rec = recorder(launch, namespace, path, 'format:=both')
+    wait_for_rows(path, 50)
+    # The README's -w 3: the sim's two subscriptions (reliable and best effort) and the
+    # recorder's.
+    for _ in range(3):
+        subprocess.run([sys.executable, '-c', TOPIC_PUB_ONCE, f'{namespace}/effort_commands',
+                        '3'], check=True, timeout=60)
+    wait_until(lambda: sum(1 for r in read_csv(path)[1] if r['tau1'] == 2.0) > 0,
+               what='the command applied')
+    wait_for_rows(path, 20)
+    assert rec.stop(signal.SIGINT) == 0
+    messages, _connections = read_with_rosbags(tmp_path / 'tour')
+    commands = [list(m.data) for m, _s, _r in messages[topic(namespace, 'effort_commands')]]
+    assert commands == [[2.0, 0.0]] * 3, 'every one-shot command of the tour is in the bag'
+    # The tour's replay beside the live sim, in a namespace of its own with a view (which
+    # publishes effort_commands there too): no collision, the whole bag played.
+    start_view(launch, namespace + '_replay')
+    player = launch('replay', str(tmp_path / 'tour'), '--rate', '4', '--ros-args', '-r',
+                    f'__ns:={namespace}_replay')
+    assert player.popen.wait(120) == 0, player.output()
+    assert 'replayed' in player.output()

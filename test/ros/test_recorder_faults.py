@@ -182,8 +182,10 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
     sent = seen.sent[began:began + len(msgs)]
     first, last = phase_rows([msgs[0], msgs[-1]])
     rtf = (last['t'] - first['t']) / (sent[-1] - sent[0])
-    # Loose: the storm must not stall the sim; timing itself belongs in bench/.
-    assert abs(rtf - 1.0) < 0.1, f'real-time factor {rtf} in the storm'
+    # Loose: the storm must not stall the sim. On a loaded machine the sim's loop shares
+    # the GIL with 700 calls a second and lags (0.81 beside a CPU-bound process); timing
+    # itself belongs in bench/.
+    assert 0.5 < rtf < 1.1, f'real-time factor {rtf} in the storm'
     ros.node.destroy_client(setter)
     ros.node.destroy_client(resetter)
     wait_for_rows(path, 100)
@@ -210,4 +212,12 @@ def test_memory_stays_flat_over_60_s_at_1_khz(launch, namespace, tmp_path):
         growth = max(r[column] for r in rss[warm:]) - rss[warm][column]
         assert growth < 5e6, f'{name} RSS grew by {growth / 1e6:.1f} MB after warm-up'
     assert recorder.stop() == 0
-    assert 'no gaps' in recorder.output()
+    # A recorder that matched more than the history's 2 s after the sim began starts
+    # later (and says so); from its first sample on, none may be missed.
+    _, rows = read_csv(path)
+    samples = [int(r['sample']) for r in rows]
+    assert samples == list(range(samples[0], samples[0] + len(samples)))
+    output = recorder.output()
+    assert 'missed' not in output and 'restarted' not in output, output
+    assert ('no gaps' if samples[0] == 0
+            else f'from sample {samples[0]}, {samples[0]} missing') in output, output

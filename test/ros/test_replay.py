@@ -4,6 +4,7 @@ import signal
 import time
 
 from bags import read_with_mcap
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sim_helpers import phase_rows, set_parameters, sim_args, wait_until
@@ -26,6 +27,15 @@ def record(ros, launch, namespace, tmp_path, samples=300):
     assert sim.stop() == 0
     ros.unsubscribe(seen)
     return tmp_path / 'run.csv', tmp_path / 'run'
+
+
+def named(raw, node):
+    """Return phase_state bytes with their source checked to be ``node``'s, then dropped."""
+    msg = deserialize_message(raw, Float64MultiArray)
+    labels = [d.label for d in msg.layout.dim]
+    assert len(labels) == 2 and labels[1].startswith('source=' + node + '#'), labels
+    msg.layout.dim = msg.layout.dim[:1]
+    return serialize_message(msg)
 
 
 class RawCollector:
@@ -66,6 +76,11 @@ def test_a_replay_publishes_every_recorded_message_as_it_was(
     for name, collector in collectors.items():
         expected = recorded[topic(namespace, name)]
         wait_until(lambda: len(collector.data) >= len(expected), what=f'all of {name}')
+        if name == 'phase_state':
+            # The same samples, the replay named as their source (not the recorded sim).
+            expected = [named(raw, f'{namespace}/dpend_sim') for raw in expected]
+            collector.data = [named(raw, f'{replay_ns}/dpend_replay') for raw in
+                              collector.data]
         assert collector.data == expected, f"{name}: every message out is the bag's in"
     assert markers.snapshot(), 'markers drawn from phase_state'
 
@@ -78,7 +93,8 @@ def test_a_csv_replays_as_the_sim_published_it_with_clock(ros, launch, namespace
     player = launch('replay', str(csv_path), '--rate', '5', '--ros-args', '-r',
                     f'__ns:={namespace}', '-p', 'paused:=true')
     wait_until(lambda: ros.node.count_publishers(f'{namespace}/phase_state')
-               and ros.node.count_publishers('/clock'), what='the replay to be seen')
+               and ros.node.count_publishers('/clock'), what='the replay to be seen',
+               alive=[player])
     result, = set_parameters(ros, f'{namespace}/dpend_replay', paused=False)
     assert result.successful
     wait_until(lambda: player.popen.poll() is not None, timeout=60, what='the end of the CSV')

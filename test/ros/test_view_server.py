@@ -159,6 +159,32 @@ def test_bad_view_parameters_give_one_line(launch, namespace, args, message):
     assert message in out and 'Traceback' not in out
 
 
+def test_a_browser_that_connects_the_moment_the_port_opens_gets_its_hello(launch, namespace):
+    # The view once opened its port before it knew what the page follows; a client in
+    # that window lost its socket before the hello. This one knocks until the port opens.
+    spare = socket.socket()
+    spare.bind(('127.0.0.1', 0))
+    port = spare.getsockname()[1]
+    spare.close()
+    view = launch('view', '--ros-args', '-r', f'__ns:={namespace}', '-p', f'port:={port}')
+
+    async def first_contact():
+        async with aiohttp.ClientSession() as session:
+            while True:
+                assert view.popen.poll() is None, view.output()
+                try:
+                    ws = await session.ws_connect(f'http://127.0.0.1:{port}/ws')
+                except aiohttp.ClientConnectorError:
+                    await asyncio.sleep(0.001)
+                    continue
+                async with ws:
+                    return await next_of(ws, 'hello')
+
+    hello = asyncio.run(asyncio.wait_for(first_contact(), 60.0))
+    assert hello['namespace'] == namespace
+    assert 'Traceback' not in view.output()
+
+
 def test_a_port_in_use_is_named(launch, namespace):
     busy = socket.socket()
     busy.bind(('127.0.0.1', 0))

@@ -7,19 +7,24 @@ as they came; both writes the CSV at output_path and the bag beside it. The same
 hold for both: phase_state from sample 0 (transient local), exact gap reporting, a clean
 close on SIGINT and SIGTERM, one error and exit 1 on a full disk, an existing output
 refused unless ``if_exists`` allows it, and at most ``flush_period`` lost to a SIGKILL.
+It follows one sim (:mod:`dpend_ros.ros.follow`): a replay or a second sim on the same
+topics is named once and its messages are dropped, never mixed in.
 """
 
 import csv
 from datetime import datetime
+import functools
 import io
 import os
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from dpend_ros.core.simulation.fields import PHASE_FIELDS
-from dpend_ros.ros import node
+from dpend_ros.ros import bag, node
 from dpend_ros.ros.bag import BagError, BagWriter
+from dpend_ros.ros.follow import endpoint_node, node_of, SourceFollower, WriterFollower
 from dpend_ros.ros.node import declare_all, descriptor, StartupError
-from dpend_ros.ros.topics import phase_state, recorded
+from dpend_ros.ros.topics import diagnostics, effort, phase_state, recorded
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -33,9 +38,12 @@ COLUMNS = PHASE_FIELDS
 #: Buffered rows are written in one os.write once they pass this size (bytes), so that
 #: even a hard kill leaves the file ending on a complete line.
 WRITE_CHUNK = 1 << 16
-#: After SIGINT or SIGTERM, keep taking samples this long (s) so that those already on
-#: their way from the sim reach the file too.
+#: After SIGINT or SIGTERM: every sample sent before it is taken (on a loaded machine the
+#: recorder can lag by more than a second), for at least DRAIN_TIME s; the wait ends when
+#: none came for DRAIN_QUIET s (the sim stopped too) and at DRAIN_LIMIT s in any case.
 DRAIN_TIME = 0.2
+DRAIN_QUIET = 1.0
+DRAIN_LIMIT = 10.0
 
 IF_EXISTS = ('error', 'overwrite', 'append')
 FORMATS = ('csv', 'bag', 'both')
@@ -159,6 +167,8 @@ class RecorderNode(node.DpendNode):
                                'error or overwrite)')
         self._fd = None
         self._bag = None
+        if self.bag_path is not None and values['if_exists'] != 'overwrite':
+            self._recover(self.bag_path)
         if self.path is not None:
             self._fd = open_output(self.path, values['if_exists'])
         if self.bag_path is not None:
@@ -175,11 +185,19 @@ class RecorderNode(node.DpendNode):
         self._received = 0
         self._missing = 0
         self._rejected = 0
+        self._follower = SourceFollower(self._count_phase_publishers)
+        # The bag's other topics of the sim, each following one publisher; commands
+        # come from anyone, and /diagnostics is told apart by its status names.
+        self._writers = {}
         self.failure = None
         self.stop_requested = False
+        self._stopped_at = None  # wall time (s) of the stop request
         raw = self._bag is not None
+        on_sample = self._on_raw_sample if raw else (
+            lambda msg, info: self._on_sample(msg, None, info))
         self._subscription = self.create_subscription(
-            Float64MultiArray, values['topic'], self._on_raw_sample if raw else self._on_sample,
+            Float64MultiArray, values['topic'],
+            node.queue_taking(lambda: self._subscription, on_sample),
             phase_state.qos(depth), raw=raw)
         # The bag's subscriptions by topic name; phase_state's is the one above.
         self._bag_topics = {phase_state.TOPIC: self._subscription}
@@ -193,6 +211,19 @@ class RecorderNode(node.DpendNode):
             # The one line a user looks for: where the bag is.
             self.get_logger().info(f'bag: {self.bag_path}')
 
+    def _recover(self, path):
+        """Recover a bag cut off before its end at ``path`` (a crash of the last run)."""
+        if not bag.needs_recovery(path):
+            return
+        try:
+            count = bag.recover(path)
+        except BagError as error:
+            raise StartupError(str(error)) from None
+        self.get_logger().warning(
+            f'{path} was cut off before its end (the last recorder was killed, or its '
+            f'disk filled): recovered it, {count} messages up to its last flush, so that '
+            'every reader opens it')
+
     def _subscribe_bag_topics(self, topics, phase_topic, depth):
         """Subscribe raw to the bag's other topics: reliable, the history deep."""
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
@@ -202,12 +233,43 @@ class RecorderNode(node.DpendNode):
                 continue
             kind, _type_name = recorded.TYPES[name]
             self._bag_topics[name] = self.create_subscription(
-                kind, name, lambda data, info, name=name: self._record(name, data, info),
+                kind, name, node.queue_taking(
+                    lambda name=name: self._bag_topics[name],
+                    lambda data, info, name=name: self._record(name, data, info)),
                 qos, raw=True)
 
-    def _record(self, name, data, info):
+    def _count_phase_publishers(self, fqn):
+        """Return the publishers of phase_state on the graph of node ``fqn``."""
+        found = self.get_publishers_info_by_topic(self._subscription.topic_name)
+        return sum(1 for i in found if endpoint_node(i) == fqn)
+
+    def _is_followed(self, name, data, info):
+        """Return True for a message of the followed sim on a topic beside phase_state."""
+        if name == effort.TOPIC:
+            return True
+        if name == diagnostics.TOPIC:
+            followed = self._follower.node
+            try:
+                statuses = deserialize_message(data, DiagnosticArray).status
+            except Exception:  # rclpy raises a bare RMWError for bytes of another type
+                return False
+            return followed is not None and any(
+                s.name.startswith(followed + ':') for s in statuses)
+        sequence = info.get('publication_sequence_number')
+        if sequence is None:
+            return True
+        follower = self._writers.get(name)
+        if follower is None:
+            topic = self._bag_topics[name].topic_name
+            follower = self._writers[name] = WriterFollower(
+                lambda: len(self.get_publishers_info_by_topic(topic)))
+        return follower.keep(sequence, time.monotonic())
+
+    def _record(self, name, data, info, followed=False):
         """Add one raw message to the bag, registering its topic at its first message."""
         if self.failure is not None:
+            return
+        if not followed and not self._is_followed(name, data, info):
             return
         subscription = self._bag_topics[name]
         full = subscription.topic_name
@@ -228,8 +290,6 @@ class RecorderNode(node.DpendNode):
         """Put a phase_state sample (bytes) in the bag, then decode it for the CSV and gaps."""
         if self.failure is not None:
             return
-        if self._phase_in_bag:
-            self._record(phase_state.TOPIC, data, info)
         try:
             msg = deserialize_message(data, Float64MultiArray)
         except Exception as error:  # rclpy raises a bare RMWError for bytes of another type
@@ -237,9 +297,10 @@ class RecorderNode(node.DpendNode):
             self.get_logger().error(f'dropping a phase_state message that does not decode: '
                                     f'{error}', throttle_duration_sec=5.0)
             return
-        self._on_sample(msg)
+        self._on_sample(msg, functools.partial(self._record, phase_state.TOPIC, data, info,
+                                               True) if self._phase_in_bag else None, info)
 
-    def _on_sample(self, msg):
+    def _on_sample(self, msg, record=None, info=None):
         if self.failure is not None:
             return
         try:
@@ -249,6 +310,21 @@ class RecorderNode(node.DpendNode):
             self.get_logger().error(f'dropping a malformed phase_state message: {error}',
                                     throttle_duration_sec=5.0)
             return
+        source = phase_state.source_of(msg)
+        sent = info['source_timestamp'] * 1e-9 if info else None
+        verdict = self._follower.take(source, time.monotonic(), sent)
+        if verdict == SourceFollower.FOREIGN:
+            if self._follower.is_new_intruder(source):
+                self._warn_intruder(source)
+            return
+        if record is not None:
+            record()
+        if verdict == SourceFollower.RESTART:
+            self._index = None
+            self.get_logger().warning(
+                f'phase_state comes from a new run of {self._follower.node}: the sim '
+                'restarted')
+            self._missed_start(sample['sample'], 'of the restarted sim')
         if self._fd is not None:
             self._writer.writerow(sample[c] for c in COLUMNS)
         self._received += 1
@@ -256,10 +332,21 @@ class RecorderNode(node.DpendNode):
         if self._buffer.tell() >= WRITE_CHUNK:
             self.flush()
 
+    def _warn_intruder(self, source):
+        """Name a second publisher of phase_state once: its messages are dropped."""
+        intruder = node_of(source) or 'a publisher that does not name itself'
+        self.get_logger().warning(
+            f'{intruder} publishes phase_state too: recording only {self._follower.node}, '
+            f'dropping the messages of {intruder} (and of any second publisher of the '
+            "sim's other topics) until it stops; a replay or a second sim belongs in a "
+            'namespace of its own (-r __ns:=/NAME)')
+
     def _check_gap(self, index):
-        if self._index is None:
+        if self._index is None and self._first is None:
             self._first = index
             self._missed_start(index, 'before this recorder matched the sim')
+        elif self._index is None:
+            pass  # the first sample of a new run, told by _on_sample
         elif index > self._index + 1:
             missed = index - self._index - 1
             self._missing += missed
@@ -316,6 +403,8 @@ class RecorderNode(node.DpendNode):
 
     def request_stop(self, *_signal_args):
         """Ask spin() to drain and stop; safe to call from a signal handler."""
+        if self._stopped_at is None:
+            self._stopped_at = time.time()  # the sim's source timestamps: this wall clock
         self.stop_requested = True
 
     def signal_handler(self):
@@ -342,10 +431,19 @@ class RecorderNode(node.DpendNode):
             executor.shutdown()
 
     def drain(self, executor):
-        """Take the samples still arriving for DRAIN_TIME seconds."""
-        deadline = time.monotonic() + DRAIN_TIME
-        while self.failure is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=max(0.0, deadline - time.monotonic()))
+        """Take the samples sent before the stop (and those of the bag's other topics)."""
+        began = time.monotonic()
+        quiet_since, received = began, self._received
+        while self.failure is None:
+            now = time.monotonic()
+            if self._received != received:
+                quiet_since, received = now, self._received
+            sent = self._follower.last_sent
+            caught_up = sent is None or sent >= self._stopped_at
+            if (now - began >= DRAIN_TIME and caught_up) or now - began >= DRAIN_LIMIT \
+                    or now - quiet_since >= DRAIN_QUIET:
+                return
+            executor.spin_once(timeout_sec=0.05)
 
     def exit_code(self):
         """Return 1 when the file could not be written (a full disk), else 0."""
@@ -356,7 +454,7 @@ class RecorderNode(node.DpendNode):
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
-        bag = ''
+        in_bag = ''
         if self._bag is not None and not self._bag.closed:
             try:
                 self._bag.close()
@@ -364,14 +462,19 @@ class RecorderNode(node.DpendNode):
                 self._fail(f'cannot write {self.bag_path}: {error.strerror}')
                 self._bag.abandon()
         if self._bag is not None:
-            bag = f' and {self._bag.message_count} messages to the bag {self.bag_path}'
+            in_bag = f' and {self._bag.message_count} messages to the bag {self.bag_path}'
         first = f' from sample {self._first}' if self._first is not None else ''
         gaps = (f', {self._missing} missing (listed above)' if self._missing
                 else ', no gaps' if self._first is not None else '')
         rejected = f', {self._rejected} malformed dropped' if self._rejected else ''
+        intruders = self._follower.dropped
+        foreign = sum(intruders.values()) + sum(w.dropped for w in self._writers.values())
+        if foreign:
+            rejected += (f", {foreign} messages of {', '.join(sorted(intruders)) or 'others'}"
+                         ' dropped')
         where = f' to {self.path}' if self.path else ''
         self.get_logger().info(
-            f'recorded {self._received} samples{where}{bag}{first}{gaps}{rejected}')
+            f'recorded {self._received} samples{where}{in_bag}{first}{gaps}{rejected}')
         super().destroy_node()
 
 

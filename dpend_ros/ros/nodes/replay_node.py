@@ -24,14 +24,14 @@ from dpend_ros.core.simulation import fields
 from dpend_ros.core.simulation.simulation import Sample
 from dpend_ros.ros import node
 from dpend_ros.ros.bag import BagError
+from dpend_ros.ros.follow import endpoint_node
 from dpend_ros.ros.node import declare_all, descriptor, StartupError
 from dpend_ros.ros.runs import open_run
-from dpend_ros.ros.topics import markers, phase_state, recorded
+from dpend_ros.ros.topics import clock, effort, markers, phase_state, recorded
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 NODE_NAME = 'dpend_replay'
@@ -43,6 +43,12 @@ IDLE = 0.05
 REPLAY_DEPTH = 100
 #: Wall time (s) that the end of a replay waits for reliable readers to take the last.
 ACK_TIMEOUT = 2.0
+#: How long (s) the replay looks at the graph for a live run's publishers before it plays.
+DISCOVERY = 3.0
+#: How often (s) a playing replay looks at the graph for a live run's publishers.
+WATCH_PERIOD = 0.5
+#: The node name that the graph gives an endpoint whose node it does not know yet.
+UNKNOWN = '_NODE_NAME_UNKNOWN_'
 
 PARAMETERS = {
     'replay': ('', descriptor(
@@ -57,6 +63,9 @@ PARAMETERS = {
         read_only=True)),
     'paused': (False, descriptor(
         'Hold the replay where it is; resuming goes on from there, with no jump')),
+    'force': (False, descriptor(
+        "Play even where the sim's topics have a publisher already (a live sim): readers "
+        'that follow one sim drop the replay', read_only=True)),
 }
 
 
@@ -97,8 +106,21 @@ class ReplayNode(node.DpendNode):
         if self._start >= self.run.duration and self.run.duration > 0:
             raise StartupError(f'start_offset {self._start} s is past the end of the '
                                f'recording ({self.run.duration:.3f} s)')
+        self._force = values['force']
+        self.failure = False
+        self._watched = time.monotonic()
+        # The sim's own topics: effort_commands has other publishers by design (a view, a
+        # controller), which a replay beside them does not collide with.
+        relative = ({publish_name(n) for n in self.run.topics} | {phase_state.TOPIC}) - {
+            effort.TOPIC}
+        self._own_topics = [self.resolve_topic_name(n) for n in sorted(
+            relative, key=lambda n: (n != phase_state.TOPIC, n)) if not n.startswith('/')]
+        if not self._force:
+            self._refuse_collision()
         self._outputs = {}
         for name, topic in self.run.topics.items():
+            if name == clock.TOPIC:
+                continue  # published through the one clock
             base = name.rsplit('/', 1)[-1]
             kind = recorded.TYPES.get(base, recorded.TYPES.get(name))
             if kind is None:
@@ -113,8 +135,10 @@ class ReplayNode(node.DpendNode):
         names = {n.rsplit('/', 1)[-1] for n in self.run.topics}
         self._phase = next((n for n in self.run.topics
                             if n.rsplit('/', 1)[-1] == phase_state.TOPIC), None)
-        self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
-                           if '/clock' not in self.run.topics and self._phase else None)
+        self._clock_recorded = clock.TOPIC in self.run.topics
+        wants_clock = self._clock_recorded or self._phase is not None
+        self._one_clock = clock.OneClock(self) if wants_clock else None
+        self._source = phase_state.source_name(self)
         self._painter = markers.Painter() if markers.TOPIC not in names else None
         self._marker_pub = (self.create_publisher(markers.MarkerArray, markers.TOPIC,
                                                   markers.qos())
@@ -130,6 +154,54 @@ class ReplayNode(node.DpendNode):
             f'replaying {self.run.path}: {len(self.run.messages)} messages on '
             f'{len(self._outputs)} topics, {self.run.duration:.3f} s, at rate '
             f'{self._rate:g}' + (', looping' if self._loop else ''))
+
+    def _collision(self):
+        """Return (topic, publisher info) of another node's publisher of the sim's topics."""
+        me = (self.get_namespace(), self.get_name())
+        named = None
+        for name in self._own_topics:
+            for info in self.get_publishers_info_by_topic(name):
+                if (info.node_namespace, info.node_name) == me:
+                    continue
+                if named is None or named[1].node_name == UNKNOWN:
+                    named = (name, info)
+        return named
+
+    @staticmethod
+    def _collision_text(named):
+        name, info = named
+        owner = endpoint_node(info)
+        return (f'{name} has a publisher already ({owner}): a replay there would mix two '
+                'runs on its topics; replay in a namespace of its own (replay RUN '
+                '--ros-args -r __ns:=/replay) or pass --force')
+
+    def _refuse_collision(self):
+        """Refuse to play where a live run publishes the sim's topics (StartupError)."""
+        deadline = time.monotonic() + DISCOVERY
+        while True:
+            named = self._collision()
+            now = time.monotonic()
+            # A publisher's node is named on the graph a moment after its endpoint.
+            if named and (named[1].node_name != UNKNOWN or now >= deadline + DISCOVERY):
+                raise StartupError(self._collision_text(named))
+            if named is None and now >= deadline:
+                return
+            time.sleep(0.05)
+
+    def _watch_collision(self, now):
+        """While playing, stop (exit 1) should a live run's publisher appear after all."""
+        if self._force or now - self._watched < WATCH_PERIOD:
+            return
+        self._watched = now
+        named = self._collision()
+        if named and named[1].node_name != UNKNOWN:
+            self.get_logger().error(self._collision_text(named))
+            self.failure = True
+            self.stop_requested = True
+
+    def exit_code(self):
+        """Return 1 when the replay stopped for a live run on its topics, else 0."""
+        return 1 if self.failure else 0
 
     def _rewind(self):
         """Go to start_offset, counting wall time from now."""
@@ -168,14 +240,20 @@ class ReplayNode(node.DpendNode):
 
     def _publish_due(self):
         """Publish every message due by now; return the wall seconds to the next one."""
-        if self._paused:
+        self._watch_collision(time.monotonic())
+        if self._paused or self.stop_requested:
             return IDLE
         messages = self.run.messages
         due = self._position()
         while self._next < len(messages) and messages[self._next][0] <= due:
             stamp, name, data = messages[self._next]
             self._next += 1
-            publisher = self._outputs.get(name)
+            if name == self._phase:
+                data = self._restamped(data)
+            if name == clock.TOPIC:
+                publisher = self._one_clock.check(time.monotonic())
+            else:
+                publisher = self._outputs.get(name)
             if publisher is None:
                 continue
             publisher.publish(data)
@@ -199,26 +277,39 @@ class ReplayNode(node.DpendNode):
         """Before exiting, let reliable readers take the last messages (2 s at most)."""
         deadline = time.monotonic() + ACK_TIMEOUT
         publishers = list(self._outputs.values()) + [
-            p for p in (self._clock_pub, self._marker_pub) if p is not None]
+            p for p in (self._one_clock and self._one_clock.publisher, self._marker_pub)
+            if p is not None]
         for publisher in publishers:
             left = max(0.0, deadline - time.monotonic())
             publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
-    def _derived(self, data):
-        """Publish /clock and the markers of a replayed phase_state sample."""
-        if self._clock_pub is None and self._marker_pub is None:
+    def _restamped(self, data):
+        """Return a phase_state message (bytes or message) that names the replay."""
+        if not isinstance(data, Float64MultiArray):
+            try:
+                data = deserialize_message(data, Float64MultiArray)
+            except Exception:  # rclpy raises a bare RMWError for bytes of another type
+                return data  # played as recorded; a reader drops what does not decode
+        phase_state.set_source(data, self._source)
+        return data
+
+    def _derived(self, msg):
+        """Publish /clock and the markers of a replayed phase_state sample (a message)."""
+        derived_clock = self._one_clock is not None and not self._clock_recorded
+        if not derived_clock and self._marker_pub is None:
             return
-        msg = data if isinstance(data, Float64MultiArray) else deserialize_message(
-            data, Float64MultiArray)
+        if not isinstance(msg, Float64MultiArray):
+            return  # bytes that did not decode
         try:
             values = phase_state.decode(msg)
         except ValueError:
             return
         sec, nanosec = divmod(round(values['t'] * 1e9), 1_000_000_000)
-        if self._clock_pub is not None:
-            clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = sec, nanosec
-            self._clock_pub.publish(clock)
+        publisher = self._one_clock.check(time.monotonic()) if derived_clock else None
+        if publisher is not None:
+            stamp = clock.TYPE()
+            stamp.clock.sec, stamp.clock.nanosec = sec, nanosec
+            publisher.publish(stamp)
         if self._marker_pub is not None:
             sample = sample_of(values)
             self._painter.add(sample)
@@ -258,6 +349,8 @@ def make_parser():
     parser.add_argument('--loop', action='store_true', help='play again at the end')
     parser.add_argument('--start', type=float, metavar='S',
                         help='seconds into the recording to start from')
+    parser.add_argument('--force', action='store_true',
+                        help="play even where a live sim publishes the sim's topics")
     return parser
 
 
@@ -275,6 +368,8 @@ def main(args=None):
         overrides.append('loop:=true')
     if options.start is not None:
         overrides.append(f'start_offset:={float(options.start)!r}')
+    if options.force:
+        overrides.append('force:=true')
     ros = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     extra = ['--ros-args'] + [a for o in overrides for a in ('-p', o)]
     node.main(ReplayNode, NODE_NAME, [argv[0]] + ros + extra)

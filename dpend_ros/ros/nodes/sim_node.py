@@ -14,20 +14,22 @@ import time
 from typing import NamedTuple
 
 from dpend_ros.core.model import physics, plant
+from dpend_ros.core.simulation import knocks
 from dpend_ros.core.simulation.config import (
     DEFAULT_VALUES as DEFAULTS, NAMES as CORE_NAMES, SimConfig
 )
 from dpend_ros.core.simulation.realtime import RealTimeLoop
 from dpend_ros.core.validate import (
-    check_names, check_nonempty, check_trail_length, DT_RANGE, MAX_GHOSTS,
+    check_names, check_nonempty, check_trail_length, check_within, DT_RANGE, MAX_GHOSTS,
     MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
 from dpend_ros.ros import node
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, QUIET, StartupError)
-from dpend_ros.ros.topics import diagnostics, effort, ghost_states, markers, phase_state
+from dpend_ros.ros.topics import (
+    clock, diagnostics, effort, ghost_states, knock, markers, phase_state, reset)
 from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -141,7 +143,8 @@ PARAMETERS = {
         "rk4_joint (the RealAIGym protocol's RK4 on the joint state)",
         additional='one of: ' + ', '.join(sorted(physics.INTEGRATORS)))),
     'publish_clock': (True, descriptor(
-        'Publish the simulated time on /clock, for nodes with use_sim_time')),
+        'Publish the simulated time on /clock, for nodes with use_sim_time, unless another '
+        'node publishes /clock already (one clock for the graph)')),
     'joint_names': (['joint1', 'joint2'], descriptor(
         'Names of the upper and lower joints in joint_states', additional='two names')),
     'frame_id': ('', descriptor('header.frame_id of joint_states')),
@@ -193,6 +196,12 @@ PARAMETERS = {
     'command_timeout': (DEFAULTS['command_timeout'], descriptor(
         'Simulated time without an effort command after which the torques return to '
         'zero, s (>= 0; 0 holds the last command forever)', 0.0, 1e6)),
+    'knock_effort': (knocks.EFFORT, descriptor(
+        'Torque limit of a knock (the knock topic) on each joint, whatever max_effort, '
+        "N m (RealAIGym v3's 6)", 0.0, 1e3)),
+    'knock_length': (knocks.LENGTH, descriptor(
+        'How long a knock drives the pendulum towards its target at least, s '
+        "(RealAIGym v3's 0.2)", 1e-6, 60.0)),
 }
 #: Parameters that take integers for doubles (``-p m2:=2``), see accept_integers_for.
 FLOATS = tuple(name for name, (default, _desc) in PARAMETERS.items()
@@ -233,6 +242,8 @@ def check_config(values):
     check_names('joint_names', values['joint_names'])
     check_trail_length(values['trail_length'])
     check_nonempty('fixed_frame', values['fixed_frame'], 'frame name')
+    check_within('knock_effort', values['knock_effort'], 0.0, 1e3, 'N m')
+    check_within('knock_length', values['knock_length'], 1e-6, 60.0, 's')
     return config
 
 
@@ -270,7 +281,9 @@ class SimNode(node.DpendNode):
         self._joint_pub = publish(JointState, 'joint_states', JOINT_STATES_QOS)
         self._energy_pub = publish(Float64, 'hamiltonian', 10)
         self._phase_pub = publish(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
-        self._clock_pub = publish(Clock, '/clock', 10)
+        # /clock only while no other node publishes it (and publish_clock is true).
+        self._one_clock = clock.OneClock(self, v['publish_clock'], event_callbacks=QUIET)
+        self._clock_pub = None
         self._marker_pub = publish(MarkerArray, markers.TOPIC, markers.qos())
         self._ghost_pub = publish(Float64MultiArray, ghost_states.TOPIC, ghost_states.qos())
         self._ghost_msg = ghost_states.make_message()
@@ -281,8 +294,8 @@ class SimNode(node.DpendNode):
         # The messages are reused, and only the loop's thread touches them.
         self._joint_msg = JointState()
         self._energy_msg = Float64()
-        self._clock_msg = Clock()
-        self._phase_msg = phase_state.make_message()
+        self._clock_msg = clock.TYPE()
+        self._phase_msg = phase_state.make_message(phase_state.source_name(self))
         self._label(v)
         self._audience = Audience(False, False, False)
         self._audience_checked = -1.0
@@ -290,8 +303,11 @@ class SimNode(node.DpendNode):
         self._last_warned = {}
 
         self._loop = RealTimeLoop.from_config(config, self._publish, self._log)
-        self.create_service(Trigger, 'reset', self._on_reset)
+        self.create_service(Trigger, reset.SERVICE, self._on_reset)
         self._effort_subs = effort.subscribe(self, self._on_effort)
+        self._knock_sub = self.create_subscription(
+            Float64MultiArray, knock.TOPIC, self._on_knock, knock.qos(),
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)
@@ -326,6 +342,7 @@ class SimNode(node.DpendNode):
     def _label(self, values):
         self._joint_msg.name = values['joint_names']
         self._joint_msg.header.frame_id = values['frame_id']
+        self._knock_settings = (values['knock_effort'], values['knock_length'])
         self._publish_clock = values['publish_clock']
 
     def _refresh_audience(self):
@@ -335,9 +352,10 @@ class SimNode(node.DpendNode):
         # phase_state and joint_states go out always: their transient-local histories are
         # how a late recorder gets the run from sample 0, and a late subscriber the
         # current state (never a stale one, kept from when it was last published).
+        self._clock_pub = self._one_clock.check(time.monotonic(), self._publish_clock)
         self._audience = Audience(
             hamiltonian=self._energy_pub.get_subscription_count() > 0,
-            clock=self._publish_clock and self._clock_pub.get_subscription_count() > 0,
+            clock=self._clock_pub is not None and self._clock_pub.get_subscription_count() > 0,
             markers=self._marker_pub.get_subscription_count() > 0)
         if not self._audience.markers:
             self._painter.clear()
@@ -398,6 +416,17 @@ class SimNode(node.DpendNode):
         # costs more than the period itself (docs/control.md).
         if self._loop.effort_inline(tau) is None:
             self._loop.call(functools.partial(self._loop.effort, tau))
+
+    def _on_knock(self, msg):
+        try:
+            q1, q2, at = knock.parse(msg)
+        except ValueError as error:
+            if self._should_warn(str(error)):
+                self.get_logger().warning(f'ignoring a knock on {self._knock_sub.topic_name}: '
+                                          f'{error}')
+            return
+        effort_limit, length = self._knock_settings
+        self._loop.call(functools.partial(self._loop.knock, q1, q2, at, effort_limit, length))
 
     def _should_warn(self, problem):
         """Throttle warnings per problem, so that one noisy mistake hides no other."""
@@ -464,8 +493,8 @@ class SimNode(node.DpendNode):
             return response
         p1, p2 = sample.state[2:]
         response.success = True
-        response.message = (
-            f'reset at t={sample.t!r} s (episode {sample.episode}): '
+        response.message = reset.reply(
+            sample.t, sample.episode,
             f'phi1={i.phi1!r} rad, phi2={i.phi2!r} rad, '
             f'omega1={i.omega1!r} rad/s, omega2={i.omega2!r} rad/s, '
             f'p1={p1!r} kg m^2/s, p2={p2!r} kg m^2/s, H={sample.hamiltonian!r} J')

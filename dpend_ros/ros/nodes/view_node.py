@@ -10,7 +10,9 @@ page (share/dpend_ros/web) only draws.
 """
 
 import functools
+import math
 import os
+import random
 import secrets
 import threading
 import time
@@ -18,10 +20,11 @@ import time
 from ament_index_python.packages import get_package_share_directory
 from dpend_ros.core.validate import check_frame_rate
 from dpend_ros.ros import node
+from dpend_ros.ros.follow import node_of, WriterFollower
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, RemoteParameters, resolve_node_name,
     StartupError)
-from dpend_ros.ros.topics import effort, ghost_states, phase_state
+from dpend_ros.ros.topics import effort, ghost_states, knock, phase_state
 from dpend_ros.web import protocol
 from dpend_ros.web.server import DEFAULT_MAX_CLIENTS, is_loopback, WebServer
 from rcl_interfaces.msg import IntegerRange, SetParametersResult
@@ -100,13 +103,28 @@ class ViewNode(node.DpendNode):
         self._effort = None  # (client number, (tau1, tau2)) held by a page
         self._effort_pub = self.create_publisher(Float64MultiArray, effort.TOPIC, 10)
         self._reset = self.create_client(Trigger, 'reset')
+        self._knock_pub = self.create_publisher(Float64MultiArray, knock.TOPIC, knock.qos())
+        self._knocks = random.Random()  # the page's knocks: any state, no seed to repeat
         self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
                                  SAMPLES_QOS)
-        self.create_subscription(Float64MultiArray, ghost_states.TOPIC, self._on_ghosts,
-                                 SAMPLES_QOS)
+        ghosts = self.create_subscription(Float64MultiArray, ghost_states.TOPIC,
+                                          self._on_ghosts, SAMPLES_QOS)
+        self._ghost_writer = WriterFollower(
+            lambda: len(self.get_publishers_info_by_topic(ghosts.topic_name)))
         self.create_timer(HOLD_PERIOD, self._hold_effort)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        # All the state a browser's connect reads exists before the port opens: a client
+        # may connect the moment it does.
+        self._remote = RemoteParameters(self, self._sim, protocol.SHOWN, self._on_params,
+                                        self._on_params_change, RETRY_PERIOD, ASK_TIMEOUT)
+        # What the page follows: the sim, or a replay (dpend_replay) in this namespace.
+        self._source = ('sim', self._sim)
+        self._replay = resolve_node_name(self, REPLAY_NODE)
+        self._replay_client = AsyncParameterClient(self, self._replay)
+        self._asking_replay = False
+        self._replay_params = {}
+        self.create_timer(RETRY_PERIOD, self._watch_source)
         token = values['token']
         if not token and not is_loopback(values['host']):
             token = secrets.token_urlsafe(24)  # printed in the URL, as Jupyter's
@@ -127,15 +145,6 @@ class ViewNode(node.DpendNode):
                 "and has the URL's token can change the sim's parameters, reset it and "
                 'push it')
         self.get_logger().info(f'view of {self._sim}: open {self._server.url}')
-        self._remote = RemoteParameters(self, self._sim, protocol.SHOWN, self._on_params,
-                                        self._on_params_change, RETRY_PERIOD, ASK_TIMEOUT)
-        # What the page follows: the sim, or a replay (dpend_replay) in this namespace.
-        self._source = ('sim', self._sim)
-        self._replay = resolve_node_name(self, REPLAY_NODE)
-        self._replay_client = AsyncParameterClient(self, self._replay)
-        self._asking_replay = False
-        self._replay_params = {}
-        self.create_timer(RETRY_PERIOD, self._watch_source)
 
     # The source: the sim or a replay --------------------------------------------------
 
@@ -208,6 +217,14 @@ class ViewNode(node.DpendNode):
     # Samples and frames -------------------------------------------------------------
 
     def _on_sample(self, msg, info):
+        source = phase_state.source_of(msg)
+        if source:
+            # One run on the page: the followed node's samples (a second sim or a replay
+            # beside it would make the pendulum jump between two runs).
+            with self._lock:
+                followed = self._sim if self._source[0] == 'sim' else self._replay
+            if node_of(source) != followed:
+                return
         try:
             values = phase_state.decode(msg)
             with self._lock:
@@ -216,7 +233,10 @@ class ViewNode(node.DpendNode):
             self.get_logger().warning(f'ignoring a phase_state message: {error}',
                                       throttle_duration_sec=5.0)
 
-    def _on_ghosts(self, msg):
+    def _on_ghosts(self, msg, info):
+        sequence = info.get('publication_sequence_number')
+        if sequence is not None and not self._ghost_writer.keep(sequence, time.monotonic()):
+            return
         try:
             _t, ghosts = ghost_states.decode(msg)
         except ValueError as error:
@@ -265,6 +285,8 @@ class ViewNode(node.DpendNode):
             self._request_set(client, fields)
         elif op == 'reset':
             self._request_reset(client, fields)
+        elif op == 'knock':
+            self._request_knock(client, fields)
         else:
             self._request_effort(client, fields['tau'])
 
@@ -338,6 +360,22 @@ class ViewNode(node.DpendNode):
             response = future.result()
             ok, reason = response.success, response.message
         client.send(protocol.result('reset', request_id, ok, reason))
+
+    def _request_knock(self, client, fields):
+        """Knock the sim to a random state through its public ``knock`` topic."""
+        if self._following_replay():
+            client.send(protocol.result('knock', fields['id'], False,
+                                        'a replay plays a recording: it cannot be knocked'))
+            return
+        if self._knock_pub.get_subscription_count() == 0:
+            client.send(protocol.result('knock', fields['id'], False,
+                                        f'{self._sim} is not running (no knock reader)'))
+            return
+        phi1, phi2 = (self._knocks.uniform(-math.pi, math.pi) for _ in range(2))
+        self._knock_pub.publish(knock.make_absolute(phi1, phi2))
+        client.send(protocol.result('knock', fields['id'], True,
+                                    f'knocked towards phi1={phi1:.2f} rad, phi2={phi2:.2f} '
+                                    'rad'))
 
     def _request_effort(self, client, tau):
         if self._following_replay():

@@ -4,8 +4,14 @@ The `phase_state` topic: its name, QoS and message encoding (the fields are core
 std_msgs/Float64MultiArray carries one whole sample of dpend_sim per message, with
 :data:`dpend_ros.core.simulation.fields.PHASE_FIELDS` as its values. Its single layout dimension's
 label names the fields, comma-separated, so that a reader checks what it reads instead
-of trusting an index.
+of trusting an index. A second dimension, of size 1, names the publisher in its label,
+``source=NODE#RUN`` (NODE its fully qualified name, RUN a token of that run), so that a
+reader follows one sim (:mod:`dpend_ros.ros.follow`) where rclpy cannot say who sent a
+message.
 """
+
+import os
+import time
 
 from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,12 +39,38 @@ def qos(depth=DEPTH):
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def make_message():
-    """Return a Float64MultiArray whose layout names the fields, to be filled by encode."""
+#: The label prefix of the dimension that names the publisher.
+SOURCE_PREFIX = 'source='
+
+
+def source_name(node):
+    """Return the source of a publishing node's run: ``NODE#RUN``, new for each run."""
+    return f'{node.get_fully_qualified_name()}#{os.getpid():x}.{time.time_ns():x}'
+
+
+def make_message(source=''):
+    """Return a Float64MultiArray whose layout names the fields (and ``source``)."""
     msg = Float64MultiArray()
     size = len(PHASE_FIELDS)
     msg.layout.dim = [MultiArrayDimension(label=PHASE_LABEL, size=size, stride=size)]
+    set_source(msg, source)
     return msg
+
+
+def set_source(msg, source):
+    """Name ``source`` as the publisher of ``msg`` (none for an empty source)."""
+    msg.layout.dim = msg.layout.dim[:1]
+    if source:
+        msg.layout.dim.append(MultiArrayDimension(label=SOURCE_PREFIX + source, size=1,
+                                                  stride=1))
+
+
+def source_of(msg):
+    """Return the source that ``msg`` names, or '' (a publisher that names none)."""
+    for dim in msg.layout.dim[1:]:
+        if dim.label.startswith(SOURCE_PREFIX):
+            return dim.label[len(SOURCE_PREFIX):]
+    return ''
 
 
 def encode(msg, sample):
