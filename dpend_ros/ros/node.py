@@ -69,6 +69,40 @@ def _as_double(parameter):
     return parameter
 
 
+def take_pending(subscription):
+    """
+    Yield the messages already queued on ``subscription``: (message, info) pairs.
+
+    rclpy's executor takes one message a wait, and each wait costs several times the
+    middleware's own cost per message (docs/recording.md): a reader at 1 kHz that falls
+    behind on a loaded machine would never catch up. This takes the queue as the
+    executor takes one message (``Subscription.handle.take_message``);
+    test/ros/test_node.py fails loudly if that moves.
+    """
+    handle = subscription.handle
+    with handle:
+        while True:
+            taken = handle.take_message(subscription.msg_type, subscription.raw)
+            if taken is None:
+                return
+            yield taken
+
+
+def queue_taking(get_subscription, callback):
+    """
+    Return a subscription callback that gives ``callback`` its message and the queue behind.
+
+    ``callback(message, info)``; ``get_subscription()`` returns the subscription, made
+    after the callback. An idle reader pays one wait a message as before; a lagging one
+    takes its backlog at a wait's cost for the lot.
+    """
+    def take(message, info):
+        callback(message, info)
+        for queued, queued_info in take_pending(get_subscription()):
+            callback(queued, queued_info)
+    return take
+
+
 def accept_integers_for(node, float_names):
     """
     Let integers stand for the float (and float array) parameters ``float_names``.

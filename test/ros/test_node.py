@@ -3,11 +3,15 @@
 import subprocess
 import sys
 
-from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE
+from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE, queue_taking
 from processes import run_tool
 import pytest
 import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from sim_helpers import wait_until
+from std_msgs.msg import Float64MultiArray
 
 
 def test_parameter_overrides_are_still_a_dict_that_declare_parameter_reads(ros):
@@ -27,6 +31,37 @@ def test_parameter_overrides_are_still_a_dict_that_declare_parameter_reads(ros):
         assert node.set_parameters([Parameter('m2', value=3)])[0].successful
         assert node.get_parameter('m2').value == 3.0
     finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('raw', [True, False])
+def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(ros, raw):
+    """If rclpy moves Subscription.handle.take_message, a lagging recorder falls behind."""
+    node = rclpy.create_node('dpend_queue_probe', context=ros.context)
+    executor = SingleThreadedExecutor(context=ros.context)
+    executor.add_node(node)
+    try:
+        taken, waits = [], []
+        take = queue_taking(lambda: subscription, lambda msg, info: taken.append((msg, info)))
+        subscription = node.create_subscription(
+            Float64MultiArray, 'queue_probe',
+            lambda msg, info: (waits.append(len(taken)), take(msg, info)), 100, raw=raw)
+        publisher = node.create_publisher(Float64MultiArray, 'queue_probe', 100)
+        wait_until(lambda: publisher.get_subscription_count() >= 1,
+                   what='the probe to match itself')
+        for k in range(50):
+            publisher.publish(Float64MultiArray(data=[float(k)]))
+        # Every message in the reader's queue (acknowledged): one wait takes them all.
+        assert publisher.wait_for_all_acked(Duration(seconds=20))
+        executor.spin_once(timeout_sec=5)
+        assert waits == [0] and len(taken) == 50
+        if raw:
+            assert all(isinstance(msg, bytes) for msg, _info in taken)
+        else:
+            assert [msg.data[0] for msg, _info in taken] == [float(k) for k in range(50)]
+        assert all(info['source_timestamp'] > 0 for _msg, info in taken)
+    finally:
+        executor.shutdown()
         node.destroy_node()
 
 

@@ -9,6 +9,7 @@ from dpend_ros.core.model import physics, plant
 from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 from dpend_ros.ros.topics import phase_state
 import pytest
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -183,6 +184,8 @@ def test_reset_restores_initial_state_and_time_goes_on(ros, launch, namespace):
     assert row_state(first) == physics.state_from_omega(0.25, -0.5, 0.3, 1.5, params)
     assert first['t'] >= rows[index - 1]['t'], 'simulated time never runs backwards'
     assert f't={first["t"]!r} s' in response.message
+    # It names the episode it began (the benchmark's lanes wait for that one).
+    assert '(episode 1)' in response.message
     for a, b in zip(rows[index:], rows[index + 1:]):
         assert b['t'] > a['t']
         check_consecutive(a, b, 1e-3)
@@ -352,6 +355,51 @@ def test_the_actuator_applies_noise_lag_and_pulses_as_the_core_does(ros, launch,
     assert result.successful
 
 
+def test_a_knock_on_its_topic_drives_both_joints_as_the_core_does(ros, launch, namespace):
+    """The knock topic over DDS, timed (q1,q2,t) and at once (phi1,phi2), bit for bit."""
+    from dpend_ros.ros.topics import knock
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', qos=phase_state.qos())
+    sim_process = start_sim(launch, namespace, **UNEQUAL, **START, paused='true',
+                            knock_length=0.1)
+    node = f'{namespace}/dpend_sim'
+    publisher = ros.node.create_publisher(Float64MultiArray, f'{namespace}/knock',
+                                          knock.qos())
+    wait_until(lambda: publisher.get_subscription_count() > 0, what='the knock reader')
+    publisher.publish(knock.make_message(2.0, -1.0, 0.3))
+    assert publisher.wait_for_all_acked(Duration(seconds=10))
+    assert set_parameters(ros, node, paused=False)[0].successful
+    rows = phase_rows(phases.wait_for(80))
+    sim = Simulation(physics.Params(**UNEQUAL), InitialConditions(1.0, -0.5, 0.3, -0.2))
+    sim.knock_length = 0.1
+    sim.knock(2.0, -1.0, 0.3)
+    expected = {0: sim.sample()}
+    for sample in sim.advance(0.8, 10 ** 6):
+        expected[sample.index] = sample
+    for row in rows[:80]:
+        want = expected[row['sample']]
+        assert row_state(row) == want.state and row['W'] == want.work
+        assert (row['tau1_applied'], row['tau2_applied']) == want.applied
+    knocked = [r for r in rows[:80] if r['tau1_applied'] != 0.0]
+    assert knocked and 0.3 < knocked[0]['t'] <= 0.32 and knocked[-1]['t'] <= 0.42
+    assert all(abs(r['tau2_applied']) <= 6.0 for r in knocked)
+    # At once, in absolute angles; and bad ones, named, with the sim going on.
+    count = len(phases.snapshot())
+    publisher.publish(knock.make_absolute(0.0, 3.0))
+    wait_until(lambda: any(r['tau1_applied'] != 0.0
+                           for r in phase_rows(phases.snapshot()[count:])),
+               what='the knock at once')
+    bad = Float64MultiArray(data=[1.0])
+    publisher.publish(bad)
+    bad.data = [math.nan, 0.0]
+    publisher.publish(bad)
+    sim_process.wait_for_output('ignoring a knock on')
+    sim_process.wait_for_output('must be finite')
+    out = sim_process.output()
+    assert 'expected 2 values' in out and 'finite' in out and 'Traceback' not in out
+    count = len(phases.snapshot())
+    phases.wait_for(count + 10)
+
+
 def test_namespace_moves_every_name(ros, launch):
     joints = ros.subscribe(JointState, '/left/joint_states')
     start_sim(launch, '/left')
@@ -455,10 +503,18 @@ def test_a_blow_up_is_never_published_shows_on_diagnostics_and_is_recovered(
     def statuses():
         return [s for m in health.snapshot() for s in m.status if s.name == name]
 
+    def healthy(status):
+        # OK, or on a loaded machine a WARN about the timing it could not keep (the health
+        # reports what happened: it is not an idle machine's timing to assert).
+        return status.level == DiagnosticStatus.OK or (
+            status.level == DiagnosticStatus.WARN and re.search(
+                'real-time factor|published late|cannot keep up', status.message))
+
     wait_until(lambda: statuses(), what='/diagnostics from the sim')
     first = statuses()[-1]
     keys = {kv.key for kv in first.values}
-    assert first.level == DiagnosticStatus.OK and first.hardware_id
+    assert healthy(first), first
+    assert first.hardware_id
     assert {'achieved real-time factor', 'wake-up jitter p99 (us)',
             'energy balance error H - H0 - W (J)', 'commands clamped to max_effort',
             'lockstep periods that waited for a command'} <= keys
@@ -477,7 +533,7 @@ def test_a_blow_up_is_never_published_shows_on_diagnostics_and_is_recovered(
                                                     initial_omega1=0.0))
     assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
     wait_until(lambda: len(phases.snapshot()) > held + 50, what='samples after the cure')
-    wait_until(lambda: statuses()[-1].level == DiagnosticStatus.OK, what='OK again')
+    wait_until(lambda: healthy(statuses()[-1]), what='OK (or a timing WARN) again')
     assert recorder.stop() == 0
     _header, rows = read_csv(csv_path)  # every value finite
     assert len(rows) > 50

@@ -22,7 +22,10 @@ A run of a :class:`~dpend_ros.core.benchmark.robustness.Case`, between runs the 
 
 Each command heard is checked against the torque that the sim took after its sample,
 matched by the publisher's sequence numbers, so that a run driven by a command of
-another run is found and run again (:data:`ATTEMPTS` in all). For a deterministic
+another run is found and run again (:data:`ATTEMPTS` in all). Every wait is on progress
+(a deadline that restarts while samples come), with the start-up's patience for a
+start and a reset; one that sees none for its whole patience is named, with what it
+waited for, and its run is tried again the same way. For a deterministic
 controller a run's final state equals the in-process run's bit for bit (tested).
 """
 
@@ -42,10 +45,10 @@ from dpend_ros.core.model import physics
 from dpend_ros.core.simulation import fields, hardware
 from dpend_ros.core.simulation.commands import clamp
 from dpend_ros.core.validate import MAX_SEED
-from dpend_ros.ros import processes
+from dpend_ros.ros import node as ros_node, processes
 from dpend_ros.ros.harness import trial
 from dpend_ros.ros.harness.lockstep import Driver, Interrupted, LockstepError
-from dpend_ros.ros.topics import effort, phase_state
+from dpend_ros.ros.topics import effort, phase_state, reset
 import numpy as np
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray
@@ -84,6 +87,10 @@ class Row(NamedTuple):
 
 class BatteryError(LockstepError):
     """A lane could not run: what did not come up or answer, named."""
+
+
+class _Stuck(BatteryError):
+    """A wait that saw no progress for its whole patience: named, and its run tried again."""
 
 
 class _Crossed(Exception):
@@ -143,7 +150,7 @@ class Lane:
         self._episode_start = None
         self._label, self._index = None, None
         # No rclpy signal handlers: Ctrl-C reaches the main thread as KeyboardInterrupt.
-        self._driver = Driver(namespace, timeout, stop, BatteryError)
+        self._driver = Driver(namespace, timeout, stop, _Stuck)
         try:
             self._open(start)
         except BaseException:
@@ -155,10 +162,14 @@ class Lane:
         node = driver.node(NODE_NAME)
         for name, value in nominal_parameters(self.proto).items():
             node.declare_parameter(name, value)
-        node.create_subscription(Float64MultiArray, phase_state.TOPIC,
-                                 lambda msg: self._samples.append(msg),
-                                 phase_state.qos(QUEUE * self.proto.steps))
-        heard = effort.hear(node, self._on_command, QUEUE * self.proto.steps)
+        # Each wake-up takes the whole queue: on a loaded machine, one message a wait let
+        # the samples a sim makes before its pause lands outlast the barrier's patience.
+        samples = node.create_subscription(
+            Float64MultiArray, phase_state.TOPIC,
+            ros_node.queue_taking(lambda: samples, lambda msg, _info: self._samples.append(msg)),
+            phase_state.qos(QUEUE * self.proto.steps))
+        heard = effort.hear(node, ros_node.queue_taking(lambda: heard, self._on_command),
+                            QUEUE * self.proto.steps)
         if start:
             # A session of its own: Ctrl-C stops the battery, which then stops it.
             driver.start('swingup', trial.swingup_arguments(self.proto, ns, self.controller)
@@ -171,7 +182,7 @@ class Lane:
         driver.start('sim', trial.sim_arguments(self.proto, ns, allow_negative_losses=True),
                      session=True)
         self._sim = AsyncParameterClient(node, f"{ns.rstrip('/')}/dpend_sim")
-        self._reset_sim = node.create_client(Trigger, 'reset')
+        self._reset_sim = node.create_client(Trigger, reset.SERVICE)
         self._reset_controller = node.create_client(Trigger, f'{self.controller}/reset')
         driver.wait(lambda: (self._sim.services_are_ready()
                              and self._reset_sim.service_is_ready() and self._heard_any()),
@@ -235,7 +246,7 @@ class Lane:
         self._driver.set_parameters(self._sim, values, what)
 
     def _trigger(self, client, what):
-        self._driver.trigger(client, what)
+        return self._driver.trigger(client, what)
 
     def _quiesce(self):
         """Reset the paused sim as a barrier; wait until no command of the last run is left."""
@@ -243,15 +254,19 @@ class Lane:
         # reach the controller at once, it would answer the barrier's only.
         self._settle(time.monotonic())
         before = self._episode
-        self._trigger(self._reset_sim, 'the reset')
+        # The episode this reset began, as the sim's reply names it: a reset of an earlier
+        # attempt answered late must not pass for this one (its run would be the wrong one).
+        began = reset.episode_of(self._trigger(self._reset_sim, 'the reset').message)
+        target = before + 1 if began is None else began
 
         def reset_heard():
             self._drain()
-            return self._episode > before
+            return self._episode >= target
         # A reset is a service call and a new episode's first sample: on a loaded machine
         # as slow as a start, so it gets the start-up's patience.
-        self._driver.wait(reset_heard, 'the first sample after a reset did not come',
-                          STARTUP * self.timeout)
+        self._driver.wait(reset_heard, lambda: (
+            f'the first sample after a reset did not come (the reset began episode {target}; '
+            f'the last sample heard is of episode {self._episode})'), STARTUP * self.timeout)
         self._settle(time.monotonic())
 
     def _settle(self, since):
@@ -260,14 +275,17 @@ class Lane:
 
         Quiet is :data:`QUIET` s without a command, after ``since``: a controller that got
         two samples at once answers only the latest (the one a lockstep sim waits on). A
-        command that comes later all the same is found by the run's check.
+        command that comes later all the same is found by the run's check. Each command
+        heard is progress: a loaded controller still answering its backlog is slow, not
+        stuck.
         """
         def settled():
             self._drain()
             now = time.monotonic()
             return self._answered >= self._heard or (
                 now - since >= QUIET and now - self._last_command >= QUIET)
-        self._driver.wait(settled, f'{self.controller} did not go quiet')
+        self._driver.wait(settled, f'{self.controller} did not go quiet',
+                          progress=lambda: self._answered)
         self._answered = self._heard  # a skipped sample is no debt to the next run
 
     def run(self, case):
@@ -279,9 +297,17 @@ class Lane:
         for attempt in range(ATTEMPTS):
             try:
                 return self._run(case, params, sensor, actuator)
-            except _Crossed as crossed:
+            except (_Crossed, _Stuck) as failed:
                 if attempt == ATTEMPTS - 1:
-                    raise BatteryError(f'{crossed}, {ATTEMPTS} times') from None
+                    raise BatteryError(f'{failed}, {ATTEMPTS} times') from None
+                if isinstance(failed, _Stuck):
+                    # Stuck, not wrong: said, and the run starts again from the barrier.
+                    print(f'benchmark: {self.namespace}: {failed}; running {case} again',
+                          file=sys.stderr)
+                    try:
+                        self._set({'paused': True}, 'the pause')
+                    except _Stuck:
+                        pass  # the next attempt waits for the sim again, and names it
 
     def _run(self, case, params, sensor, actuator):
         n = self.proto.steps
