@@ -43,7 +43,7 @@ RUN_PKGS := 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-common-interfaces $(CORE_PKGS)
 #   mcap-ros2-support              plot and chaos read bags (the ROS 2 decoder of mcap)
 TOOL_PKGS := matplotlib tqdm 'dask[distributed]' numba xacro gymnasium mcap-ros2-support
 #   pytest, hypothesis             the runner and the property tests
-#   pytest-xdist                   the unit suite on both cores (make unit)
+#   pytest-xdist                   the suites on both cores (make unit, make test)
 #   pin (Pinocchio)                the rigid-body reference for the dynamics and the URDF
 #   rosbags                        the tests' second reader of the recorder's bags (and mcap's)
 #   playwright                     drives Debian's chromium in the browser tests
@@ -101,12 +101,24 @@ run: build
 	trap 'kill -INT $$rec $$view 2>/dev/null; wait $$rec $$view' EXIT; \
 	ros_run sim --ros-args --params-file "$$params"
 
-test: build $(TEST_STAMP)
-	@$(ENV_SETUP); cd test && python -m pytest -p no:cacheprovider $(PYTEST_ARGS)
+# Everything: the core's tests first, in their venv with no rclpy (make unit, then those
+# at full size, marked full), then in the ROS venv the tools and the package, then the
+# ROS floor (the core's tests run once, not twice). Each on TEST_WORKERS processes: a ROS
+# test waits on its sims' real time more than it computes, each worker locks a DDS
+# domain of its own (test/ros/domain.py), and a test holds only loose timing bounds, so
+# that it passes beside another test as beside any other load.
+TEST_WORKERS ?= 2
+TEST_PYTEST = python -m pytest -p no:cacheprovider -n $(TEST_WORKERS)
+test: unit build $(TEST_STAMP)
+	@cd test && $(UNIT_PYTEST) -m full unit $(PYTEST_ARGS); full=$$?; $(ENV_SETUP); \
+		$(TEST_PYTEST) tools package $(PYTEST_ARGS); cpu=$$?; \
+		$(TEST_PYTEST) ros $(PYTEST_ARGS); ros=$$?; exit $$(( full || cpu || ros ))
 
 # The core's tests in a venv of their own, with no rclpy: the core needs no ROS. They run
 # on UNIT_WORKERS processes (pytest-xdist), one a core of this 2-core machine.
 UNIT_WORKERS ?= 2
+UNIT_PYTEST = PYTHONPATH=$(CURDIR) $(abspath $(UNIT_VENV))/bin/python -m pytest \
+	-p no:cacheprovider -n $(UNIT_WORKERS)
 $(UNIT_STAMP): Makefile
 	test -x $(UNIT_VENV)/bin/python || $(PYTHON) -m venv $(UNIT_VENV)
 	$(UNIT_VENV)/bin/python $(PIP) $(UNIT_PKGS)
@@ -115,8 +127,7 @@ $(UNIT_STAMP): Makefile
 unit: $(UNIT_STAMP)
 	@! $(UNIT_VENV)/bin/python -c 'import rclpy' 2>/dev/null || \
 		{ echo "$(UNIT_VENV) has rclpy; the unit suite must run without it"; exit 1; }
-	cd test && PYTHONPATH=$(CURDIR) $(abspath $(UNIT_VENV))/bin/python -m pytest \
-		-p no:cacheprovider -n $(UNIT_WORKERS) unit $(PYTEST_ARGS)
+	cd test && $(UNIT_PYTEST) -m 'not full' unit $(PYTEST_ARGS)
 
 bench: build $(TEST_STAMP)
 	@$(ENV_SETUP); for b in bench/bench_*.py; do echo "== $$b"; python $$b || exit 1; done

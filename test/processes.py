@@ -53,7 +53,7 @@ class RosProcess:
         with open(self.log.name) as f:
             return f.read()
 
-    def wait_for_output(self, text, timeout=20.0):
+    def wait_for_output(self, text, timeout=60.0):
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if text in self.output():

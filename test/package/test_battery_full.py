@@ -26,7 +26,7 @@ def test_a_batch_gives_each_run_the_per_step_loops_result_bit_for_bit(version, r
 def test_a_batch_of_one_equals_a_batch_of_many():
     proto = protocol('v2', 'acrobot')
     assert_one_is_as_many(entries.shipped_controller, proto,
-                          battery_cases(proto, repetitions=1, perturbation_runs=1), 5)
+                          battery_cases(proto, repetitions=1, perturbation_runs=1), 10)
 
 
 @pytest.mark.parametrize('robot', ['pendubot', 'acrobot'])

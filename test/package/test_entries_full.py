@@ -4,7 +4,9 @@ core.entries at full size: every shipped TVLQR plan made again by its rule.
 ``python -m dpend_ros.core.tvlqr`` runs entries.make_plans; make_plan is its rule for one
 leaderboard (SLSQP from each start of PLAN_SWINGS, the best simulation score kept). A
 plan made again must be the shipped one: the same swing-up, to SLSQP's tolerance (its
-BLAS moves the last bits of its path, not its optimum), and scoring the same.
+BLAS moves the last bits of its path, not its optimum), and scoring the same. Each is a
+plan made anew from a rising rod that swings the plant up (in the unit suite once, now
+here alone: twenty SLSQP runs cover it).
 """
 
 from dpend_ros.core import entries

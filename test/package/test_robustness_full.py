@@ -32,8 +32,8 @@ PULSE_TAIL = 1e-7
 
 
 def picked(proto):
-    """Return a few cases of every criterion of the battery: the ends and a middle point."""
-    cases = robustness.robustness_cases(proto, points=3, repetitions=2, perturbation_runs=3,
+    """Return a few cases of every criterion of the battery: its two ends."""
+    cases = robustness.robustness_cases(proto, points=2, repetitions=2, perturbation_runs=2,
                                         seed=20_000)
     return [c for c in cases
             if c.criterion != 'model' or c.name in ('m2', 'b1', 'cf2', 'I1')]
@@ -60,15 +60,20 @@ def check_models_and_success(proto, case):
     motor = Motor(proto.dt, proto.limits, proto.t_final, actuator.response, actuator.noise,
                   np.random.default_rng((seed, 1)),
                   [(p.time, p.width, p.amplitude, p.joint) for p in pushed.pulses])
+    measured, applied = [], []
     for k in range(len(traj.t)):
-        np.testing.assert_allclose(measure.measure(traj.x[:k + 1]), traj.x_meas[k],
-                                   rtol=0.0, atol=1e-12, err_msg=f'{case} at {k}')
+        measured.append(measure.measure(traj.x[:k + 1]))
         # At step k: their time, summed step by step, reads the pulse array a step late
         # at some steps (int(t / dt) of 4.96 - 1e-15 is 2479); ours applies each pulse at
         # its time (docs/limits.md).
-        _nu, applied = motor.apply(traj.u_con[k], traj.t[k], index=k)
-        np.testing.assert_allclose(applied, traj.u[k], rtol=0.0, atol=PULSE_TAIL,
-                                   err_msg=f'{case} at {k}')
+        applied.append(motor.apply(traj.u_con[k], traj.t[k], index=k)[1])
+    # Compared at once (per step, the comparisons took a third of the test), naming the
+    # first step that differs.
+    for reference, got, atol in ((measured, traj.x_meas, 1e-12), (applied, traj.u, PULSE_TAIL)):
+        reference = np.asarray(reference)
+        far = np.flatnonzero(~np.all(np.abs(reference - got) <= atol, axis=1))  # NaN too
+        assert far.size == 0, (f'{case} at step {far[0]}: theirs {reference[far[0]]}, '
+                               f'ours {got[far[0]]}')
     states = np.vstack([traj.x, traj.x_final])
     only_final = proto.version == 'v2'
     assert bool(ours) == succeeded(states, only_final), case

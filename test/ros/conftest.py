@@ -44,3 +44,4 @@ def ros(ros_session):
     """Yield the test process's node; what a test subscribes to ends with the test."""
     yield ros_session
     ros_session.unsubscribe_all()
+    ros_session.close_clients()

@@ -5,8 +5,13 @@ import threading
 import time
 
 import domain  # noqa: F401  (sets the domain before rclpy is imported)
-import rclpy  # noqa: I100
+from dpend_ros.ros.node import queue_taking  # noqa: I100
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
+
+
+#: s before a parameter service's unanswered request is sent again.
+RESEND = 3.0
 
 
 class Collector:
@@ -28,7 +33,8 @@ class Collector:
         with self._lock:
             return list(self.messages)
 
-    def wait_for(self, count, timeout=20.0):
+    def wait_for(self, count, timeout=60.0):
+        """Wait for ``count`` messages: deadlines for a loaded machine (a start can take 20 s)."""
         deadline = time.monotonic() + timeout
         while len(self.messages) < count:
             assert time.monotonic() < deadline, f'only {len(self.messages)} of {count} messages'
@@ -53,11 +59,13 @@ class TestNode:
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
         self._subscriptions = {}  # collector: its subscription
+        self._clients = {}  # (service type, name): its client
 
     def subscribe(self, msg_type, topic, qos=1000):
         collector = Collector()
+        # The queue in one wait: at 1 kHz on a loaded machine, one a wait falls behind.
         self._subscriptions[collector] = self.node.create_subscription(
-            msg_type, topic, collector, qos)
+            msg_type, topic, queue_taking(lambda: self._subscriptions[collector], collector), qos)
         return collector
 
     def unsubscribe(self, collector):
@@ -70,17 +78,36 @@ class TestNode:
             self.node.destroy_subscription(subscription)
         self._subscriptions.clear()
 
-    def call(self, srv_type, name, request, timeout=20.0):
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f'no service {name}'
+    def call(self, srv_type, name, request, timeout=60.0):
+        """
+        Call a service; a parameter service's request is sent again until it is answered.
+
+        Fast DDS drops a response when the server has not yet matched the client's reader
+        (ros2/ros2#1017), which a new client meets on a loaded machine although
+        wait_for_service said yes: an idempotent request is sent again every RESEND s.
+        Clients are kept for the test, as a node keeps its own.
+        """
+        key = (srv_type, name)
+        if key not in self._clients:
+            self._clients[key] = self.node.create_client(srv_type, name)
+        client = self._clients[key]
+        assert client.wait_for_service(timeout_sec=timeout), f'no service {name}'
+        deadline = time.monotonic() + timeout
+        resend = srv_type.__module__.startswith('rcl_interfaces.')
+        while True:
             done = threading.Event()
             future = client.call_async(request)
             future.add_done_callback(lambda _f: done.set())
-            assert done.wait(timeout), f'{name} did not answer'
-            return future.result()
-        finally:
+            left = deadline - time.monotonic()
+            if done.wait(min(RESEND, left) if resend else left):
+                return future.result()
+            client.remove_pending_request(future)
+            assert resend and time.monotonic() < deadline, f'{name} did not answer'
+
+    def close_clients(self):
+        for client in self._clients.values():
             self.node.destroy_client(client)
+        self._clients.clear()
 
     def close(self):
         self.executor.shutdown()

@@ -133,8 +133,20 @@ def rows_in(path):
         return max(0, sum(1 for _ in f) - 1)
 
 
-def wait_until(predicate, timeout=20.0, what='condition'):
+def wait_until(predicate, timeout=60.0, what='condition', alive=()):
+    """
+    Poll ``predicate`` to a deadline made for a loaded machine; a sleep is no wait.
+
+    ``alive``: processes (:class:`processes.RosProcess`) the wait is on; one that exits
+    fails it at once, with its output, and a timeout shows what they printed.
+    """
     deadline = time.monotonic() + timeout
     while not predicate():
-        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        for process in alive:
+            assert process.popen.poll() is None, (
+                f'waiting for {what}, the process exited ({process.popen.returncode}):\n'
+                f'{process.output()}')
+        if time.monotonic() >= deadline:
+            printed = ''.join(f'\n{process.output()}' for process in alive)
+            raise AssertionError(f'timed out waiting for {what}{printed}')
         time.sleep(0.02)

@@ -23,6 +23,7 @@ def scalar_flip_time(phi1, phi2, dt, t_max):
     return math.inf
 
 
+@pytest.mark.full
 def test_flip_times_are_the_scalar_cores():
     phi1 = np.linspace(-3.0, 3.0, 9)
     phi2 = np.linspace(-3.0, 3.0, 7)
@@ -46,6 +47,7 @@ def test_the_energy_criterion_only_skips_starts_that_cannot_flip():
         assert scalar_flip_time(b, a, 0.01, 20.0) == math.inf
 
 
+@pytest.mark.full
 def test_lyapunov_regular_chaotic_and_independent_of_dt():
     regular = analysis.lyapunov(np.array([REGULAR]), PARAMS, 0.01, 200.0)
     assert abs(regular.exponent[0]) < 0.05
@@ -76,6 +78,7 @@ def test_divergence_slope_agrees_with_the_lyapunov_exponent():
         analysis.divergence(np.array(REGULAR), PARAMS, 0.01, 10.0)
 
 
+@pytest.mark.full
 def test_poincare_regular_curve_and_chaotic_area():
     starts = np.array([physics.state_from_omega(0.5, 0.5, 0, 0, PARAMS), CHAOTIC])
     regular, chaotic = analysis.section_of_starts(starts, PARAMS, 0.01, 1200.0)

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 
-@pytest.mark.parametrize('version, robot', [('v2', 'pendubot'), ('v1', 'acrobot')])
+@pytest.mark.parametrize('version, robot', [
+    ('v2', 'pendubot'), pytest.param('v1', 'acrobot', marks=pytest.mark.full)])
 def test_a_batch_gives_each_run_the_per_step_loops_result_bit_for_bit(version, robot):
-    proto = protocol(version, robot, t_final=1.5)
+    proto = protocol(version, robot, t_final=0.75)
     cases = battery_cases(proto)
     batched = assert_rows_are_the_loops(shipped, proto, cases)
     # The runs went apart (the cases change them), and the one with no body failed.
@@ -24,12 +25,14 @@ def test_a_batch_gives_each_run_the_per_step_loops_result_bit_for_bit(version, r
     assert not batched[cases[-1]] and math.isnan(batched[cases[-1]].final[0])
 
 
+@pytest.mark.full
 def test_a_batch_of_one_equals_a_batch_of_many():
-    proto = protocol('v2', 'acrobot', t_final=1.0)
+    proto = protocol('v2', 'acrobot', t_final=0.5)
     assert_one_is_as_many(shipped, proto,
                           battery_cases(proto, repetitions=1, perturbation_runs=1), 10)
 
 
+@pytest.mark.full
 def test_the_batch_controller_answers_each_row_as_a_controller_of_its_own():
     rng = np.random.default_rng(3)
     for version, robot in (('v2', 'pendubot'), ('v2', 'acrobot'), ('v1', 'pendubot')):

@@ -51,6 +51,7 @@ def advance_soundly(config, seconds=0.05):
     return published
 
 
+@pytest.mark.full
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(changes())
 def test_any_values_are_applied_soundly_or_refused_with_a_reason(picked):

@@ -64,7 +64,7 @@ def test_solve_and_expm_agree_with_the_references():
     assert np.array_equal(linalg.expm(np.zeros((3, 3))), np.eye(3))
 
 
-@pytest.mark.parametrize('key', sorted(protocols.PROTOCOLS))
+@pytest.mark.parametrize('key', sorted(entries.SWINGUP_GAINS))  # v3 is v2's plant
 def test_the_riccati_solution_solves_its_equation_in_exact_arithmetic(key):
     proto = protocols.PROTOCOLS[key]
     gains = entries.SWINGUP_GAINS[key]
@@ -92,6 +92,8 @@ from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols
 out = {}
 for key, proto in sorted(protocols.PROTOCOLS.items()):
+    if key not in entries.SWINGUP_GAINS:
+        continue  # v3: v2's plant, gains and plans
     name = ' '.join(key)
     swing = entries.make_controller('swingup', proto)
     out[name + ' swingup'] = [swing.gain_rows, swing.cost_rows]
@@ -125,6 +127,7 @@ def gains_on(machine):
     return gains
 
 
+@pytest.mark.full
 def test_the_controllers_gains_are_the_same_bits_under_every_kernel_and_thread_count():
     results = [gains_on(machine) for machine in MACHINES]
     for machine, result in zip(MACHINES[1:], results[1:]):

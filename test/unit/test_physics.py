@@ -29,6 +29,7 @@ def trajectory(y0_omega, params, dt, t_end, integrator='rk4', every=1):
     return np.array(rows).T
 
 
+@pytest.mark.full
 @pytest.mark.parametrize('y0, t_end', [
     ((1.0, -0.5, 0.0, 0.0), 10.0),
     ((2.0, 2.5, 0.0, 0.0), 3.0),
@@ -66,10 +67,12 @@ def energy_errors(integrator, dt, t_end, params=UNEQUAL, y0=(1.0, -0.5, 0.0, 0.0
     return np.abs(errors) / abs(h0)
 
 
+@pytest.mark.full
 def test_rk4_energy_error_bound():
     assert energy_errors('rk4', 1e-3, 100.0).max() < RK4_ENERGY_BOUND_100S
 
 
+@pytest.mark.full
 def test_gl4_energy_error_has_no_secular_drift():
     # 300 s: RK4's error grows threefold from the first 100 s to the last at this dt.
     errors = energy_errors('gl4', 1e-2, 300.0)
@@ -80,6 +83,7 @@ def test_gl4_energy_error_has_no_secular_drift():
     assert first < 1e-5
 
 
+@pytest.mark.full
 def test_rk4_drifts_where_gl4_does_not():
     rk4 = energy_errors('rk4', 1e-2, 1000.0)
     assert rk4[-10000:].max() > 3.0 * rk4[:10000].max()

@@ -96,6 +96,7 @@ def test_damped_free_pendulum_loses_energy_monotonically():
     assert energy[-1] < energy[0] - 1.0
 
 
+@pytest.mark.full
 def test_energy_balance_holds_to_1e8_joule_over_100_s():
     params = LOSSY
     state = physics.state_from_omega(1.0, -0.5, 0.0, 0.0, params)

@@ -291,6 +291,7 @@ def test_the_lockstep_queue_is_bounded_and_cleared_by_a_reset_and_a_toggle():
                for t in warnings) == 1, 'warned once'
 
 
+@pytest.mark.full
 def test_health_is_reported_every_second_with_its_level():
     sim = Simulation(PARAMS, START)
     reports = []

@@ -55,16 +55,6 @@ def test_the_tvlqr_swing_up_scores_above_the_published_tvlqr_on_simulation_v2(
     assert score('v2', robot, controller('v2', robot)) > published
 
 
-def test_a_plan_is_made_anew_from_a_rising_rod_and_swings_the_plant_up():
-    proto = protocols.protocol('v2', 'pendubot')
-    spec = entries.TVLQR_SPECS[('v2', 'pendubot')]
-    plan = tvlqr.make_plan(proto.params, 'pendubot', proto.dt, proto.limits, spec.duration,
-                           spec.weights)
-    made = tvlqr.TvlqrController(proto.params, 'pendubot', plan, proto.limits,
-                                 spec.gains('v2', 'pendubot'))
-    assert score('v2', 'pendubot', made) > 0.5
-
-
 def test_a_plan_file_round_trips_exactly_and_a_bad_one_is_named(tmp_path):
     plan = tvlqr.load_plan(tvlqr.plan_path('v2', 'acrobot'))
     path = tmp_path / 'plan.csv'
@@ -89,6 +79,7 @@ def test_a_fresh_controller_starts_the_plan_again():
     assert first.torques(0.0, 0.0, 0.0, 0.0) == torques[0]
 
 
+@pytest.mark.full
 @pytest.mark.parametrize('robot', ['pendubot', 'acrobot'])
 def test_the_tvlqr_batched_gives_each_run_the_per_step_loops_result_bit_for_bit(robot):
     # Through the 2 s plan and past it, on short runs (the full-size battery:
