@@ -263,10 +263,17 @@ def test_as_fast_as_possible_stays_responsive(ros, launch, namespace):
     assert result.successful
     response = ros.call(Trigger, f'{namespace}/reset', Trigger.Request())
     assert response.success
-    assert time.monotonic() - began < 5.0
+    # Loose: answered while the loop runs flat out (about 0.1 s here alone, 5 s beside
+    # two CPU-bound processes); a loop that starved the executor would not answer at all.
+    assert time.monotonic() - began < 15.0
     wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['episode'] == 1.0)
     rows = phase_rows(phases.snapshot())
-    assert rows[-1]['t'] > 5.0, 'faster than real time'
+    sent = phases.sent[:len(rows)]
+    last = max(i for i, row in enumerate(rows) if row['episode'] == 0.0)
+    # Loose: simulated seconds per wall second, by the sim's own send times (20 or more
+    # here alone, 4 beside CPU-bound processes); bench_sim measures it.
+    factor = (rows[last]['t'] - rows[0]['t']) / (sent[last] - sent[0])
+    assert factor > 1.5, f'{factor:.2f} simulated s per wall s: not faster than real time'
 
 
 def test_two_runs_publish_identical_samples(ros, launch):
