@@ -14,12 +14,18 @@ import functools
 import os
 
 from dpend_ros.core.benchmark import protocols, scores
-from dpend_ros.core.control import swingup, tvlqr
+from dpend_ros.core.control import mppi, swingup, tvlqr
 
 #: The controllers shipped to run in process, by name.
 #: swingup: energy pumping and the LQR (also a node); tvlqr: a trajectory-optimised
-#: swing-up tracked by a time-varying LQR (dpend_ros.core.control.tvlqr), in process only.
-CONTROLLERS = ('swingup', 'tvlqr')
+#: swing-up tracked by a time-varying LQR (dpend_ros.core.control.tvlqr), in process only;
+#: mppi: the global controller, sampled plans on the nominal plant and the LQR at the top
+#: (dpend_ros.core.control.mppi, also a node).
+CONTROLLERS = ('swingup', 'tvlqr', 'mppi')
+#: The shipped controllers with a law over rows (``batch``), for the batched battery.
+BATCHED = ('swingup', 'tvlqr')
+#: The shipped controllers that run as a ROS node too, by name: their executable.
+NODES = {'swingup': 'swingup', 'mppi': 'mppi'}
 #: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
 #: best of bench/bench_leaderboard.py's grid on the simulation protocol (deterministic,
 #: no seed), by (version, robot), on the protocol's integration (rk4_joint). Except on
@@ -86,6 +92,24 @@ def tuned_on(version):
     return SAME_PLANT.get(version, version)
 
 
+#: The global controller's gains on each board, by (version, robot): v3's tuned on knock
+#: seeds 1001 to 1005 (the reported ones are 1 to 5), v2's on the simulation protocol;
+#: v1's are v2's (its plants are others, not tuned on).
+MPPI_GAINS = {
+    ('v1', 'pendubot'): mppi.Gains(),
+    ('v1', 'acrobot'): mppi.Gains(),
+    ('v2', 'pendubot'): mppi.Gains(),
+    ('v2', 'acrobot'): mppi.Gains(),
+    ('v3', 'pendubot'): mppi.Gains(catch_cost=1e4, release_cost=1e5),
+    ('v3', 'acrobot'): mppi.Gains(),
+}
+
+
+def mppi_gains(proto):
+    """Return the shipped global controller's :class:`~.mppi.Gains` on protocol ``proto``."""
+    return MPPI_GAINS[(proto.version, proto.robot)]
+
+
 def swingup_gains(proto):
     """Return the shipped swing-up's :class:`~.swingup.Gains` on protocol ``proto``."""
     return SWINGUP_GAINS[(tuned_on(proto.version), proto.robot)]
@@ -122,6 +146,9 @@ def make_controller(name, proto):
         return shipped_controller(proto)
     if name == 'tvlqr':
         return _tvlqr(proto.version, proto.robot).fresh()
+    if name == 'mppi':
+        return mppi.Controller(proto.params, proto.robot, proto.dt, proto.limits,
+                               mppi_gains(proto))
     raise ValueError(f'no controller {name!r}; the shipped ones are '
                      f"{', '.join(CONTROLLERS)}")
 
