@@ -46,6 +46,7 @@ setup(
             'recorder = dpend_ros.ros.nodes.recorder_node:main',
             'plot = dpend_ros.tools.plot:main',
             'swingup = dpend_ros.ros.nodes.swingup_node:main',
+            'mppi = dpend_ros.ros.nodes.mppi_node:main',
             'view = dpend_ros.ros.nodes.view_node:main',
             'chaos = dpend_ros.tools.chaos:main',
             'benchmark = dpend_ros.ros.harness.benchmark:main',

@@ -16,7 +16,8 @@ import threading
 import time
 
 from dpend_ros.ros import describe
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterEvent)
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
@@ -39,6 +40,13 @@ def descriptor(description, low=None, high=None, read_only=False, additional='')
     if low is not None:
         desc.floating_point_range = [
             FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return desc
+
+
+def integer_descriptor(description, low, high, read_only=False):
+    """Build a ParameterDescriptor of an integer within the closed range [low, high]."""
+    desc = descriptor(description, read_only=read_only)
+    desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
     return desc
 
 

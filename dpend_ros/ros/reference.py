@@ -10,13 +10,15 @@ Gymnasium's docs are generated from its environments' docstrings.
 import textwrap
 
 from dpend_ros.ros.describe import range_text, type_name, value_text
-from dpend_ros.ros.nodes import recorder_node, replay_node, sim_node, swingup_node, view_node
+from dpend_ros.ros.nodes import (
+    mppi_node, recorder_node, replay_node, sim_node, swingup_node, view_node)
 
 #: The nodes, in the order the reference lists them: (executable, node name, module).
 NODES = (
     ('sim', sim_node.NODE_NAME, sim_node),
     ('recorder', recorder_node.NODE_NAME, recorder_node),
     ('swingup', swingup_node.NODE_NAME, swingup_node),
+    ('mppi', mppi_node.NODE_NAME, mppi_node),
     ('view', view_node.NODE_NAME, view_node),
     ('replay', replay_node.NODE_NAME, replay_node),
 )

@@ -14,7 +14,8 @@ instead: a node that answers each ``joint_states`` sample with one ``effort_comm
 message, as the shipped ``swingup`` node does. The benchmark then starts a ``dpend_sim``
 in lockstep with the protocol's plant in the controller's namespace (``--namespace``),
 records its ``phase_state`` and the commands, and scores the run as it scores an
-in-process one; ``--start`` starts the shipped swing-up node under NAME first. For a
+in-process one; ``--start`` starts the shipped node of ``--controller`` (the swing-up,
+or ``mppi``, the global controller) under NAME first. For a
 deterministic controller the two ways give the same trajectory, bit for bit.
 
 ``--version v3`` is the ICRA 2025 board: 60 s from hanging, knocked 15 times to random
@@ -107,12 +108,25 @@ def draw(traj, path, title):
     plt.close(fig)
 
 
+def _check_start(options, parser):
+    """Refuse --start without --node, and for a controller that has no node."""
+    if options.start and not options.node:
+        parser.error('--start needs --node NAME')
+    if options.start and options.controller not in entries.NODES:
+        parser.error(f'--start: {options.controller} runs in process only; the controllers '
+                     f"with a node are {', '.join(entries.NODES)}")
+
+
+def _started(options):
+    """Return the shipped controller that --start starts, or None."""
+    return options.controller if options.start else None
+
+
 def simulation_command(options, parser):
     """Run one simulation leaderboard; write its files; print its score."""
     proto = dataclasses.replace(protocols.protocol(options.version, options.robot),
                                 integrator=options.integrator)
-    if options.start and not options.node:
-        parser.error('--start needs --node NAME')
+    _check_start(options, parser)
     if proto.version != 'v3' and (options.duration is not None or options.seed is not None):
         parser.error('--duration and --seed are for --version v3 (its knocks)')
     if options.duration is not None:
@@ -124,7 +138,7 @@ def simulation_command(options, parser):
         raise BenchmarkError(f'cannot create {options.output}: {error.strerror}') from None
     if options.node:
         from dpend_ros.ros.harness import trial
-        traj = trial.run_over_ros(proto, options.node, options.namespace, options.start,
+        traj = trial.run_over_ros(proto, options.node, options.namespace, _started(options),
                                   options.timeout, BenchmarkError, seed=seed)
         name = options.node
     else:
@@ -209,8 +223,7 @@ def robustness_command(options, parser):
     proto = dataclasses.replace(protocols.protocol(options.version, options.robot),
                                 pulses_on_passive=options.pulses_on_passive,
                                 integrator=options.integrator)
-    if options.start and not options.node:
-        parser.error('--start needs --node NAME')
+    _check_start(options, parser)
     if options.sims > 1 and not options.node:
         parser.error('--sims needs --node NAME (in process, use --workers)')
     cases = robustness.robustness_cases(proto, options.points, options.repetitions,
@@ -219,6 +232,8 @@ def robustness_command(options, parser):
         os.makedirs(options.output, exist_ok=True)
     except OSError as error:
         raise BenchmarkError(f'cannot create {options.output}: {error.strerror}') from None
+    # A controller with no law over rows (mppi plans each run alone) runs a loop a run.
+    engine = options.engine if options.controller in entries.BATCHED else 'loop'
     results = {}
     interrupted = False
     bar = _progress(len(cases))
@@ -231,8 +246,8 @@ def robustness_command(options, parser):
         if options.node:
             _battery_over_ros(proto, cases, options, take)
         else:
-            _battery_in_process(proto, cases, options.workers, options.engine,
-                                options.controller, take)
+            _battery_in_process(proto, cases, options.workers, engine, options.controller,
+                                take)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -248,7 +263,7 @@ def robustness_command(options, parser):
         print(f'{criterion}: {100.0 * value:.1f} %'
               + (' (unfinished: of the runs done)' if criterion in unfinished else ''))
     how = (f'{options.sims} lockstep sim(s) over ROS' if options.node
-           else f'{options.workers} worker(s), {options.engine}')
+           else f'{options.workers} worker(s), {engine}')
     print(f'{len(results)} of {len(cases)} runs in {wall:.1f} s with {how}'
           + (' (interrupted)' if interrupted else ''))
     if unfinished:
@@ -308,7 +323,7 @@ def _battery_over_ros(proto, cases, options, take):
     """Run ``cases`` on lockstep sims in namespaces, answered by the ROS controller."""
     from dpend_ros.ros.harness import lanes
     try:
-        lanes.run_battery(proto, cases, options.node, options.namespace, options.start,
+        lanes.run_battery(proto, cases, options.node, options.namespace, _started(options),
                           options.sims, options.timeout, take)
     except lanes.BatteryError as error:
         raise BenchmarkError(str(error)) from None
@@ -404,7 +419,8 @@ def make_parser():
                      help='the leaderboard version (default v2)')
     sim.add_argument('--robot', choices=protocols.ROBOTS, required=True)
     sim.add_argument('--controller', choices=entries.CONTROLLERS, default='swingup',
-                     help='the in-process controller (default swingup)')
+                     help='the in-process controller (default swingup); with --node and '
+                          '--start, the node started (swingup or mppi)')
     sim.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for sim_swingup.csv, leaderboard_entry.csv and '
                           'timeseries.png')
@@ -425,7 +441,8 @@ def make_parser():
                           'perturbations, success on the final state); default v2')
     rob.add_argument('--robot', choices=protocols.ROBOTS, required=True)
     rob.add_argument('--controller', choices=entries.CONTROLLERS, default='swingup',
-                     help='the in-process controller (default swingup)')
+                     help='the in-process controller (default swingup); with --node and '
+                          '--start, the node started (swingup or mppi)')
     rob.add_argument('--output', required=True, metavar='DIR',
                      help='the folder for robustness.csv, leaderboard_entry.csv and '
                           'robustness.png')
@@ -446,7 +463,8 @@ def make_parser():
     rob.add_argument('--workers', type=cli.count, default=1,
                      help='processes running the battery in process (default 1)')
     rob.add_argument('--engine', choices=ENGINES, default='batch',
-                     help='in process: batch (default), the runs as rows of one ensemble '
+                     help='in process: batch (default; mppi, which has no law over rows, '
+                          'runs loops), the runs as rows of one ensemble '
                           'stepped together, or loop, a per-step loop a run; the same '
                           'results bit for bit')
     _add_node_options(rob)
@@ -476,8 +494,9 @@ def _add_node_options(parser):
                         help='wall seconds without a sample before the run is given up '
                              '(default 10)')
     parser.add_argument('--start', action='store_true',
-                        help='start the shipped swingup node as NAME, with the leaderboard '
-                             'gains (and, in the battery, the nominal plant)')
+                        help='start the shipped node of --controller (swingup or mppi) as '
+                             'NAME, with the leaderboard gains (and, in the battery, the '
+                             'nominal plant)')
 
 
 def main(args=None):

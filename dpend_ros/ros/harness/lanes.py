@@ -3,10 +3,11 @@ The robustness battery over ROS: lockstep dpend_sims in namespaces, side by side
 
 ``benchmark robustness --node NAME`` runs here. Each :class:`Lane` is one namespace with
 one dpend_sim in lockstep and the controller NAME answering its ``joint_states`` with
-``effort_commands``. With ``--start`` the lane starts the shipped ``swingup`` node as
-NAME, with the leaderboard's gains, and designed from the *nominal* plant: its
-``sim_node`` is the lane's own node, which holds the protocol's plant as parameters,
-while the sim runs the varied one (dfki's controller keeps the nominal model too).
+``effort_commands``. With ``--start`` the lane starts the shipped node of
+``--controller`` (``swingup`` or ``mppi``) as NAME, with the leaderboard's gains, and
+designed from the *nominal* plant: its ``sim_node`` is the lane's own node, which holds
+the protocol's plant as parameters, while the sim runs the varied one (dfki's controller
+keeps the nominal model too).
 
 A run of a :class:`~dpend_ros.core.benchmark.robustness.Case`, between runs the sim paused:
 
@@ -131,7 +132,8 @@ class Lane:
     :param proto: the :class:`~dpend_ros.core.benchmark.protocols.Protocol`
     :param namespace: the lane's namespace
     :param controller: the controller node's name in it
-    :param start: start the shipped swingup as ``controller``
+    :param start: the shipped controller to start as ``controller`` (swingup or mppi; True
+        for swingup), or None
     :param timeout: wall s to wait for anything to come up, and for each sample
     :param stop: a threading.Event; once set, a waiting lane raises :class:`Interrupted`
     """
@@ -172,8 +174,10 @@ class Lane:
                             QUEUE * self.proto.steps)
         if start:
             # A session of its own: Ctrl-C stops the battery, which then stops it.
-            driver.start('swingup', trial.swingup_arguments(self.proto, ns, self.controller)
-                         + ['-p', f'sim_node:={NODE_NAME}'], session=True)
+            executable, arguments = trial.node_arguments(
+                'swingup' if start is True else start, self.proto, ns, self.controller)
+            driver.start(executable, arguments + ['-p', f'sim_node:={NODE_NAME}'],
+                         session=True)
         # Every answer must be heard, the first included: the controller's publisher is
         # matched before the sim publishes anything.
         driver.wait(lambda: heard.get_publisher_count() > 0,

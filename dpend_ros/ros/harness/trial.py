@@ -5,12 +5,14 @@ One RealAIGym protocol run on a ROS controller, beside a lockstep dpend_sim.
 lockstep with the protocol's plant (:func:`sim_arguments`) in the controller's
 namespace, records its ``phase_state`` and the controller's ``effort_commands``, and
 returns the run as the in-process loop's :class:`~dpend_ros.core.benchmark.trajectory.
-Trajectory`; with ``start`` it starts the shipped swing-up node as NAME first, with the
-board's gains (:func:`swingup_arguments`). For a deterministic controller the two ways
-give the same trajectory, bit for bit.
+Trajectory`; with ``start`` it starts a shipped controller's node as NAME first (the
+swing-up or the global controller), with the board's gains (:func:`node_arguments`). For
+a deterministic controller the two ways give the same trajectory, bit for bit.
 
 Units: s, rad, rad/s, N m.
 """
+
+import dataclasses
 
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols
@@ -63,6 +65,31 @@ def swingup_arguments(proto, namespace, name):
     return processes.ros_arguments(namespace, values, name)
 
 
+def mppi_arguments(proto, namespace, name):
+    """Return the mppi command line with the board's gains, named ``name``."""
+    gains = entries.mppi_gains(proto)
+    values = {'mode': proto.robot, **{
+        f.name: list(getattr(gains, f.name)) if f.name == 'lqr_q' else getattr(gains, f.name)
+        for f in dataclasses.fields(gains)}}
+    return processes.ros_arguments(namespace, values, name)
+
+
+#: The command line of each shipped controller's node, by controller name.
+NODE_ARGUMENTS = {'swingup': swingup_arguments, 'mppi': mppi_arguments}
+
+
+def node_arguments(controller, proto, namespace, name):
+    """
+    Return (executable, command line) of the shipped ``controller``'s node, named ``name``.
+
+    :raises ValueError: naming the controllers that have a node, for one that has none
+    """
+    if controller not in NODE_ARGUMENTS:
+        raise ValueError(f'{controller} runs in process only; the controllers with a node '
+                         f"are {', '.join(NODE_ARGUMENTS)}")
+    return entries.NODES[controller], NODE_ARGUMENTS[controller](proto, namespace, name)
+
+
 def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
                  error=LockstepError, seed=protocols.V3_SEED):
     """
@@ -74,10 +101,13 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
     what the actuator applied), and the controller's command k.
 
     :param answer_timeout: wall s without a new sample before the run is taken as stuck
+    :param start: the shipped controller to start as ``node_name`` (swingup or mppi; True
+        for swingup), or None to find one running
     :param error: the exception class of the problems named (the command's own)
     :param seed: v3's knocks' seed; the benchmark sends them to the sim's ``knock`` topic,
         each with its time, before the run starts
     """
+    start = 'swingup' if start is True else start
     driver = Driver(namespace, answer_timeout, error=error, signals=True)
     samples, commands = {}, []
     try:
@@ -94,8 +124,7 @@ def run_over_ros(proto, node_name, namespace, start, answer_timeout=10.0,
                                           phase_state.qos(proto.steps + 10))
         heard = effort.hear(node, on_command, proto.steps + 10)
         if start:
-            driver.start('swingup', swingup_arguments(proto, namespace, node_name),
-                         log_level=None)
+            driver.start(*node_arguments(start, proto, namespace, node_name), log_level=None)
         # The controller's commands are recorded as they go out: its publisher must be
         # matched before the first sample, or the first commands would be missed.
         driver.wait(lambda: heard.get_publisher_count() > 0,

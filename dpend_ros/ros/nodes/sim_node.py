@@ -24,10 +24,10 @@ from dpend_ros.core.validate import (
     MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
 from dpend_ros.ros import node
 from dpend_ros.ros.node import (
-    accept_integers_for, declare_all, descriptor, QUIET, StartupError)
+    accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET, StartupError)
 from dpend_ros.ros.topics import (
     clock, diagnostics, effort, ghost_states, knock, markers, phase_state, reset)
-from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -52,20 +52,17 @@ WARNING_PERIOD = 2.0
 
 
 def _ghosts_descriptor():
-    desc = descriptor(
+    return integer_descriptor(
         'Ghost pendulums stepped beside this one, ghost k starting offset by k * '
         'ghost_offset in phi2, with the same torques and losses; published on '
-        f'ghost_states and drawn in markers (0 to {MAX_GHOSTS})')
-    desc.integer_range = [IntegerRange(from_value=0, to_value=MAX_GHOSTS, step=1)]
-    return desc
+        f'ghost_states and drawn in markers (0 to {MAX_GHOSTS})', 0, MAX_GHOSTS)
 
 
 def _seed_descriptor():
-    desc = descriptor('Seed of the measurement and torque noise; episode k draws from seed + k '
-                      '(the actuator on a stream of its own), so a '
-                      'lockstep run repeats bit for bit')
-    desc.integer_range = [IntegerRange(from_value=0, to_value=MAX_SEED, step=1)]
-    return desc
+    return integer_descriptor(
+        'Seed of the measurement and torque noise; episode k draws from seed + k (the '
+        'actuator on a stream of its own), so a lockstep run repeats bit for bit', 0,
+        MAX_SEED)
 
 
 #: The physical parameters, as the descriptors describe them (their ranges are physics').

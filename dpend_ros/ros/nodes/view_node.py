@@ -22,12 +22,12 @@ from dpend_ros.core.validate import check_frame_rate
 from dpend_ros.ros import node
 from dpend_ros.ros.follow import node_of, WriterFollower
 from dpend_ros.ros.node import (
-    accept_integers_for, declare_all, descriptor, RemoteParameters, resolve_node_name,
-    StartupError)
+    accept_integers_for, declare_all, descriptor, integer_descriptor, RemoteParameters,
+    resolve_node_name, StartupError)
 from dpend_ros.ros.topics import effort, ghost_states, knock, phase_state
 from dpend_ros.web import protocol
 from dpend_ros.web.server import DEFAULT_MAX_CLIENTS, is_loopback, WebServer
-from rcl_interfaces.msg import IntegerRange, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -50,16 +50,12 @@ SAMPLES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def _count_descriptor(description, low, high):
-    desc = descriptor(description, read_only=True)
-    desc.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-    return desc
+    return integer_descriptor(description, low, high, read_only=True)
 
 
 def _port_descriptor():
-    desc = descriptor('TCP port of the page; 0 takes any free port (printed at start-up)',
-                      read_only=True)
-    desc.integer_range = [IntegerRange(from_value=0, to_value=65535, step=1)]
-    return desc
+    return integer_descriptor('TCP port of the page; 0 takes any free port (printed at '
+                              'start-up)', 0, 65535, read_only=True)
 
 
 PARAMETERS = {

@@ -1,0 +1,153 @@
+"""
+What the controller nodes share: a design from the sim's plant, one answer a sample.
+
+A controller node (dpend_swingup, dpend_mppi) reads the plant from the sim's parameters
+(:data:`PLANT`), designs its controller from them and from its own parameters, and
+answers every joint_states sample with one effort command; a change of either designs
+it anew. A controller that plans ahead (``think``) plans after the answer is sent.
+"""
+
+from dpend_ros.core.model import physics
+from dpend_ros.ros import node
+from dpend_ros.ros.node import (
+    accept_integers_for, declare_all, QUIET, RemoteParameters, resolve_node_name,
+    StartupError)
+from dpend_ros.ros.topics import effort
+import numpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+#: The sim's parameters that a controller is designed from.
+PLANT = physics.PARAM_NAMES + ('max_effort', 'publish_rate')
+#: Transient local and depth 1: joining a sim that waits in lockstep, the controller gets
+#: the one sample that it is to answer.
+STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: How often (s) the sim's parameters are asked for until they come.
+RETRY_PERIOD = 1.0
+#: Seconds a GetParameters request may stay unanswered before it is asked again.
+ASK_TIMEOUT = 3.0
+
+
+class ControllerNode(node.DpendNode):
+    """
+    Answers every joint_states sample of the sim with one effort command.
+
+    A subclass says what it designs: ``check(values)`` raises ValueError naming a bad
+    parameter, ``design(params, period, max_effort, values)`` returns the controller
+    (``torques``, ``reset``, ``balancing``; ``think`` optional) and ``describe(controller)``
+    the log's line of it. Its parameters must include ``sim_node``.
+    """
+
+    #: The floats of PARAMETERS that an integer may stand for (``-p catch_cost:=1000``).
+    FLOATS = ()
+
+    def __init__(self, node_name, **kwargs):
+        super().__init__(node_name, **kwargs)
+        accept_integers_for(self, self.FLOATS)
+        self._values = declare_all(self, self.PARAMETERS)
+        try:
+            self.check(self._values)
+        except ValueError as error:
+            raise StartupError(f'invalid parameter: {error}') from None
+        self._sim = resolve_node_name(self, self._values['sim_node'])
+        self._plant = None
+        self._controller = None
+        self._unanswered = None
+        self._balancing = False
+        self._publisher = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
+                                                event_callbacks=QUIET)
+        self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
+        # A new episode of the sim (its reset) needs a controller with no past: ~/reset.
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self._remote = RemoteParameters(self, self._sim, PLANT, self._on_plant,
+                                        self._on_plant_change, RETRY_PERIOD, ASK_TIMEOUT,
+                                        say_waiting=True)
+
+    # The plant --------------------------------------------------------------------------
+
+    def _on_plant(self, values):
+        if any(v is None for v in values.values()):
+            self.get_logger().error(f'{self._sim} lacks some of {", ".join(PLANT)}')
+            return False
+        self._plant = values
+        self._design('read the plant from ' + self._sim)
+        return True
+
+    def _on_plant_change(self, changed):
+        self._plant.update(changed)
+        self._design(f'{self._sim} set ' + ', '.join(
+            f'{n}={v!r}' for n, v in sorted(changed.items())))
+
+    def _design(self, why):
+        """Design the controller anew for the plant and the gains; answer a waiting sample."""
+        plant = self._plant
+        try:
+            params = physics.Params(**{n: plant[n] for n in physics.PARAM_NAMES})
+            controller = self.design(params, 1.0 / plant['publish_rate'], plant['max_effort'],
+                                     self._values)
+        except (ValueError, ArithmeticError, numpy.linalg.LinAlgError) as error:
+            self.get_logger().error(f'cannot design the controller ({why}): {error}; the '
+                                    'previous design goes on')
+            return
+        self._controller = controller
+        self.get_logger().info(f'{why}: {self.describe(controller)}')
+        if self._unanswered is not None:
+            self._answer(self._unanswered)
+
+    # The loop ---------------------------------------------------------------------------
+
+    def _on_state(self, msg):
+        if self._controller is None:
+            self._unanswered = msg  # answered once the design is ready
+            return
+        self._answer(msg)
+
+    def _answer(self, msg):
+        self._unanswered = None
+        if len(msg.position) != 2 or len(msg.velocity) != 2:
+            self.get_logger().warning('joint_states without two positions and velocities',
+                                      throttle_duration_sec=5.0)
+            return
+        controller = self._controller
+        tau = controller.torques(*msg.position, *msg.velocity)
+        self._publisher.publish(effort.make_command(*tau))
+        think = getattr(controller, 'think', None)
+        if think is not None:
+            think()  # after the answer: a plan ahead is for a later period
+        if controller.balancing != self._balancing:
+            self._balancing = controller.balancing
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            self.get_logger().info(
+                f'{"balancing with the LQR" if self._balancing else "swinging up"} '
+                f'at t = {stamp:.2f} s')
+
+    def _on_reset(self, _request, response):
+        if self._controller is not None:
+            self._controller.reset()
+        self._balancing = False
+        response.success = True
+        response.message = f'the controller starts afresh: {self.RESET_MEANS}'
+        return response
+
+    # Parameters -------------------------------------------------------------------------
+
+    def _validate(self, parameters):
+        candidate = dict(self._values)
+        candidate.update((p.name, p.value) for p in parameters if p.name in self.PARAMETERS)
+        try:
+            self.check(candidate)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters):
+        changed = [p.name for p in parameters if p.name in self.PARAMETERS]
+        self._values.update((p.name, p.value) for p in parameters if p.name in self.PARAMETERS)
+        if changed and self._plant is not None:
+            self._design('set ' + ', '.join(changed))

@@ -1,0 +1,86 @@
+"""The real `mppi` against the real `sim`: in real time, in lockstep, and its parameters."""
+
+import math
+
+from dpend_ros.core.benchmark import protocols
+from dpend_ros.ros.harness import trial
+from processes import run_tool
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from sim_helpers import rows_in, wait_until
+from test_recorder import read_csv
+
+
+def upright(row):
+    """Return whether the lower rod ends above 95 % of the top (v3 counts above 90 %)."""
+    return -math.cos(row['phi1']) * 0.2 - math.cos(row['phi2']) * 0.3 > 0.95 * 0.5
+
+
+def test_swings_up_and_balances_in_real_time_against_a_free_running_sim(
+        launch, namespace, tmp_path):
+    """
+    The pendubot board's plant at 500 Hz in real time: the node answers as the sim runs.
+
+    (The acrobot's runs are in lockstep below; bench_mppi runs both in real time.)
+    """
+    proto = protocols.protocol('v2', 'pendubot')
+    path = tmp_path / 'realtime.csv'
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}', '-p',
+                      f'output_path:={path}', '-p', 'flush_period:=0.05')
+    controller = launch('mppi', *trial.mppi_arguments(proto, namespace, 'dpend_mppi'))
+    launch('sim', *trial.sim_arguments(proto, namespace, lockstep=False,
+                                       real_time_factor=1.0, paused=False))
+    wait_until(lambda: rows_in(path) > 15.0 / proto.dt, timeout=120.0,
+               what='15 s of simulated time', alive=[controller, recorder])
+    assert recorder.stop() == 0
+    _, rows = read_csv(path)
+    rows = rows[:round(15.0 / proto.dt)]
+    # Up within 10 s (3 s in process; a loaded machine's late answers cost some), and held
+    # to the end: balanced, not swung through.
+    assert all(upright(r) for r in rows[round(10.0 / proto.dt):]), 'not balanced from 10 s'
+    assert all(abs(r['tau1']) <= proto.limits[0] and abs(r['tau2']) <= proto.limits[1]
+               for r in rows)
+    assert 'balancing with the LQR' in controller.output()
+
+
+def test_in_lockstep_it_is_the_in_process_controller_bit_for_bit(tmp_path, namespace):
+    """Knocked runs: planning, catching and letting go, the same torques over ROS."""
+    common = ('simulation', '--version', 'v3', '--robot', 'acrobot', '--duration', '8',
+              '--seed', '3', '--controller', 'mppi')
+    for out, extra in (('in_process', ()),
+                       ('ros', ('--node', 'dpend_mppi', '--start', '--namespace', namespace))):
+        done = run_tool('benchmark', *common, '--output', str(tmp_path / out), *extra,
+                        timeout=300)
+        assert done.returncode == 0 and 'Traceback' not in done.stderr, done.stderr
+    ours = (tmp_path / 'ros' / 'sim_swingup.csv').read_bytes()
+    assert ours == (tmp_path / 'in_process' / 'sim_swingup.csv').read_bytes()
+    knocked = (tmp_path / 'ros' / 'leaderboard_entry.csv').read_text().splitlines()[1]
+    assert knocked.startswith('dpend_mppi,')
+
+
+def test_a_bad_gain_is_refused_and_the_design_goes_on(ros, launch, namespace):
+    proto = protocols.protocol('v2', 'pendubot')
+    launch('sim', *trial.sim_arguments(proto, namespace, lockstep=False,
+                                       real_time_factor=1.0, paused=False))
+    controller = launch('mppi', *trial.mppi_arguments(proto, namespace, 'dpend_mppi'))
+    controller.wait_for_output('plans of 128 samples')
+    node = f'{namespace}/dpend_mppi'
+
+    def set_values(**values):
+        request = SetParameters.Request(parameters=[
+            Parameter(n, value=v).to_parameter_msg() for n, v in values.items()])
+        return ros.call(SetParameters, f'{node}/set_parameters', request).results
+    refused, = set_values(release_cost=10.0)
+    assert not refused.successful and 'release_cost must be >= catch_cost' in refused.reason
+    taken, = set_values(samples=64)
+    assert taken.successful
+    controller.wait_for_output('plans of 64 samples')
+    assert controller.popen.poll() is None
+
+
+def test_a_bad_start_up_parameter_is_one_line(namespace):
+    done = run_tool('mppi', '--ros-args', '-r', f'__ns:={namespace}', '-p', 'mode:=full',
+                    timeout=60)
+    assert done.returncode == 1
+    assert 'mode must be one of pendubot, acrobot' in done.stderr
+    assert 'Traceback' not in done.stderr
