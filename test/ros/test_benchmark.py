@@ -121,6 +121,8 @@ def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robo
       '0.001'], 'a run must be at least', 1),
     (['robustness', '--version', 'v3', '--robot', 'acrobot', '--output', 'x'],
      'invalid choice', 2),
+    (['simulation', '--robot', 'acrobot', '--output', 'x', '--controller', 'tvlqr', '--node',
+      'c', '--start'], '--start: tvlqr runs in process only', 2),
 ])
 def test_bad_input_is_one_message_and_no_traceback(tmp_path, args, message, code):
     done = run_tool('benchmark', *args, cwd=tmp_path)
@@ -321,8 +323,9 @@ MACHINES = [
 
 def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_count(tmp_path):
     # The simulation protocol with the TVLQR (its gains through a Riccati pass along the
-    # plan), and a battery of every criterion, batched on two workers, with both
-    # controllers: every file byte for byte the same.
+    # plan), a knocked v3 run of the global controller (its samples, rollouts and weights),
+    # and a battery of every criterion, batched on two workers, with both controllers:
+    # every file byte for byte the same.
     small = ('--points', '1', '--repetitions', '1', '--perturbations', '2')
 
     def files_of(k):
@@ -331,6 +334,8 @@ def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_coun
         out = tmp_path / str(k)
         for args in (('simulation', '--robot', 'acrobot', '--controller', 'tvlqr',
                       '--output', str(out / 'sim')),
+                     ('simulation', '--version', 'v3', '--robot', 'pendubot', '--duration',
+                      '6', '--seed', '2', '--controller', 'mppi', '--output', str(out / 'v3')),
                      ('robustness', '--robot', 'acrobot', '--controller', 'tvlqr', *small,
                       '--workers', '2', '--output', str(out / 'tvlqr')),
                      ('robustness', '--robot', 'pendubot', *small, '--output',
@@ -338,7 +343,8 @@ def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_coun
             done = run_tool('benchmark', *args, env=env, timeout=300)
             assert done.returncode == 0, (machine, done.stderr)
         return {name: (out / name).read_bytes() for name in (
-            'sim/sim_swingup.csv', 'sim/leaderboard_entry.csv', 'tvlqr/robustness.csv',
+            'sim/sim_swingup.csv', 'sim/leaderboard_entry.csv', 'v3/sim_swingup.csv',
+            'tvlqr/robustness.csv',
             'tvlqr/leaderboard_entry.csv', 'swingup/robustness.csv')}
     # Two machines at a time: the runs are processes of their own.
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
