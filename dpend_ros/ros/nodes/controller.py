@@ -36,10 +36,11 @@ class ControllerNode(node.DpendNode):
     """
     Answers every joint_states sample of the sim with one effort command.
 
-    A subclass says what it designs: ``check(values)`` raises ValueError naming a bad
-    parameter, ``design(params, period, max_effort, values)`` returns the controller
-    (``torques``, ``reset``, ``balancing``; ``think`` optional) and ``describe(controller)``
-    the log's line of it. Its parameters must include ``sim_node``.
+    A subclass says what it designs: ``CONTROLLER(params, mode, period, max_effort,
+    gains)`` (with ``torques``, ``reset``, ``balancing``; ``think`` optional), from its
+    ``check_mode(mode)`` and ``gains_of(values)`` (each raises ValueError naming a bad
+    parameter), and ``describe(controller)``, the log's line of a design. Its parameters
+    must include ``mode`` and ``sim_node``.
     """
 
     #: The floats of PARAMETERS that an integer may stand for (``-p catch_cost:=1000``).
@@ -68,6 +69,16 @@ class ControllerNode(node.DpendNode):
         self._remote = RemoteParameters(self, self._sim, PLANT, self._on_plant,
                                         self._on_plant_change, RETRY_PERIOD, ASK_TIMEOUT,
                                         say_waiting=True)
+
+    def check(self, values):
+        """Raise ValueError naming a bad mode or gain of the parameter ``values``."""
+        self.check_mode(values['mode'])
+        self.gains_of(values)
+
+    def design(self, params, period, max_effort, values):
+        """Return the controller for the plant and the parameter ``values``."""
+        return self.CONTROLLER(params, values['mode'], period, max_effort,
+                               self.gains_of(values))
 
     # The plant --------------------------------------------------------------------------
 

@@ -82,18 +82,12 @@ class MppiNode(ControllerNode):
     PARAMETERS = PARAMETERS
     FLOATS = tuple(n for n in GAIN_NAMES if n not in INTEGER_GAINS)
     RESET_MEANS = 'no plan, its samples from the seed again'
+    CONTROLLER = Controller
+    check_mode = staticmethod(check_mode)
+    gains_of = staticmethod(gains_of)
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-
-    def check(self, values):
-        """Raise ValueError naming a bad mode or gain of ``values``."""
-        check_mode(values['mode'])
-        gains_of(values)
-
-    def design(self, params, period, max_effort, values):
-        """Return the planner and its LQR for the plant and the gains."""
-        return Controller(params, values['mode'], period, max_effort, gains_of(values))
 
     def describe(self, controller):
         """Return the log's line of a new design."""

@@ -53,18 +53,12 @@ class SwingUpNode(ControllerNode):
     FLOATS = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_r', 'lqr_q',
               'start_torque', 'smoothing')
     RESET_MEANS = 'no past command is filtered'
+    CONTROLLER = Controller
+    check_mode = staticmethod(check_mode)
+    gains_of = staticmethod(gains_of)
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-
-    def check(self, values):
-        """Raise ValueError naming a bad mode or gain of ``values``."""
-        check_mode(values['mode'])
-        gains_of(values)
-
-    def design(self, params, period, max_effort, values):
-        """Return the swing-up and its LQR for the plant and the gains."""
-        return Controller(params, values['mode'], period, max_effort, gains_of(values))
 
     def describe(self, controller):
         """Return the log's line of a new design."""
