@@ -92,15 +92,18 @@ def tuned_on(version):
     return SAME_PLANT.get(version, version)
 
 
-#: The global controller's gains on each board, by (version, robot): v3's tuned on knock
-#: seeds 1001 to 1005 (the reported ones are 1 to 5), v2's on the simulation protocol;
-#: v1's are v2's (its plants are others, not tuned on).
+#: The global controller's gains on each board, by (version, robot). v3's: the best by
+#: hand of a few grids on knock seeds 1001 to 1003 (the reported ones are 1 to 5) over
+#: catch and release costs, temperature, horizon, knot length and the speed weight, with
+#: a plan that fits in its knot; finer knots over the same 0.8 s (5 periods, 80 knots)
+#: scored a little more and took twice the compute. v1's and v2's are the defaults, not
+#: tuned.
 MPPI_GAINS = {
     ('v1', 'pendubot'): mppi.Gains(),
     ('v1', 'acrobot'): mppi.Gains(),
     ('v2', 'pendubot'): mppi.Gains(),
     ('v2', 'acrobot'): mppi.Gains(),
-    ('v3', 'pendubot'): mppi.Gains(catch_cost=1e4, release_cost=1e5),
+    ('v3', 'pendubot'): mppi.Gains(catch_cost=3e4),
     ('v3', 'acrobot'): mppi.Gains(),
 }
 

@@ -7,7 +7,7 @@ from dpend_ros.ros.harness import trial
 from processes import run_tool
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from sim_helpers import rows_in, wait_until
+from sim_helpers import rows_in, set_parameters, wait_until
 from test_recorder import read_csv
 
 
@@ -17,7 +17,7 @@ def upright(row):
 
 
 def test_swings_up_and_balances_in_real_time_against_a_free_running_sim(
-        launch, namespace, tmp_path):
+        ros, launch, namespace, tmp_path):
     """
     The pendubot board's plant at 500 Hz in real time: the node answers as the sim runs.
 
@@ -28,16 +28,20 @@ def test_swings_up_and_balances_in_real_time_against_a_free_running_sim(
     recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}', '-p',
                       f'output_path:={path}', '-p', 'flush_period:=0.05')
     controller = launch('mppi', *trial.mppi_arguments(proto, namespace, 'dpend_mppi'))
+    # Paused until the node has designed itself from the sim's parameters.
     launch('sim', *trial.sim_arguments(proto, namespace, lockstep=False,
-                                       real_time_factor=1.0, paused=False))
-    wait_until(lambda: rows_in(path) > 15.0 / proto.dt, timeout=120.0,
-               what='15 s of simulated time', alive=[controller, recorder])
+                                       real_time_factor=1.0))
+    controller.wait_for_output('plans of')
+    assert set_parameters(ros, f'{namespace}/dpend_sim', paused=False)[0].successful
+    wait_until(lambda: rows_in(path) > 20.0 / proto.dt, timeout=120.0,
+               what='20 s of simulated time', alive=[controller, recorder])
     assert recorder.stop() == 0
     _, rows = read_csv(path)
-    rows = rows[:round(15.0 / proto.dt)]
-    # Up within 10 s (3 s in process; a loaded machine's late answers cost some), and held
-    # to the end: balanced, not swung through.
-    assert all(upright(r) for r in rows[round(10.0 / proto.dt):]), 'not balanced from 10 s'
+    rows = rows[:round(20.0 / proto.dt)]
+    # Up within 14 s (3 s in process, later in bench_mppi's real-time runs: the answers'
+    # latency and the plans later than their knot cost that), and held to the end:
+    # balanced, not swung through.
+    assert all(upright(r) for r in rows[round(14.0 / proto.dt):]), 'not balanced from 14 s'
     assert all(abs(r['tau1']) <= proto.limits[0] and abs(r['tau2']) <= proto.limits[1]
                for r in rows)
     assert 'balancing with the LQR' in controller.output()

@@ -85,6 +85,31 @@ def test_thinking_between_periods_changes_nothing():
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
+def test_told_of_missed_periods_it_keeps_its_knots_to_time():
+    """Answering every other sample, told so, it drives the plant as answering each."""
+    proto = PROTO
+    step = physics.make_forced_step(proto.integrator, proto.params, proto.dt)
+    runs = []
+    for every in (1, 2):
+        c = controller()
+        state = physics.state_from_omega(2.0, 1.0, 3.0, -2.0, proto.params)
+        torques = []
+        # While it plans (the LQR's feedback changes every period, and would not be held).
+        while not c.balancing and len(torques) < 2000:
+            if len(torques) % every == 0:
+                omega = physics.momentum_to_omega(state, proto.params)
+                tau = c.torques(state[0], state[1], *omega,
+                                periods=1 if not torques else every)
+            torques.append(tau)  # a sim holds the last command
+            state, _work = step(state, *tau)
+        runs.append(np.array(torques))
+    shared = min(map(len, runs)) - 2
+    assert shared > 200
+    assert np.array_equal(runs[0][:shared], runs[1][:shared])
+    with pytest.raises(ValueError, match='periods must be a whole number >= 1'):
+        controller().torques(0.0, 0.0, 0.0, 0.0, periods=0)
+
+
 def test_a_reset_starts_the_same_controller_again():
     c = controller()
     first = run(c, (1.0, 0.5, 0.0, 0.0), 200)[1]
@@ -141,6 +166,7 @@ def test_balances_where_the_lqr_catches_and_plans_again_after_a_push():
     assert not c.balancing
 
 
+@pytest.mark.full
 @pytest.mark.parametrize('robot', ['pendubot', 'acrobot'])
 def test_swings_up_from_hanging_and_from_a_knock(robot):
     c = controller(robot)

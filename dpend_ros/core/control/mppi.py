@@ -160,7 +160,8 @@ class Controller:
         g = self.gains
         self._rng = np.random.default_rng(g.seed)
         self._mean = np.zeros(g.horizon)
-        self._phase = 0
+        self._tick = None  # control periods since the swing began; None: it begins now
+        self._knot_index = 0
         self._command = 0.0  # the torque of the knot under way (N m)
         self._next = None  # the next knot's torque once planned
         self._pending = None  # the predicted state the next plan starts from
@@ -171,8 +172,16 @@ class Controller:
 
     # One control period --------------------------------------------------------------
 
-    def torques(self, phi1, phi2, omega1, omega2):
-        """Return (tau1, tau2), N m, for angles phi (rad) and velocities omega (rad/s)."""
+    def torques(self, phi1, phi2, omega1, omega2, periods=1):
+        """
+        Return (tau1, tau2), N m, for angles phi (rad) and velocities omega (rad/s).
+
+        :param periods: control periods since the last call: 1 in process and in lockstep;
+            in real time a node that missed samples says how many passed, so that the
+            knots keep to time
+        """
+        if not (isinstance(periods, int) and periods >= 1):
+            raise ValueError(f'periods must be a whole number >= 1, got {periods!r}')
         self.think()
         state = physics.state_from_omega(phi1, phi2, omega1, omega2, self.params)
         x = swingup.upright_error(state).tolist()
@@ -187,13 +196,20 @@ class Controller:
             tau = [0.0, 0.0]
             tau[self.joint] = swingup.feedback(self.gain_rows, x)[0]
             return tuple(_clamp(t, lim) for t, lim in zip(tau, self.limits))
-        if self._phase == 0:
+        if self._tick is None:
+            self._tick, began = 0, True
+        else:
+            self._tick += periods
+            began = self._tick // g.knot_periods != self._knot_index
+        if began:
+            self._knot_index = self._tick // g.knot_periods
             if self._next is not None:
                 self._command, self._next = self._next, None
             # The next knot starts where this one's torque takes the nominal plant.
+            left = (self._knot_index + 1) * g.knot_periods - self._tick
             self._pending = self._predict(
-                (phi1, phi2 - phi1, omega1, omega2 - omega1), self._command)
-        self._phase = (self._phase + 1) % g.knot_periods
+                (phi1, phi2 - phi1, omega1, omega2 - omega1), self._command,
+                left * self.period)
         tau = [0.0, 0.0]
         tau[self.joint] = self._command
         return tuple(tau)
@@ -208,14 +224,14 @@ class Controller:
     def _start_swing(self):
         # From the LQR's hold: the planner's sequence starts again from no torque.
         self._mean[:] = 0.0
-        self._phase = 0
+        self._tick = None
         self._command = 0.0
         self._next = None
 
-    def _predict(self, x, u):
-        """Return the joint state one knot after ``x`` with torque ``u`` held (nominal)."""
+    def _predict(self, x, u, duration):
+        """Return the joint state ``duration`` s after ``x`` with ``u`` held (nominal)."""
         tau = (u, 0.0) if self.joint == 0 else (0.0, u)
-        h = self.knot / self.gains.substeps
+        h = duration / self.gains.substeps
         for _ in range(self.gains.substeps):
             x = _rk4(self._one, x, tau, h)
         return x
@@ -233,7 +249,8 @@ class Controller:
         noise = self._rng.standard_normal((n, steps)) * g.sigma
         noise[0] = 0.0
         sequences = np.clip(self._mean[np.newaxis, :] + noise, -self.limit, self.limit)
-        costs = self._rollouts(x, sequences)
+        with np.errstate(all='ignore'):  # a rollout that blows up costs inf, below
+            costs = self._rollouts(x, sequences)
         self.plans += 1
         if not np.isfinite(costs).any():
             weights = np.zeros(n)

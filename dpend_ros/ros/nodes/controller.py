@@ -45,6 +45,9 @@ class ControllerNode(node.DpendNode):
 
     #: The floats of PARAMETERS that an integer may stand for (``-p catch_cost:=1000``).
     FLOATS = ()
+    #: Whether the controller keeps to time (``torques(..., periods=K)``): it is told how
+    #: many control periods passed since the last sample it answered, by their stamps.
+    TIMED = False
 
     def __init__(self, node_name, **kwargs):
         super().__init__(node_name, **kwargs)
@@ -59,6 +62,7 @@ class ControllerNode(node.DpendNode):
         self._controller = None
         self._unanswered = None
         self._balancing = False
+        self._last_stamp = None  # of the last sample answered (s)
         self._publisher = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                 event_callbacks=QUIET)
         self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
@@ -126,7 +130,11 @@ class ControllerNode(node.DpendNode):
                                       throttle_duration_sec=5.0)
             return
         controller = self._controller
-        tau = controller.torques(*msg.position, *msg.velocity)
+        if self.TIMED:
+            tau = controller.torques(*msg.position, *msg.velocity,
+                                     periods=self._periods(msg, controller.period))
+        else:
+            tau = controller.torques(*msg.position, *msg.velocity)
         self._publisher.publish(effort.make_command(*tau))
         think = getattr(controller, 'think', None)
         if think is not None:
@@ -138,10 +146,24 @@ class ControllerNode(node.DpendNode):
                 f'{"balancing with the LQR" if self._balancing else "swinging up"} '
                 f'at t = {stamp:.2f} s')
 
+    def _periods(self, msg, period):
+        """
+        Return the control periods since the last sample answered, by the samples' stamps.
+
+        1 in lockstep; more where samples were dropped in real time (a late controller
+        takes the newest, its QoS keeping one), so that the controller keeps to time.
+        """
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        last, self._last_stamp = self._last_stamp, stamp
+        if last is None:
+            return 1
+        return max(1, round((stamp - last) / period))
+
     def _on_reset(self, _request, response):
         if self._controller is not None:
             self._controller.reset()
         self._balancing = False
+        self._last_stamp = None
         response.success = True
         response.message = f'the controller starts afresh: {self.RESET_MEANS}'
         return response

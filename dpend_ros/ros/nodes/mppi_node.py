@@ -82,6 +82,7 @@ class MppiNode(ControllerNode):
     PARAMETERS = PARAMETERS
     FLOATS = tuple(n for n in GAIN_NAMES if n not in INTEGER_GAINS)
     RESET_MEANS = 'no plan, its samples from the seed again'
+    TIMED = True
     CONTROLLER = Controller
     check_mode = staticmethod(check_mode)
     gains_of = staticmethod(gains_of)
