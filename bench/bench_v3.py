@@ -1,14 +1,15 @@
 """
 RealAIGym simulation v3 (ICRA 2025): the shipped controllers knocked 15 times in 60 s.
 
-Each shipped controller (swingup, tvlqr) runs the v3 protocol in process
-(dpend_ros.core.benchmark, ``benchmark simulation --version v3``) on five knock seeds;
-nothing was tuned on v3 (the controllers keep their v2 gains and plans, v3's plant being
-v2's), so every seed is held out. The score is the uptime over 60 s; the table gives its
-mean and range over the seeds, the swing-ups, and the CPU a run takes, beside the
-published v3 entries (real_ai_gym_leaderboard, ICRA_2025 simulation results, as quoted in
-this project's issue). One run also goes over ROS (the benchmark's --node mode with the
-swingup node) and must equal the in-process trajectory.
+Each shipped controller (swingup, tvlqr, mppi) runs the v3 protocol in process
+(dpend_ros.core.benchmark, ``benchmark simulation --version v3``) on five knock seeds,
+all held out: the swing-up and the TVLQR keep their v2 gains and plans (v3's plant is
+v2's), and the global controller's v3 gains were tuned on other seeds (1001 and up,
+entries.MPPI_GAINS). The score is the uptime over 60 s; the table gives its mean and
+range over the seeds, the swing-ups, and the CPU a run takes, beside the published v3
+entries (real_ai_gym_leaderboard, ICRA_2025 simulation results, as quoted in this
+project's issue). One run of each node goes over ROS (the benchmark's --node mode with
+--start) and must equal the in-process trajectory.
 
 Run with `make bench`, or in the built environment `python bench/bench_v3.py`.
 """
@@ -35,16 +36,18 @@ def run(name, proto, seed):
     return scores.v3_result(traj, proto.params, proto.t_final), cpu
 
 
-def over_ros(robot, seed, out):
+def over_ros(robot, seed, out, controller):
     """Return True when --node gives the in-process run's sim_swingup.csv, byte for byte."""
-    common = ['simulation', '--version', 'v3', '--robot', robot, '--seed', str(seed)]
+    common = ['simulation', '--version', 'v3', '--robot', robot, '--seed', str(seed),
+              '--controller', controller]
     from ament_index_python.packages import get_package_prefix
     exe = os.path.join(get_package_prefix('dpend_ros'), 'lib', 'dpend_ros', 'benchmark')
     subprocess.run([exe, *common, '--output', os.path.join(out, 'in')], check=True,
                    capture_output=True)
     began = time.monotonic()
     subprocess.run([exe, *common, '--output', os.path.join(out, 'ros'), '--node',
-                    'dpend_swingup', '--start', '--namespace', f'/bench_v3_{os.getpid()}'],
+                    f'dpend_{controller}', '--start', '--namespace',
+                    f'/bench_v3_{os.getpid()}'],
                    check=True, capture_output=True)
     wall = time.monotonic() - began
 
@@ -78,16 +81,20 @@ def main():
                   f'{published} |')
             benchlib.figure(f'{name}_{robot}', f'{mean:.3f}')
     print()
-    with tempfile.TemporaryDirectory() as out:
-        same, wall = over_ros('pendubot', SEEDS[0], out)
-    print(f'Over ROS (`--node dpend_swingup --start`, pendubot, seed {SEEDS[0]}): the '
-          f'trajectory is the in-process one bit for bit: {"yes" if same else "NO"}; the '
-          f'60 s run in lockstep took {wall:.0f} s of wall time.')
-    print()
-    print('Neither shipped controller is global: both swing up from hanging and catch at '
-          'the top, and after a knock the energy pumping starts again from wherever it '
+    for controller in entries.NODES:
+        with tempfile.TemporaryDirectory() as out:
+            same, wall = over_ros('pendubot', SEEDS[0], out, controller)
+        print(f'Over ROS (`--controller {controller} --node dpend_{controller} --start`, '
+              f'pendubot, seed {SEEDS[0]}): the trajectory is the in-process one bit for '
+              f'bit: {"yes" if same else "NO"}; the 60 s run in lockstep took {wall:.0f} s '
+              'of wall time.')
+        print()
+    print('The swing-up and the TVLQR are not global: both swing up from hanging and catch '
+          'at the top, and after a knock the energy pumping starts again from wherever it '
           'leaves the pendulum, which often takes longer than the next knock allows (the '
-          'TVLQR hands over to that same law once its 2 s plan is done).')
+          'TVLQR hands over to that same law once its 2 s plan is done). The global '
+          'controller (mppi) plans from wherever the knock leaves it '
+          '(docs/control.md).')
 
 
 if __name__ == '__main__':
