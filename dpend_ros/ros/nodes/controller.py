@@ -10,7 +10,7 @@ it anew. A controller that plans ahead (``think``) plans after the answer is sen
 from dpend_ros.core.model import physics
 from dpend_ros.ros import node
 from dpend_ros.ros.node import (
-    accept_integers_for, declare_all, QUIET, RemoteParameters, resolve_node_name,
+    accept_integers_for, declare_all, descriptor, QUIET, RemoteParameters, resolve_node_name,
     StartupError)
 from dpend_ros.ros.topics import effort
 import numpy
@@ -30,6 +30,10 @@ STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 RETRY_PERIOD = 1.0
 #: Seconds a GetParameters request may stay unanswered before it is asked again.
 ASK_TIMEOUT = 3.0
+#: The ``sim_node`` parameter of every controller node: (default, descriptor).
+SIM_NODE = ('dpend_sim', descriptor(
+    'Node whose parameters (masses, lengths, g, damping, max_effort, publish_rate) the '
+    'controller is designed from; relative names follow the namespace', read_only=True))
 
 
 class ControllerNode(node.DpendNode):

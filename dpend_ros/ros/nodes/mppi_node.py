@@ -12,7 +12,7 @@ import dataclasses
 from dpend_ros.core.control.mppi import check_mode, Controller, Gains, MODES
 from dpend_ros.ros import node
 from dpend_ros.ros.node import descriptor, integer_descriptor
-from dpend_ros.ros.nodes.controller import ControllerNode
+from dpend_ros.ros.nodes.controller import ControllerNode, SIM_NODE
 
 NODE_NAME = 'dpend_mppi'
 DEFAULTS = Gains()
@@ -22,9 +22,7 @@ PARAMETERS = {
     'mode': ('pendubot', descriptor(
         'Actuated joint: pendubot (the shoulder) or acrobot (the elbow)',
         additional='one of: ' + ', '.join(MODES))),
-    'sim_node': ('dpend_sim', descriptor(
-        'Node whose parameters (masses, lengths, g, damping, max_effort, publish_rate) the '
-        'controller is designed from; relative names follow the namespace', read_only=True)),
+    'sim_node': SIM_NODE,
     'samples': (DEFAULTS.samples, integer_descriptor(
         'Torque sequences sampled and rolled out a plan', 2, 100_000)),
     'horizon': (DEFAULTS.horizon, integer_descriptor(

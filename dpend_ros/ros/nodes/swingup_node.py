@@ -3,7 +3,7 @@
 from dpend_ros.core.control.swingup import check_mode, Controller, Gains, MODES
 from dpend_ros.ros import node
 from dpend_ros.ros.node import descriptor
-from dpend_ros.ros.nodes.controller import ControllerNode
+from dpend_ros.ros.nodes.controller import ControllerNode, SIM_NODE
 
 NODE_NAME = 'dpend_swingup'
 GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r',
@@ -12,9 +12,7 @@ PARAMETERS = {
     'mode': ('pendubot', descriptor(
         'Actuated joints: full (both), pendubot (shoulder only) or acrobot (elbow only)',
         additional='one of: ' + ', '.join(MODES))),
-    'sim_node': ('dpend_sim', descriptor(
-        'Node whose parameters (masses, lengths, g, damping, max_effort, publish_rate) the '
-        'controller is designed from; relative names follow the namespace', read_only=True)),
+    'sim_node': SIM_NODE,
     'energy_gain': (Gains.energy_gain, descriptor(
         'k_E of the swing-up torque k_E (H_top - H) w on each actuated joint, N m per '
         '(J rad/s) (> 0)', 0.0, 1e3)),
