@@ -241,7 +241,7 @@ def running_with(text):
     return found
 
 
-@pytest.mark.parametrize('controller', entries.CONTROLLERS)
+@pytest.mark.parametrize('controller', entries.BATCHED)
 def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path, controller):
     small = ('--robot', 'acrobot', '--points', '1', '--repetitions', '2',
              '--perturbations', '2', '--seed', '5', '--controller', controller)
