@@ -52,6 +52,13 @@ def check_within(name, value, low, high, unit=''):
     return float(value)
 
 
+def check_integer_within(name, value, low, high):
+    """Return ``value`` if it is an integer (not a bool) within [low, high]."""
+    if not (isinstance(value, int) and not isinstance(value, bool) and low <= value <= high):
+        raise ValueError(f'{name} must be an integer within [{low}, {high}], got {value!r}')
+    return value
+
+
 def check_factor(name, value, high):
     """Return ``value`` as a float if it is a number within (0, high]: a gain or a filter's."""
     if not (_is_real(value) and 0.0 < value <= high):

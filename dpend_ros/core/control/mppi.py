@@ -44,7 +44,8 @@ from dpend_ros.core.control import swingup
 from dpend_ros.core.model import physics
 from dpend_ros.core.model.ensemble import libm
 from dpend_ros.core.validate import (
-    check_choice, check_nonnegative, check_nonnegative_list, check_positive, check_seed)
+    check_choice, check_integer_within, check_nonnegative, check_nonnegative_list,
+    check_positive, check_seed)
 import numpy as np
 
 MODES = ('pendubot', 'acrobot')
@@ -52,12 +53,6 @@ MODES = ('pendubot', 'acrobot')
 JOINT = {'pendubot': 0, 'acrobot': 1}
 #: The cap of the terminal cost, in units of catch_cost.
 FINAL_CAP = 10.0
-
-
-def _count(name, value, low, high):
-    if not (isinstance(value, int) and not isinstance(value, bool) and low <= value <= high):
-        raise ValueError(f'{name} must be an integer within [{low}, {high}], got {value!r}')
-    return value
 
 
 @dataclass(frozen=True)
@@ -101,10 +96,10 @@ class Gains:
     seed: int = 0
 
     def __post_init__(self):
-        _count('samples', self.samples, 2, 100_000)
-        _count('horizon', self.horizon, 1, 10_000)
-        _count('knot_periods', self.knot_periods, 1, 10_000)
-        _count('substeps', self.substeps, 1, 1000)
+        check_integer_within('samples', self.samples, 2, 100_000)
+        check_integer_within('horizon', self.horizon, 1, 10_000)
+        check_integer_within('knot_periods', self.knot_periods, 1, 10_000)
+        check_integer_within('substeps', self.substeps, 1, 1000)
         for name in ('sigma', 'temperature', 'catch_cost', 'lqr_r'):
             check_positive(name, getattr(self, name))
         for name in ('w_up1', 'w_up2', 'w_speed', 'w_torque', 'w_final'):
