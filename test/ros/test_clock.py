@@ -89,26 +89,35 @@ def test_a_newcomer_withdraws_a_race_leaves_one_and_a_lone_one_comes_back():
 
 def test_two_namespaced_sims_give_one_clock_and_a_recorder_its_own_sims_diagnostics(
         ros, launch, namespace, tmp_path):
-    clock = ros.subscribe(Clock, '/clock')
+    heard = ros.subscribe(Clock, '/clock')
     first = launch('sim', *sim_args(f'{namespace}/robot1'))
-    wait_until(lambda: clock.snapshot(), what='/clock from the first sim')
+    wait_until(lambda: heard.snapshot(), what='/clock from the first sim')
+
+    def published():
+        ticks = [m.clock.sec + 1e-9 * m.clock.nanosec for m in heard.snapshot()]
+        return ticks[-1] - ticks[0]
+    # The first sim is past its own start (a sim's time runs no faster than the wall's
+    # here), else both would take the other for the older and withdraw, and one come back.
+    wait_until(lambda: published() > clock.STARTUP + 2 * clock.PERIOD,
+               what="the first sim's /clock past its start")
     second = launch('sim', *sim_args(f'{namespace}/robot2', initial_phi1=0.5))
     sims = {'robot1': first, 'robot2': second}
 
     def withdrawn():
         return [n for n, s in sims.items() if 'publishes /clock already' in s.output()]
     # The newcomer withdraws; should discovery outlast its start, one of the two does.
+    # (Two that start together both withdraw and one comes back: the unit test above.)
     wait_until(lambda: withdrawn(), timeout=40, what='one sim to leave /clock to the other')
     wait_until(lambda: ros.node.count_publishers('/clock') == 1, what='one /clock publisher')
     path = tmp_path / 'robot1.csv'
     rec = recorder(launch, f'{namespace}/robot1', path, 'format:=both')
     wait_for_rows(path, 300)
-    start = len(clock.snapshot())
-    wait_until(lambda: len(clock.snapshot()) >= start + 200, what='2 s more of /clock')
+    start = len(heard.snapshot())
+    wait_until(lambda: len(heard.snapshot()) >= start + 200, what='2 s more of /clock')
     assert rec.stop(signal.SIGINT) == 0
     assert len(withdrawn()) == 1, 'one clock left'
     assert len(re.findall('publishes /clock already', sims[withdrawn()[0]].output())) == 1
-    ticks = [m.clock.sec + 1e-9 * m.clock.nanosec for m in clock.snapshot()[start:]]
+    ticks = [m.clock.sec + 1e-9 * m.clock.nanosec for m in heard.snapshot()[start:]]
     assert all(b > a for a, b in zip(ticks, ticks[1:])), 'one clock: never going back'
     messages, _connections = read_with_rosbags(tmp_path / 'robot1')
     names = {s.name for m, _s, _r in messages['/diagnostics'] for s in m.status}
