@@ -21,11 +21,10 @@ def test_swings_up_and_balances_in_real_time_against_a_free_running_sim(
     """
     The pendubot board's plant at 500 Hz, free-running: the node keeps up with the sim.
 
-    At half real time (real_time_factor 0.5): a plan takes about its 20 ms knot on this
-    machine alone, and beside the rest of the suite longer; at half speed a loaded
-    machine still plans in time, and the test sees the free-running path (samples taken
-    as they come, the newest after a plan, the knots kept by the stamps). bench_mppi
-    runs both robots at full real time; the acrobot's runs here are in lockstep below.
+    At full real time, with the rollouts compiled (a plan takes about 2 ms of its 20 ms
+    knot here: bench_mppi), so a loaded machine plans in time too; the test sees the
+    free-running path (samples taken as they come, the newest after a plan, the knots
+    kept by the stamps). The acrobot's runs here are in lockstep below.
     """
     proto = protocols.protocol('v2', 'pendubot')
     path = tmp_path / 'realtime.csv'
@@ -34,8 +33,9 @@ def test_swings_up_and_balances_in_real_time_against_a_free_running_sim(
     controller = launch('mppi', *trial.mppi_arguments(proto, namespace, 'dpend_mppi'))
     # Paused until the node has designed itself from the sim's parameters.
     launch('sim', *trial.sim_arguments(proto, namespace, lockstep=False,
-                                       real_time_factor=0.5))
+                                       real_time_factor=1.0))
     controller.wait_for_output('plans of')
+    assert '(rolled out in numba)' in controller.output()
     assert set_parameters(ros, f'{namespace}/dpend_sim', paused=False)[0].successful
     wait_until(lambda: rows_in(path) > 12.0 / proto.dt, timeout=120.0,
                what='12 s of simulated time', alive=[controller, recorder])

@@ -5,8 +5,9 @@ import math
 
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols, scores
-from dpend_ros.core.control import mppi, swingup
+from dpend_ros.core.control import mppi, mppi_numba, swingup
 from dpend_ros.core.model import physics
+from needs import need
 import numpy as np
 import pytest
 
@@ -153,6 +154,41 @@ def test_the_plan_is_the_weighted_mean_of_its_samples():
     assert got == pytest.approx(float(np.clip(want[0], -6, 6)), abs=1e-9)
     # The rest of the sequence is the next plan's centre.
     np.testing.assert_allclose(c._mean[:-1], want[1:], atol=1e-9)
+
+
+@pytest.mark.parametrize('plant', ['v2', 'viscous and tanh', 'coulomb and atan'])
+def test_the_compiled_rollouts_cost_what_numpy_costs_bit_for_bit(plant):
+    """The compiled loop, a sample at a time, against numpy's columns, blow-ups too."""
+    need(mppi_numba.available(), 'numba is not installed (pip install numba), or '
+         'DPEND_ROS_NUMBA=0')
+    params = {'v2': PROTO.params,
+              'viscous and tanh': dataclasses.replace(PROTO.params, b1=0.01, b2=0.02,
+                                                      cf1=0.1, cf2=0.05),
+              'coulomb and atan': dataclasses.replace(PROTO.params, cf1=0.2, cf2=0.1,
+                                                      friction_shape='atan')}[plant]
+    rng = np.random.default_rng(3)
+    for robot in mppi.MODES:
+        gains = dataclasses.replace(SMALL, substeps=2)
+        pair = [mppi.Controller(params, robot, PROTO.dt, PROTO.limits, gains, backend=b)
+                for b in mppi.BACKENDS]
+        for _ in range(5):
+            x = tuple(rng.uniform(-4.0, 4.0, 4) * (1.0, 1.0, 3.0, 3.0))
+            sequences = np.clip(rng.standard_normal((gains.samples, gains.horizon)) * 3.0,
+                                -6.0, 6.0)
+            got, want = (c._rollouts(x, sequences) for c in pair)
+            assert got.tobytes() == want.tobytes(), (plant, robot, x)
+        with np.errstate(all='ignore'):  # numpy's error model: inf and NaN, no exception
+            got, want = (c._rollouts((1e200, 1.0, 1e300, -1e300), sequences) for c in pair)
+        assert not np.isfinite(want).any() and np.array_equal(got, want, equal_nan=True)
+    with pytest.raises(ValueError, match='backend must be one of numba, numpy'):
+        mppi.Controller(PROTO.params, 'pendubot', PROTO.dt, PROTO.limits, backend='cuda')
+
+
+def test_without_numba_the_controller_runs_numpy(monkeypatch):
+    monkeypatch.setenv('DPEND_ROS_NUMBA', '0')
+    assert controller().backend == 'numpy'
+    with pytest.raises(ValueError, match='the numba backend needs numba'):
+        mppi.Controller(PROTO.params, 'pendubot', PROTO.dt, PROTO.limits, backend='numba')
 
 
 def test_balances_where_the_lqr_catches_and_plans_again_after_a_push():

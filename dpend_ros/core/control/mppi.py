@@ -32,7 +32,9 @@ push or a knock), and the planner takes over from rest torques.
 
 Everything is deterministic: the samples come from numpy's PCG64 seeded by ``seed`` at
 each reset, the exponentials are the C library's (math.exp) and every sum runs in a fixed
-order, so a run is the same on every machine.
+order, so a run is the same on every machine. The rollouts run compiled where numba is
+installed (:mod:`.mppi_numba`, about ten times faster) and in numpy otherwise: the same
+costs, bit for bit.
 
 Units: rad, rad/s, kg m^2/s, N m, s.
 """
@@ -40,7 +42,7 @@ Units: rad, rad/s, kg m^2/s, N m, s.
 from dataclasses import dataclass
 import math
 
-from dpend_ros.core.control import swingup
+from dpend_ros.core.control import mppi_numba, swingup
 from dpend_ros.core.model import physics
 from dpend_ros.core.model.ensemble import libm
 from dpend_ros.core.validate import (
@@ -49,6 +51,8 @@ from dpend_ros.core.validate import (
 import numpy as np
 
 MODES = ('pendubot', 'acrobot')
+#: Where the rollouts run: numba's compiled loop or numpy's columns (the same costs).
+BACKENDS = ('numba', 'numpy')
 #: The joint each mode drives: 0 the shoulder, 1 the elbow.
 JOINT = {'pendubot': 0, 'acrobot': 1}
 #: The cap of the terminal cost, in units of catch_cost.
@@ -127,10 +131,18 @@ class Controller:
     :param period: control period (s)
     :param max_effort: torque limits (N m) of the shoulder and the elbow
     :param gains: :class:`Gains`
+    :param backend: one of BACKENDS; None takes numba where it is available
     """
 
-    def __init__(self, params, mode, period, max_effort, gains=Gains()):
+    def __init__(self, params, mode, period, max_effort, gains=Gains(), backend=None):
         self.mode = check_mode(mode)
+        if backend is None:
+            backend = 'numba' if mppi_numba.available() else 'numpy'
+        #: Where the rollouts run (BACKENDS).
+        self.backend = check_choice('backend', backend, BACKENDS)
+        if backend == 'numba' and not mppi_numba.available():
+            raise ValueError('the numba backend needs numba (pip install numba), '
+                             'and DPEND_ROS_NUMBA not 0')
         self.params = params
         self.period = check_positive('period', period, 's')
         self.gains = gains
@@ -147,6 +159,10 @@ class Controller:
         self._field = physics.make_joint_vector_field(
             params, not lossless, np.sin, np.cos, (libm(math.tanh), libm(math.atan)))
         self._one = physics.make_joint_vector_field(params, not lossless)
+        self._constants = mppi_numba.constants(params, not lossless)
+        self._cost_array = np.array(self.cost_rows)
+        if self.backend == 'numba':
+            mppi_numba.warm_up()
         self.knot = gains.knot_periods * self.period
         self.reset()
 
@@ -266,6 +282,11 @@ class Controller:
     def _rollouts(self, x, sequences):
         """Return the cost of each row of ``sequences`` (N, horizon) from joint state x."""
         g = self.gains
+        if self.backend == 'numba':
+            return mppi_numba.rollouts(
+                x, sequences, self.knot / g.substeps, g.substeps, self.joint,
+                self._constants, (g.w_up1, g.w_up2, g.w_speed, g.w_torque, g.w_final,
+                                  g.catch_cost, FINAL_CAP), self._cost_array)
         n = len(sequences)
         q1, q2, dq1, dq2 = (np.full(n, float(v)) for v in x)
         zero = np.zeros(n)

@@ -92,9 +92,21 @@ def _rk4_rows(y, dt, c, mode, tau1, tau2):
                 y[i, 0], y[i, 1], y[i, 2], y[i, 3], dt, c, mode[i] == 2, tau1[i], tau2[i])
 
 
+def import_numba():
+    """
+    Import and return numba, with Intel's SVML off for the package's kernels.
+
+    Where SVML is installed, numba vectorises sin and cos with it, whose results are not
+    the C library's; off, a compiled loop gives the same bits on every machine.
+    """
+    os.environ.setdefault('NUMBA_DISABLE_INTEL_SVML', '1')
+    import numba as module
+    return module
+
+
 @functools.lru_cache(maxsize=None)
 def _compiled():
-    import numba
+    numba = import_numba()
     # Compiled once per machine: cache=True keeps the machine code beside this module.
     field = numba.njit(cache=True, inline='always')(_field)
     globals()['_field'] = field  # what the compiled step calls

@@ -93,7 +93,8 @@ class MppiNode(ControllerNode):
         gains = controller.gains
         return (f'{controller.mode} at a {controller.period * 1e3:g} ms period, limit '
                 f'{controller.limit:g} N m: plans of {gains.samples} samples over '
-                f'{gains.horizon} knots of {controller.knot * 1e3:g} ms, the LQR at the top')
+                f'{gains.horizon} knots of {controller.knot * 1e3:g} ms (rolled out in '
+                f'{controller.backend}), the LQR at the top')
 
 
 def main(args=None):
