@@ -38,6 +38,7 @@ RUN_PKGS := 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-common-interfaces $(CORE_PKGS)
 #   matplotlib                     the plot command and chaos's figures
 #   tqdm, dask[distributed]        chaos's progress bars, and its grids on a cluster
 #   numba                          optional: compiles the ensemble core's RK4 (ghosts, chaos)
+#                                  and mppi's rollouts (its plans in real time)
 #   xacro                          expands urdf/dpend.urdf.xacro (RViz, the URDF tests)
 #   gymnasium                      the RL environments' API (dpend_ros.envs)
 #   mcap-ros2-support              plot and chaos read bags (the ROS 2 decoder of mcap)

@@ -3,9 +3,13 @@ The global controller (mppi): its compute a control period, and its swing-up in 
 
 In process: simulation v2 (10 s from hanging, its score's criteria) beside the TVLQR in
 the same run and the published entries; and a knocked v3 run (60 s, seed 1) of the
-shipped controller on each robot with each call timed: the compute a period (p50, p99,
-max and mean) against the 2 ms period, and a plan's (the call after a knot began makes
-the next knot's plan, in process) against the knot it must fit in.
+shipped controller on each robot with each call timed, with the rollouts compiled
+(numba) and in numpy (the anchor, in the same run; the same torques bit for bit): the
+compute a period (p50, p99, max and mean) against the 2 ms period, and a plan's (the
+call after a knot began makes the next knot's plan, in process) against the knot it
+must fit in. The robustness v2 battery in process on the seed sets of bench_leaderboard
+(none tuned anything: the gains were tuned on simulation runs of knock seeds 1001 to
+1003), its mean and range.
 
 Over ROS: the real ``mppi`` node against a free-running ``sim`` at 500 Hz in real time,
 on the v2 board's plant, from hanging (the sim paused until the node has designed itself
@@ -19,13 +23,16 @@ Run with `make bench`, or in the built environment `python bench/bench_mppi.py`.
 import math
 import os
 import statistics
+import tempfile
 import time
 
 import benchlib  # noqa: I100  (first: it puts the test helpers on sys.path)
+from bench_leaderboard import REPORT_SEEDS, seed_sets, TUNING_SEED  # noqa: E402, I100
 from dds import TestNode  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from dpend_ros.core import entries  # noqa: E402
-from dpend_ros.core.benchmark import protocols, scores  # noqa: E402
+from dpend_ros.core.benchmark import protocols, robustness, scores  # noqa: E402
+from dpend_ros.core.control import mppi, mppi_numba  # noqa: E402
 from dpend_ros.ros.harness import trial  # noqa: E402
 from dpend_ros.ros.topics import diagnostics, phase_state  # noqa: E402
 import numpy as np  # noqa: E402
@@ -80,17 +87,28 @@ def simulation_v2(robot):
 
 def in_process(robot):
     proto = protocols.protocol('v3', robot)
-    timed = Timed(entries.make_controller('mppi', proto))
-    protocols.run_trial(timed, proto, seed=1)
-    calls, plans = np.array(timed.calls) * 1e3, np.array(timed.plans) * 1e3
-    p50, p99 = np.percentile(calls, [50, 99])
-    q50, q99 = np.percentile(plans, [50, 99])
-    knot = timed.controller.knot * 1e3
-    print(f'| {robot} | {p50:.3f} | {p99:.2f} | {calls.max():.1f} | {calls.mean():.3f} | '
-          f'{100 * calls.mean() / (proto.dt * 1e3):.0f} % | {len(plans)} | {q50:.1f} | '
-          f'{q99:.1f} | {plans.max():.1f} | {100 * q99 / knot:.0f} % |')
-    benchlib.figure(f'period_mean_ms_{robot}', f'{calls.mean():.2f}')
-    benchlib.figure(f'plan_p99_ms_{robot}', f'{q99:.1f}')
+    plan_p50 = {}
+    torques = {}
+    for backend in mppi.BACKENDS:
+        made = entries.make_controller('mppi', proto)
+        timed = Timed(mppi.Controller(made.params, robot, made.period, proto.limits,
+                                      made.gains, backend=backend))
+        traj = protocols.run_trial(timed, proto, seed=1)
+        torques[backend] = traj.u_con.tobytes() + traj.x.tobytes()
+        calls, plans = np.array(timed.calls) * 1e3, np.array(timed.plans) * 1e3
+        p50, p99 = np.percentile(calls, [50, 99])
+        q50, q99 = np.percentile(plans, [50, 99])
+        plan_p50[backend] = q50
+        knot = timed.controller.knot * 1e3
+        print(f'| {robot} | {backend} | {p50:.3f} | {p99:.2f} | {calls.max():.1f} | '
+              f'{calls.mean():.3f} | {100 * calls.mean() / (proto.dt * 1e3):.0f} % | '
+              f'{len(plans)} | {q50:.2f} | {q99:.2f} | {plans.max():.1f} | '
+              f'{100 * q99 / knot:.0f} % |')
+        if backend == 'numba':
+            benchlib.figure(f'period_mean_ms_{robot}', f'{calls.mean():.3f}')
+            benchlib.figure(f'plan_p99_ms_{robot}', f'{q99:.2f}')
+    assert torques['numba'] == torques['numpy'], 'the backends drove different torques'
+    return plan_p50['numpy'] / plan_p50['numba']
 
 
 def cpu_seconds(pid):
@@ -141,7 +159,30 @@ def real_time(ros, robot):
     benchlib.figure(f'realtime_up_{robot}', when)
 
 
+def robustness_v2():
+    cases = len(robustness.robustness_cases(protocols.protocol('v2', 'pendubot')))
+    print(f'Robustness v2 in process: the battery of {cases} runs, each figure the mean over '
+          f'{len(REPORT_SEEDS)} batteries of seeds {", ".join(map(str, REPORT_SEEDS))} '
+          f'(`--seed`; the battery seed that tuned the swing-up and the TVLQR was '
+          f'{TUNING_SEED}, and none tuned mppi), the score with its range:')
+    print()
+    names = [robustness.ROBUSTNESS_HEADERS[c] for c in robustness.ROBUSTNESS]
+    print('| robot | ' + ' | '.join(names) + ' | score, mean (range) | published TVLQR | '
+          'published best | wall time a battery, 2 workers (s) |')
+    print('|---|' + '---|' * (len(names) + 4))
+    with tempfile.TemporaryDirectory() as folder:
+        for robot in protocols.ROBOTS:
+            cells, mean = seed_sets(robot, 'v2', 'mppi', folder)
+            published = protocols.PUBLISHED_ROBUSTNESS_V2[robot]
+            best = max((v, k) for k, v in published.items() if k != 'TVLQR')
+            print(f'| {robot} | ' + ' | '.join(cells[:-1]) + f' | {published["TVLQR"]:.3f} '
+                  f'| {best[0]:.3f} ({best[1]}) | {cells[-1]} |')
+            benchlib.figure(f'robustness_{robot}', f'{mean:.3f}')
+
+
 def main():
+    if mppi_numba.available():
+        mppi_numba.warm_up()  # numba's compilation (or its cache's load) is not a run's CPU
     print('## The global controller (mppi): scores, compute a period, and real time over ROS')
     print()
     print('Simulation v2 in process (the default gains, not tuned on it), beside the TVLQR '
@@ -156,13 +197,21 @@ def main():
     knot = entries.mppi_gains(protocols.protocol('v3', 'pendubot')).knot_periods
     print('In process, a knocked v3 run (60 s, seed 1) of the shipped gains, every call '
           f'timed; a plan is made once a knot ({knot} periods, {2 * knot} ms) for the next '
-          'knot, so it must fit in a knot:')
+          'knot, so it must fit in a knot. The rollouts compiled (numba, the default where '
+          "it is installed) and in numpy's columns, the anchor (the same torques, bit for "
+          'bit, checked):')
     print()
-    print('| robot | a period, p50 (ms) | p99 (ms) | max (ms) | mean (ms) | of the 2 ms '
-          'period | plans | a plan, p50 (ms) | p99 (ms) | max (ms) | p99, of its knot |')
-    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
-    for robot in protocols.ROBOTS:
-        in_process(robot)
+    print('| robot | rollouts | a period, p50 (ms) | p99 (ms) | max (ms) | mean (ms) | of the '
+          '2 ms period | plans | a plan, p50 (ms) | p99 (ms) | max (ms) | p99, of its knot |')
+    print('|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
+    ratios = {robot: in_process(robot) for robot in protocols.ROBOTS}
+    print()
+    print('A plan in numpy over a plan compiled, p50 over p50 in the same run: '
+          + ', '.join(f'{robot} {r:.1f}' for robot, r in ratios.items()) + '.')
+    for robot, r in ratios.items():
+        benchlib.figure(f'numba_speedup_{robot}', f'{r:.1f}')
+    print()
+    robustness_v2()
     print()
     print('Over ROS, the `mppi` node against a free-running `sim` at 500 Hz in real time '
           f"(the v2 board's plant, from hanging, {REAL_TIME:g} s):")

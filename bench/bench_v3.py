@@ -23,6 +23,7 @@ import time
 import benchlib
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols, scores
+from dpend_ros.core.control import mppi_numba
 
 #: The knock seeds reported (numpy RandomState seeds, as ``--seed``).
 SEEDS = (1, 2, 3, 4, 5)
@@ -58,6 +59,8 @@ def over_ros(robot, seed, out, controller):
 
 
 def main():
+    if mppi_numba.available():
+        mppi_numba.warm_up()  # numba's compilation (or its cache's load) is not a run's CPU
     print('## Simulation v3: 60 s, 15 knocks, scored by the time up')
     print()
     print(f'Five knock seeds ({", ".join(map(str, SEEDS))}), none tuned on; the score is '
