@@ -21,7 +21,7 @@ def test_swings_up_and_balances_in_real_time_against_a_free_running_sim(
     """
     The pendubot board's plant at 500 Hz, free-running: the node keeps up with the sim.
 
-    At full real time, with the rollouts compiled (a plan takes about 2 ms of its 20 ms
+    At full real time, with the rollouts compiled (a plan takes a few ms of its 20 ms
     knot here: bench_mppi), so a loaded machine plans in time too; the test sees the
     free-running path (samples taken as they come, the newest after a plan, the knots
     kept by the stamps). The acrobot's runs here are in lockstep below.

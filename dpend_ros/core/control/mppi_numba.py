@@ -4,7 +4,8 @@ The MPPI controller's optional accelerator: its rollouts compiled by numba.
 A plan rolls out every sample over the horizon on the nominal plant; in numpy each RK4
 stage is some sixty array operations on short columns, so a plan costs numpy's overhead
 per call rather than arithmetic (about 25 ms for the shipped 128 samples x 40 knots, a
-knot's 20 ms or more). Compiled, a sample at a time, the same plan takes about 2 ms.
+knot's 20 ms or more). Compiled, a sample at a time, the same plan takes a few ms
+(bench_mppi has both, measured in one run).
 
 The same operations in the same order as :meth:`.mppi.Controller._rollouts` and
 :func:`~dpend_ros.core.model.physics.make_joint_vector_field`: numba's strict floating
@@ -20,7 +21,7 @@ Units: rad, rad/s, N m, s; costs in the controller's units.
 import functools
 import math
 
-from dpend_ros.core.model import ensemble_numba
+from dpend_ros.core.model import ensemble_numba, physics
 import numpy as np
 
 
@@ -126,8 +127,8 @@ def _compiled():
     globals()['_remainder'] = numba.njit(inline='always', **options)(_remainder)
     compiled = numba.njit(nogil=True, **options)(_rollouts)
     # Compiled (or loaded) here, at the controller's making, not in its first plan.
-    compiled(np.zeros(4), np.zeros((1, 1)), 0.01, 1, 0, (1.0,) * 17, (1.0,) * 7,
-             np.zeros((4, 4)), np.zeros(1))
+    compiled(np.zeros(4), np.zeros((1, 1)), 0.01, 1, 0, constants(physics.Params(), False),
+             (1.0,) * 7, np.zeros((4, 4)), np.zeros(1))
     return compiled
 
 
@@ -143,7 +144,6 @@ def constants(params, losses):
     :param params: physics.Params of the nominal plant
     :param losses: False leaves friction out, as the numpy field without losses
     """
-    from dpend_ros.core.model import physics
     k = physics.field_constants(params)
     k11, k12 = physics.joint_constants(params)
     b1, b2, cf1, cf2, inv_v = (k.b1, k.b2, k.cf1, k.cf2, k.inv_v) if losses else \
