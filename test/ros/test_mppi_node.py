@@ -66,11 +66,15 @@ def test_in_lockstep_it_is_the_in_process_controller_bit_for_bit(tmp_path, names
 
 
 def test_a_bad_gain_is_refused_and_the_design_goes_on(ros, launch, namespace):
+    """Without numba (DPEND_ROS_NUMBA=0) too: it says so once, and plans in numpy."""
     proto = protocols.protocol('v2', 'pendubot')
     launch('sim', *trial.sim_arguments(proto, namespace, lockstep=False,
                                        real_time_factor=1.0, paused=False))
-    controller = launch('mppi', *trial.mppi_arguments(proto, namespace, 'dpend_mppi'))
+    controller = launch('mppi', *trial.mppi_arguments(proto, namespace, 'dpend_mppi'),
+                        prefix=('env', 'DPEND_ROS_NUMBA=0'))
     controller.wait_for_output('plans of 128 samples')
+    assert '(rolled out in numpy)' in controller.output()
+    assert controller.output().count('numba is not installed') == 1
     node = f'{namespace}/dpend_mppi'
 
     def set_values(**values):

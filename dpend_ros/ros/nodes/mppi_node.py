@@ -9,6 +9,7 @@ in-process controller's bit for bit.
 
 import dataclasses
 
+from dpend_ros.core.control import mppi_numba
 from dpend_ros.core.control.mppi import check_mode, Controller, Gains, MODES
 from dpend_ros.ros import node
 from dpend_ros.ros.node import descriptor, integer_descriptor
@@ -87,6 +88,12 @@ class MppiNode(ControllerNode):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        if not mppi_numba.available():
+            # numpy's plan takes about a knot or longer (docs/control.md): say so once.
+            self.get_logger().warning(
+                'numba is not installed (pip install numba), or DPEND_ROS_NUMBA is 0: the '
+                'rollouts run in numpy, whose plans may take longer than a knot, so that '
+                'in real time the commands come late; in lockstep nothing changes')
 
     def describe(self, controller):
         """Return the log's line of a new design."""
