@@ -211,7 +211,9 @@ def test_memory_stays_flat_over_60_s_at_1_khz(launch, namespace, tmp_path):
     for column, name in ((1, 'sim'), (2, 'recorder')):
         growth = max(r[column] for r in rss[warm:]) - rss[warm][column]
         assert growth < 5e6, f'{name} RSS grew by {growth / 1e6:.1f} MB after warm-up'
-    assert recorder.stop() == 0
+    # A recorder behind a 1 kHz stream on a loaded machine drains for up to its
+    # DRAIN_LIMIT (10 s) before it writes and exits: CI's clean clone once took over 15 s.
+    assert recorder.stop(timeout=40.0) == 0
     # A recorder that matched more than the history's 2 s after the sim began starts
     # later (and says so); from its first sample on, none may be missed.
     _, rows = read_csv(path)
