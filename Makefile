@@ -103,19 +103,20 @@ run: build
 	ros_run sim --ros-args --params-file "$$params"
 
 # Everything: the core's tests first, in their venv with no rclpy (make unit, then those
-# at full size, marked full), then in the ROS venv the tools and the package, then the
-# ROS floor (the core's tests run once, not twice). The tools and the package on
-# TEST_WORKERS processes, one a core; the ROS floor on ROS_WORKERS, one more: a ROS test
-# waits on its sims' real time more than it computes, each worker locks a DDS domain of
-# its own (test/ros/domain.py), and a test holds only loose timing bounds, so that it
-# passes beside other tests as beside any other load.
+# at full size, marked full), then in the ROS venv the tools, the package and the ROS
+# floor's in-process runs (marked in_process), then the ROS floor over DDS (marked dds;
+# the core's tests run once, not twice). The CPU-bound ones on TEST_WORKERS processes,
+# one a core; the ROS floor on ROS_WORKERS, one more: a ROS test waits on its sims' real
+# time more than it computes, each worker locks a DDS domain of its own
+# (test/ros/domain.py), and a test holds only loose timing bounds, so that it passes
+# beside other tests as beside any other load.
 TEST_WORKERS ?= 2
 ROS_WORKERS ?= 3
 TEST_PYTEST = python -m pytest -p no:cacheprovider
 test: unit build $(TEST_STAMP)
 	@cd test && $(UNIT_PYTEST) -m full unit $(PYTEST_ARGS); full=$$?; $(ENV_SETUP); \
-		$(TEST_PYTEST) -n $(TEST_WORKERS) tools package $(PYTEST_ARGS); cpu=$$?; \
-		$(TEST_PYTEST) -n $(ROS_WORKERS) ros $(PYTEST_ARGS); ros=$$?; \
+		$(TEST_PYTEST) -n $(TEST_WORKERS) -m 'not dds' tools package ros $(PYTEST_ARGS); \
+		cpu=$$?; $(TEST_PYTEST) -n $(ROS_WORKERS) -m dds ros $(PYTEST_ARGS); ros=$$?; \
 		exit $$(( full || cpu || ros ))
 
 # The core's tests in a venv of their own, with no rclpy: the core needs no ROS. They run

@@ -9,6 +9,22 @@ from needs import need
 import pytest
 
 _names = itertools.count()
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def pytest_collection_modifyitems(items):
+    """
+    Mark this floor's tests ``dds``, but those marked ``in_process``.
+
+    make test runs the ``in_process`` ones (installed executables that open no DDS and
+    keep a core busy) beside tools/ and package/, and the ``dds`` ones after them: a
+    lockstep test's round trips wait on the cores, so CPU-bound runs beside them slow
+    them several times over (CI).
+    """
+    for item in items:
+        if str(item.path).startswith(_HERE + os.sep) and \
+                item.get_closest_marker('in_process') is None:
+            item.add_marker(pytest.mark.dds)
 
 
 @pytest.fixture

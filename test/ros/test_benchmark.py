@@ -87,6 +87,7 @@ def test_no_controller_is_one_message_and_every_process_stops(tmp_path, namespac
     assert 'Traceback' not in done.stderr
 
 
+@pytest.mark.in_process
 @pytest.mark.parametrize('robot', protocols.ROBOTS)
 def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robot):
     out = tmp_path / 'run'
@@ -111,6 +112,7 @@ def test_simulation_v2_writes_the_leaderboard_files_and_its_score(tmp_path, robo
     assert row[2] == '1/1' and float(row[-2]) == pytest.approx(float(found[0]), abs=5e-4)
 
 
+@pytest.mark.in_process
 @pytest.mark.parametrize('args, message, code', [
     (['simulation', '--robot', 'cartpole', '--output', 'x'], 'invalid choice', 2),
     (['simulation', '--robot', 'acrobot'], 'the following arguments are required', 2),
@@ -130,6 +132,7 @@ def test_bad_input_is_one_message_and_no_traceback(tmp_path, args, message, code
     assert message in done.stderr and 'Traceback' not in done.stderr, done.stderr
 
 
+@pytest.mark.in_process
 def test_robustness_writes_its_runs_and_the_mean_of_its_criteria(tmp_path):
     out = tmp_path / 'rob'
     done = run_tool('benchmark', 'robustness', '--robot', 'acrobot', '--points', '2',
@@ -241,6 +244,7 @@ def running_with(text):
     return found
 
 
+@pytest.mark.in_process
 @pytest.mark.parametrize('controller', entries.BATCHED)
 def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path, controller):
     small = ('--robot', 'acrobot', '--points', '1', '--repetitions', '2',
@@ -257,6 +261,7 @@ def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path
     assert row.startswith(f'{controller},')
 
 
+@pytest.mark.in_process
 def test_the_tvlqr_controller_scores_above_the_published_tvlqr_on_simulation_v2(tmp_path):
     done = simulate(tmp_path / 'tv', 'pendubot', '--controller', 'tvlqr')
     score = float(re.findall(r'^score: (\S+)$', done.stdout, re.MULTILINE)[0])
@@ -268,6 +273,7 @@ def test_the_tvlqr_controller_scores_above_the_published_tvlqr_on_simulation_v2(
     assert abs(score - score_v2(values, values['swingup_time'] < columns['time'][-1])) < 1e-6
 
 
+@pytest.mark.in_process
 def test_robustness_v1_runs_five_criteria_on_its_own_plant(tmp_path):
     out = tmp_path / 'rob1'
     done = run_tool('benchmark', 'robustness', '--version', 'v1', '--robot', 'pendubot',
@@ -283,6 +289,7 @@ def test_robustness_v1_runs_five_criteria_on_its_own_plant(tmp_path):
     assert float(row[7]) == pytest.approx(sum(float(v) for v in row[2:7]) / 500.0, abs=1e-3)
 
 
+@pytest.mark.in_process
 def test_ctrl_c_keeps_the_robustness_runs_done(tmp_path):
     out = tmp_path / 'rob'
     log = tmp_path / 'stderr.txt'
@@ -321,6 +328,7 @@ MACHINES = [
 ]
 
 
+@pytest.mark.in_process
 def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_count(tmp_path):
     # The simulation protocol with the TVLQR (its gains through a Riccati pass along the
     # plan), a knocked v3 run of the global controller (its samples, rollouts and weights),
