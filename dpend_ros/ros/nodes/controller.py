@@ -36,6 +36,25 @@ SIM_NODE = ('dpend_sim', descriptor(
     'controller is designed from; relative names follow the namespace', read_only=True))
 
 
+def balance_parameters(gains):
+    """
+    Return the LQR balance's parameters of a controller node: {name: (default, descriptor)}.
+
+    :param gains: the controller's default gains, with ``catch_cost``, ``lqr_q`` and
+        ``lqr_r``
+    """
+    return {
+        'catch_cost': (gains.catch_cost, descriptor(
+            "LQR cost-to-go x'Sx below which the LQR balances, dimensionless (> 0)", 0.0,
+            1e12)),
+        'lqr_q': (list(gains.lqr_q), descriptor(
+            'LQR state weights of (phi1 - pi, phi2 - pi, p1, p2), per rad^2 and per '
+            '(kg m^2/s)^2 (>= 0)', additional='four finite numbers >= 0')),
+        'lqr_r': (gains.lqr_r, descriptor(
+            "LQR weight of each actuated joint's torque, per (N m)^2 (> 0)", 0.0, 1e6)),
+    }
+
+
 class ControllerNode(node.DpendNode):
     """
     Answers every joint_states sample of the sim with one effort command.

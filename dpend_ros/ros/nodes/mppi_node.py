@@ -13,7 +13,7 @@ from dpend_ros.core.control import mppi_numba
 from dpend_ros.core.control.mppi import check_mode, Controller, Gains, MODES
 from dpend_ros.ros import node
 from dpend_ros.ros.node import descriptor, integer_descriptor
-from dpend_ros.ros.nodes.controller import ControllerNode, SIM_NODE
+from dpend_ros.ros.nodes.controller import balance_parameters, ControllerNode, SIM_NODE
 
 NODE_NAME = 'dpend_mppi'
 DEFAULTS = Gains()
@@ -52,16 +52,10 @@ PARAMETERS = {
     'w_final': (DEFAULTS.w_final, descriptor(
         "Cost weight of the LQR's cost-to-go at the horizon's end over catch_cost (capped "
         'at 10), dimensionless (>= 0)', 0.0, 1e9)),
-    'catch_cost': (DEFAULTS.catch_cost, descriptor(
-        "LQR cost-to-go x'Sx below which the LQR balances, dimensionless (> 0)", 0.0, 1e12)),
+    **balance_parameters(DEFAULTS),
     'release_cost': (DEFAULTS.release_cost, descriptor(
         "LQR cost-to-go x'Sx above which the planner takes over again, dimensionless "
         '(>= catch_cost)', 0.0, 1e12)),
-    'lqr_q': (list(DEFAULTS.lqr_q), descriptor(
-        'LQR state weights of (phi1 - pi, phi2 - pi, p1, p2), per rad^2 and per '
-        '(kg m^2/s)^2 (>= 0)', additional='four finite numbers >= 0')),
-    'lqr_r': (DEFAULTS.lqr_r, descriptor(
-        'LQR weight of the torque, per (N m)^2 (> 0)', 0.0, 1e6)),
     'seed': (DEFAULTS.seed, integer_descriptor(
         "Seed of the samples' generator, restarted at each reset (~/reset)", 0, 2**31 - 1)),
 }

@@ -3,7 +3,7 @@
 from dpend_ros.core.control.swingup import check_mode, Controller, Gains, MODES
 from dpend_ros.ros import node
 from dpend_ros.ros.node import descriptor
-from dpend_ros.ros.nodes.controller import ControllerNode, SIM_NODE
+from dpend_ros.ros.nodes.controller import balance_parameters, ControllerNode, SIM_NODE
 
 NODE_NAME = 'dpend_swingup'
 GAIN_NAMES = ('energy_gain', 'elbow_stiffness', 'catch_cost', 'lqr_q', 'lqr_r',
@@ -19,13 +19,7 @@ PARAMETERS = {
     'elbow_stiffness': (Gains.elbow_stiffness, descriptor(
         'Acrobot only: torque -k_q q2 keeping the rods aligned while swinging, N m/rad '
         '(>= 0)', 0.0, 1e4)),
-    'catch_cost': (Gains.catch_cost, descriptor(
-        "LQR cost-to-go x'Sx below which the LQR balances, dimensionless (> 0)", 0.0, 1e12)),
-    'lqr_q': (list(Gains.lqr_q), descriptor(
-        'LQR state weights of (phi1 - pi, phi2 - pi, p1, p2), per rad^2 and per '
-        '(kg m^2/s)^2 (>= 0)', additional='four finite numbers >= 0')),
-    'lqr_r': (Gains.lqr_r, descriptor(
-        'LQR weight of each joint torque, per (N m)^2 (> 0)', 0.0, 1e6)),
+    **balance_parameters(Gains),
     'start_torque': (Gains.start_torque, descriptor(
         'Least torque of the swing-up below the energy of the top, N m (>= 0): from rest '
         'the pump k_E (H_top - H) w gives 0, and this starts the swing; 0 for none',
