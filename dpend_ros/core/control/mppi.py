@@ -156,13 +156,14 @@ class Controller:
         lossless = all(getattr(params, n) == 0.0 for n in ('b1', 'b2', 'cf1', 'cf2'))
         # Without losses the plant's field leaves out friction's operations: a third
         # fewer numpy calls a stage, and the same values (a loss of 0 subtracts 0).
-        self._field = physics.make_joint_vector_field(
-            params, not lossless, np.sin, np.cos, (libm(math.tanh), libm(math.atan)))
         self._one = physics.make_joint_vector_field(params, not lossless)
-        self._constants = mppi_numba.constants(params, not lossless)
-        self._cost_array = np.array(self.cost_rows)
         if self.backend == 'numba':
+            self._constants = mppi_numba.constants(params, not lossless)
+            self._cost_array = np.array(self.cost_rows)
             mppi_numba.warm_up()
+        else:
+            self._field = physics.make_joint_vector_field(
+                params, not lossless, np.sin, np.cos, (libm(math.tanh), libm(math.atan)))
         self.knot = gains.knot_periods * self.period
         self.reset()
 
