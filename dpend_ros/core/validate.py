@@ -9,6 +9,7 @@ real-time loop, the controllers, the nodes and the web view all validate here.
 """
 
 import math
+import numbers
 
 import numpy as np
 
@@ -53,10 +54,12 @@ def check_within(name, value, low, high, unit=''):
 
 
 def check_integer_within(name, value, low, high):
-    """Return ``value`` if it is an integer (not a bool) within [low, high]."""
-    if not (isinstance(value, int) and not isinstance(value, bool) and low <= value <= high):
-        raise ValueError(f'{name} must be an integer within [{low}, {high}], got {value!r}')
-    return value
+    """Return ``value`` as an int if it is a whole number (not a bool) within [low, high]."""
+    if not (isinstance(value, numbers.Integral) and not isinstance(value, bool)
+            and low <= value <= high):
+        raise ValueError(f'{name} must be a whole number within [{low}, {high}], '
+                         f'got {value!r}')
+    return int(value)
 
 
 def check_factor(name, value, high):
@@ -154,10 +157,8 @@ MAX_MEASUREMENT_DELAY = 10.0
 
 
 def check_seed(name, seed):
-    """Return ``seed`` if it is a whole number within [0, MAX_SEED]."""
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
-        raise ValueError(f'{name} must be a whole number within [0, {MAX_SEED}], got {seed!r}')
-    return seed
+    """Return ``seed`` as an int if it is a whole number within [0, MAX_SEED]."""
+    return check_integer_within(name, seed, 0, MAX_SEED)
 
 
 def check_measurement_delay(delay):
@@ -190,11 +191,8 @@ def check_lockstep_timeout(value):
 # Ghosts and display ----------------------------------------------------------------------
 
 def check_ghosts(count):
-    """Return the number of ghost pendulums if it is an integer in [0, MAX_GHOSTS]."""
-    if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= MAX_GHOSTS:
-        raise ValueError(f'ghosts must be a whole number from 0 to {MAX_GHOSTS}, got '
-                         f'{count!r}')
-    return count
+    """Return the number of ghost pendulums as an int if it is within [0, MAX_GHOSTS]."""
+    return check_integer_within('ghosts', count, 0, MAX_GHOSTS)
 
 
 def check_ghost_offset(offset):

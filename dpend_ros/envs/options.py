@@ -19,8 +19,9 @@ from dpend_ros.core.model import physics, plant
 from dpend_ros.core.simulation import hardware
 from dpend_ros.core.simulation.commands import clamp
 from dpend_ros.core.validate import (
-    check_choice, check_finite, check_measurement_delay, check_nonnegative_list,
-    check_positive, check_publish_rate, check_sim_dt, check_within, MAX_SEED)
+    check_choice, check_finite, check_integer_within, check_measurement_delay,
+    check_nonnegative_list, check_positive, check_publish_rate, check_seed, check_sim_dt,
+    check_within, MAX_SEED)
 import numpy as np
 
 #: The robots: which joints a policy drives (0 the shoulder, 1 the elbow).
@@ -290,15 +291,8 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
         actuator.pulses, episode_time, start, spread, reward, weights,
         check_within('reward_r', reward_r, 0.0, 1e6), reward_fn,
         check_within('max_velocity', max_velocity, 1e-3, 1e6, 'rad/s'),
-        bool(normalize_actions), bool(score), _count('knocks', knocks, 1000),
-        None if knock_seed is None else _count('knock_seed', knock_seed, MAX_SEED))
-
-
-def _count(name, value, most):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or \
-            not 0 <= value <= most:
-        raise ValueError(f'{name} must be a whole number in [0, {most}], got {value!r}')
-    return int(value)
+        bool(normalize_actions), bool(score), check_integer_within('knocks', knocks, 0, 1000),
+        None if knock_seed is None else check_seed('knock_seed', knock_seed))
 
 
 def _four(name, values):

@@ -39,8 +39,8 @@ def run(c, start, steps, think_between=False, robot='pendubot'):
 
 
 @pytest.mark.parametrize('name, value, says', [
-    ('samples', 1, 'samples must be an integer within [2, 100000]'),
-    ('horizon', 2.5, 'horizon must be an integer'),
+    ('samples', 1, 'samples must be a whole number within [2, 100000]'),
+    ('horizon', 2.5, 'horizon must be a whole number'),
     ('sigma', 0.0, 'sigma must be a finite number > 0'),
     ('w_speed', -1.0, 'w_speed must be a finite number >= 0'),
     ('release_cost', 10.0, 'release_cost must be >= catch_cost'),

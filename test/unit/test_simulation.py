@@ -213,7 +213,7 @@ def test_ghosts_follow_their_own_trajectories_and_separate():
 
 
 @pytest.mark.parametrize('count, offset, message', [
-    (-1, 1e-6, 'ghosts must be a whole number from 0 to 1000'),
+    (-1, 1e-6, 'ghosts must be a whole number within [0, 1000]'),
     (1001, 1e-6, 'ghosts must be a whole number'),
     (2, math.nan, 'ghost_offset must be a finite number'),
     (2, 2.0, 'within [-1, 1] rad'),
