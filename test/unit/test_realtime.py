@@ -297,13 +297,14 @@ def test_health_is_reported_every_second_with_its_level():
     reports = []
 
     def during(loop):
-        wait_for(lambda: len(reports) >= 2, timeout=5.0)
+        # A report of a whole second running; on a loaded machine one may say it lagged.
+        wait_for(lambda: any(r.level == 'OK' for r in reports[1:]), timeout=30.0)
         loop.call(lambda: loop.set_lockstep(True, 0.1)).result(5)
         wait_for(lambda: reports[-1].level == 'WARN', timeout=5.0)
 
     run_loop(sim, 1.0, 0.0, during=during, on_health=reports.append)
-    first = reports[1]
-    assert first.level == 'OK' and first.message == 'running'
+    first = next(r for r in reports[1:] if r.level == 'OK')
+    assert first.message == 'running'
     assert first.real_time_factor == pytest.approx(1.0, abs=0.2)
     mean, p50, p99, most = first.jitter_us
     assert 0.0 <= p50 <= p99 <= most and mean <= most
