@@ -71,8 +71,13 @@ class RosProcess:
                     return int(line.split()[1]) * 1024
         raise AssertionError(f'no VmRSS for pid {self.popen.pid}')
 
-    def stop(self, sig=signal.SIGINT, timeout=15.0):
-        """Send ``sig`` and return the exit code."""
+    def stop(self, sig=signal.SIGINT, timeout=40.0):
+        """
+        Send ``sig`` and return the exit code.
+
+        A deadline: a recorder's stop drains for up to its DRAIN_LIMIT (10 s) and then
+        writes, which on a loaded machine took more than 15 s.
+        """
         if self.popen.poll() is None:
             self.popen.send_signal(sig)
         try:
