@@ -67,7 +67,9 @@ def main():
     print('## Gymnasium environments')
     print()
     print('One core; Acrobot-v1 and its SyncVectorEnv measured in the same run. Our envs '
-          'on their defaults: design C.1, RK4 at dt = 2 ms, one step per action.')
+          "on their defaults: design C.1, the protocol's RK4 on the joint state "
+          f'(`{PendulumVectorEnv(num_envs=1).options.integrator}`) at dt = 2 ms, one step '
+          'per action.')
     print()
     print('| environment | steps/s | us per step | against the anchor |')
     print('|---|---|---|---|')
@@ -104,7 +106,7 @@ def main():
     print(f'| PendulumVectorEnv x 4096 (numpy, without numba) | {value:,.0f} | '
           f'{value / sync:.0f}x |')
     options = PendulumVectorEnv(num_envs=1).options
-    stepper = ensemble.RowStepper(options.params, options.dt)
+    stepper = ensemble.RowStepper(options.params, options.dt, options.integrator)
     y = np.zeros((4096, 4))
     y[:, 0] = 0.1
     mode = np.full(4096, 2, dtype=np.int8)

@@ -214,7 +214,8 @@ def test_numba_takes_torques_per_pendulum_and_refuses_what_it_cannot_do():
 
 
 @pytest.mark.parametrize('backend, integrator', [('numba', 'rk4'), ('numpy', 'rk4'),
-                                                 ('scalar', 'gl4'), ('numpy', 'rk4_joint')])
+                                                 ('scalar', 'gl4'), ('numba', 'rk4_joint'),
+                                                 ('numpy', 'rk4_joint')])
 def test_each_row_takes_the_scalar_cores_step_of_its_kind(backend, integrator, monkeypatch):
     if backend == 'numba':
         need(ensemble_numba.available(), 'numba is not installed')

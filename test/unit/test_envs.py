@@ -103,6 +103,7 @@ def run_single(env_id, seed, actions, **options):
 
 
 @pytest.mark.parametrize('integrator, backend', [('rk4', 'numba'), ('rk4', 'numpy'),
+                                                 ('rk4_joint', 'numba'),
                                                  ('rk4_joint', 'numpy')])
 @pytest.mark.parametrize('models', [{}, HARDWARE], ids=['ideal', 'noisy'])
 def test_each_vector_env_is_the_single_env_with_its_seed(integrator, backend, models,

@@ -30,43 +30,9 @@ def available():
     return ensemble_numba.available()
 
 
-def _field(q1, q2, dq1, dq2, tau1, tau2, k):
-    # physics.make_joint_vector_field's f, without the work rate (a rollout needs none).
-    k11, k12, delta, beta, det0, beta2, two_bg, neg_grav1, neg_grav2 = (
-        k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8])
-    b1, b2, cf1, cf2, inv_v, atan = k[9], k[10], k[11], k[12], k[13], k[14]
-    s = math.sin(q2)
-    c = math.cos(q2)
-    m12 = k12 + beta * c
-    m11 = k11 + 2.0 * beta * c
-    inv = 1.0 / (det0 + beta2 * s * s - two_bg * c)
-    h = beta * s
-    gravity2 = neg_grav2 * math.sin(q1 + q2)
-    e1 = tau1 - b1 * dq1
-    e2 = tau2 - b2 * dq2
-    if cf1 != 0.0:
-        e1 = e1 - cf1 * (math.atan(dq1 * inv_v) if atan else math.tanh(dq1 * inv_v))
-    if cf2 != 0.0:
-        e2 = e2 - cf2 * (math.atan(dq2 * inv_v) if atan else math.tanh(dq2 * inv_v))
-    f1 = neg_grav1 * math.sin(q1) + gravity2 + e1 + h * dq2 * (2.0 * dq1 + dq2)
-    f2 = gravity2 + e2 - h * dq1 * dq1
-    return dq1, dq2, (delta * f1 - m12 * f2) * inv, (m11 * f2 - m12 * f1) * inv
-
-
-def _rk4(q1, q2, dq1, dq2, tau1, tau2, h, k):
-    # mppi._rk4: x + h ((a + 2 (b + c) + d) / 6), the stages as it writes them.
-    half = 0.5 * h
-    a1, a2, a3, a4 = _field(q1, q2, dq1, dq2, tau1, tau2, k)
-    b1, b2, b3, b4 = _field(q1 + half * a1, q2 + half * a2, dq1 + half * a3,
-                            dq2 + half * a4, tau1, tau2, k)
-    c1, c2, c3, c4 = _field(q1 + half * b1, q2 + half * b2, dq1 + half * b3,
-                            dq2 + half * b4, tau1, tau2, k)
-    d1, d2, d3, d4 = _field(q1 + h * c1, q2 + h * c2, dq1 + h * c3, dq2 + h * c4,
-                            tau1, tau2, k)
-    return (q1 + h * ((a1 + 2.0 * (b1 + c1) + d1) / 6.0),
-            q2 + h * ((a2 + 2.0 * (b2 + c2) + d2) / 6.0),
-            dq1 + h * ((a3 + 2.0 * (b3 + c3) + d3) / 6.0),
-            dq2 + h * ((a4 + 2.0 * (b4 + c4) + d4) / 6.0))
+#: The ensemble core's compiled joint-state RK4 step, as mppi._rk4 writes its stages
+#: (:func:`.ensemble_numba.joint_kernels`): bound by :func:`_compiled`, for the rollouts.
+_rk4 = None
 
 
 def _remainder(x, y):
@@ -122,8 +88,7 @@ def _compiled():
     # Compiled once per machine (cache=True keeps the machine code beside this module);
     # numpy's error model: 1/0 is inf and a NaN goes on, as in numpy's columns.
     options = {'cache': True, 'error_model': 'numpy'}
-    globals()['_field'] = numba.njit(inline='always', **options)(_field)
-    globals()['_rk4'] = numba.njit(inline='always', **options)(_rk4)
+    globals()['_rk4'] = ensemble_numba.joint_kernels()[0]
     globals()['_remainder'] = numba.njit(inline='always', **options)(_remainder)
     compiled = numba.njit(nogil=True, **options)(_rollouts)
     # Compiled (or loaded) here, at the controller's making, not in its first plan.
@@ -144,13 +109,7 @@ def constants(params, losses):
     :param params: physics.Params of the nominal plant
     :param losses: False leaves friction out, as the numpy field without losses
     """
-    k = physics.field_constants(params)
-    k11, k12 = physics.joint_constants(params)
-    b1, b2, cf1, cf2, inv_v = (k.b1, k.b2, k.cf1, k.cf2, k.inv_v) if losses else \
-        (0.0, 0.0, 0.0, 0.0, 1.0)
-    return tuple(float(v) for v in (
-        k11, k12, k.delta, k.beta, k.det0, k.beta2, k.two_beta_gamma, k.neg_grav1,
-        k.neg_grav2, b1, b2, cf1, cf2, inv_v, 1.0 if k.atan else 0.0, k.alpha, k.gamma))
+    return ensemble_numba.joint_constants(params, losses)
 
 
 def rollouts(x, sequences, h, substeps, joint, k, weights, cost_rows):

@@ -536,10 +536,10 @@ class RowStepper:
     Each row is forced with its own torques, or free, or left as it is, as a vector of
     independent simulations needs. Row i gets exactly the scalar core's step of its
     state, forced or free as given (bit for bit: test_ensemble): numba's compiled loop
-    for rk4 where it is installed, else numpy over the rows of each kind, and the scalar
-    core for gl4 (a row whose iteration fails becomes NaN, for the caller to refuse).
-    rk4_joint's rows carry their joint states as the scalar core's steps do
-    (:func:`~dpend_ros.core.model.physics.make_rk4_joint_steps`), over numpy.
+    for rk4 and rk4_joint where it is installed, else numpy over the rows of each kind,
+    and the scalar core for gl4 (a row whose iteration fails becomes NaN, for the caller
+    to refuse). rk4_joint's rows carry their joint states as the scalar core's steps do
+    (:func:`~dpend_ros.core.model.physics.make_rk4_joint_steps`).
     """
 
     def __init__(self, params, dt, integrator=physics.DEFAULT_INTEGRATOR):
@@ -547,11 +547,14 @@ class RowStepper:
         self.dt = check_dt(dt)
         self.integrator = physics.check_integrator(integrator)
         if self.integrator == 'rk4_joint':
-            self.backend = 'numpy'
             self._joint = physics.JointRK4(params, self.dt, np,
                                            (libm(math.tanh), libm(math.atan)))
             # Each row's joint state, and the canonical state it was last turned into.
             self._made = self._x = None
+            self.backend = 'numba' if ensemble_numba.available() else 'numpy'
+            if self.backend == 'numba':
+                self._joint_k = (ensemble_numba.joint_constants(params, True),
+                                 ensemble_numba.joint_constants(params, False))
         elif self.integrator != 'rk4':
             self.backend = 'scalar'
             self._free = physics.make_step(self.integrator, params, self.dt)
@@ -572,11 +575,11 @@ class RowStepper:
         :param mode: (N,) int8: 0 leave the row, 1 free step, 2 forced step
         :param tau1: (N,) torques at the shoulder, N m; tau2 likewise at the elbow
         """
-        if self.backend == 'numba':
-            ensemble_numba.rk4_rows(y, self.dt, self._c, mode, tau1, tau2)
-            return
         if self.integrator == 'rk4_joint':
             self._step_joint(y, mode, tau1, tau2)
+            return
+        if self.backend == 'numba':
+            ensemble_numba.rk4_rows(y, self.dt, self._c, mode, tau1, tau2)
             return
         for kind in (1, 2):
             rows = np.flatnonzero(mode == kind)
@@ -609,6 +612,10 @@ class RowStepper:
         if fresh.any():
             x = self._joint.to_joint(tuple(np.ascontiguousarray(y[fresh].T)))
             self._x[:, fresh] = np.array(x)
+        if self.backend == 'numba':
+            ensemble_numba.joint_rows(self._x, y, self._made, self.dt, *self._joint_k, mode,
+                                      tau1, tau2)
+            return
         for kind in (1, 2):
             rows = np.flatnonzero(mode == kind)
             if len(rows) == 0:

@@ -19,6 +19,8 @@ import importlib.util
 import math
 import os
 
+from dpend_ros.core.model import physics
+
 #: Set to 0 to use the numpy fallback even where numba is installed (to compare them).
 SWITCH = 'DPEND_ROS_NUMBA'
 
@@ -90,6 +92,116 @@ def _rk4_rows(y, dt, c, mode, tau1, tau2):
         if mode[i] != 0:
             y[i, 0], y[i, 1], y[i, 2], y[i, 3] = _rk4(
                 y[i, 0], y[i, 1], y[i, 2], y[i, 3], dt, c, mode[i] == 2, tau1[i], tau2[i])
+
+
+def _joint_field(q1, q2, dq1, dq2, tau1, tau2, k):
+    # physics.make_joint_vector_field's f, without the work rate; k from joint_constants.
+    k11, k12, delta, beta, det0, beta2, two_bg, neg_grav1, neg_grav2 = (
+        k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8])
+    b1, b2, cf1, cf2, inv_v, atan = k[9], k[10], k[11], k[12], k[13], k[14]
+    s = math.sin(q2)
+    c = math.cos(q2)
+    m12 = k12 + beta * c
+    m11 = k11 + 2.0 * beta * c
+    inv = 1.0 / (det0 + beta2 * s * s - two_bg * c)
+    h = beta * s
+    gravity2 = neg_grav2 * math.sin(q1 + q2)
+    e1 = tau1 - b1 * dq1
+    e2 = tau2 - b2 * dq2
+    if cf1 != 0.0:
+        e1 = e1 - cf1 * (math.atan(dq1 * inv_v) if atan else math.tanh(dq1 * inv_v))
+    if cf2 != 0.0:
+        e2 = e2 - cf2 * (math.atan(dq2 * inv_v) if atan else math.tanh(dq2 * inv_v))
+    f1 = neg_grav1 * math.sin(q1) + gravity2 + e1 + h * dq2 * (2.0 * dq1 + dq2)
+    f2 = gravity2 + e2 - h * dq1 * dq1
+    return dq1, dq2, (delta * f1 - m12 * f2) * inv, (m11 * f2 - m12 * f1) * inv
+
+
+def _joint_rk4(q1, q2, dq1, dq2, tau1, tau2, h, k):
+    # physics.JointRK4.advance: x + h ((a + 2 (b + c) + d) / 6), the torques held.
+    half = 0.5 * h
+    a1, a2, a3, a4 = _joint_field(q1, q2, dq1, dq2, tau1, tau2, k)
+    b1, b2, b3, b4 = _joint_field(q1 + half * a1, q2 + half * a2, dq1 + half * a3,
+                                  dq2 + half * a4, tau1, tau2, k)
+    c1, c2, c3, c4 = _joint_field(q1 + half * b1, q2 + half * b2, dq1 + half * b3,
+                                  dq2 + half * b4, tau1, tau2, k)
+    d1, d2, d3, d4 = _joint_field(q1 + h * c1, q2 + h * c2, dq1 + h * c3, dq2 + h * c4,
+                                  tau1, tau2, k)
+    return (q1 + h * ((a1 + 2.0 * (b1 + c1) + d1) / 6.0),
+            q2 + h * ((a2 + 2.0 * (b2 + c2) + d2) / 6.0),
+            dq1 + h * ((a3 + 2.0 * (b3 + c3) + d3) / 6.0),
+            dq2 + h * ((a4 + 2.0 * (b4 + c4) + d4) / 6.0))
+
+
+def _joint_rows(x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
+    """One joint RK4 step of dt for each row: x (4, N) joint states, y (N, 4) canonical."""
+    for i in range(y.shape[0]):
+        if mode[i] == 0:
+            continue
+        if mode[i] == 2:
+            q1, q2, dq1, dq2 = _joint_rk4(x[0, i], x[1, i], x[2, i], x[3, i], tau1[i],
+                                          tau2[i], dt, forced_k)
+        else:
+            q1, q2, dq1, dq2 = _joint_rk4(x[0, i], x[1, i], x[2, i], x[3, i], 0.0, 0.0,
+                                          dt, free_k)
+        x[0, i], x[1, i], x[2, i], x[3, i] = q1, q2, dq1, dq2
+        # JointRK4.to_canonical: physics.omega_to_momentum(q1, q1 + q2, dq1, dq1 + dq2).
+        phi2 = q1 + q2
+        omega2 = dq1 + dq2
+        m12 = forced_k[3] * math.cos(q1 - phi2) + forced_k[16]
+        y[i, 0], y[i, 1] = q1, phi2
+        y[i, 2] = forced_k[15] * dq1 + m12 * omega2
+        y[i, 3] = m12 * dq1 + forced_k[2] * omega2
+        for j in range(4):
+            made[i, j] = y[i, j]
+
+
+def joint_constants(params, losses):
+    """
+    Return the plant's constants as the compiled joint field takes them (floats).
+
+    :param params: physics.Params, shared by the rows
+    :param losses: False leaves friction out, as the free step's field
+    """
+    k = physics.field_constants(params)
+    k11, k12 = physics.joint_constants(params)
+    b1, b2, cf1, cf2, inv_v = (k.b1, k.b2, k.cf1, k.cf2, k.inv_v) if losses else \
+        (0.0, 0.0, 0.0, 0.0, 1.0)
+    return tuple(float(v) for v in (
+        k11, k12, k.delta, k.beta, k.det0, k.beta2, k.two_beta_gamma, k.neg_grav1,
+        k.neg_grav2, b1, b2, cf1, cf2, inv_v, 1.0 if k.atan else 0.0, k.alpha, k.gamma))
+
+
+@functools.lru_cache(maxsize=None)
+def joint_kernels():
+    """
+    Compile the joint-state RK4 (or load it from numba's cache), once a process.
+
+    Returns ``(step, rows)``: ``step(q1, q2, dq1, dq2, tau1, tau2, h, k)`` for other
+    compiled loops to call (inlined), and the rows' loop behind :func:`joint_rows`.
+    numpy's error model: a row that blows up gives inf or NaN, as numpy's columns do.
+    """
+    numba = import_numba()
+    options = {'cache': True, 'error_model': 'numpy'}
+    globals()['_joint_field'] = numba.njit(inline='always', **options)(_joint_field)
+    step = numba.njit(inline='always', **options)(_joint_rk4)
+    globals()['_joint_rk4'] = step  # what the compiled rows call
+    return step, numba.njit(**options)(_joint_rows)
+
+
+def joint_rows(x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
+    """
+    Advance each row by one step of dt (s) of the protocol's RK4 on the joint state.
+
+    As :class:`~.physics.JointRK4`'s advance and to_canonical, row by row, in place:
+
+    :param x: (4, N) the rows' joint states (rad, rad/s), carried from step to step
+    :param y: (N, 4) C-ordered: their canonical states (rad, kg m^2/s), written, and
+        to ``made`` (N, 4) as well (the states this step made, to tell a reset row)
+    :param forced_k: :func:`joint_constants` with losses, for mode 2 (torques tau1[i],
+        tau2[i], N m); ``free_k`` without, for mode 1; mode 0 leaves the row
+    """
+    return joint_kernels()[1](x, y, made, dt, forced_k, free_k, mode, tau1, tau2)
 
 
 def import_numba():
