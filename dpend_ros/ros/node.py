@@ -8,6 +8,7 @@ ExternalShutdownException destroy the node and try_shutdown, as Jazzy's demos do
 """
 
 import difflib
+import faulthandler
 import os
 import re
 import signal
@@ -288,6 +289,37 @@ def refuse_unknown_parameters(node, argv, files):
                            f'{node.EXECUTABLE} --help lists them)')
 
 
+#: Wall seconds the middleware's teardown (the node's entities, the context, the exit)
+#: may take once the node's own clean-up is done; then the process exits all the same.
+TEARDOWN_LIMIT = 10.0
+_watchdog = []  # the one armed exit_within timer of this process, if any
+_in_main = []  # non-empty once main runs the node: its teardown is then bounded
+
+
+def exit_within(code, limit=TEARDOWN_LIMIT):
+    """
+    Exit the process with ``code`` if it is still running ``limit`` s (wall) from now.
+
+    Armed once the node has written what it holds (its files closed), so only the
+    middleware's teardown is left: Fast DDS's has been seen to hang past 40 s in a loaded
+    CI run. Then the process says so, prints its threads' stacks (for a bug report) and
+    exits with the code it would have had. The first arming counts; later ones are no-ops.
+    """
+    if _watchdog:
+        return
+
+    def expire():
+        print(f'{os.path.basename(sys.argv[0])}: the middleware did not shut down within '
+              f'{limit:g} s; exiting with code {code} (its threads follow)', file=sys.stderr,
+              flush=True)
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        os._exit(code)
+    timer = threading.Timer(limit, expire)
+    timer.daemon = True
+    _watchdog.append(timer)
+    timer.start()
+
+
 #: What pybind11 says when a Python exception (a KeyboardInterrupt) is pending as it
 #: converts a taken message; test/ros/test_node.py checks that main stops cleanly then.
 PYBIND_INTERRUPTED = 'Unable to convert call argument'
@@ -363,6 +395,12 @@ class DpendNode(Node):
         """Return the process's exit code once the node is destroyed (0: success)."""
         return 0
 
+    def destroy_node(self):
+        """Destroy the node's entities; a subclass clears up its own state first."""
+        if _in_main:  # an executable's node: from here on only the middleware's teardown
+            exit_within(self.exit_code())
+        super().destroy_node()
+
 
 def main(node_class, name, args=None):
     """
@@ -387,6 +425,7 @@ def main(node_class, name, args=None):
         print(f'{name}: {error}', file=sys.stderr)
         sys.exit(1)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    _in_main.append(True)
     # A signal that comes while the node is being built (it may have printed that it is
     # ready already) is kept, and handed to the node's own handler once there is one.
     early = []
@@ -396,12 +435,14 @@ def main(node_class, name, args=None):
         node = node_class()
     except StartupError as error:
         print(f'{name}: {error}', file=sys.stderr)
+        exit_within(1)
         rclpy.try_shutdown()
         sys.exit(1)
     try:
         refuse_unknown_parameters(node, argv, files)
     except StartupError as error:
         print(f'{name}: {error}', file=sys.stderr)
+        exit_within(1)
         node.destroy_node()
         rclpy.try_shutdown()
         sys.exit(1)

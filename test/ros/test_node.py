@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+import time
 
 from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE, queue_taking
 from processes import run_tool
@@ -161,3 +162,26 @@ def test_a_missing_or_broken_params_file_is_one_line(tmp_path, content, message)
     done = run_tool('sim', '--ros-args', '--params-file', str(path), cwd=tmp_path, timeout=60)
     assert done.returncode == 1
     assert done.stderr.splitlines() == [f'dpend_sim: {message.format(path=path)}']
+
+
+HUNG = """
+import time
+from dpend_ros.ros import node
+
+node.exit_within(3, limit=0.5)
+node.exit_within(4, limit=0.1)  # the first arming counts
+time.sleep(60)  # a teardown that does not return
+"""
+
+
+def test_a_teardown_that_hangs_exits_with_its_code_and_its_threads_stacks(tmp_path):
+    """exit_within: what main arms once the node's own clean-up is done."""
+    script = tmp_path / 'hung.py'
+    script.write_text(HUNG)
+    began = time.monotonic()
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode == 3, done.stderr
+    assert time.monotonic() - began < 20.0
+    assert 'the middleware did not shut down within 0.5 s; exiting with code 3' in done.stderr
+    assert 'File "' in done.stderr and 'hung.py' in done.stderr, 'the stacks follow'
