@@ -184,10 +184,12 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
     sent = seen.sent[began:began + len(msgs)]
     first, last = phase_rows([msgs[0], msgs[-1]])
     rtf = (last['t'] - first['t']) / (sent[-1] - sent[0])
-    # Loose: the storm must not stall the sim. On a loaded machine the sim's loop shares
-    # the GIL with 700 calls a second and lags (0.81 beside a CPU-bound process); timing
+    gap = max(b - a for a, b in zip(sent, sent[1:]))
+    # Loose: the storm must not stall the sim, which would stop publishing. On a loaded
+    # machine its loop shares the GIL with hundreds of calls a second and lags (0.81
+    # beside a CPU-bound process, 0.30 beside a battery and the view's tests); timing
     # itself belongs in bench/.
-    assert 0.5 < rtf < 1.1, f'real-time factor {rtf} in the storm'
+    assert 0.1 < rtf < 1.1 and gap < 2.0, f'real-time factor {rtf}, a gap of {gap} s'
     ros.node.destroy_client(setter)
     ros.node.destroy_client(resetter)
     wait_for_rows(path, 100)

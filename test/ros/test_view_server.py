@@ -113,8 +113,9 @@ def test_a_stalled_browser_slows_no_one(launch, namespace):
                 return count / (time.monotonic() - start)
 
     try:
-        # The default 60 frames/s, loosely: a stalled neighbour must not hold it back.
-        assert run(frames_per_second()) > 30.0
+        # Of the default 60 frames/s, loosely (19 once beside the suite's other workers): a
+        # server held up by its stalled neighbour would stop once the 4 KiB buffer fills.
+        assert run(frames_per_second()) > 10.0
     finally:
         stalled.close()
     assert 'Traceback' not in view.output()
