@@ -1,5 +1,9 @@
 """
-The ensemble core's optional accelerator: the free and forced RK4 compiled by numba.
+The ensemble core's optional accelerator: its RK4 steps compiled by numba.
+
+The free and forced RK4 on the canonical state, and the protocol's RK4 on the joint
+state (:class:`~dpend_ros.core.model.physics.JointRK4`, rk4_joint), whose step the MPPI
+controller's rollouts use too.
 
 numba is an optional extra (``pip install numba``); without it, or with the environment
 variable DPEND_ROS_NUMBA=0, :mod:`dpend_ros.core.model.ensemble` uses numpy and the scalar core,
