@@ -78,19 +78,25 @@ def _as_double(parameter):
     return parameter
 
 
-def take_pending(subscription):
+#: Messages taken at most a wake-up: a reader slower than its stream (a loaded machine)
+#: would otherwise take for ever and never return to its executor, to a stop or a timer.
+TAKE_MOST = 1000
+
+
+def take_pending(subscription, most=TAKE_MOST):
     """
-    Yield the messages already queued on ``subscription``: (message, info) pairs.
+    Yield the messages queued on ``subscription``, ``most`` at most: (message, info) pairs.
 
     rclpy's executor takes one message a wait, and each wait costs several times the
     middleware's own cost per message (docs/recording.md): a reader at 1 kHz that falls
     behind on a loaded machine would never catch up. This takes the queue as the
     executor takes one message (``Subscription.handle.take_message``);
-    test/ros/test_node.py fails loudly if that moves.
+    test/ros/test_node.py fails loudly if that moves. What is left waits for the next
+    wake-up, which comes at once.
     """
     handle = subscription.handle
     with handle:
-        while True:
+        for _ in range(most):
             taken = handle.take_message(subscription.msg_type, subscription.raw)
             if taken is None:
                 return

@@ -2,9 +2,11 @@
 
 import subprocess
 import sys
+import threading
 import time
 
-from dpend_ros.ros.node import accept_integers_for, OVERRIDES_ATTRIBUTE, queue_taking
+from dpend_ros.ros.node import (
+    accept_integers_for, OVERRIDES_ATTRIBUTE, queue_taking, take_pending)
 from processes import run_tool
 import pytest
 import rclpy
@@ -62,6 +64,63 @@ def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(ros, raw):
             assert [msg.data[0] for msg, _info in taken] == [float(k) for k in range(50)]
         assert all(info['source_timestamp'] > 0 for _msg, info in taken)
     finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_take_is_bounded_so_a_slow_reader_returns_to_its_executor(ros):
+    """A reader slower than its stream would otherwise take for ever: stops never land."""
+    node = rclpy.create_node('dpend_take_probe', context=ros.context)
+    try:
+        subscription = node.create_subscription(
+            Float64MultiArray, 'take_probe', lambda _msg: None, 100)
+        publisher = node.create_publisher(Float64MultiArray, 'take_probe', 100)
+        wait_until(lambda: publisher.get_subscription_count() >= 1,
+                   what='the probe to match itself')
+        for k in range(50):
+            publisher.publish(Float64MultiArray(data=[float(k)]))
+        assert publisher.wait_for_all_acked(Duration(seconds=20))
+        first = [msg.data[0] for msg, _info in take_pending(subscription, most=10)]
+        rest = [msg.data[0] for msg, _info in take_pending(subscription)]
+        assert first == [float(k) for k in range(10)]
+        assert rest == [float(k) for k in range(10, 50)]
+    finally:
+        node.destroy_node()
+
+
+def test_a_reader_slower_than_its_stream_still_returns_to_its_executor(ros):
+    """A take of the whole queue, refilled faster than read, was a wait that never ended."""
+    node = rclpy.create_node('dpend_slow_probe', context=ros.context)
+    executor = SingleThreadedExecutor(context=ros.context)
+    executor.add_node(node)
+    done = threading.Event()
+    try:
+        taken = []
+
+        def slow(msg, _info):
+            taken.append(msg)
+            time.sleep(0.002)  # a reader of 500 messages a second at most
+
+        take = queue_taking(lambda: subscription, slow)
+        subscription = node.create_subscription(
+            Float64MultiArray, 'slow_probe', take, 10000)
+        publisher = node.create_publisher(Float64MultiArray, 'slow_probe', 10000)
+        wait_until(lambda: publisher.get_subscription_count() >= 1,
+                   what='the probe to match itself')
+
+        def stream():  # about 1 kHz for 10 s: faster than the reader, all along
+            end = time.monotonic() + 10.0
+            while time.monotonic() < end and not done.is_set():
+                publisher.publish(Float64MultiArray(data=[0.0]))
+                time.sleep(0.001)
+        threading.Thread(target=stream, daemon=True).start()
+        wait_until(lambda: publisher.get_subscription_count() >= 1)
+        began = time.monotonic()
+        executor.spin_once(timeout_sec=5)
+        # TAKE_MOST (1000) messages of 2 ms at the most, and the stream still running.
+        assert time.monotonic() - began < 7.0 and len(taken) <= 1001
+    finally:
+        done.set()
         executor.shutdown()
         node.destroy_node()
 
