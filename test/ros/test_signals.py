@@ -20,5 +20,5 @@ def test_a_second_sigint_during_shutdown_is_harmless(launch, namespace, tmp_path
     process.wait_for_output(ready)
     os.kill(process.popen.pid, signal.SIGINT)
     os.kill(process.popen.pid, signal.SIGINT)
-    assert process.popen.wait(20) == 0
+    assert process.popen.wait(60) == 0  # a deadline: a recorder drains, then writes
     assert 'Traceback' not in process.output() and 'KeyboardInterrupt' not in process.output()

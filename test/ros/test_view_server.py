@@ -155,7 +155,7 @@ def test_effort_is_held_while_the_page_stays_and_released_when_it_goes(ros, laun
 ])
 def test_bad_view_parameters_give_one_line(launch, namespace, args, message):
     view = launch('view', '--ros-args', '-r', f'__ns:={namespace}', *args)
-    assert view.popen.wait(20) == 1
+    assert view.popen.wait(60) == 1  # a deadline: a start took 20 s under load
     out = view.output()
     assert message in out and 'Traceback' not in out
 
@@ -193,7 +193,7 @@ def test_a_port_in_use_is_named(launch, namespace):
     try:
         port = busy.getsockname()[1]
         view = launch('view', '--ros-args', '-r', f'__ns:={namespace}', '-p', f'port:={port}')
-        assert view.popen.wait(20) == 1
+        assert view.popen.wait(60) == 1  # a deadline: a start took 20 s under load
         out = view.output()
         assert f'cannot serve on 127.0.0.1:{port}' in out and 'Traceback' not in out
     finally:
