@@ -23,11 +23,16 @@ import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
 import yaml
+
+
+#: What rclpy raises on a handle whose destruction was asked for.
+InvalidHandle = rclpy_implementation.InvalidHandle
 
 
 class StartupError(Exception):
@@ -95,12 +100,15 @@ def take_pending(subscription, most=TAKE_MOST):
     wake-up, which comes at once.
     """
     handle = subscription.handle
-    with handle:
-        for _ in range(most):
-            taken = handle.take_message(subscription.msg_type, subscription.raw)
-            if taken is None:
-                return
-            yield taken
+    try:
+        with handle:
+            for _ in range(most):
+                taken = handle.take_message(subscription.msg_type, subscription.raw)
+                if taken is None:
+                    return
+                yield taken
+    except InvalidHandle:  # destroyed while its callback ran: nothing is left to take
+        return
 
 
 def queue_taking(get_subscription, callback):

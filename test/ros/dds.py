@@ -63,9 +63,11 @@ class TestNode:
 
     def subscribe(self, msg_type, topic, qos=1000):
         collector = Collector()
+        made = []  # the subscription itself, not a look-up that its unsubscribe undoes
         # The queue in one wait: at 1 kHz on a loaded machine, one a wait falls behind.
-        self._subscriptions[collector] = self.node.create_subscription(
-            msg_type, topic, queue_taking(lambda: self._subscriptions[collector], collector), qos)
+        made.append(self.node.create_subscription(
+            msg_type, topic, queue_taking(lambda: made[0], collector), qos))
+        self._subscriptions[collector] = made[0]
         return collector
 
     def unsubscribe(self, collector):

@@ -88,6 +88,18 @@ def test_a_take_is_bounded_so_a_slow_reader_returns_to_its_executor(ros):
         node.destroy_node()
 
 
+def test_a_take_from_a_destroyed_subscription_takes_nothing(ros):
+    """A test's unsubscribe may come while the executor runs that subscription's callback."""
+    node = rclpy.create_node('dpend_gone_probe', context=ros.context)
+    try:
+        subscription = node.create_subscription(
+            Float64MultiArray, 'gone_probe', lambda _msg: None, 10)
+        node.destroy_subscription(subscription)
+        assert list(take_pending(subscription)) == []
+    finally:
+        node.destroy_node()
+
+
 def test_a_reader_slower_than_its_stream_still_returns_to_its_executor(ros):
     """A take of the whole queue, refilled faster than read, was a wait that never ended."""
     node = rclpy.create_node('dpend_slow_probe', context=ros.context)

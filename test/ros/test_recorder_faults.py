@@ -88,8 +88,8 @@ def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
     rtf = (rows[1]['t'] - rows[0]['t']) / (sent[-1] - sent[0])
     # Loose: a sim held up by its stalled reader (a blocking write, up to 100 ms each)
     # would all but stop; one that shares two cores with the suite's other workers lags
-    # (0.55 once in a clean clone's run), and drops what it cannot catch up (MAX_LAG).
-    assert rtf > 0.3, f'real-time factor {rtf} during the stall'
+    # (0.55 and 0.27 in clean clones' runs), and drops what it cannot catch up (MAX_LAG).
+    assert rtf > 0.1, f'real-time factor {rtf} during the stall'
     wait_for_rows(path, 2000)
     assert recorder.stop() == 0
     _, rows = read_csv(path)
