@@ -5,9 +5,9 @@ import threading
 import time
 
 import domain  # noqa: F401  (sets the domain before rclpy is imported)
-from dpend_ros.ros.node import queue_taking  # noqa: I100
+from dpend_ros.ros.node import InvalidHandle, queue_taking  # noqa: I100
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ShutdownException, SingleThreadedExecutor
 
 
 #: s before a parameter service's unanswered request is sent again.
@@ -56,7 +56,8 @@ class TestNode:
         self.node = rclpy.create_node(f'dpend_test_{os.getpid()}', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._closed = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
         self._subscriptions = {}  # collector: its subscription
         self._clients = {}  # (service type, name): its client
@@ -111,7 +112,20 @@ class TestNode:
             self.node.destroy_client(client)
         self._clients.clear()
 
+    def _spin(self):
+        while not self._closed.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except InvalidHandle:
+                # An entity the test thread destroyed as this thread built its wait set
+                # (rclpy's executor is not safe for that; CI saw it end this thread, and
+                # every call after it went unanswered): the next wait leaves it out.
+                continue
+            except ShutdownException:
+                return
+
     def close(self):
+        self._closed.set()
         self.executor.shutdown()
         self.thread.join(10.0)
         self.node.destroy_node()
