@@ -37,6 +37,16 @@ def test_parameter_overrides_are_still_a_dict_that_declare_parameter_reads(ros):
         node.destroy_node()
 
 
+def publish_acked(node, topic, count):
+    """Publish 0.0, 1.0, ... on ``node``'s own topic; return once its reader holds them all."""
+    publisher = node.create_publisher(Float64MultiArray, topic, 100)
+    wait_until(lambda: publisher.get_subscription_count() >= 1,
+               what='the probe to match itself')
+    for k in range(count):
+        publisher.publish(Float64MultiArray(data=[float(k)]))
+    assert publisher.wait_for_all_acked(Duration(seconds=20))
+
+
 @pytest.mark.parametrize('raw', [True, False])
 def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(ros, raw):
     """If rclpy moves Subscription.handle.take_message, a lagging recorder falls behind."""
@@ -49,13 +59,8 @@ def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(ros, raw):
         subscription = node.create_subscription(
             Float64MultiArray, 'queue_probe',
             lambda msg, info: (waits.append(len(taken)), take(msg, info)), 100, raw=raw)
-        publisher = node.create_publisher(Float64MultiArray, 'queue_probe', 100)
-        wait_until(lambda: publisher.get_subscription_count() >= 1,
-                   what='the probe to match itself')
-        for k in range(50):
-            publisher.publish(Float64MultiArray(data=[float(k)]))
         # Every message in the reader's queue (acknowledged): one wait takes them all.
-        assert publisher.wait_for_all_acked(Duration(seconds=20))
+        publish_acked(node, 'queue_probe', 50)
         executor.spin_once(timeout_sec=5)
         assert waits == [0] and len(taken) == 50
         if raw:
@@ -74,12 +79,7 @@ def test_a_take_is_bounded_so_a_slow_reader_returns_to_its_executor(ros):
     try:
         subscription = node.create_subscription(
             Float64MultiArray, 'take_probe', lambda _msg: None, 100)
-        publisher = node.create_publisher(Float64MultiArray, 'take_probe', 100)
-        wait_until(lambda: publisher.get_subscription_count() >= 1,
-                   what='the probe to match itself')
-        for k in range(50):
-            publisher.publish(Float64MultiArray(data=[float(k)]))
-        assert publisher.wait_for_all_acked(Duration(seconds=20))
+        publish_acked(node, 'take_probe', 50)
         first = [msg.data[0] for msg, _info in take_pending(subscription, most=10)]
         rest = [msg.data[0] for msg, _info in take_pending(subscription)]
         assert first == [float(k) for k in range(10)]
