@@ -266,6 +266,7 @@ def test_plot_and_chaos_read_a_bag_as_they_read_the_csv(ros, launch, namespace, 
     seen = start_sim_late(ros, launch, namespace, after=5, publish_rate=200.0)
     path = tmp_path / 'run.csv'
     rec = recorder(launch, namespace, path, 'format:=both')
+    wait_for_rows(path, 1)
     wait_until(lambda: last_index(seen) >= 2400, timeout=60, what='12 s of the run')
     assert rec.stop() == 0
     bag = tmp_path / 'run'

@@ -7,7 +7,7 @@ from bags import read_with_mcap
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sim_helpers import phase_rows, set_parameters, sim_args, wait_until
+from sim_helpers import phase_rows, rows_in, set_parameters, sim_args, wait_until
 from std_msgs.msg import Float64, Float64MultiArray
 from test_recorder import read_csv
 from test_recorder_bag import recorder, topic
@@ -22,6 +22,9 @@ def record(ros, launch, namespace, tmp_path, samples=300):
     seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
     sim = launch('sim', *sim_args(namespace, publish_rate=200.0))
     rec = recorder(launch, namespace, tmp_path / 'run.csv', 'format:=both')
+    # Stopped before it writes, a recorder still starting up holds nothing (seen in CI).
+    wait_until(lambda: rows_in(tmp_path / 'run.csv') > 0, what='the recorder writing',
+               alive=[rec, sim])
     wait_until(lambda: last_index(seen) >= samples, what=f'{samples} samples')
     assert rec.stop(signal.SIGINT) == 0
     assert sim.stop() == 0
