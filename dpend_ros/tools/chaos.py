@@ -258,7 +258,33 @@ def run_tiles(function, tiles, options, what):
 
 
 def _run_on_dask(function, tiles, options, run, bar):
-    from dask.distributed import as_completed, Client, LocalCluster
+    """
+    Compute the tiles on Dask; Ctrl-C cancels what is left and raises KeyboardInterrupt.
+
+    SIGINT only sets a flag here, read between short waits: raised inside Dask's own
+    blocking calls, KeyboardInterrupt makes distributed log a traceback of its own
+    (a NameError in its sync's cancel callback, seen in CI).
+    """
+    import signal
+    import threading
+    stop = threading.Event()
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.set()) if in_main else None
+    try:
+        _run_on_client(function, tiles, options, run, bar, stop)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
+    if stop.is_set():
+        raise KeyboardInterrupt
+
+
+#: Seconds between two looks at the Ctrl-C flag while tiles run on Dask.
+_POLL = 0.2
+
+
+def _run_on_client(function, tiles, options, run, bar, stop):
+    from dask.distributed import Client, LocalCluster, TimeoutError as DaskTimeout, wait
     began = time.monotonic()
     cluster = None
     try:
@@ -282,15 +308,20 @@ def _run_on_dask(function, tiles, options, run, bar):
         sent = time.monotonic()
         futures = client.map(function, tiles, pure=False)
         by_key = {future.key: tile for future, tile in zip(futures, tiles)}
-        try:
-            for future in as_completed(futures):
+        pending = set(futures)
+        while pending and not stop.is_set():
+            try:
+                done, pending = wait(pending, timeout=_POLL, return_when='FIRST_COMPLETED')
+            except (DaskTimeout, TimeoutError):
+                continue
+            for future in done:
                 tile = by_key[future.key]
                 run.results[tile.row0] = future.result()
                 bar.update(len(tile.phi2))
+        if stop.is_set():
+            client.cancel(list(pending))
+        else:
             run.tiles_s = time.monotonic() - sent
-        except KeyboardInterrupt:
-            client.cancel(futures)
-            raise
     finally:
         client.close()
         if cluster is not None:
