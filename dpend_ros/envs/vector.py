@@ -79,6 +79,16 @@ class PendulumVectorEnv(VectorEnv):
         self._mode = np.empty(n, dtype=np.int8)
 
     @property
+    def measured(self):
+        """
+        Return each env's last measured state (N, 4), a copy: what its observation shows.
+
+        Absolute (phi1, phi2, omega1, omega2) in rad and rad/s, unwrapped and unclipped,
+        for a controller that acts on the state (an LQR catch in training).
+        """
+        return self._measured.copy()
+
+    @property
     def backend(self):
         """Return what steps the rows: numba, numpy or scalar."""
         return self._stepper.backend
