@@ -6,11 +6,14 @@
 #               on both cores (under 60 s here)
 #   make bench  the benchmarks; each writes its table to docs/benchmarks/
 #   make docs   the generated reference (docs/parameters.md, config/params.yaml)
+#   make train  the RL extra (skrl on JAX) in .venv-rl, then the shipped policies trained
+#               anew from scratch (examples/train_ppo.py; docs/gym.md)
 
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
 UNIT_VENV ?= .venv-unit
+RL_VENV ?= .venv-rl
 VENV_ABS := $(abspath $(VENV))
 INSTALL_ABS := $(abspath install)
 # The web view's port for `make run` (http://127.0.0.1:8080/).
@@ -65,7 +68,7 @@ SOURCES := $(shell find dpend_ros -name '*.py' -o -name '*.html' -o -name '*.js'
 ENV_SETUP := export AMENT_PREFIX_PATH=$(VENV_ABS); source $(VENV_ABS)/bin/activate; \
 	source $(INSTALL_ABS)/setup.bash
 
-.PHONY: all venv build run test unit bench docs clean
+.PHONY: all venv build run test unit bench docs train clean
 
 all: build
 
@@ -140,5 +143,26 @@ bench: build $(TEST_STAMP)
 docs: build
 	@$(ENV_SETUP); python docs/generate.py
 
+# The RL extra, never needed to run a policy: skrl's PPO on JAX (docs/dependencies.md),
+# with the core's dependencies, in a venv of its own. `make train` trains each shipped
+# policy from scratch with its seed and budget, writing it where the package reads it.
+#   skrl[jax]                      PPO, on JAX, flax and optax
+RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1'
+RL_STAMP := $(RL_VENV)/.dpend_ros-rl
+TRAIN_MINUTES ?= 20
+TRAIN_SEED ?= 0
+$(RL_STAMP): Makefile
+	test -x $(RL_VENV)/bin/python || $(PYTHON) -m venv $(RL_VENV)
+	$(RL_VENV)/bin/python $(PIP) $(RL_PKGS)
+	touch $@
+
+train: $(RL_STAMP)
+	for robot in pendubot acrobot; do \
+		PYTHONPATH=$(CURDIR) $(RL_VENV)/bin/python examples/train_ppo.py --robot $$robot \
+			--minutes $(TRAIN_MINUTES) --seed $(TRAIN_SEED) \
+			--output dpend_ros/core/control/policies/v2_$$robot.json \
+			--curve docs/ppo_$$robot.png || exit 1; \
+	done
+
 clean:
-	rm -rf build install log $(VENV) $(UNIT_VENV)
+	rm -rf build install log $(VENV) $(UNIT_VENV) $(RL_VENV)

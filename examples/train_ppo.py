@@ -1,0 +1,372 @@
+"""
+Train a neural swing-up policy with PPO (skrl, on JAX) on the vector env; ship it as data.
+
+The agent is skrl's PPO: a Gaussian policy and a value network, each two dense layers of
+64 with ReLU, on the observation of PendulumVectorEnv (cos, sin of both angles and the
+two velocities, scaled by OBS_SCALE). It acts every PERIOD s (the env's control period)
+on the driven joint, an action in [-1, 1] of the torque limit. Near the top the upright
+LQR takes over (dpend_ros.core.control.policy.Catch, designed for PERIOD; its cost-to-go
+below ``--catch-cost``), in training as in the shipped controller: the network learns
+the swing-up into the LQR's basin, as the field's SAC-with-LQR entries do.
+
+The reward is the env's ``--reward`` (energy: the distance to the top's energy, which
+pumping closes; quadratic: the distance to the upright), plus ``--bonus`` a period while
+the LQR balances.
+
+Every ``--eval-every`` updates the policy's mean action is scored by the RealAIGym
+simulation v2 protocol (in process, numpy alone: dpend_ros.core.control.policy), and the
+best is kept: written as JSON to ``--output`` (the file ``benchmark --controller policy``
+and the ``policy`` node read), with its learning curve as ``--curve`` (a PNG).
+
+Needs the RL extra (``pip install 'skrl[jax]'``, ``make train``); the shipped policies were
+made by ``make train`` (its seeds and budget: docs/gym.md). Running a policy needs numpy
+only.
+
+    python examples/train_ppo.py --robot pendubot --minutes 20 --output v2_pendubot.json
+"""
+
+import argparse
+import math
+import os
+import sys
+import time
+
+from dpend_ros.core.benchmark import battery, protocols, robustness, scores
+from dpend_ros.core.control import policy as pol
+from dpend_ros.core.model import physics
+import dpend_ros.envs  # noqa: F401 (registers the ids)
+from dpend_ros.envs.vector import PendulumVectorEnv
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+import numpy as np
+
+#: The policy's control period (s): five steps of the protocols' 2 ms.
+PERIOD = 0.01
+#: The observation's scale: angles' cos and sin as they are, velocities / 10 rad/s.
+OBS_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 0.1, 0.1])
+#: The catch LQR's torque weight, per (N m)^2.
+LQR_R = 10.0
+HIDDEN = (64, 64)
+
+
+class CatchEnv(VectorEnv):
+    """
+    PendulumVectorEnvs whose rows near the top are balanced by the policy's LQR catch.
+
+    The agent's action drives a row unless the catch (:class:`policy.Catch`, designed on
+    the nominal plant as the shipped controller is) takes it, as
+    :class:`policy.PolicyController` acts; a row the LQR balances earns ``bonus``. The
+    rows are ``groups`` vector envs of equal size; with ``randomize``, each group runs
+    each episode on a variant of its own (:func:`draw_variant`), drawn anew as its
+    episode ends.
+    """
+
+    metadata = {'autoreset_mode': AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs, robot, catch_cost, reward, bonus, spread=(0.0, 0.0),
+                 smooth=0.0, groups=1, randomize=False, seed=0):
+        if num_envs % groups:
+            raise ValueError(f'--envs {num_envs} is no multiple of --groups {groups}')
+        self.common = dict(robot=robot, control_period=PERIOD, normalize_actions=True,
+                           reward=reward, reward_r=1e-3,
+                           start_spread=(spread[0], spread[0], spread[1], spread[1]))
+        self.per = num_envs // groups
+        self.randomize = randomize
+        self.rng = np.random.default_rng(seed + 7919)
+        self.envs = [self._make({}) for _ in range(groups)]
+        o = self.envs[0].options
+        self.nominal = protocols.protocol('v2', robot)
+        self.num_envs = num_envs
+        self.single_action_space = self.envs[0].single_action_space
+        self.single_observation_space = self.envs[0].single_observation_space
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.policy = blank_policy(robot, catch_cost)
+        self.catch = pol.Catch(self.policy, o.params, o.limits)
+        self.joint = o.actuated[0]
+        self.limit = o.limits[self.joint]
+        self.bonus = bonus
+        self.smooth = smooth
+        self.balancing = np.zeros(num_envs, dtype=bool)
+        self.last = np.zeros(num_envs)
+        self._redraw = [False] * groups
+
+    def _make(self, variant):
+        return PendulumVectorEnv(num_envs=self.per, **self.common, **variant)
+
+    def reset(self, *, seed=None, options=None):
+        seed = int(self.rng.integers(0, 2**31)) if seed is None else seed
+        obs = [env.reset(seed=seed + g * self.per)[0] for g, env in enumerate(self.envs)]
+        return np.concatenate(obs), {}
+
+    def step(self, actions):
+        a = np.clip(np.asarray(actions, dtype=float).reshape(self.num_envs), -1.0, 1.0)
+        tau = [np.zeros(self.num_envs), np.zeros(self.num_envs)]
+        tau[self.joint] = a * self.limit
+        measured = np.concatenate([env.measured for env in self.envs])
+        tau = self.catch.override(*measured.T, tau)
+        self.balancing = tau[2]
+        applied = tau[self.joint] / self.limit
+        change = applied - self.last
+        parts = []
+        for g, env in enumerate(self.envs):
+            rows = slice(g * self.per, (g + 1) * self.per)
+            if self._redraw[g]:
+                # In place of the autoreset step: the next episode on a new variant.
+                self.envs[g] = env = self._make(draw_variant(self.rng, self.nominal))
+                obs, _ = env.reset(seed=int(self.rng.integers(0, 2**31)))
+                zeros = np.zeros(self.per, dtype=bool)
+                parts.append((obs, np.zeros(self.per), zeros, zeros))
+                self._redraw[g] = False
+                continue
+            obs, reward, terminated, truncated, _info = env.step(applied[rows][:, None])
+            self._redraw[g] = self.randomize and bool(np.all(terminated | truncated))
+            parts.append((obs, reward, terminated, truncated))
+        obs, reward, terminated, truncated = (np.concatenate(p) for p in zip(*parts))
+        # The next step of an env that ended is its reset: its first action has no past.
+        self.last = np.where(terminated | truncated, 0.0, applied)
+        return (obs, reward + self.bonus * self.balancing - self.smooth * change * change,
+                terminated, truncated, {})
+
+
+#: The battery's criteria a variant is drawn from, and the nominal plant (None).
+VARIANTS = robustness.ROBUSTNESS + (None,)
+
+
+def draw_variant(rng, proto):
+    """
+    Return the env options of an episode's variant: the battery's ranges, one criterion.
+
+    Each of the robustness v2 battery's criteria as likely as the nominal plant, its
+    value uniform over the battery's range (dpend_ros.core.benchmark.robustness): a
+    model parameter varied, velocity noise, torque noise, the torque response, a delay
+    (whole periods of the policy) or random perturbation pulses on the driven joint.
+    """
+    criterion = VARIANTS[int(rng.integers(len(VARIANTS)))]
+    if criterion == 'model':
+        name = robustness.MODEL_VARIATIONS[int(rng.integers(len(
+            robustness.MODEL_VARIATIONS)))]
+        values = robustness.model_values(proto.params, name, 2)
+        varied = robustness.varied_plant(proto.params, name, rng.uniform(values[0],
+                                                                         values[-1]))
+        return {'design': None,
+                'plant_params': {n: getattr(varied, n) for n in physics.PARAM_NAMES}}
+    if criterion == 'measurement_noise':
+        sigma = rng.uniform(0.0, 0.5)
+        return {'measurement_noise': (0.0, 0.0, sigma, sigma)}
+    if criterion == 'u_noise':
+        sigma = rng.uniform(0.0, 1.1)
+        return {'torque_noise': (sigma, sigma)}
+    if criterion == 'u_responsiveness':
+        return {'torque_response': rng.uniform(0.1, 2.0)}
+    if criterion == 'delay':
+        return {'measurement_delay': PERIOD * int(rng.integers(0, 5))}
+    if criterion == 'perturbation':
+        pulses = robustness.random_pulses(rng, proto.t_final)
+        return {'perturbations': tuple(p for p in pulses if proto.limits[p.joint] != 0.0)}
+    return {}
+
+
+def blank_policy(robot, catch_cost):
+    """Return a policy with no layers yet: the catch and period that training uses."""
+    return pol.Policy(robot, PERIOD, (), OBS_SCALE, 50.0, catch_cost, LQR_R, {})
+
+
+def exported(params, robot, catch_cost, trained):
+    """Return the :class:`policy.Policy` of the actor's flax parameters."""
+    layers = params.get('params', params)
+    names = sorted((k for k in layers if k.startswith('Dense_')),
+                   key=lambda k: int(k.split('_')[1]))
+    weights = tuple((np.asarray(layers[k]['kernel'], dtype=float),
+                     np.asarray(layers[k]['bias'], dtype=float)) for k in names)
+    return pol.Policy(robot, PERIOD, weights, OBS_SCALE, 50.0, catch_cost, LQR_R, trained)
+
+
+def simulation_score(policy, version='v2'):
+    """Return the RealAIGym simulation score of ``policy`` and whether it swung up."""
+    proto = protocols.protocol(version, policy.robot)
+    controller = pol.PolicyController(policy, proto.params, proto.dt, proto.limits)
+    traj = protocols.run_trial(controller, proto)
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    succeeded = scores.success(traj, values)
+    return scores.score(values, succeeded, version), succeeded, values['swingup_time']
+
+
+#: The robustness battery's seed that selection sees: the tuning seed, disjoint from the
+#: seed sets reported (bench/bench_leaderboard.py's REPORT_SEEDS).
+TUNING_SEED = 0
+
+
+def robust_fraction(policy, every=12):
+    """
+    Return the robustness v2 score of a sample of the battery of the tuning seed.
+
+    Every ``every``-th case of the battery of :data:`TUNING_SEED`, batched, scored by the
+    battery's rule (the mean over its criteria).
+    """
+    proto = protocols.protocol('v2', policy.robot)
+    cases = robustness.robustness_cases(proto, seed=TUNING_SEED)[::every]
+    controller = pol.PolicyController(policy, proto.params, proto.dt, proto.limits)
+    return robustness.robustness_scores(battery.run_batch(controller, proto, cases))[1]
+
+
+def build_agent(env, seed, num_envs, rollouts):
+    import flax.linen as nn
+    import jax.numpy as jnp
+    from skrl import config
+    from skrl.agents.jax.ppo import PPO, PPO_CFG
+    from skrl.memories.jax import RandomMemory
+    from skrl.models.jax import DeterministicMixin, GaussianMixin, Model
+    from skrl.resources.preprocessors.jax import RunningStandardScaler
+    from skrl.utils import set_seed
+    set_seed(seed)
+    config.jax.backend = 'jax'
+    scale = jnp.asarray(OBS_SCALE)
+
+    class Actor(GaussianMixin, Model):
+        def __init__(self, observation_space, action_space, **kwargs):
+            Model.__init__(self, observation_space=observation_space,
+                           action_space=action_space, **kwargs)
+            GaussianMixin.__init__(self, clip_actions=True, clip_log_std=True,
+                                   min_log_std=-5.0, max_log_std=1.0)
+
+        @nn.compact
+        def __call__(self, inputs, role):
+            x = inputs['observations'] * scale
+            for width in HIDDEN:
+                x = nn.relu(nn.Dense(width)(x))
+            log_std = self.param('log_std', lambda _: -0.5 * jnp.ones(self.num_actions))
+            return nn.Dense(self.num_actions)(x), {'log_std': log_std}
+
+    class Critic(DeterministicMixin, Model):
+        def __init__(self, observation_space, action_space, **kwargs):
+            Model.__init__(self, observation_space=observation_space,
+                           action_space=action_space, **kwargs)
+            DeterministicMixin.__init__(self)
+
+        @nn.compact
+        def __call__(self, inputs, role):
+            x = inputs['observations'] * scale
+            for width in HIDDEN:
+                x = nn.relu(nn.Dense(width)(x))
+            return nn.Dense(1)(x), {}
+
+    models = {'policy': Actor(env.observation_space, env.action_space),
+              'value': Critic(env.observation_space, env.action_space)}
+    for role, model in models.items():
+        model.init_state_dict(role=role)
+    cfg = PPO_CFG(rollouts=rollouts, learning_epochs=5, mini_batches=4,
+                  discount_factor=0.99, gae_lambda=0.95, learning_rate=3e-4,
+                  entropy_loss_scale=0.0, value_loss_scale=1.0,
+                  value_preprocessor=RunningStandardScaler,
+                  value_preprocessor_kwargs={'size': 1})
+    cfg.experiment.write_interval = 0
+    cfg.experiment.checkpoint_interval = 0
+    memory = RandomMemory(memory_size=rollouts, num_envs=num_envs)
+    agent = PPO(models=models, memory=memory, observation_space=env.observation_space,
+                action_space=env.action_space, cfg=cfg)
+    return agent, models['policy']
+
+
+def train(options):
+    """Train; return the best policy, its score and the curve (wall s, env-steps, score)."""
+    import jax
+    from skrl.envs.wrappers.jax import wrap_env
+    from skrl.trainers.jax import SequentialTrainer
+    raw = CatchEnv(options.envs, options.robot, options.catch_cost, options.reward,
+                   options.bonus, options.start_spread, options.smooth,
+                   options.groups if options.randomize else 1, options.randomize,
+                   options.seed)
+    env = wrap_env(raw, wrapper='gymnasium', verbose=False)
+    rollouts = options.rollouts
+    agent, actor = build_agent(env, options.seed, options.envs, rollouts)
+    chunk = rollouts * options.eval_every
+    trainer = SequentialTrainer(env=env, agents=agent, cfg={
+        'timesteps': chunk, 'disable_progressbar': True, 'headless': True,
+        'close_environment_at_exit': False})
+    began = time.monotonic()
+    best, curve, steps = None, [], 0
+    trained = {'command': 'python examples/train_ppo.py ' + ' '.join(sys.argv[1:]),
+               'seed': options.seed, 'library': 'skrl PPO (JAX)'}
+    while True:
+        trainer.train()
+        steps += chunk * options.envs
+        wall = time.monotonic() - began
+        candidate = exported(jax.device_get(actor.state_dict.params), options.robot,
+                             options.catch_cost, dict(trained, env_steps=steps,
+                                                      wall_s=round(wall, 1)))
+        score, up, swingup_time = simulation_score(candidate)
+        robust = robust_fraction(candidate) if options.randomize else 0.0
+        # With randomisation, the battery sample's successes count as much as the score.
+        merit = score + robust
+        curve.append((wall, steps, score, robust))
+        if best is None or merit > best[1]:
+            best = (candidate, merit)
+            pol.save(candidate, options.output)  # the best so far, should training stop
+        print(f'{wall:7.1f} s, {steps:>10,} env-steps: simulation v2 score {score:.3f}'
+              f"{f' (up at {swingup_time:.2f} s)' if up else ''}"
+              f"{f', battery sample {robust:.3f}' if options.randomize else ''}; "
+              f'best {best[1]:.3f}', flush=True)
+        if wall >= options.minutes * 60.0 or steps >= options.steps:
+            return best[0], best[1], np.array(curve)
+
+
+def draw(curve, path, robot):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.4), dpi=110)
+    ax.plot(curve[:, 1] / 1e6, curve[:, 2], marker='.')
+    ax.set_xlabel('env-steps (millions)')
+    ax.set_ylabel('RealAIGym simulation v2 score')
+    ax.set_title(f'PPO (skrl, JAX) on PendulumVectorEnv: {robot}')
+    top = ax.secondary_xaxis('top', functions=(
+        lambda m: np.interp(m, curve[:, 1] / 1e6, curve[:, 0] / 60.0),
+        lambda w: np.interp(w, curve[:, 0] / 60.0, curve[:, 1] / 1e6)))
+    top.set_xlabel('wall time on this machine (min)')
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--robot', choices=('pendubot', 'acrobot'), default='pendubot')
+    parser.add_argument('--minutes', type=float, default=20.0, help='wall-time budget')
+    parser.add_argument('--steps', type=float, default=math.inf, help='env-step budget')
+    parser.add_argument('--envs', type=int, default=64, help='envs of the vector env')
+    parser.add_argument('--rollouts', type=int, default=64, help='steps an update')
+    parser.add_argument('--eval-every', type=int, default=20, help='updates a score')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--reward', choices=('energy', 'quadratic'), default='energy')
+    parser.add_argument('--bonus', type=float, default=1.0,
+                        help='reward a period while the LQR balances')
+    parser.add_argument('--smooth', type=float, default=0.0,
+                        help='reward -SMOOTH (a change of the action, in limits)^2 a period')
+    parser.add_argument('--catch-cost', type=float, default=1e3)
+    parser.add_argument('--randomize', action='store_true',
+                        help="domain randomisation: each group's episode on a variant "
+                        "drawn from the robustness battery's ranges")
+    parser.add_argument('--groups', type=int, default=8,
+                        help='vector envs the envs are split into (a variant each)')
+    parser.add_argument('--start-spread', type=float, nargs=2, default=(0.0, 0.0),
+                        metavar=('RAD', 'RAD_S'),
+                        help='half-widths of the uniform start around hanging at rest: '
+                        'both angles, both velocities')
+    parser.add_argument('--output', default='policy.json')
+    parser.add_argument('--curve', default=None, help='the learning curve (PNG)')
+    options = parser.parse_args()
+    try:
+        import skrl  # noqa: F401
+    except ImportError:
+        sys.exit('train_ppo: needs the RL extra: pip install "skrl[jax]" (or make train)')
+    policy, score, curve = train(options)
+    pol.save(policy, options.output)
+    print(f'wrote {options.output}: simulation v2 score {score:.3f} after '
+          f"{policy.trained['env_steps']:,} env-steps in {policy.trained['wall_s']} s")
+    if options.curve:
+        draw(curve, options.curve, options.robot)
+        print(f'wrote {os.path.abspath(options.curve)}')
+
+
+if __name__ == '__main__':
+    main()
