@@ -6,7 +6,7 @@
 #               on both cores (under 60 s here)
 #   make bench  the benchmarks; each writes its table to docs/benchmarks/
 #   make docs   the generated reference (docs/parameters.md, config/params.yaml)
-#   make train  the RL extra (skrl on JAX) in .venv-rl, then the shipped policies trained
+#   make train  the RL extra (skrl on JAX) in .venv-rl, then the shipped policy trained
 #               anew from scratch (examples/train_ppo.py; docs/gym.md)
 
 SHELL := /bin/bash
@@ -151,13 +151,15 @@ RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1'
 RL_STAMP := $(RL_VENV)/.dpend_ros-rl
 TRAIN_MINUTES ?= 20
 TRAIN_SEED ?= 0
+# The robots with a shipped policy (PPO did not swing the acrobot up: docs/gym.md).
+TRAIN_ROBOTS ?= pendubot
 $(RL_STAMP): Makefile
 	test -x $(RL_VENV)/bin/python || $(PYTHON) -m venv $(RL_VENV)
 	$(RL_VENV)/bin/python $(PIP) $(RL_PKGS)
 	touch $@
 
 train: $(RL_STAMP)
-	for robot in pendubot acrobot; do \
+	for robot in $(TRAIN_ROBOTS); do \
 		PYTHONPATH=$(CURDIR) $(RL_VENV)/bin/python examples/train_ppo.py --robot $$robot \
 			--minutes $(TRAIN_MINUTES) --seed $(TRAIN_SEED) \
 			--output dpend_ros/core/control/policies/v2_$$robot.json \

@@ -11,7 +11,14 @@ the swing-up into the LQR's basin, as the field's SAC-with-LQR entries do.
 
 The reward is the env's ``--reward`` (energy: the distance to the top's energy, which
 pumping closes; quadratic: the distance to the upright), plus ``--bonus`` a period while
-the LQR balances.
+the LQR balances, less ``--smooth`` times the square of the action's change. Episodes
+start anywhere (``--start-spread``: both angles uniform over the circle, the velocities
+within 2 rad/s), which is what made PPO swing up at all here; the protocols' runs start
+hanging. ``--randomize`` is domain randomisation: the envs run in ``--groups`` vector
+envs, each episode of each on a variant of the robustness battery's ranges
+(:func:`draw_variant`), and the battery's sample of the tuning seed then counts in the
+choice of the best; its sensor and motor models take the vector env's per-env loop, about
+ten times slower a step.
 
 Every ``--eval-every`` updates the policy's mean action is scored by the RealAIGym
 simulation v2 protocol (in process, numpy alone: dpend_ros.core.control.policy), and the
@@ -26,6 +33,7 @@ only.
 """
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -67,9 +75,9 @@ class CatchEnv(VectorEnv):
                  smooth=0.0, groups=1, randomize=False, seed=0):
         if num_envs % groups:
             raise ValueError(f'--envs {num_envs} is no multiple of --groups {groups}')
-        self.common = dict(robot=robot, control_period=PERIOD, normalize_actions=True,
-                           reward=reward, reward_r=1e-3,
-                           start_spread=(spread[0], spread[0], spread[1], spread[1]))
+        self.common = {'robot': robot, 'control_period': PERIOD, 'normalize_actions': True,
+                       'reward': reward, 'reward_r': 1e-3,
+                       'start_spread': (spread[0], spread[0], spread[1], spread[1])}
         self.per = num_envs // groups
         self.randomize = randomize
         self.rng = np.random.default_rng(seed + 7919)
@@ -104,7 +112,7 @@ class CatchEnv(VectorEnv):
         tau = [np.zeros(self.num_envs), np.zeros(self.num_envs)]
         tau[self.joint] = a * self.limit
         measured = np.concatenate([env.measured for env in self.envs])
-        tau = self.catch.override(*measured.T, tau)
+        tau = self.catch.override(*measured.T, tau, self.balancing)
         self.balancing = tau[2]
         applied = tau[self.joint] / self.limit
         change = applied - self.last
@@ -123,10 +131,12 @@ class CatchEnv(VectorEnv):
             self._redraw[g] = self.randomize and bool(np.all(terminated | truncated))
             parts.append((obs, reward, terminated, truncated))
         obs, reward, terminated, truncated = (np.concatenate(p) for p in zip(*parts))
+        reward = reward + self.bonus * self.balancing - self.smooth * change * change
         # The next step of an env that ended is its reset: its first action has no past.
-        self.last = np.where(terminated | truncated, 0.0, applied)
-        return (obs, reward + self.bonus * self.balancing - self.smooth * change * change,
-                terminated, truncated, {})
+        ended = terminated | truncated
+        self.last = np.where(ended, 0.0, applied)
+        self.balancing = self.balancing & ~ended
+        return obs, reward, terminated, truncated, {}
 
 
 #: The battery's criteria a variant is drawn from, and the nominal plant (None).
@@ -210,7 +220,46 @@ def robust_fraction(policy, every=12):
     return robustness.robustness_scores(battery.run_batch(controller, proto, cases))[1]
 
 
-def build_agent(env, seed, num_envs, rollouts):
+def choose_release(policy, release_costs):
+    """
+    Return ``policy`` with the release cost that scores best on the tuning seed.
+
+    Once caught, the LQR holds the pendulum up to its release cost, so that noise on the
+    measured state does not hand it back to the network at once. Each candidate is
+    scored by its simulation v2 score plus the robustness v2 score of every third case
+    of the battery of :data:`TUNING_SEED`; the first best is kept.
+    """
+    best = None
+    for release in sorted(set(release_costs) | {policy.catch_cost}):
+        if release < policy.catch_cost:
+            continue
+        candidate = dataclasses.replace(policy, release_cost=release)
+        score, robust = simulation_score(candidate)[0], robust_fraction(candidate, every=3)
+        print(f'release_cost {release:g}: simulation v2 {score:.3f}, battery sample '
+              f'{robust:.3f}', flush=True)
+        if best is None or score + robust > best[1]:
+            best = (candidate, score + robust)
+    return best[0]
+
+
+def start_from(actor, policy):
+    """Set the actor's layers to a policy file's (a warm start; the log std is kept)."""
+    import jax.numpy as jnp
+    params = actor.state_dict.params
+    inner = dict(params['params'])
+    names = sorted((k for k in inner if k.startswith('Dense_')),
+                   key=lambda k: int(k.split('_')[1]))
+    if len(names) != len(policy.layers) or any(
+            inner[k]['kernel'].shape != w.shape for k, (w, _b) in zip(names, policy.layers)):
+        sys.exit("train_ppo: --init: the policy's layers are not the actor's "
+                 f'({[w.shape for w, _b in policy.layers]})')
+    for k, (w, b) in zip(names, policy.layers):
+        inner[k] = {'kernel': jnp.asarray(w, dtype=jnp.float32),
+                    'bias': jnp.asarray(b, dtype=jnp.float32)}
+    actor.state_dict = actor.state_dict.replace(params={**params, 'params': inner})
+
+
+def build_agent(env, seed, num_envs, rollouts, learning_rate=3e-4):
     import flax.linen as nn
     import jax.numpy as jnp
     from skrl import config
@@ -256,7 +305,7 @@ def build_agent(env, seed, num_envs, rollouts):
     for role, model in models.items():
         model.init_state_dict(role=role)
     cfg = PPO_CFG(rollouts=rollouts, learning_epochs=5, mini_batches=4,
-                  discount_factor=0.99, gae_lambda=0.95, learning_rate=3e-4,
+                  discount_factor=0.99, gae_lambda=0.95, learning_rate=learning_rate,
                   entropy_loss_scale=0.0, value_loss_scale=1.0,
                   value_preprocessor=RunningStandardScaler,
                   value_preprocessor_kwargs={'size': 1})
@@ -279,7 +328,10 @@ def train(options):
                    options.seed)
     env = wrap_env(raw, wrapper='gymnasium', verbose=False)
     rollouts = options.rollouts
-    agent, actor = build_agent(env, options.seed, options.envs, rollouts)
+    agent, actor = build_agent(env, options.seed, options.envs, rollouts,
+                               options.learning_rate)
+    if options.init:
+        start_from(actor, pol.load(options.init))
     chunk = rollouts * options.eval_every
     trainer = SequentialTrainer(env=env, agents=agent, cfg={
         'timesteps': chunk, 'disable_progressbar': True, 'headless': True,
@@ -288,9 +340,13 @@ def train(options):
     best, curve, steps = None, [], 0
     trained = {'command': 'python examples/train_ppo.py ' + ' '.join(sys.argv[1:]),
                'seed': options.seed, 'library': 'skrl PPO (JAX)'}
+    first = True
     while True:
-        trainer.train()
-        steps += chunk * options.envs
+        if not (first and options.init):
+            # A warm start is scored as it is first: fine-tuning keeps it unless it gains.
+            trainer.train()
+            steps += chunk * options.envs
+        first = False
         wall = time.monotonic() - began
         candidate = exported(jax.device_get(actor.state_dict.params), options.robot,
                              options.catch_cost, dict(trained, env_steps=steps,
@@ -340,7 +396,7 @@ def main():
     parser.add_argument('--reward', choices=('energy', 'quadratic'), default='energy')
     parser.add_argument('--bonus', type=float, default=1.0,
                         help='reward a period while the LQR balances')
-    parser.add_argument('--smooth', type=float, default=0.0,
+    parser.add_argument('--smooth', type=float, default=0.1,
                         help='reward -SMOOTH (a change of the action, in limits)^2 a period')
     parser.add_argument('--catch-cost', type=float, default=1e3)
     parser.add_argument('--randomize', action='store_true',
@@ -348,10 +404,15 @@ def main():
                         "drawn from the robustness battery's ranges")
     parser.add_argument('--groups', type=int, default=8,
                         help='vector envs the envs are split into (a variant each)')
-    parser.add_argument('--start-spread', type=float, nargs=2, default=(0.0, 0.0),
+    parser.add_argument('--start-spread', type=float, nargs=2, default=(3.1416, 2.0),
                         metavar=('RAD', 'RAD_S'),
                         help='half-widths of the uniform start around hanging at rest: '
-                        'both angles, both velocities')
+                        'both angles, both velocities (0 0: from hanging only)')
+    parser.add_argument('--release-costs', type=float, nargs='+', default=(1e3, 3e3, 1e4, 3e4),
+                        help="the LQR's release costs tried on the tuning seed, the best kept")
+    parser.add_argument('--learning-rate', type=float, default=3e-4)
+    parser.add_argument('--init', default=None,
+                        help="a policy file to start from (the actor's layers; a warm start)")
     parser.add_argument('--output', default='policy.json')
     parser.add_argument('--curve', default=None, help='the learning curve (PNG)')
     options = parser.parse_args()
@@ -359,8 +420,10 @@ def main():
         import skrl  # noqa: F401
     except ImportError:
         sys.exit('train_ppo: needs the RL extra: pip install "skrl[jax]" (or make train)')
-    policy, score, curve = train(options)
+    policy, _merit, curve = train(options)
+    policy = choose_release(policy, options.release_costs)
     pol.save(policy, options.output)
+    score = simulation_score(policy)[0]
     print(f'wrote {options.output}: simulation v2 score {score:.3f} after '
           f"{policy.trained['env_steps']:,} env-steps in {policy.trained['wall_s']} s")
     if options.curve:
