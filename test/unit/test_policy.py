@@ -1,10 +1,14 @@
 """The learned policy as data (dpend_ros.core.control.policy): its network, hold and catch."""
 
+import dataclasses
 import json
 import math
+import os
 
-from dpend_ros.core.benchmark import protocols
+from dpend_ros.core import entries
+from dpend_ros.core.benchmark import protocols, scores
 from dpend_ros.core.control import policy as pol, swingup
+from dpend_ros.core.model import physics
 import numpy as np
 import pytest
 
@@ -70,7 +74,6 @@ def test_near_the_top_the_lqr_catches():
     tau1, tau2 = controller.torques(math.pi + 0.01, math.pi - 0.02, 0.05, 0.0)
     assert controller.balancing
     state = [math.pi + 0.01, math.pi - 0.02, 0.05, 0.0]
-    from dpend_ros.core.model import physics
     x = swingup.upright_error(physics.state_from_omega(*state, proto.params)).tolist()
     assert tau1 == 0.0
     assert tau2 == pytest.approx(min(6.0, max(-6.0, swingup.feedback(k.tolist(), x)[0])),
@@ -138,3 +141,40 @@ def test_a_period_that_is_no_whole_number_of_steps_is_refused():
     with pytest.raises(ValueError, match='no whole number of the control period'):
         pol.PolicyController(random_policy(period=0.003), proto.params, 0.002, proto.limits)
 
+
+FIGURES = os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'benchmarks',
+                       'policy.json')
+
+
+@pytest.mark.parametrize('board, robot', entries.POLICIES)
+def test_the_shipped_policies_score_what_the_docs_say(board, robot):
+    """bench_policy's figure, the score of the shipped file run in process here."""
+    with open(FIGURES) as f:
+        figures = json.load(f)
+    proto = protocols.protocol(board, robot)
+    traj = protocols.run_trial(entries.make_controller('policy', proto), proto)
+    values = scores.criteria(traj, proto.params, proto.t_final)
+    result = scores.score(values, scores.success(traj, values), 'v2')
+    assert f'{result:.3f}' == figures[f'policy_v2_{robot}']
+
+
+def test_once_caught_the_lqr_holds_up_to_the_release_cost():
+    proto = protocols.protocol('v2', 'pendubot')
+    loose = dataclasses.replace(random_policy(catch_cost=1.0), release_cost=1e6)
+    controller = pol.PolicyController(loose, proto.params, 0.01, proto.limits)
+    near = (math.pi + 1e-4, math.pi, 0.0, 0.0)
+    off = (math.pi + 0.3, math.pi - 0.3, 1.0, 0.0)
+    controller.torques(*off)
+    assert not controller.balancing, 'above the catch cost, not caught'
+    controller.torques(*near)
+    assert controller.balancing
+    controller.torques(*off)
+    assert controller.balancing, 'caught: held below the release cost'
+    batch = controller.batch(1)
+    for state in (off, near, off):
+        batch.torques(*(np.array([v]) for v in state))
+    assert batch._holding.tolist() == [True]
+    with pytest.raises(ValueError, match='release_cost 0.5 is below catch_cost 1.0'):
+        doc = loose.to_dict()
+        doc['release_cost'] = 0.5
+        pol.from_dict(doc)

@@ -13,7 +13,9 @@ layers with ReLU between them to one number a driven joint, clipped to [-1, 1] a
 scaled by the joint's torque limit (N m): the deterministic action of the trained
 Gaussian policy (its mean). Where the catch is on and the upright LQR's cost-to-go
 (:func:`dpend_ros.core.control.swingup.lqr`, designed for the policy's period) is below
-``catch_cost``, the LQR's torque is taken instead, as in training.
+``catch_cost``, the LQR's torque is taken instead, as in training, and it keeps the
+pendulum until its cost-to-go exceeds ``release_cost`` (>= catch_cost: a hysteresis, so
+that noise on the measured state does not toggle the two).
 
 Every product and sum runs in a fixed order (:func:`dpend_ros.core.control.linalg.matmul`),
 elementwise in numpy, never through a BLAS, and ReLU and clipping are exact: a torque is
@@ -56,6 +58,7 @@ class Policy:
     :param obs_scale: (6,) factors on the observation before the first layer
     :param max_velocity: the observed velocities are clipped to +- this (rad/s)
     :param catch_cost: the LQR's cost-to-go below which it balances; 0 for no catch
+    :param release_cost: the cost-to-go above which the LQR lets go again, >= catch_cost
     :param lqr_r: the catch LQR's torque weight, per (N m)^2
     :param trained: how it was trained (command, seed, steps, wall time): a dict
     """
@@ -68,6 +71,11 @@ class Policy:
     catch_cost: float
     lqr_r: float
     trained: dict
+    release_cost: float = None
+
+    def __post_init__(self):
+        if self.release_cost is None:
+            object.__setattr__(self, 'release_cost', self.catch_cost)
 
     @property
     def actuated(self):
@@ -89,6 +97,7 @@ class Policy:
         return {'format': FORMAT, 'robot': self.robot, 'period': self.period,
                 'activation': 'relu', 'obs_scale': self.obs_scale.tolist(),
                 'max_velocity': self.max_velocity, 'catch_cost': self.catch_cost,
+                'release_cost': self.release_cost,
                 'lqr_r': self.lqr_r, 'trained': self.trained,
                 'layers': [{'weight': w.tolist(), 'bias': b.tolist()}
                            for w, b in self.layers]}
@@ -133,14 +142,17 @@ def from_dict(doc, where='the policy'):
             raise bad('a weight is not finite')
         max_velocity = float(doc['max_velocity'])
         catch_cost = float(doc['catch_cost'])
+        release_cost = float(doc.get('release_cost', catch_cost))
         lqr_r = float(doc['lqr_r'])
         if not (max_velocity > 0.0 and catch_cost >= 0.0 and lqr_r > 0.0):
             raise bad('max_velocity and lqr_r must be > 0, catch_cost >= 0')
+        if not release_cost >= catch_cost:
+            raise bad(f'release_cost {release_cost!r} is below catch_cost {catch_cost!r}')
         trained = dict(doc.get('trained', {}))
     except (KeyError, TypeError) as error:
         raise bad(f'it lacks or mistypes {error}') from None
     return Policy(robot, period, tuple(layers), scale, max_velocity, catch_cost, lqr_r,
-                  trained)
+                  trained, release_cost)
 
 
 def load(path):
@@ -193,19 +205,24 @@ class Catch:
                            swingup.Gains(lqr_r=policy.lqr_r))
         self.gain_rows, self.cost_rows = k.tolist(), s.tolist()
 
-    def override(self, phi1, phi2, omega1, omega2, tau):
+    def override(self, phi1, phi2, omega1, omega2, tau, holding=None):
         """
         Return (tau1, tau2, balancing): the LQR's torques where it catches, else ``tau``.
 
         :param phi1, phi2, omega1, omega2: arrays (N,) of rad and rad/s
         :param tau: (tau1, tau2), arrays (N,) in N m, the policy's
+        :param holding: arrays (N,) of bool, the rows the LQR balanced at the last
+            decision (they stay caught up to release_cost); None for none
         """
         if self.policy.catch_cost == 0.0:
             return tau[0], tau[1], np.zeros(len(phi1), dtype=bool)
         p1, p2 = physics.omega_to_momentum(phi1, phi2, omega1, omega2, self.params, np)
         x = [swingup.remainder(phi1 - math.pi, 2.0 * math.pi),
              swingup.remainder(phi2 - math.pi, 2.0 * math.pi), p1, p2]
-        balancing = swingup.quadratic(x, self.cost_rows) < self.policy.catch_cost
+        cost = swingup.quadratic(x, self.cost_rows)
+        balancing = cost < self.policy.catch_cost
+        if holding is not None:
+            balancing = balancing | (holding & (cost <= self.policy.release_cost))
         caught = swingup.feedback(self.gain_rows, x)[0]
         joint = self.policy.actuated[0]
         out = [tau[0], tau[1]]
@@ -250,20 +267,24 @@ class PolicyController:
         """Return this controller's law over n rows (:class:`BatchPolicyController`)."""
         return BatchPolicyController(self, n)
 
-    def decide(self, phi1, phi2, omega1, omega2):
-        """Return (tau1, tau2, balancing) of arrays (N,) of states: the policy's decision."""
+    def decide(self, phi1, phi2, omega1, omega2, holding=None):
+        """
+        Return (tau1, tau2, balancing) of arrays (N,) of states: the policy's decision.
+
+        :param holding: the rows the LQR balanced at the last decision (bool (N,)), or None
+        """
         p = self.policy
         action = p.actions(observe(phi1, phi2, omega1, omega2, p.max_velocity))[:, 0]
         joint = p.actuated[0]
         swing = [np.zeros_like(phi1), np.zeros_like(phi1)]
         swing[joint] = action * self.limits[joint]
-        return self.catch.override(phi1, phi2, omega1, omega2, swing)
+        return self.catch.override(phi1, phi2, omega1, omega2, swing, holding)
 
     def torques(self, phi1, phi2, omega1, omega2):
         """Return (tau1, tau2), N m, for angles phi (rad) and velocities omega (rad/s)."""
         if self._calls % self.hold == 0:
             rows = [np.array([float(v)]) for v in (phi1, phi2, omega1, omega2)]
-            tau1, tau2, balancing = self.decide(*rows)
+            tau1, tau2, balancing = self.decide(*rows, np.array([self.balancing]))
             self._tau = (float(tau1[0]), float(tau2[0]))
             self.balancing = bool(balancing[0])
         self._calls += 1
@@ -295,13 +316,14 @@ class BatchPolicyController:
         self.controller = controller
         self._calls = 0
         self._tau = (np.zeros(n), np.zeros(n))
+        self._holding = np.zeros(n, dtype=bool)
 
     def torques(self, phi1, phi2, omega1, omega2):
         """Return (tau1, tau2), arrays (N,) in N m, for arrays (N,) of rad and rad/s."""
         c = self.controller
         if self._calls % c.hold == 0:
             rows = [np.asarray(v, dtype=float) for v in (phi1, phi2, omega1, omega2)]
-            tau1, tau2, _balancing = c.decide(*rows)
+            tau1, tau2, self._holding = c.decide(*rows, self._holding)
             self._tau = (tau1, tau2)
         self._calls += 1
         return self._tau
