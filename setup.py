@@ -14,9 +14,10 @@ setup(
     version=version,
     packages=find_packages(exclude=['test']),
     # The identified designs, read by dpend_ros.core.model.plant without ament, and the
-    # TVLQR swing-up's plans (dpend_ros.core.control.tvlqr).
+    # TVLQR swing-up's plans (dpend_ros.core.control.tvlqr) and the learned policies
+    # (dpend_ros.core.control.policy).
     package_data={'dpend_ros.core.model': ['designs/*.yml'],
-                  'dpend_ros.core.control': ['plans/*.csv']},
+                  'dpend_ros.core.control': ['plans/*.csv', 'policies/*.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -47,6 +48,7 @@ setup(
             'plot = dpend_ros.tools.plot:main',
             'swingup = dpend_ros.ros.nodes.swingup_node:main',
             'mppi = dpend_ros.ros.nodes.mppi_node:main',
+            'policy = dpend_ros.ros.nodes.policy_node:main',
             'view = dpend_ros.ros.nodes.view_node:main',
             'chaos = dpend_ros.tools.chaos:main',
             'benchmark = dpend_ros.ros.harness.benchmark:main',

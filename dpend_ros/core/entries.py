@@ -14,18 +14,23 @@ import functools
 import os
 
 from dpend_ros.core.benchmark import protocols, scores
-from dpend_ros.core.control import mppi, swingup, tvlqr
+from dpend_ros.core.control import mppi, policy, swingup, tvlqr
 
 #: The controllers shipped to run in process, by name.
 #: swingup: energy pumping and the LQR (also a node); tvlqr: a trajectory-optimised
 #: swing-up tracked by a time-varying LQR (dpend_ros.core.control.tvlqr), in process only;
 #: mppi: the global controller, sampled plans on the nominal plant and the LQR at the top
-#: (dpend_ros.core.control.mppi, also a node).
-CONTROLLERS = ('swingup', 'tvlqr', 'mppi')
+#: (dpend_ros.core.control.mppi, also a node); policy: a network trained with PPO
+#: (examples/train_ppo.py) and the LQR at the top, shipped as data and run by numpy
+#: (dpend_ros.core.control.policy, also a node), on the boards of :data:`POLICIES`.
+CONTROLLERS = ('swingup', 'tvlqr', 'mppi', 'policy')
 #: The shipped controllers with a law over rows (``batch``), for the batched battery.
-BATCHED = ('swingup', 'tvlqr')
+BATCHED = ('swingup', 'tvlqr', 'policy')
 #: The shipped controllers that run as a ROS node too, by name: their executable.
-NODES = {'swingup': 'swingup', 'mppi': 'mppi'}
+NODES = {'swingup': 'swingup', 'mppi': 'mppi', 'policy': 'policy'}
+#: The (board, robot) pairs a learned policy is shipped for (v3 runs v2's: one plant).
+#: The acrobot has none: PPO did not swing it up within the training budget (docs/gym.md).
+POLICIES = (('v2', 'pendubot'),)
 #: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
 #: best of bench/bench_leaderboard.py's grid on the simulation protocol (deterministic,
 #: no seed), by (version, robot), on the protocol's integration (rk4_joint). Except on
@@ -138,6 +143,26 @@ def _tvlqr(version, robot):
                                  TVLQR_SPECS[(board, robot)].gains(board, robot))
 
 
+def offers(name, proto):
+    """Return True when the shipped controller ``name`` has an entry on protocol ``proto``."""
+    return name != 'policy' or (tuned_on(proto.version), proto.robot) in POLICIES
+
+
+@functools.lru_cache(maxsize=None)
+def shipped_policy(version, robot):
+    """
+    Return the shipped learned policy of a board (read once a process).
+
+    :raises ValueError: for a board with none, or a file that cannot be read
+    """
+    board = tuned_on(version)
+    if (board, robot) not in POLICIES:
+        shipped = ', '.join(f'the {r} on simulation {b}' for b, r in POLICIES)
+        raise ValueError(f'no learned policy is shipped for the {robot} on simulation '
+                         f'{version}; there is one for {shipped} (and on v3, its plant)')
+    return policy.load(policy.policy_path(board, robot))
+
+
 def make_controller(name, proto):
     """
     Return a fresh in-process controller ``name`` for protocol ``proto``.
@@ -152,6 +177,9 @@ def make_controller(name, proto):
     if name == 'mppi':
         return mppi.Controller(proto.params, proto.robot, proto.dt, proto.limits,
                                mppi_gains(proto))
+    if name == 'policy':
+        return policy.PolicyController(shipped_policy(proto.version, proto.robot),
+                                       proto.params, proto.dt, proto.limits)
     raise ValueError(f'no controller {name!r}; the shipped ones are '
                      f"{', '.join(CONTROLLERS)}")
 

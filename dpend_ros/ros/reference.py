@@ -11,7 +11,7 @@ import textwrap
 
 from dpend_ros.ros.describe import range_text, type_name, value_text
 from dpend_ros.ros.nodes import (
-    mppi_node, recorder_node, replay_node, sim_node, swingup_node, view_node)
+    mppi_node, policy_node, recorder_node, replay_node, sim_node, swingup_node, view_node)
 
 #: The nodes, in the order the reference lists them: (executable, node name, module).
 NODES = (
@@ -19,6 +19,7 @@ NODES = (
     ('recorder', recorder_node.NODE_NAME, recorder_node),
     ('swingup', swingup_node.NODE_NAME, swingup_node),
     ('mppi', mppi_node.NODE_NAME, mppi_node),
+    ('policy', policy_node.NODE_NAME, policy_node),
     ('view', view_node.NODE_NAME, view_node),
     ('replay', replay_node.NODE_NAME, replay_node),
 )

@@ -247,7 +247,9 @@ def running_with(text):
 @pytest.mark.in_process
 @pytest.mark.parametrize('controller', entries.BATCHED)
 def test_the_batched_battery_and_the_per_step_loops_write_the_same_runs(tmp_path, controller):
-    small = ('--robot', 'acrobot', '--points', '1', '--repetitions', '2',
+    robot = next(r for r in ('acrobot', 'pendubot')
+                 if entries.offers(controller, protocols.protocol('v2', r)))
+    small = ('--robot', robot, '--points', '1', '--repetitions', '2',
              '--perturbations', '2', '--seed', '5', '--controller', controller)
     for engine, workers in (('loop', '2'), ('batch', '1'), ('batch', '2')):
         done = run_tool('benchmark', 'robustness', *small, '--engine', engine, '--workers',
@@ -331,9 +333,10 @@ MACHINES = [
 @pytest.mark.in_process
 def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_count(tmp_path):
     # The simulation protocol with the TVLQR (its gains through a Riccati pass along the
-    # plan), a knocked v3 run of the global controller (its samples, rollouts and weights),
-    # and a battery of every criterion, batched on two workers, with both controllers:
-    # every file byte for byte the same.
+    # plan) and with the learned policy (its network's products and sums), a knocked v3
+    # run of the global controller (its samples, rollouts and weights), and a battery of
+    # every criterion, batched on two workers, with both controllers: every file byte for
+    # byte the same.
     small = ('--points', '1', '--repetitions', '1', '--perturbations', '2')
 
     def files_of(k):
@@ -342,6 +345,8 @@ def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_coun
         out = tmp_path / str(k)
         for args in (('simulation', '--robot', 'acrobot', '--controller', 'tvlqr',
                       '--output', str(out / 'sim')),
+                     ('simulation', '--robot', 'pendubot', '--controller', 'policy',
+                      '--output', str(out / 'policy')),
                      ('simulation', '--version', 'v3', '--robot', 'pendubot', '--duration',
                       '6', '--seed', '2', '--controller', 'mppi', '--output', str(out / 'v3')),
                      ('robustness', '--robot', 'acrobot', '--controller', 'tvlqr', *small,
@@ -351,7 +356,8 @@ def test_the_benchmarks_files_are_the_same_bytes_on_every_kernel_and_thread_coun
             done = run_tool('benchmark', *args, env=env, timeout=300)
             assert done.returncode == 0, (machine, done.stderr)
         return {name: (out / name).read_bytes() for name in (
-            'sim/sim_swingup.csv', 'sim/leaderboard_entry.csv', 'v3/sim_swingup.csv',
+            'sim/sim_swingup.csv', 'sim/leaderboard_entry.csv', 'policy/sim_swingup.csv',
+            'v3/sim_swingup.csv',
             'tvlqr/robustness.csv',
             'tvlqr/leaderboard_entry.csv', 'swingup/robustness.csv')}
     # Two machines at a time: the runs are processes of their own.

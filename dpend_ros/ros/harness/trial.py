@@ -17,6 +17,7 @@ import dataclasses
 from dpend_ros.core import entries
 from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.benchmark.trajectory import Trajectory
+from dpend_ros.core.control import policy
 from dpend_ros.core.simulation import fields, hardware
 from dpend_ros.core.simulation.commands import clamp
 from dpend_ros.ros import processes
@@ -74,8 +75,17 @@ def mppi_arguments(proto, namespace, name):
     return processes.ros_arguments(namespace, values, name)
 
 
+def policy_arguments(proto, namespace, name):
+    """Return the policy command line with the board's shipped policy, named ``name``."""
+    entries.shipped_policy(proto.version, proto.robot)  # a board with none is named here
+    path = policy.policy_path(entries.tuned_on(proto.version), proto.robot)
+    return processes.ros_arguments(namespace, {'mode': proto.robot, 'policy_file': path},
+                                   name)
+
+
 #: The command line of each shipped controller's node, by controller name.
-NODE_ARGUMENTS = {'swingup': swingup_arguments, 'mppi': mppi_arguments}
+NODE_ARGUMENTS = {'swingup': swingup_arguments, 'mppi': mppi_arguments,
+                  'policy': policy_arguments}
 
 
 def node_arguments(controller, proto, namespace, name):
