@@ -140,7 +140,7 @@ def integrators():
     print('| leaderboard | robot | controller | rk4_joint | rk4 |')
     print('|---|---|---|---|---|')
     for (version, robot), proto in sorted(protocols.PROTOCOLS.items()):
-        for controller in entries.CONTROLLERS:
+        for controller in [c for c in entries.CONTROLLERS if entries.offers(c, proto)]:
             cells = []
             for name in ('rk4_joint', 'rk4'):
                 varied = dataclasses.replace(proto, integrator=name)

@@ -72,7 +72,7 @@ def main():
     for robot in protocols.ROBOTS:
         proto = protocols.protocol('v3', robot)
         published = ', '.join(f'{k} {v:.3f}' for k, v in protocols.PUBLISHED_V3[robot].items())
-        for name in entries.CONTROLLERS:
+        for name in [c for c in entries.CONTROLLERS if entries.offers(c, proto)]:
             results = [run(name, proto, seed) for seed in SEEDS]
             values = [r['score'] for r, _cpu in results]
             mean = statistics.fmean(values)
