@@ -237,7 +237,12 @@ def test_a_full_disk_is_one_error_for_the_bag_too(launch, namespace, small_disk)
     assert 'No space left on device' in errors[0] and 'Traceback' not in out
     rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(mount / 'full')
                          if name.endswith('phase_state'))
-    assert len(rows) > 100 and [r['sample'] for r in rows] == list(range(len(rows)))
+    # What was written reads back without a gap. From sample 0 only when the recorder
+    # matched within the sim's history, which at 1 kHz a loaded machine can outlast (CI:
+    # from sample 1019).
+    first = rows[0]['sample'] if rows else 0
+    assert len(rows) > 100 and [r['sample'] for r in rows] == list(
+        range(first, first + len(rows)))
 
 
 @pytest.mark.parametrize('fmt, sig', [('bag', signal.SIGTERM), ('both', signal.SIGINT)])
