@@ -14,11 +14,10 @@ pumping closes; quadratic: the distance to the upright), plus ``--bonus`` a peri
 the LQR balances, less ``--smooth`` times the square of the action's change. Episodes
 start anywhere (``--start-spread``: both angles uniform over the circle, the velocities
 within 2 rad/s), which is what made PPO swing up at all here; the protocols' runs start
-hanging. ``--randomize`` is domain randomisation: the envs run in ``--groups`` vector
-envs, each episode of each on a variant of the robustness battery's ranges
-(:func:`draw_variant`), and the battery's sample of the tuning seed then counts in the
-choice of the best; its sensor and motor models take the vector env's per-env loop, about
-ten times slower a step.
+hanging. ``--randomize`` is domain randomisation, the env's ``randomize='battery'``: each
+episode of each env on a variation of the robustness battery's ranges, and the battery's
+sample of the tuning seed then counts in the choice of the best; its sensor and motor
+models take the vector env's per-env loop, about ten times slower a step.
 
 Every ``--eval-every`` updates the policy's mean action is scored by the RealAIGym
 simulation v2 protocol (in process, numpy alone: dpend_ros.core.control.policy), and the
@@ -41,7 +40,6 @@ import time
 
 from dpend_ros.core.benchmark import battery, protocols, robustness, scores
 from dpend_ros.core.control import policy as pol
-from dpend_ros.core.model import physics
 import dpend_ros.envs  # noqa: F401 (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -59,34 +57,29 @@ HIDDEN = (64, 64)
 
 class CatchEnv(VectorEnv):
     """
-    PendulumVectorEnvs whose rows near the top are balanced by the policy's LQR catch.
+    A PendulumVectorEnv whose rows near the top are balanced by the policy's LQR catch.
 
     The agent's action drives a row unless the catch (:class:`policy.Catch`, designed on
     the nominal plant as the shipped controller is) takes it, as
-    :class:`policy.PolicyController` acts; a row the LQR balances earns ``bonus``. The
-    rows are ``groups`` vector envs of equal size; with ``randomize``, each group runs
-    each episode on a variant of its own (:func:`draw_variant`), drawn anew as its
-    episode ends.
+    :class:`policy.PolicyController` acts; a row the LQR balances earns ``bonus``. With
+    ``randomize``, the env's own domain randomisation: each episode of each row on a
+    variation of the robustness battery's ranges (the env option ``randomize``).
     """
 
     metadata = {'autoreset_mode': AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs, robot, catch_cost, reward, bonus, spread=(0.0, 0.0),
-                 smooth=0.0, groups=1, randomize=False, seed=0):
-        if num_envs % groups:
-            raise ValueError(f'--envs {num_envs} is no multiple of --groups {groups}')
-        self.common = {'robot': robot, 'control_period': PERIOD, 'normalize_actions': True,
-                       'reward': reward, 'reward_r': 1e-3,
-                       'start_spread': (spread[0], spread[0], spread[1], spread[1])}
-        self.per = num_envs // groups
-        self.randomize = randomize
+                 smooth=0.0, randomize=False, seed=0, shaping=0.0):
+        self.env = PendulumVectorEnv(
+            num_envs=num_envs, robot=robot, control_period=PERIOD, normalize_actions=True,
+            reward=reward, reward_r=1e-3,
+            start_spread=(spread[0], spread[0], spread[1], spread[1]),
+            randomize='battery' if randomize else ())
+        o = self.env.options
         self.rng = np.random.default_rng(seed + 7919)
-        self.envs = [self._make({}) for _ in range(groups)]
-        o = self.envs[0].options
-        self.nominal = protocols.protocol('v2', robot)
         self.num_envs = num_envs
-        self.single_action_space = self.envs[0].single_action_space
-        self.single_observation_space = self.envs[0].single_observation_space
+        self.single_action_space = self.env.single_action_space
+        self.single_observation_space = self.env.single_observation_space
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.policy = blank_policy(robot, catch_cost)
@@ -95,86 +88,36 @@ class CatchEnv(VectorEnv):
         self.limit = o.limits[self.joint]
         self.bonus = bonus
         self.smooth = smooth
+        self.shaping = shaping
         self.balancing = np.zeros(num_envs, dtype=bool)
         self.last = np.zeros(num_envs)
-        self._redraw = [False] * groups
-
-    def _make(self, variant):
-        return PendulumVectorEnv(num_envs=self.per, **self.common, **variant)
 
     def reset(self, *, seed=None, options=None):
         seed = int(self.rng.integers(0, 2**31)) if seed is None else seed
-        obs = [env.reset(seed=seed + g * self.per)[0] for g, env in enumerate(self.envs)]
-        return np.concatenate(obs), {}
+        self.balancing[:] = False
+        self.last[:] = 0.0
+        return self.env.reset(seed=seed)[0], {}
 
     def step(self, actions):
         a = np.clip(np.asarray(actions, dtype=float).reshape(self.num_envs), -1.0, 1.0)
         tau = [np.zeros(self.num_envs), np.zeros(self.num_envs)]
         tau[self.joint] = a * self.limit
-        measured = np.concatenate([env.measured for env in self.envs])
+        measured = self.env.measured
         tau = self.catch.override(*measured.T, tau, self.balancing)
         self.balancing = tau[2]
         applied = tau[self.joint] / self.limit
         change = applied - self.last
-        parts = []
-        for g, env in enumerate(self.envs):
-            rows = slice(g * self.per, (g + 1) * self.per)
-            if self._redraw[g]:
-                # In place of the autoreset step: the next episode on a new variant.
-                self.envs[g] = env = self._make(draw_variant(self.rng, self.nominal))
-                obs, _ = env.reset(seed=int(self.rng.integers(0, 2**31)))
-                zeros = np.zeros(self.per, dtype=bool)
-                parts.append((obs, np.zeros(self.per), zeros, zeros))
-                self._redraw[g] = False
-                continue
-            obs, reward, terminated, truncated, _info = env.step(applied[rows][:, None])
-            self._redraw[g] = self.randomize and bool(np.all(terminated | truncated))
-            parts.append((obs, reward, terminated, truncated))
-        obs, reward, terminated, truncated = (np.concatenate(p) for p in zip(*parts))
+        obs, reward, terminated, truncated, _info = self.env.step(applied[:, None])
         reward = reward + self.bonus * self.balancing - self.smooth * change * change
+        if self.shaping:
+            # The catch's own distance to its basin: the way in that energy does not show.
+            cost = self.catch.cost_to_go(*self.env.measured.T)
+            reward = reward - self.shaping * np.log1p(cost / self.policy.catch_cost)
         # The next step of an env that ended is its reset: its first action has no past.
         ended = terminated | truncated
         self.last = np.where(ended, 0.0, applied)
         self.balancing = self.balancing & ~ended
         return obs, reward, terminated, truncated, {}
-
-
-#: The battery's criteria a variant is drawn from, and the nominal plant (None).
-VARIANTS = robustness.ROBUSTNESS + (None,)
-
-
-def draw_variant(rng, proto):
-    """
-    Return the env options of an episode's variant: the battery's ranges, one criterion.
-
-    Each of the robustness v2 battery's criteria as likely as the nominal plant, its
-    value uniform over the battery's range (dpend_ros.core.benchmark.robustness): a
-    model parameter varied, velocity noise, torque noise, the torque response, a delay
-    (whole periods of the policy) or random perturbation pulses on the driven joint.
-    """
-    criterion = VARIANTS[int(rng.integers(len(VARIANTS)))]
-    if criterion == 'model':
-        name = robustness.MODEL_VARIATIONS[int(rng.integers(len(
-            robustness.MODEL_VARIATIONS)))]
-        values = robustness.model_values(proto.params, name, 2)
-        varied = robustness.varied_plant(proto.params, name, rng.uniform(values[0],
-                                                                         values[-1]))
-        return {'design': None,
-                'plant_params': {n: getattr(varied, n) for n in physics.PARAM_NAMES}}
-    if criterion == 'measurement_noise':
-        sigma = rng.uniform(0.0, 0.5)
-        return {'measurement_noise': (0.0, 0.0, sigma, sigma)}
-    if criterion == 'u_noise':
-        sigma = rng.uniform(0.0, 1.1)
-        return {'torque_noise': (sigma, sigma)}
-    if criterion == 'u_responsiveness':
-        return {'torque_response': rng.uniform(0.1, 2.0)}
-    if criterion == 'delay':
-        return {'measurement_delay': PERIOD * int(rng.integers(0, 5))}
-    if criterion == 'perturbation':
-        pulses = robustness.random_pulses(rng, proto.t_final)
-        return {'perturbations': tuple(p for p in pulses if proto.limits[p.joint] != 0.0)}
-    return {}
 
 
 def blank_policy(robot, catch_cost):
@@ -323,9 +266,8 @@ def train(options):
     from skrl.envs.wrappers.jax import wrap_env
     from skrl.trainers.jax import SequentialTrainer
     raw = CatchEnv(options.envs, options.robot, options.catch_cost, options.reward,
-                   options.bonus, options.start_spread, options.smooth,
-                   options.groups if options.randomize else 1, options.randomize,
-                   options.seed)
+                   options.bonus, options.start_spread, options.smooth, options.randomize,
+                   options.seed, options.shaping)
     env = wrap_env(raw, wrapper='gymnasium', verbose=False)
     rollouts = options.rollouts
     agent, actor = build_agent(env, options.seed, options.envs, rollouts,
@@ -399,11 +341,12 @@ def main():
     parser.add_argument('--smooth', type=float, default=0.1,
                         help='reward -SMOOTH (a change of the action, in limits)^2 a period')
     parser.add_argument('--catch-cost', type=float, default=1e3)
+    parser.add_argument('--shaping', type=float, default=0.0,
+                        help="reward -SHAPING log(1 + the catch LQR's cost-to-go / "
+                        "the catch cost) a period: a pull toward the LQR's basin")
     parser.add_argument('--randomize', action='store_true',
-                        help="domain randomisation: each group's episode on a variant "
-                        "drawn from the robustness battery's ranges")
-    parser.add_argument('--groups', type=int, default=8,
-                        help='vector envs the envs are split into (a variant each)')
+                        help='domain randomisation: each episode on a variation drawn '
+                        "from the robustness battery's ranges (the env's randomize)")
     parser.add_argument('--start-spread', type=float, nargs=2, default=(3.1416, 2.0),
                         metavar=('RAD', 'RAD_S'),
                         help='half-widths of the uniform start around hanging at rest: '

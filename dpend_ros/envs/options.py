@@ -9,10 +9,11 @@ refuses what dpend_sim refuses, with the same words.
 Units: s, rad, rad/s, N m; the reward weights per rad^2, (rad/s)^2 and (N m)^2.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
-from dpend_ros.core.benchmark import protocols
+
+from dpend_ros.core.benchmark import protocols, robustness
 from dpend_ros.core.benchmark.protocols import Protocol
 from dpend_ros.core.benchmark.scores import episode_result, swingups, uptime
 from dpend_ros.core.model import physics, plant
@@ -38,6 +39,10 @@ REWARDS = ('quadratic', 'energy')
 DEFAULT_MAX_VELOCITY = 50.0
 #: A whole number of steps per control period, to this relative tolerance.
 _WHOLE = 1e-9
+#: ``randomize='battery'``: every criterion of the robustness v2 battery.
+BATTERY = robustness.ROBUSTNESS
+#: Draws of a model variation before a plant that is a body is given up on.
+_DRAWS = 100
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,7 @@ class EnvOptions:
     :param score: put the RealAIGym v2 criteria and score in the episode's last info
     :param knocks: knocks in each episode, RealAIGym v3's, spread over episode_time
     :param knock_seed: the knocks' seed, or None for one drawn at each reset
+    :param randomize: robustness criteria an episode's variation is drawn from, () for none
     """
 
     robot: str
@@ -93,6 +99,7 @@ class EnvOptions:
     score: bool
     knocks: int = 0
     knock_seed: int = None
+    randomize: tuple = ()
 
     @property
     def actuated(self):
@@ -114,7 +121,38 @@ class EnvOptions:
         """Return True with neither sensor nor actuator model."""
         return (not any(self.measurement_noise) and self.measurement_delay == 0.0
                 and self.torque_response == 1.0 and not any(self.torque_noise)
-                and not self.perturbations and not self.knocks)
+                and not self.perturbations and not self.knocks and not self.randomize)
+
+    @property
+    def nominal(self):
+        """Return the plant and hardware the options set (a robustness.Variation)."""
+        return robustness.Variation(self.params, self.measurement_noise,
+                                    self.measurement_delay, self.torque_response,
+                                    self.torque_noise, self.perturbations)
+
+    def draw_variation(self, rng, noise_seed):
+        """
+        Return an episode's plant and hardware (a robustness.Variation), drawn from ``rng``.
+
+        The nominal ones without ``randomize``, and no draw. With it, one of its criteria
+        (or none: the nominal, as likely as each) varied from the options' values over
+        the robustness battery's range (:func:`robustness.draw_case`, seeded with
+        ``noise_seed`` for its pulses); a delay is rounded to whole control periods, and a
+        model variation that is no body is drawn again. The single and the vector env
+        draw here after :meth:`draw_start`, so that they vary alike.
+        """
+        if not self.randomize:
+            return self.nominal
+        for _ in range(_DRAWS):
+            case = robustness.draw_case(rng, self.params, self.randomize, noise_seed)
+            try:
+                varied = robustness.variation(case, self.nominal, self.limits,
+                                              self.episode_time)
+            except ValueError:
+                continue  # a plant that is no body: the battery counts it failed
+            periods = round(varied.measurement_delay / self.control_period)
+            return replace(varied, measurement_delay=periods * self.control_period)
+        return self.nominal
 
     def knock_plan(self, noise_seed):
         """
@@ -179,17 +217,26 @@ class EnvOptions:
 
     def sim_values(self):
         """Return the dpend_sim parameters that run these options (lockstep aside)."""
-        p = self.params
-        values = {name: getattr(p, name) for name in physics.PARAM_NAMES}
-        values['friction_shape'] = p.friction_shape
-        values.update({
-            'dt': self.dt, 'publish_rate': self.publish_rate, 'integrator': self.integrator,
-            'max_effort': list(self.limits),
-            'measurement_noise': list(self.measurement_noise),
-            'measurement_delay': self.measurement_delay,
-            'torque_response': self.torque_response, 'torque_noise': list(self.torque_noise),
-            'perturbations': [float(v) for pulse in self.perturbations for v in pulse]})
+        values = {'dt': self.dt, 'publish_rate': self.publish_rate,
+                  'integrator': self.integrator, 'max_effort': list(self.limits)}
+        values.update(variation_values(self.nominal))
+        if 'model' in self.randomize:
+            values['allow_negative_losses'] = True  # the battery varies b and cf through 0
         return values
+
+
+def variation_values(variation):
+    """Return the dpend_sim parameters of a robustness.Variation: its plant and hardware."""
+    p = variation.params
+    values = {name: getattr(p, name) for name in physics.PARAM_NAMES}
+    values['friction_shape'] = p.friction_shape
+    values.update({
+        'measurement_noise': list(variation.measurement_noise),
+        'measurement_delay': variation.measurement_delay,
+        'torque_response': variation.torque_response,
+        'torque_noise': list(variation.torque_noise),
+        'perturbations': [float(v) for pulse in variation.perturbations for v in pulse]})
+    return values
 
 
 def _pair_or_scalar(name, value, actuated):
@@ -208,7 +255,7 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
                  start_spread=(0.0, 0.0, 0.0, 0.0), reward='quadratic',
                  reward_q=(10.0, 10.0, 0.1, 0.1), reward_r=1e-3, reward_fn=None,
                  max_velocity=DEFAULT_MAX_VELOCITY, normalize_actions=False, score=True,
-                 knocks=0, knock_seed=None):
+                 knocks=0, knock_seed=None, randomize=()):
     """
     Validate the keyword arguments of ``gymnasium.make``; return :class:`EnvOptions`.
 
@@ -251,6 +298,13 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
         episode_time, a PID with gravity compensation on both joints for 0.2 s each
     :param knock_seed: the seed of the knocks' draws (numpy's RandomState, as v3's), or
         None for the episode's own seed, drawn at each reset
+    :param randomize: domain randomisation over the RealAIGym robustness v2 battery's
+        ranges: criteria of model, measurement_noise, u_noise, u_responsiveness, delay
+        and perturbation (or 'battery' for all). Each episode varies one of them, or none
+        (each as likely), from the other options: a model parameter between the battery's
+        extreme values, a velocity or torque noise sigma, k, a delay (rounded to whole
+        control periods) uniform over its range, or the battery's random pulses over
+        episode_time. Rewards and scores stay the nominal plant's.
     :raises ValueError: naming the option that is wrong and why
     """
     check_choice('robot', robot, tuple(ROBOTS))
@@ -292,7 +346,25 @@ def make_options(robot='pendubot', design=DEFAULT_DESIGN, plant_params=None, dt=
         check_within('reward_r', reward_r, 0.0, 1e6), reward_fn,
         check_within('max_velocity', max_velocity, 1e-3, 1e6, 'rad/s'),
         bool(normalize_actions), bool(score), check_integer_within('knocks', knocks, 0, 1000),
-        None if knock_seed is None else check_seed('knock_seed', knock_seed))
+        None if knock_seed is None else check_seed('knock_seed', knock_seed),
+        _criteria(randomize))
+
+
+def _criteria(randomize):
+    if isinstance(randomize, str):
+        randomize = BATTERY if randomize == 'battery' else (randomize,)
+    try:
+        names = tuple(randomize)
+    except TypeError:
+        raise ValueError(f"randomize must be 'battery' or a list of criteria of "
+                         f"{', '.join(BATTERY)}, got {randomize!r}") from None
+    for name in names:
+        if name not in BATTERY:
+            raise ValueError(f'randomize has no criterion {name!r}; the criteria are '
+                             f"{', '.join(BATTERY)} (or 'battery' for all)")
+    if len(set(names)) != len(names):
+        raise ValueError(f'randomize names a criterion twice: {list(names)}')
+    return names
 
 
 def _four(name, values):

@@ -21,7 +21,8 @@ Spaces (float64):
 An episode is truncated after ``episode_time`` s; it terminates only if the state blows
 up (the simulation refuses a step that loses the energy balance; ``info['error']`` says
 why). ``reset(seed=s)`` seeds ``np_random``, which draws the start (``start_state`` +-
-``start_spread``, uniform) and the seed of the sensor's and actuator's noise.
+``start_spread``, uniform), the seed of the sensor's and actuator's noise and, with
+``randomize``, the episode's variation of plant and hardware (``env.variation``).
 """
 
 import importlib.util
@@ -46,13 +47,20 @@ class LocalSimulator:
                                o.integrator, o.limits, 0.0)
         self._sim.hold_commands(True)
 
-    def reset(self, start, noise_seed):
-        """Start an episode at absolute ``start`` (rad, rad/s); return the measured state."""
-        o, sim = self.options, self._sim
-        # The order in which dpend_sim applies a parameter set, then its reset.
+    def reset(self, start, noise_seed, variation):
+        """
+        Start an episode at absolute ``start`` (rad, rad/s); return the measured state.
+
+        :param variation: the episode's plant and hardware (a robustness.Variation)
+        """
+        o, sim, v = self.options, self._sim, variation
+        # The order in which dpend_sim applies a parameter set, then its reset; the
+        # plant is set with each episode's variation, as RosSimulator sets it.
+        if o.randomize:
+            sim.set_params(v.params)
         sim.set_initial(InitialConditions(*start))
-        sim.set_sensor(o.measurement_noise, o.measurement_delay, noise_seed)
-        sim.set_actuator(o.torque_response, o.torque_noise, o.perturbations, noise_seed)
+        sim.set_sensor(v.measurement_noise, v.measurement_delay, noise_seed)
+        sim.set_actuator(v.torque_response, v.torque_noise, v.perturbations, noise_seed)
         measured = sim.reset().measured
         for knock in o.knock_plan(noise_seed):
             sim.knock(knock.q1, knock.q2, knock.time)
@@ -104,6 +112,9 @@ class PendulumEnv(gym.Env):
         self.action_space = _box(o.action_high())
         self.observation_space = _box(o.observation_high())
         self._simulator = (simulator or LocalSimulator)(o)
+        #: The episode's plant and hardware (a robustness.Variation): with ``randomize``,
+        #: the one drawn at the last reset.
+        self.variation = o.nominal
         self._measured = None
         self._steps = 0
         self._record = None
@@ -120,7 +131,9 @@ class PendulumEnv(gym.Env):
         """
         super().reset(seed=seed)
         o = self.options
-        self._measured = self._simulator.reset(*o.draw_start(self.np_random))
+        start, noise_seed = o.draw_start(self.np_random)
+        self.variation = o.draw_variation(self.np_random, noise_seed)
+        self._measured = self._simulator.reset(start, noise_seed, self.variation)
         self._steps = 0
         self._record = ([], []) if o.score else None
         self._ended = self._warned = False

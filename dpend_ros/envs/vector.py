@@ -12,9 +12,11 @@ SyncVectorEnv does; an env that ends is reset on its own at the next ``step``
 (Gymnasium's next-step autoreset): its action is ignored, and it returns its first
 observation with reward 0.
 
-With sensor or actuator models set, or knocks (RealAIGym v3's), each env keeps its own
-seeded models and knocks, as the single env does, in a Python loop over the envs: exact,
-but far slower than the ideal path.
+With sensor or actuator models set, knocks (RealAIGym v3's) or ``randomize`` (domain
+randomisation over the robustness battery's ranges), each env keeps its own seeded
+models, knocks and variation, as the single env does, in a Python loop over the envs
+(an env on a varied plant with a stepper of its own): exact, but far slower than the
+ideal path.
 An env whose state stops being finite terminates, keeping its last sound state.
 """
 
@@ -31,6 +33,13 @@ import numpy as np
 
 #: Simulation's schedule slack: sample k falls on step ceil(k * steps_per_sample - this).
 _SCHEDULE_SLACK = 1e-9
+
+
+def _always_forced(variation):
+    """Return whether a variation's every step is forced: losses or an actuator model."""
+    v = variation
+    return (not v.params.lossless or v.torque_response != 1.0 or any(v.torque_noise)
+            or bool(v.perturbations))
 
 
 class PendulumVectorEnv(VectorEnv):
@@ -59,9 +68,11 @@ class PendulumVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._stepper = ensemble.RowStepper(o.params, o.dt, o.integrator)
-        self._forced_always = not o.params.lossless or o.torque_response != 1.0 or any(
-            o.torque_noise) or bool(o.perturbations)
+        self._forced_always = np.full(n, _always_forced(o.nominal))
         self._ideal = o.ideal_hardware
+        # With randomize, an env whose episode varies the plant has a stepper of its own.
+        self._plants = [o.params] * n
+        self._own = [None] * n
         self._steps_per_sample = 1.0 / (o.publish_rate * o.dt)
         self._y = np.zeros((n, 4))
         self._measured = np.zeros((n, 4))
@@ -115,19 +126,24 @@ class PendulumVectorEnv(VectorEnv):
         """Start env i's next episode, as the single env's reset and Simulation.reset."""
         o = self.options
         start, noise_seed = o.draw_start(self._rngs[i])
+        v = o.draw_variation(self._rngs[i], noise_seed)
+        params = self._plants[i] = v.params
+        self._own[i] = (None if params is o.params
+                        else ensemble.RowStepper(params, o.dt, o.integrator))
+        self._forced_always[i] = _always_forced(v)
         self._episodes[i] += 1
         episode = int(self._episodes[i])
-        state = physics.state_from_omega(*start, o.params)
+        state = physics.state_from_omega(*start, params)
         self._y[i] = state
-        true = state[:2] + physics.momentum_to_omega(state, o.params)
+        true = state[:2] + physics.momentum_to_omega(state, params)
         if self._ideal:
             self._measured[i] = true
         else:
             # As Simulation.set_sensor and set_actuator make them, at its reset.
-            sensor = hardware.episode_sensor(o.measurement_noise, o.measurement_delay,
+            sensor = hardware.episode_sensor(v.measurement_noise, v.measurement_delay,
                                              1.0 / o.publish_rate, noise_seed, episode)
-            actuator = hardware.episode_actuator(o.limits, o.torque_response, o.torque_noise,
-                                                 o.perturbations, noise_seed, episode)
+            actuator = hardware.episode_actuator(o.limits, v.torque_response, v.torque_noise,
+                                                 v.perturbations, noise_seed, episode)
             self._sensors[i] = None if sensor.ideal else sensor
             self._actuators[i] = None if actuator.ideal else actuator
             self._measured[i] = true if sensor.ideal else sensor.measure(*true)
@@ -136,7 +152,7 @@ class PendulumVectorEnv(VectorEnv):
         self._steps[i] = 0
         if o.knocks:
             # As Simulation.knock makes it at the reset, one knock after the other.
-            knocker = knocks.Knocker(o.params, o.dt)
+            knocker = knocks.Knocker(params, o.dt)
             for knock in o.knock_plan(noise_seed):
                 knocker.add(knock)
             self._knockers[i] = knocker
@@ -182,6 +198,8 @@ class PendulumVectorEnv(VectorEnv):
         self._samples[live] += 1
         self._actions[live] += 1
         true = np.concatenate([self._y[:, :2], ensemble.omegas(self._y, o.params)], axis=1)
+        for i in self._own_rows():
+            true[i, 2:] = ensemble.omegas(self._y[i:i + 1], self._plants[i])[0]
         measured = true
         if not self._ideal:
             measured = true.copy()
@@ -223,7 +241,7 @@ class PendulumVectorEnv(VectorEnv):
                     # The state before the step, as Simulation._knock_step sees it.
                     y = tuple(float(v) for v in self._y[i])
                     pushed = knocker.torques(hardware.to_joint(
-                        y[0], y[1], *physics.momentum_to_omega(y, o.params)))
+                        y[0], y[1], *physics.momentum_to_omega(y, self._plants[i])))
                     if pushed is not None:
                         tau = clamp(pushed, (limit, limit)).tau
                         step_forced[i] = True
@@ -234,7 +252,17 @@ class PendulumVectorEnv(VectorEnv):
                     applied1[i], applied2[i] = actuator.apply(tau, t)
             np.copyto(self._mode, np.where(step_forced, 2, 1))
             self._mode[counts <= s] = 0
+            own = self._own_rows()
+            for i in own:
+                # A varied plant's row, on its own stepper (a view of the row, in place).
+                self._own[i].step(self._y[i:i + 1], self._mode[i:i + 1], applied1[i:i + 1],
+                                  applied2[i:i + 1])
+            self._mode[own] = 0
             self._stepper.step(self._y, self._mode, applied1, applied2)
+
+    def _own_rows(self):
+        """Return the envs whose episode runs a varied plant, on a stepper of their own."""
+        return [i for i, stepper in enumerate(self._own) if stepper is not None]
 
     def _score(self, live, before, tau, ended, info):
         o = self.options

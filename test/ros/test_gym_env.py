@@ -106,3 +106,36 @@ def test_v3_episodes_over_ros_are_the_env_in_process_bit_for_bit():
     in_process = episodes(gymnasium.make('dpend_ros/Pendubot-v0', **options))
     np.testing.assert_array_equal(over_ros[0], in_process[0])
     assert len(over_ros[1]) == 1 and over_ros[1] == in_process[1]
+
+
+def test_randomized_episodes_over_ros_are_the_env_in_process_bit_for_bit():
+    # Domain randomisation over the battery's ranges: each reset sets the episode's
+    # plant and hardware on the sim with its start, negative losses included.
+    options = {'episode_time': 0.1, 'control_period': 0.01, 'randomize': 'battery',
+               'start_spread': (0.3, 0.3, 0.5, 0.5)}
+    actions = np.random.default_rng(6).uniform(-6.0, 6.0, (300, 1))
+
+    def episodes(env):
+        obs, _ = env.reset(seed=9)
+        seen, variations = [obs], [env.unwrapped.variation]
+        for action in actions:
+            obs, _reward, terminated, truncated, _info = env.step(action)
+            seen.append(obs)
+            if terminated or truncated:
+                obs, _ = env.reset()
+                seen.append(obs)
+                variations.append(env.unwrapped.variation)
+        return np.array(seen), variations
+    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **options)
+    try:
+        over_ros = episodes(env)
+    finally:
+        env.close()
+    in_process = episodes(gymnasium.make('dpend_ros/Pendubot-v0', **options))
+    np.testing.assert_array_equal(over_ros[0], in_process[0])
+    nominal = env.unwrapped.options.nominal
+    assert over_ros[1] == in_process[1] and len(over_ros[1]) == 31
+    parts = ('params', 'measurement_delay', 'perturbations')
+    varied = {name for v in over_ros[1] for name in parts
+              if getattr(v, name) != getattr(nominal, name)}
+    assert varied == {'params', 'measurement_delay', 'perturbations'}, 'a plant, a delay, pulses'

@@ -26,6 +26,12 @@ SPREAD = {'start_spread': (0.4, 0.4, 1.0, 1.0)}
 HARDWARE = {'measurement_noise': (0.0, 0.01, 0.05, 0.05), 'measurement_delay': 0.004,
             'torque_response': 0.8, 'torque_noise': (0.1, 0.1),
             'perturbations': [(0.05, 0.02, 1.0, 1), (0.12, 0.03, -0.5, 0)]}
+RANDOMIZED = {'randomize': 'battery'}
+#: The robustness v2 battery's ranges, as dfki's leaderboard/*/robustness_v2/
+#: benchmark_controller.py spans them with its linspaces: sigmas of the velocity and the
+#: torque noise (rad/s, N m), the torque response's k, the delay (s).
+BATTERY_RANGES = {'measurement_noise': (0.0, 0.5), 'u_noise': (0.0, 1.1),
+                  'u_responsiveness': (0.1, 2.0), 'delay': (0.0, 0.04)}
 
 
 def checked(env, render=False):
@@ -105,7 +111,8 @@ def run_single(env_id, seed, actions, **options):
 @pytest.mark.parametrize('integrator, backend', [('rk4', 'numba'), ('rk4', 'numpy'),
                                                  ('rk4_joint', 'numba'),
                                                  ('rk4_joint', 'numpy')])
-@pytest.mark.parametrize('models', [{}, HARDWARE], ids=['ideal', 'noisy'])
+@pytest.mark.parametrize('models', [{}, HARDWARE, RANDOMIZED],
+                         ids=['ideal', 'noisy', 'randomized'])
 def test_each_vector_env_is_the_single_env_with_its_seed(integrator, backend, models,
                                                          monkeypatch):
     if backend == 'numba':
@@ -207,6 +214,9 @@ def test_rewards_are_zero_at_the_upright_and_a_reward_fn_is_used():
     ({'plant_params': {'mass': 1.0}}, 'plant_params has no parameter mass'),
     ({'design': 'design_Z'}, 'design_Z'),
     ({'start_state': (0.0, 1.0)}, 'start_state must be four'),
+    ({'randomize': 'everything'}, "randomize has no criterion 'everything'"),
+    ({'randomize': ['delay', 'delay']}, 'randomize names a criterion twice'),
+    ({'randomize': 3}, "randomize must be 'battery' or a list"),
 ])
 def test_bad_options_are_refused_by_name(options, message):
     with pytest.raises(ValueError, match=message):
@@ -316,3 +326,72 @@ def test_check_env_passes_with_knocks():
 def test_bad_knock_options_are_refused_by_name(options, message):
     with pytest.raises(ValueError, match=message):
         gymnasium.make('dpend_ros/Pendubot-v0', **options)
+
+
+def criterion_of(variation, nominal):
+    """Return which part of ``nominal`` a variation changed: a criterion's name, or None."""
+    changed = [f.name for f in dataclasses.fields(variation)
+               if getattr(variation, f.name) != getattr(nominal, f.name)]
+    assert len(changed) <= 1, changed
+    return {None: None, 'params': 'model', 'measurement_noise': 'measurement_noise',
+            'torque_noise': 'u_noise', 'torque_response': 'u_responsiveness',
+            'measurement_delay': 'delay', 'perturbations': 'perturbation'}[
+                changed[0] if changed else None]
+
+
+def test_randomize_varies_one_criterion_an_episode_over_the_battery_ranges():
+    env = gymnasium.make('dpend_ros/Acrobot-v0', control_period=0.01, randomize='battery')
+    o = env.unwrapped.options
+    nominal = o.nominal
+    rng = np.random.default_rng(0)
+    seen = {}
+    for _ in range(1400):
+        variation = o.draw_variation(rng, int(rng.integers(1 << 30)))
+        seen.setdefault(criterion_of(variation, nominal), []).append(variation)
+    # Each of the six criteria, and the nominal plant, one draw in seven.
+    assert set(seen) == {None, 'model', 'measurement_noise', 'u_noise', 'u_responsiveness',
+                         'delay', 'perturbation'}
+    assert all(120 < len(draws) < 280 for draws in seen.values())
+    sigmas = [v.measurement_noise for v in seen['measurement_noise']]
+    assert all(s[:2] == (0.0, 0.0) and s[2] == s[3] for s in sigmas)
+    for criterion, values in (('measurement_noise', [s[2] for s in sigmas]),
+                              ('u_noise', [v.torque_noise[0] for v in seen['u_noise']]),
+                              ('u_responsiveness',
+                               [v.torque_response for v in seen['u_responsiveness']])):
+        low, high = BATTERY_RANGES[criterion]
+        assert low <= min(values) and max(values) <= high + 1e-12, criterion
+        assert max(values) - min(values) > 0.8 * (high - low), f'{criterion} spans its range'
+    # A delay is whole control periods, up to 4 of 10 ms (none is the nominal plant's).
+    assert {round(v.measurement_delay / 0.01, 9) for v in seen['delay']} == {1, 2, 3, 4}
+    # Pulses on the driven joint (the elbow) only, within the episode.
+    pulses = [p for v in seen['perturbation'] for p in v.perturbations]
+    assert pulses and all(p.joint == 1 and 0.0 < p.time < o.episode_time for p in pulses)
+    # One model parameter at a time, within 0.75 to 1.25 of its value (the masses').
+    masses = [v.params.m2 / o.params.m2 for v in seen['model'] if v.params.m2 != o.params.m2]
+    assert masses and 0.75 <= min(masses) and max(masses) <= 1.25
+
+
+def test_an_episode_of_a_drawn_variation_is_the_episode_of_its_options():
+    """A randomized episode is the plain env's with the variation's values as options."""
+    options = dict(SPREAD, control_period=0.01, episode_time=1.0, reward='energy')
+    env = gymnasium.make('dpend_ros/Pendubot-v0', randomize=['model', 'perturbation'],
+                         **options)
+    nominal = env.unwrapped.options.nominal
+    actions = np.random.default_rng(4).uniform(-6.0, 6.0, (100, 1))
+    checked_criteria = set()
+    for seed in range(40):
+        env.reset(seed=seed)
+        v = env.unwrapped.variation
+        criterion = criterion_of(v, nominal)
+        if criterion is None or criterion in checked_criteria:
+            continue
+        checked_criteria.add(criterion)
+        plant = {name: getattr(v.params, name) for name in physics.PARAM_NAMES}
+        plain = dict(options, design=None, plant_params=dict(
+            plant, friction_shape=v.params.friction_shape),
+            perturbations=[tuple(p) for p in v.perturbations])
+        randomized, _g, _e = run_single('dpend_ros/Pendubot-v0', seed, actions,
+                                        randomize=['model', 'perturbation'], **options)
+        explicit, _g, _e = run_single('dpend_ros/Pendubot-v0', seed, actions, **plain)
+        np.testing.assert_array_equal(randomized, explicit)
+    assert checked_criteria == {'model', 'perturbation'}

@@ -5,7 +5,7 @@ import os
 
 from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.control import policy as pol
-from dpend_ros.envs.options import make_options
+from dpend_ros.envs.options import BATTERY
 import numpy as np
 import pytest
 
@@ -40,7 +40,7 @@ def test_training_acts_as_the_shipped_controller_does(train):
     controller = pol.PolicyController(learned, proto.params, train.PERIOD, proto.limits)
     caught_once = False
     for _ in range(300):
-        _tau1, _tau2, caught = controller.decide(*env.envs[0].measured.T)
+        _tau1, _tau2, caught = controller.decide(*env.env.measured.T)
         obs, reward, _te, _tr, _info = env.step(learned.actions(obs))
         assert np.array_equal(env.balancing, caught)
         assert np.all(np.isfinite(reward))
@@ -48,31 +48,31 @@ def test_training_acts_as_the_shipped_controller_does(train):
     assert caught_once, 'some random start came near enough to the top'
 
 
-def test_every_variant_is_a_valid_set_of_env_options(train):
-    rng = np.random.default_rng(1)
-    proto = protocols.protocol('v2', 'acrobot')
-    seen = set()
-    for _ in range(200):
-        variant = train.draw_variant(rng, proto)
-        options = make_options(robot='acrobot', control_period=train.PERIOD, **variant)
-        seen.add(tuple(sorted(variant)))
-        if 'perturbations' in variant:
-            assert all(p.joint == 1 for p in options.perturbations)
-        if 'measurement_delay' in variant:
-            assert options.measurement_delay <= 0.04 + 1e-12
-    assert len(seen) == 7, seen  # the nominal plant and each of the six criteria
-
-
-def test_randomised_groups_run_their_episodes_on_new_variants(train):
-    env = train.CatchEnv(16, 'pendubot', 1e3, 'energy', 1.0, groups=4, randomize=True)
+def test_randomised_training_runs_each_episode_on_a_variation_of_the_battery(train):
+    env = train.CatchEnv(16, 'pendubot', 1e3, 'energy', 1.0, randomize=True)
+    assert env.env.options.randomize == BATTERY
     env.reset(seed=0)
-    first = [g.options for g in env.envs]
-    steps = env.envs[0].options.max_steps
+    steps = env.env.options.max_steps
+    first = env.env.measured
     for _ in range(steps + 1):
         obs, reward, terminated, truncated, _ = env.step(np.zeros((16, 1)))
     assert obs.shape == (16, 6) and not truncated.any()
     assert np.array_equal(reward, np.zeros(16)), 'the autoreset step earns nothing'
-    assert [g.options for g in env.envs] != first
+    assert not np.array_equal(env.env.measured, first)
+
+
+def test_the_shaping_pulls_toward_the_catch(train):
+    """--shaping: the reward falls with the catch LQR's cost-to-go, as log(1 + J / J_c)."""
+    plain = train.CatchEnv(4, 'acrobot', 1e3, 'energy', 1.0)
+    shaped = train.CatchEnv(4, 'acrobot', 1e3, 'energy', 1.0, shaping=0.5)
+    for env in (plain, shaped):
+        env.reset(seed=1)
+    action = np.full((4, 1), 0.3)
+    _o, r_plain, *_ = plain.step(action)
+    _o, r_shaped, *_ = shaped.step(action)
+    cost = shaped.catch.cost_to_go(*shaped.env.measured.T)
+    np.testing.assert_allclose(r_plain - r_shaped, 0.5 * np.log1p(cost / 1e3), rtol=1e-12)
+    assert np.all(cost > 0.0)
 
 
 def test_the_actor_is_exported_as_the_policy_it_is(train, tmp_path):

@@ -49,6 +49,16 @@ def robustness_criteria(version):
 
 #: The model parameters varied one at a time, and how (benchmark_controller.py's lists).
 MODEL_VARIATIONS = ('Ir', 'm1r1', 'I1', 'b1', 'cf1', 'm2r2', 'm2', 'I2', 'b2', 'cf2')
+#: The other criteria but the perturbations: what is varied, over which closed range
+#: (benchmark_controller.py's linspaces): sigmas in rad/s and N m, k, a delay in s.
+RANGES = {
+    'measurement_noise': ('velocity noise sigma', 0.0, 0.5),
+    'u_noise': ('torque noise sigma', 0.0, 1.1),
+    'u_responsiveness': ('torque response k', 0.1, 2.0),
+    'delay': ('delay s', 0.0, 0.04),
+}
+#: The criteria whose points are repeated, each repetition with its own noise.
+NOISY = ('measurement_noise', 'u_noise')
 
 
 @dataclass(frozen=True)
@@ -109,16 +119,11 @@ def robustness_cases(proto, points=POINTS, repetitions=REPETITIONS,
     for name in MODEL_VARIATIONS:
         for value in model_values(proto.params, name, points):
             add('model', name, value)
-    for sigma in np.linspace(0.0, 0.5, points):
-        for rep in range(repetitions):
-            add('measurement_noise', 'velocity noise sigma', sigma, rep)
-    for sigma in np.linspace(0.0, 1.1, points):
-        for rep in range(repetitions):
-            add('u_noise', 'torque noise sigma', sigma, rep)
-    for k in np.linspace(0.1, 2.0, points):
-        add('u_responsiveness', 'torque response k', k)
-    for delay in np.linspace(0.0, 0.04, points):
-        add('delay', 'delay s', delay)
+    for criterion in ('measurement_noise', 'u_noise', 'u_responsiveness', 'delay'):
+        name, low, high = RANGES[criterion]
+        for value in np.linspace(low, high, points):
+            for rep in range(repetitions if criterion in NOISY else 1):
+                add(criterion, name, value, rep)
     if 'perturbation' in robustness_criteria(proto.version):
         for run in range(perturbation_runs):
             add('perturbation', 'perturbation run', run)
@@ -238,26 +243,88 @@ def case_models(proto, case):
     :raises ValueError: when the varied plant is no body (its mass matrix not positive
         definite)
     """
-    params, dt, limits = proto.params, proto.dt, proto.limits
-    noise, delay = (0.0, 0.0, 0.0, 0.0), 0.0
-    response, torque_noise, pulses = 1.0, (0.0, 0.0), ()
+    v = variation(case, Variation(proto.params), proto.limits, proto.t_final,
+                  proto.pulses_on_passive)
+    sensor = hardware.episode_sensor(v.measurement_noise, v.measurement_delay, proto.dt,
+                                     case.seed, 0)
+    actuator = hardware.episode_actuator(proto.limits, v.torque_response, v.torque_noise,
+                                         v.perturbations, case.seed, 0)
+    return v.params, sensor, actuator
+
+
+@dataclass(frozen=True)
+class Variation:
+    """
+    The plant and hardware of one run, as values: a nominal one, or a case's.
+
+    :param params: physics.Params of the plant
+    :param measurement_noise: sigmas on (q1, q2, dq1, dq2), rad and rad/s
+    :param measurement_delay: s
+    :param torque_response: the motor's first-order k
+    :param torque_noise: sigmas on (tau1, tau2), N m
+    :param perturbations: :class:`dpend_ros.core.simulation.hardware.Pulse` s
+    """
+
+    params: object
+    measurement_noise: tuple = (0.0, 0.0, 0.0, 0.0)
+    measurement_delay: float = 0.0
+    torque_response: float = 1.0
+    torque_noise: tuple = (0.0, 0.0)
+    perturbations: tuple = ()
+
+
+def variation(case, nominal, limits, t_final, pulses_on_passive=False):
+    """
+    Return the :class:`Variation` of one :class:`Case`: ``nominal`` with its criterion's change.
+
+    The pulses are drawn on both joints, as dfki's benchmark draws them, from the case's
+    seed over ``t_final`` s; those on a joint whose limit is 0 are left out unless
+    ``pulses_on_passive``.
+
+    :raises ValueError: when a varied plant is no body
+    """
     if case.criterion == 'model':
-        params = varied_plant(params, case.name, case.value)
-    elif case.criterion == 'measurement_noise':
-        noise = (0.0, 0.0, case.value, case.value)
-    elif case.criterion == 'u_noise':
-        torque_noise = (case.value, case.value)
-    elif case.criterion == 'u_responsiveness':
-        response = case.value
-    elif case.criterion == 'delay':
-        delay = case.value
-    elif case.criterion == 'perturbation':
-        pulses = tuple(p for p in random_pulses(np.random.default_rng(case.seed),
-                                                proto.t_final)
-                       if proto.pulses_on_passive or limits[p.joint] != 0.0)
-    sensor = hardware.episode_sensor(noise, delay, dt, case.seed, 0)
-    actuator = hardware.episode_actuator(limits, response, torque_noise, pulses, case.seed, 0)
-    return params, sensor, actuator
+        return replace(nominal, params=varied_plant(nominal.params, case.name, case.value))
+    if case.criterion == 'measurement_noise':
+        return replace(nominal, measurement_noise=(0.0, 0.0, case.value, case.value))
+    if case.criterion == 'u_noise':
+        return replace(nominal, torque_noise=(case.value, case.value))
+    if case.criterion == 'u_responsiveness':
+        return replace(nominal, torque_response=case.value)
+    if case.criterion == 'delay':
+        return replace(nominal, measurement_delay=case.value)
+    if case.criterion == 'perturbation':
+        pulses = random_pulses(np.random.default_rng(case.seed), t_final)
+        return replace(nominal, perturbations=tuple(
+            p for p in pulses if pulses_on_passive or limits[p.joint] != 0.0))
+    return nominal
+
+
+def draw_case(rng, params, criteria, seed):
+    """
+    Return a :class:`Case` drawn over the battery's ranges (domain randomisation).
+
+    One of ``criteria`` (names of :data:`ROBUSTNESS`), each as likely as the nominal
+    plant (criterion 'nominal'); its value uniform over the battery's range: a model
+    parameter of :data:`MODEL_VARIATIONS` between its extreme values, a sigma, k or delay
+    within :data:`RANGES`, a perturbation run of its own. ``seed`` seeds its noise or
+    pulses.
+
+    :param rng: a numpy Generator, the only source of the draws
+    :param params: the nominal plant (physics.Params), which the model ranges scale with
+    """
+    choice = int(rng.integers(len(criteria) + 1))
+    if choice == len(criteria):
+        return Case('nominal', 'nominal', 0.0, 0, seed)
+    criterion = criteria[choice]
+    if criterion == 'model':
+        name = MODEL_VARIATIONS[int(rng.integers(len(MODEL_VARIATIONS)))]
+        low, high = model_values(params, name, 2)
+        return Case(criterion, name, float(rng.uniform(low, high)), 0, seed)
+    if criterion == 'perturbation':
+        return Case(criterion, 'perturbation run', 0.0, 0, seed)
+    name, low, high = RANGES[criterion]
+    return Case(criterion, name, float(rng.uniform(low, high)), 0, seed)
 
 
 def run_case(make_controller, proto, case):
@@ -297,8 +364,8 @@ def robustness_scores(results):
             if case.criterion == criterion:
                 points.setdefault((case.name, case.value), []).append(bool(succeeded))
         if points:
-            passed = [np.mean(s) > 0.5 if criterion in ('measurement_noise', 'u_noise')
-                      else all(s) for s in points.values()]
+            passed = [np.mean(s) > 0.5 if criterion in NOISY else all(s)
+                      for s in points.values()]
             scores[criterion] = float(np.mean(passed))
     overall = float(np.mean(list(scores.values()))) if scores else 0.0
     return scores, overall

@@ -205,6 +205,16 @@ class Catch:
                            swingup.Gains(lqr_r=policy.lqr_r))
         self.gain_rows, self.cost_rows = k.tolist(), s.tolist()
 
+    def _error(self, phi1, phi2, omega1, omega2):
+        """Return the LQR's state: the angles' errors to the top (rad), the momenta."""
+        p1, p2 = physics.omega_to_momentum(phi1, phi2, omega1, omega2, self.params, np)
+        return [swingup.remainder(phi1 - math.pi, 2.0 * math.pi),
+                swingup.remainder(phi2 - math.pi, 2.0 * math.pi), p1, p2]
+
+    def cost_to_go(self, phi1, phi2, omega1, omega2):
+        """Return the rows' LQR cost-to-go x' S x (the catch's measure), arrays (N,)."""
+        return swingup.quadratic(self._error(phi1, phi2, omega1, omega2), self.cost_rows)
+
     def override(self, phi1, phi2, omega1, omega2, tau, holding=None):
         """
         Return (tau1, tau2, balancing): the LQR's torques where it catches, else ``tau``.
@@ -216,9 +226,7 @@ class Catch:
         """
         if self.policy.catch_cost == 0.0:
             return tau[0], tau[1], np.zeros(len(phi1), dtype=bool)
-        p1, p2 = physics.omega_to_momentum(phi1, phi2, omega1, omega2, self.params, np)
-        x = [swingup.remainder(phi1 - math.pi, 2.0 * math.pi),
-             swingup.remainder(phi2 - math.pi, 2.0 * math.pi), p1, p2]
+        x = self._error(phi1, phi2, omega1, omega2)
         cost = swingup.quadratic(x, self.cost_rows)
         balancing = cost < self.policy.catch_cost
         if holding is not None:

@@ -9,9 +9,10 @@ through :class:`RosSimulator`:
 - by default it starts a dpend_sim of its own, in a namespace of its own, in lockstep
   with the env's options as parameters; with ``node`` (and ``namespace``) it drives a
   running one, setting those parameters on it first;
-- a reset sets ``initial_*`` and ``noise_seed`` in one atomic parameter set, then calls
-  ``reset``; the episode's first sample is read from ``phase_state`` (its ``*_measured``
-  fields are what joint_states carried);
+- a reset sets ``initial_*`` and ``noise_seed`` (and with ``randomize`` the episode's
+  plant and hardware) in one atomic parameter set, then calls ``reset``; the episode's
+  first sample is read from ``phase_state`` (its ``*_measured`` fields are what
+  joint_states carried);
 - a step publishes one ``effort_commands`` message and waits for the ``joint_states``
   sample that answers it.
 
@@ -24,6 +25,7 @@ import itertools
 import os
 
 from dpend_ros.core.simulation.simulation import BlowUpError
+from dpend_ros.envs.options import variation_values
 from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
@@ -126,12 +128,20 @@ class RosSimulator:
             episode = phase_state.decode(self._phases.popleft())['episode']
         return episode
 
-    def reset(self, start, noise_seed):
-        """Start an episode at absolute ``start`` (rad, rad/s); return the measured state."""
+    def reset(self, start, noise_seed, variation):
+        """
+        Start an episode at absolute ``start`` (rad, rad/s); return the measured state.
+
+        :param variation: the episode's plant and hardware (a robustness.Variation), set
+            with the start in the same parameter set where the options randomize
+        """
         names = ('initial_phi1', 'initial_phi2', 'initial_omega1', 'initial_omega2')
+        values = dict(zip(names, start), noise_seed=noise_seed)
+        if self.options.randomize:
+            values.update(variation_values(variation))
         self._driver.executor.add_node(self._control)
         try:
-            return self._reset(dict(zip(names, start), noise_seed=noise_seed))
+            return self._reset(values)
         finally:
             self._driver.executor.remove_node(self._control)
 
