@@ -46,17 +46,12 @@ def run(proto, gains):
     began = time.process_time()
     traj = protocols.run_trial(controller, proto)
     cpu = time.process_time() - began
-    values = scores.criteria(traj, proto.params, proto.t_final)
-    succeeded = scores.success(traj, values)
-    return scores.score(values, succeeded, proto.version), values, succeeded, cpu, traj
+    return (*scores.result(traj, proto.params, proto.t_final, proto.version), cpu, traj)
 
 
 def scored(proto, controller):
     """Return (score, criteria, success) of ``controller`` on ``proto``."""
-    traj = protocols.run_trial(controller, proto)
-    values = scores.criteria(traj, proto.params, proto.t_final)
-    succeeded = scores.success(traj, values)
-    return scores.score(values, succeeded, proto.version), values, succeeded
+    return protocols.run_scored(controller, proto)[:3]
 
 
 def grid_best(proto):

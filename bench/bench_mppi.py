@@ -73,9 +73,7 @@ def simulation_v2(robot):
         began = time.process_time()
         traj = protocols.run_trial(entries.make_controller(name, proto), proto)
         cpu = time.process_time() - began
-        values = scores.criteria(traj, proto.params, proto.t_final)
-        succeeded = scores.success(traj, values)
-        cells.append((scores.score(values, succeeded, 'v2'), values, succeeded, cpu))
+        cells.append((*scores.result(traj, proto.params, proto.t_final, 'v2'), cpu))
     (ours, values, succeeded, cpu), (anchor, *_rest) = cells
     published = ', '.join(f'{k} {v:.3f}' for k, v in protocols.PUBLISHED_V2[robot].items())
     print(f'| {robot} | {ours:.3f} | {int(succeeded)} | {values["swingup_time"]:.2f} | '

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import functools
 import os
 
-from dpend_ros.core.benchmark import protocols, scores
+from dpend_ros.core.benchmark import protocols
 from dpend_ros.core.control import mppi, policy, swingup, tvlqr
 
 #: The controllers shipped to run in process, by name.
@@ -194,9 +194,7 @@ def plan_score(proto, plan):
     spec = TVLQR_SPECS[(proto.version, proto.robot)]
     controller = tvlqr.TvlqrController(proto.params, proto.robot, plan, proto.limits,
                                        spec.gains(proto.version, proto.robot))
-    traj = protocols.run_trial(controller, proto)
-    values = scores.criteria(traj, proto.params, proto.t_final)
-    return scores.score(values, scores.success(traj, values), proto.version)
+    return protocols.run_scored(controller, proto)[0]
 
 
 def make_plan(version, robot, progress=None):

@@ -26,6 +26,7 @@ writes them (the final state is not a row).
 from dataclasses import dataclass, field
 import math
 
+from dpend_ros.core.benchmark import scores
 from dpend_ros.core.benchmark.trajectory import Trajectory
 from dpend_ros.core.model import physics, plant
 from dpend_ros.core.simulation import hardware, knocks
@@ -250,3 +251,14 @@ def run_trial(controller, proto, sensor=None, actuator=None, params=None, start=
     if knocker is not None:
         traj.intervals = list(knocker.intervals)
     return traj
+
+
+def run_scored(controller, proto, **kwargs):
+    """
+    Run ``controller`` through ``proto`` and score it by the leaderboard's rules.
+
+    Returns (score, criteria, success, trajectory): :func:`run_trial` (``kwargs`` are its
+    own), then :func:`dpend_ros.core.benchmark.scores.result`.
+    """
+    traj = run_trial(controller, proto, **kwargs)
+    return (*scores.result(traj, proto.params, proto.t_final, proto.version), traj)

@@ -89,6 +89,20 @@ def success(traj, values):
     return values['swingup_time'] < traj.t[-1]
 
 
+def result(traj, params, t_final, version):
+    """
+    Return (score, criteria, success) of a simulation run's trajectory, by the rules.
+
+    :param traj: the run's :class:`~dpend_ros.core.benchmark.trajectory.Trajectory`
+    :param params: the protocol's plant (physics.Params)
+    :param t_final: the run's length, s
+    :param version: the leaderboard's version, v1, v2 or v3 (scored as v2)
+    """
+    values = criteria(traj, params, t_final)
+    succeeded = success(traj, values)
+    return score(values, succeeded, version), values, succeeded
+
+
 def score(values, succeeded, version, weights=None, norms=None):
     """
     Return the RealAI score of criteria ``values``: 0 without success.

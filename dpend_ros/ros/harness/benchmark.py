@@ -148,9 +148,7 @@ def simulation_command(options, parser):
     if proto.version == 'v3':
         return _write_v3(options, proto, traj, name)
     params = proto.params
-    values = scores.criteria(traj, params, proto.t_final)
-    succeeded = scores.success(traj, values)
-    result = scores.score(values, succeeded, proto.version)
+    result, values, succeeded = scores.result(traj, params, proto.t_final, proto.version)
     csv_path = os.path.join(options.output, 'sim_swingup.csv')
     entry_path = os.path.join(options.output, 'leaderboard_entry.csv')
     header, row = scores.entry_row(
