@@ -7,7 +7,8 @@
 #   make bench  the benchmarks; each writes its table to docs/benchmarks/
 #   make docs   the generated reference (docs/parameters.md, config/params.yaml)
 #   make train  the RL extra (skrl on JAX) in .venv-rl, then the shipped policy trained
-#               anew from scratch (examples/train_ppo.py; docs/gym.md)
+#               anew from scratch (examples/train_ppo.py; docs/gym.md); make test
+#               installs the extra too, for its training test (test/rl)
 
 SHELL := /bin/bash
 PYTHON ?= python3
@@ -115,12 +116,18 @@ run: build
 # beside other tests as beside any other load.
 TEST_WORKERS ?= 2
 ROS_WORKERS ?= 3
+# The training test (test/rl, in the RL extra's venv) runs beside the ROS floor over DDS,
+# whose tests wait on real time more than they compute; its output follows the floor's.
 TEST_PYTEST = python -m pytest -p no:cacheprovider
-test: unit build $(TEST_STAMP)
+RL_PYTEST = PYTHONPATH=$(CURDIR) $(abspath $(RL_VENV))/bin/python -m pytest -p no:cacheprovider
+test: unit build $(TEST_STAMP) $(RL_TEST_STAMP)
 	@cd test && $(UNIT_PYTEST) -m full unit $(PYTEST_ARGS); full=$$?; $(ENV_SETUP); \
 		$(TEST_PYTEST) -n $(TEST_WORKERS) -m 'not dds' tools package ros $(PYTEST_ARGS); \
-		cpu=$$?; $(TEST_PYTEST) -n $(ROS_WORKERS) -m dds ros $(PYTEST_ARGS); ros=$$?; \
-		exit $$(( full || cpu || ros ))
+		cpu=$$?; rl_log=$$(mktemp); \
+		( $(RL_PYTEST) rl $(PYTEST_ARGS) > $$rl_log 2>&1 ) & rl_pid=$$!; \
+		$(TEST_PYTEST) -n $(ROS_WORKERS) -m dds ros $(PYTEST_ARGS); ros=$$?; \
+		wait $$rl_pid; rl=$$?; echo '== test/rl (the RL extra)'; cat $$rl_log; rm -f $$rl_log; \
+		exit $$(( full || cpu || ros || rl ))
 
 # The core's tests in a venv of their own, with no rclpy: the core needs no ROS. They run
 # on UNIT_WORKERS processes (pytest-xdist), one a core of this 2-core machine.
@@ -147,9 +154,14 @@ docs: build
 # with the core's dependencies, in a venv of its own. `make train` trains each shipped
 # policy from scratch with its seed and budget, writing it where the package reads it.
 #   skrl[jax]                      PPO, on JAX, flax and optax
+#   pytest                         make test's training test (test/rl) runs in this venv
 RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1'
 RL_STAMP := $(RL_VENV)/.dpend_ros-rl
-TRAIN_MINUTES ?= 20
+RL_TEST_STAMP := $(RL_VENV)/.dpend_ros-rl-test
+# The shipped policy's budget: env-steps, not wall time, so that a run anywhere stops
+# where the shipped one did (about 16 minutes here; MINUTES is only a bound).
+TRAIN_STEPS ?= 4096000
+TRAIN_MINUTES ?= 60
 TRAIN_SEED ?= 0
 # The robots with a shipped policy (PPO did not swing the acrobot up: docs/gym.md).
 TRAIN_ROBOTS ?= pendubot
@@ -158,10 +170,14 @@ $(RL_STAMP): Makefile
 	$(RL_VENV)/bin/python $(PIP) $(RL_PKGS)
 	touch $@
 
+$(RL_TEST_STAMP): $(RL_STAMP)
+	$(RL_VENV)/bin/python $(PIP) pytest
+	touch $@
+
 train: $(RL_STAMP)
 	for robot in $(TRAIN_ROBOTS); do \
 		PYTHONPATH=$(CURDIR) $(RL_VENV)/bin/python examples/train_ppo.py --robot $$robot \
-			--minutes $(TRAIN_MINUTES) --seed $(TRAIN_SEED) \
+			--steps $(TRAIN_STEPS) --minutes $(TRAIN_MINUTES) --seed $(TRAIN_SEED) \
 			--output dpend_ros/core/control/policies/v2_$$robot.json \
 			--curve docs/ppo_$$robot.png || exit 1; \
 	done

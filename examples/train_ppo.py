@@ -38,7 +38,7 @@ import os
 import sys
 import time
 
-from dpend_ros.core.benchmark import battery, protocols, robustness, scores
+from dpend_ros.core.benchmark import battery, protocols, robustness
 from dpend_ros.core.control import policy as pol
 import dpend_ros.envs  # noqa: F401 (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv
@@ -139,10 +139,8 @@ def simulation_score(policy, version='v2'):
     """Return the RealAIGym simulation score of ``policy`` and whether it swung up."""
     proto = protocols.protocol(version, policy.robot)
     controller = pol.PolicyController(policy, proto.params, proto.dt, proto.limits)
-    traj = protocols.run_trial(controller, proto)
-    values = scores.criteria(traj, proto.params, proto.t_final)
-    succeeded = scores.success(traj, values)
-    return scores.score(values, succeeded, version), succeeded, values['swingup_time']
+    score, values, succeeded, _traj = protocols.run_scored(controller, proto)
+    return score, succeeded, values['swingup_time']
 
 
 #: The robustness battery's seed that selection sees: the tuning seed, disjoint from the
@@ -202,7 +200,7 @@ def start_from(actor, policy):
     actor.state_dict = actor.state_dict.replace(params={**params, 'params': inner})
 
 
-def build_agent(env, seed, num_envs, rollouts, learning_rate=3e-4):
+def build_agent(env, seed, num_envs, rollouts, learning_rate=3e-4, discount=0.99):
     import flax.linen as nn
     import jax.numpy as jnp
     from skrl import config
@@ -248,7 +246,7 @@ def build_agent(env, seed, num_envs, rollouts, learning_rate=3e-4):
     for role, model in models.items():
         model.init_state_dict(role=role)
     cfg = PPO_CFG(rollouts=rollouts, learning_epochs=5, mini_batches=4,
-                  discount_factor=0.99, gae_lambda=0.95, learning_rate=learning_rate,
+                  discount_factor=discount, gae_lambda=0.95, learning_rate=learning_rate,
                   entropy_loss_scale=0.0, value_loss_scale=1.0,
                   value_preprocessor=RunningStandardScaler,
                   value_preprocessor_kwargs={'size': 1})
@@ -261,7 +259,12 @@ def build_agent(env, seed, num_envs, rollouts, learning_rate=3e-4):
 
 
 def train(options):
-    """Train; return the best policy, its score and the curve (wall s, env-steps, score)."""
+    """
+    Train; return the best policy, its merit and the curve.
+
+    The curve's rows: wall s, env-steps, simulation v2 score, the battery sample's score
+    (with ``--randomize``, else 0) and :func:`mean_return`, at each evaluation.
+    """
     import jax
     from skrl.envs.wrappers.jax import wrap_env
     from skrl.trainers.jax import SequentialTrainer
@@ -271,7 +274,7 @@ def train(options):
     env = wrap_env(raw, wrapper='gymnasium', verbose=False)
     rollouts = options.rollouts
     agent, actor = build_agent(env, options.seed, options.envs, rollouts,
-                               options.learning_rate)
+                               options.learning_rate, options.discount)
     if options.init:
         start_from(actor, pol.load(options.init))
     chunk = rollouts * options.eval_every
@@ -282,31 +285,54 @@ def train(options):
     best, curve, steps = None, [], 0
     trained = {'command': 'python examples/train_ppo.py ' + ' '.join(sys.argv[1:]),
                'seed': options.seed, 'library': 'skrl PPO (JAX)'}
-    first = True
+    evaluation = CatchEnv(RETURN_ENVS, options.robot, options.catch_cost, options.reward,
+                          options.bonus, options.start_spread, options.smooth,
+                          shaping=options.shaping)
     while True:
-        if not (first and options.init):
-            # A warm start is scored as it is first: fine-tuning keeps it unless it gains.
-            trainer.train()
-            steps += chunk * options.envs
-        first = False
+        # The policy as it is (at 0 env-steps the initial or warm-start one), then trained.
         wall = time.monotonic() - began
         candidate = exported(jax.device_get(actor.state_dict.params), options.robot,
                              options.catch_cost, dict(trained, env_steps=steps,
                                                       wall_s=round(wall, 1)))
         score, up, swingup_time = simulation_score(candidate)
         robust = robust_fraction(candidate) if options.randomize else 0.0
+        gain = mean_return(candidate, evaluation)
         # With randomisation, the battery sample's successes count as much as the score.
         merit = score + robust
-        curve.append((wall, steps, score, robust))
-        if best is None or merit > best[1]:
+        curve.append((wall, steps, score, robust, gain))
+        if best is None or merit >= best[1]:  # on a tie, the more trained one
             best = (candidate, merit)
             pol.save(candidate, options.output)  # the best so far, should training stop
         print(f'{wall:7.1f} s, {steps:>10,} env-steps: simulation v2 score {score:.3f}'
               f"{f' (up at {swingup_time:.2f} s)' if up else ''}"
-              f"{f', battery sample {robust:.3f}' if options.randomize else ''}; "
-              f'best {best[1]:.3f}', flush=True)
+              f"{f', battery sample {robust:.3f}' if options.randomize else ''}, "
+              f'return {gain:.3f} a period; best {best[1]:.3f}', flush=True)
         if wall >= options.minutes * 60.0 or steps >= options.steps:
             return best[0], best[1], np.array(curve)
+        trainer.train()
+        steps += chunk * options.envs
+
+
+#: The training reward's evaluation: this many episodes, from this seed's starts.
+RETURN_ENVS = 16
+RETURN_SEED = 12345
+
+
+def mean_return(policy, env):
+    """
+    Return the policy's training reward a period, its mean over one episode of each env.
+
+    The network's mean action (:meth:`policy.Policy.actions`) in ``env``, a
+    :class:`CatchEnv` of the training's reward, from the starts of :data:`RETURN_SEED`:
+    the quantity PPO raises, measured the same way at every evaluation.
+    """
+    obs, _ = env.reset(seed=RETURN_SEED)
+    total = np.zeros(env.num_envs)
+    steps = env.env.options.max_steps
+    for _ in range(steps):
+        obs, reward, _terminated, _truncated, _ = env.step(policy.actions(obs))
+        total += reward
+    return float(np.mean(total) / steps)
 
 
 def draw(curve, path, robot):
@@ -314,9 +340,13 @@ def draw(curve, path, robot):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 3.4), dpi=110)
-    ax.plot(curve[:, 1] / 1e6, curve[:, 2], marker='.')
+    ax.plot(curve[:, 1] / 1e6, curve[:, 2], marker='.', label='simulation v2 score')
     ax.set_xlabel('env-steps (millions)')
     ax.set_ylabel('RealAIGym simulation v2 score')
+    gain = ax.twinx()
+    gain.plot(curve[:, 1] / 1e6, curve[:, 4], color='tab:orange', lw=1.0,
+              label='training reward a period')
+    gain.set_ylabel('training reward a period', color='tab:orange')
     ax.set_title(f'PPO (skrl, JAX) on PendulumVectorEnv: {robot}')
     top = ax.secondary_xaxis('top', functions=(
         lambda m: np.interp(m, curve[:, 1] / 1e6, curve[:, 0] / 60.0),
@@ -354,6 +384,8 @@ def main():
     parser.add_argument('--release-costs', type=float, nargs='+', default=(1e3, 3e3, 1e4, 3e4),
                         help="the LQR's release costs tried on the tuning seed, the best kept")
     parser.add_argument('--learning-rate', type=float, default=3e-4)
+    parser.add_argument('--discount', type=float, default=0.99,
+                        help="PPO's discount a period (0.99: a horizon of about 1 s)")
     parser.add_argument('--init', default=None,
                         help="a policy file to start from (the actor's layers; a warm start)")
     parser.add_argument('--output', default='policy.json')
@@ -365,6 +397,10 @@ def main():
         sys.exit('train_ppo: needs the RL extra: pip install "skrl[jax]" (or make train)')
     policy, _merit, curve = train(options)
     policy = choose_release(policy, options.release_costs)
+    # Its learning curve travels with it: (wall s, env-steps, simulation v2 score, the
+    # battery sample's score, the training reward a period) at each evaluation.
+    policy = dataclasses.replace(policy, trained=dict(
+        policy.trained, curve=[[round(float(v), 4) for v in row] for row in curve]))
     pol.save(policy, options.output)
     score = simulation_score(policy)[0]
     print(f'wrote {options.output}: simulation v2 score {score:.3f} after '
