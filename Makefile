@@ -155,7 +155,9 @@ docs: build
 # policy from scratch with its seed and budget, writing it where the package reads it.
 #   skrl[jax]                      PPO, on JAX, flax and optax
 #   pytest                         make test's training test (test/rl) runs in this venv
-RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1'
+#   jax, jaxlib, flax, optax       pinned: the same versions train the same weights
+RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1' jax==0.10.2 \
+	jaxlib==0.10.2 flax==0.12.8 optax==0.2.9
 RL_STAMP := $(RL_VENV)/.dpend_ros-rl
 RL_TEST_STAMP := $(RL_VENV)/.dpend_ros-rl-test
 # The shipped policy's budget: env-steps, not wall time, so that a run anywhere stops
@@ -174,12 +176,21 @@ $(RL_TEST_STAMP): $(RL_STAMP)
 	$(RL_VENV)/bin/python $(PIP) pytest
 	touch $@
 
+# Two stages, each on an env-step budget: PPO from scratch on the nominal plant, then
+# fine-tuned from it with domain randomisation over the robustness battery's ranges
+# (the env's randomize), at a tenth of the learning rate; the second reads the first's
+# file before it writes its own best over it (docs/gym.md).
+TRAIN_RANDOMIZED_STEPS ?= 409600
+TRAIN = PYTHONPATH=$(CURDIR) $(RL_VENV)/bin/python examples/train_ppo.py
 train: $(RL_STAMP)
 	for robot in $(TRAIN_ROBOTS); do \
-		PYTHONPATH=$(CURDIR) $(RL_VENV)/bin/python examples/train_ppo.py --robot $$robot \
-			--steps $(TRAIN_STEPS) --minutes $(TRAIN_MINUTES) --seed $(TRAIN_SEED) \
-			--output dpend_ros/core/control/policies/v2_$$robot.json \
-			--curve docs/ppo_$$robot.png || exit 1; \
+		shipped=dpend_ros/core/control/policies/v2_$$robot.json; \
+		$(TRAIN) --robot $$robot --steps $(TRAIN_STEPS) --minutes $(TRAIN_MINUTES) \
+			--seed $(TRAIN_SEED) --output $$shipped --curve docs/ppo_$$robot.png || exit 1; \
+		$(TRAIN) --robot $$robot --init $$shipped --randomize --learning-rate 3e-5 \
+			--steps $(TRAIN_RANDOMIZED_STEPS) --minutes $(TRAIN_MINUTES) \
+			--seed $$(( $(TRAIN_SEED) + 1 )) --output $$shipped \
+			--curve docs/ppo_$${robot}_randomized.png || exit 1; \
 	done
 
 clean:

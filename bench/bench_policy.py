@@ -5,8 +5,10 @@ The shipped policies (dpend_ros/core/control/policies/, trained by examples/trai
 with skrl's PPO; their training is in each file's ``trained``) run in process, on numpy
 alone, through the RealAIGym protocols (dpend_ros.core.benchmark): simulation v2,
 simulation v3 on the five knock seeds of bench_v3 and the robustness v2 battery on the
-five seed sets of bench_leaderboard, none of which the training saw (it trains on the
-nominal plant from hanging, with no battery and no knocks). The shipped TVLQR runs the
+five seed sets of bench_leaderboard, none of which the training saw (its first stage
+trains on the nominal plant; its second draws variations over the battery's ranges from
+its own seeds, and chooses its best on a sample of the battery of the tuning seed 0; no
+stage sees the knocks). The shipped TVLQR runs the
 same protocols in the same run, the anchor. One run of each robot goes over ROS (the
 benchmark's --node mode with --start, the `policy` node) and must equal the in-process
 trajectory byte for byte.
@@ -66,15 +68,24 @@ def main():
                       + f'{published(protocols.PUBLISHED_ROBUSTNESS_V2, robot)} | '
                       f'{published(protocols.PUBLISHED_V3, robot)} |')
         print()
-        print("The training of each shipped policy (its file's `trained`):")
+        print("The training of each shipped policy, stage by stage (its file's `trained`, "
+              'and the warm start it names); each stage keeps the best of its evaluations, '
+              'found after these env-steps:')
         print()
-        print('| robot | command | env-steps | wall time (s) |')
-        print('|---|---|---:|---:|')
+        print('| robot | stage | command | env-steps | wall time (s) |')
+        print('|---|---:|---|---:|---:|')
         for _board, robot in entries.POLICIES:
-            trained = entries.shipped_policy('v2', robot).trained
-            print(f"| {robot} | `{trained.get('command', '')}` | "
-                  f"{trained.get('env_steps', 0):,} | {trained.get('wall_s', '')} |")
-            benchlib.figure(f'wall_{robot}', f"{trained.get('wall_s', 0) / 60.0:.0f}")
+            stages = [entries.shipped_policy('v2', robot).trained]
+            while 'init' in stages[0]:
+                stages.insert(0, stages[0]['init'])
+            for k, trained in enumerate(stages, 1):
+                print(f"| {robot} | {k} | `{trained.get('command', '')}` | "
+                      f"{trained.get('env_steps', 0):,} | {trained.get('wall_s', '')} |")
+                suffix = '' if k == 1 else f'_stage{k}'
+                benchlib.figure(f'wall_{robot}{suffix}',
+                                f"{trained.get('wall_s', 0) / 60.0:.0f}")
+                benchlib.figure(f'steps_{robot}{suffix}',
+                                f"{trained.get('env_steps', 0) / 1e6:.2f} M")
         print()
         for _board, robot in entries.POLICIES:
             with tempfile.TemporaryDirectory() as out:

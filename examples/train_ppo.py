@@ -275,8 +275,9 @@ def train(options):
     rollouts = options.rollouts
     agent, actor = build_agent(env, options.seed, options.envs, rollouts,
                                options.learning_rate, options.discount)
-    if options.init:
-        start_from(actor, pol.load(options.init))
+    warm = pol.load(options.init) if options.init else None
+    if warm is not None:
+        start_from(actor, warm)
     chunk = rollouts * options.eval_every
     trainer = SequentialTrainer(env=env, agents=agent, cfg={
         'timesteps': chunk, 'disable_progressbar': True, 'headless': True,
@@ -285,6 +286,8 @@ def train(options):
     best, curve, steps = None, [], 0
     trained = {'command': 'python examples/train_ppo.py ' + ' '.join(sys.argv[1:]),
                'seed': options.seed, 'library': 'skrl PPO (JAX)'}
+    if warm is not None:
+        trained['init'] = warm.trained  # the warm start's own training: the lineage
     evaluation = CatchEnv(RETURN_ENVS, options.robot, options.catch_cost, options.reward,
                           options.bonus, options.start_spread, options.smooth,
                           shaping=options.shaping)
@@ -340,13 +343,20 @@ def draw(curve, path, robot):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 3.4), dpi=110)
-    ax.plot(curve[:, 1] / 1e6, curve[:, 2], marker='.', label='simulation v2 score')
+    ax.plot(curve[:, 1] / 1e6, curve[:, 2], marker='.', label='simulation v2')
+    if np.any(curve[:, 3]):
+        ax.plot(curve[:, 1] / 1e6, curve[:, 3], marker='.', color='tab:green',
+                label='battery sample (tuning seed)')
+        ax.legend(loc='lower left', fontsize='small')
     ax.set_xlabel('env-steps (millions)')
-    ax.set_ylabel('RealAIGym simulation v2 score')
+    ax.set_ylabel('RealAIGym score')
     gain = ax.twinx()
     gain.plot(curve[:, 1] / 1e6, curve[:, 4], color='tab:orange', lw=1.0,
               label='training reward a period')
-    gain.set_ylabel('training reward a period', color='tab:orange')
+    # A network that spins the pendulum earns far below -1 (energy above the top's):
+    # the axis shows the range that tells swinging from balancing.
+    gain.set_ylim(-1.05, 1.05)
+    gain.set_ylabel('training reward a period\n(below -1: spinning)', color='tab:orange')
     ax.set_title(f'PPO (skrl, JAX) on PendulumVectorEnv: {robot}')
     top = ax.secondary_xaxis('top', functions=(
         lambda m: np.interp(m, curve[:, 1] / 1e6, curve[:, 0] / 60.0),

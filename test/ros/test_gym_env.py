@@ -42,6 +42,16 @@ def run(env, actions, seed):
     return np.array(seen), np.array(gains)
 
 
+def over_ros_and_in_process(options, play):
+    """Return what ``play(env)`` gives for the pendubot env over ROS, then in process."""
+    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **options)
+    try:
+        over_ros = play(env)
+    finally:
+        env.close()
+    return over_ros, play(gymnasium.make('dpend_ros/Pendubot-v0', **options))
+
+
 def test_the_ros_env_is_the_env_in_process_bit_for_bit(busy):
     actions = np.random.default_rng(1).uniform(-6.0, 6.0, (400, 1))
     env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **OPTIONS)
@@ -98,12 +108,7 @@ def test_v3_episodes_over_ros_are_the_env_in_process_bit_for_bit():
                 obs, _ = env.reset()
                 seen.append(obs)
         return np.array(seen), results
-    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **options)
-    try:
-        over_ros = episodes(env)
-    finally:
-        env.close()
-    in_process = episodes(gymnasium.make('dpend_ros/Pendubot-v0', **options))
+    over_ros, in_process = over_ros_and_in_process(options, episodes)
     np.testing.assert_array_equal(over_ros[0], in_process[0])
     assert len(over_ros[1]) == 1 and over_ros[1] == in_process[1]
 
@@ -126,14 +131,9 @@ def test_randomized_episodes_over_ros_are_the_env_in_process_bit_for_bit():
                 seen.append(obs)
                 variations.append(env.unwrapped.variation)
         return np.array(seen), variations
-    env = gymnasium.make('dpend_ros/Pendubot-v0', backend='ros', **options)
-    try:
-        over_ros = episodes(env)
-    finally:
-        env.close()
-    in_process = episodes(gymnasium.make('dpend_ros/Pendubot-v0', **options))
+    over_ros, in_process = over_ros_and_in_process(options, episodes)
     np.testing.assert_array_equal(over_ros[0], in_process[0])
-    nominal = env.unwrapped.options.nominal
+    nominal = gymnasium.make('dpend_ros/Pendubot-v0', **options).unwrapped.options.nominal
     assert over_ros[1] == in_process[1] and len(over_ros[1]) == 31
     parts = ('params', 'measurement_delay', 'perturbations')
     varied = {name for v in over_ros[1] for name in parts
