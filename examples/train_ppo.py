@@ -38,8 +38,9 @@ import os
 import sys
 import time
 
+from dpend_ros.core import entries
 from dpend_ros.core.benchmark import battery, protocols, robustness
-from dpend_ros.core.control import policy as pol
+from dpend_ros.core.control import policy as pol, swingup
 import dpend_ros.envs  # noqa: F401 (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -200,6 +201,83 @@ def start_from(actor, policy):
     actor.state_dict = actor.state_dict.replace(params={**params, 'params': inner})
 
 
+def expert(robot):
+    """
+    Return the shipped swing-up (``swingup`` on simulation v2) as the clone's teacher.
+
+    Its gains on the v2 board, without its command filter (each label a function of the
+    state alone), designed for the policy's period.
+    """
+    proto = protocols.protocol('v2', robot)
+    gains = dataclasses.replace(entries.swingup_gains(proto), smoothing=1.0)
+    return swingup.Controller(proto.params, robot, PERIOD, proto.limits, gains)
+
+
+def teach(robot, layers, rounds, env, seed, epochs=30, learning_rate=1e-3):
+    """
+    Return ``layers`` fitted to the expert's actions by behaviour cloning with DAgger.
+
+    Each round runs one episode of each env of ``env`` (a :class:`CatchEnv`): the first
+    with the expert acting, the later ones with the network fitted so far, and labels
+    every state that the catch does not hold with the expert's action there (a fraction
+    of the limit). The network's mean is fitted to all the labels so far by Adam on the
+    squared error. ``layers`` are ((weight, bias), ...) as numpy arrays.
+    """
+    import jax
+    import jax.numpy as jnp
+    import optax
+    # Without its filter the teacher's batched law is a function of the state alone.
+    teacher = expert(robot).batch(env.num_envs)
+    scale = jnp.asarray(OBS_SCALE)
+
+    def forward(params, x):
+        x = x * scale
+        for k, (w, b) in enumerate(params):
+            x = x @ w + b
+            if k < len(params) - 1:
+                x = jax.nn.relu(x)
+        return x[:, 0]
+
+    def loss(params, x, y):
+        return jnp.mean((forward(params, x) - y) ** 2)
+    optimizer = optax.adam(learning_rate)
+    params = [(jnp.asarray(w, dtype=jnp.float32), jnp.asarray(b, dtype=jnp.float32))
+              for w, b in layers]
+    state = optimizer.init(params)
+
+    @jax.jit
+    def update(params, state, x, y):
+        value, grads = jax.value_and_grad(loss)(params, x, y)
+        updates, state = optimizer.update(grads, state, params)
+        return optax.apply_updates(params, updates), state, value
+    rng = np.random.default_rng(seed)
+    observations, labels = [], []
+    for round_ in range(rounds):
+        student = pol.Policy(robot, PERIOD, tuple((np.asarray(w, dtype=float),
+                                                   np.asarray(b, dtype=float))
+                                                  for w, b in params),
+                             OBS_SCALE, 50.0, env.policy.catch_cost, LQR_R, {})
+        obs, _ = env.reset(seed=int(rng.integers(0, 2**31)))
+        for _ in range(env.env.options.max_steps):
+            measured = env.env.measured
+            taught = np.clip(teacher.torques(*measured.T)[env.joint] / env.limit, -1.0, 1.0)
+            free = ~env.catch.override(*measured.T, (np.zeros(len(obs)),) * 2)[2]
+            observations.append(obs[free])
+            labels.append(taught[free])
+            acting = taught if round_ == 0 else student.actions(obs)[:, 0]
+            obs, *_ = env.step(acting[:, None])
+        x = jnp.asarray(np.concatenate(observations), dtype=jnp.float32)
+        y = jnp.asarray(np.concatenate(labels), dtype=jnp.float32)
+        for _epoch in range(epochs):
+            order = rng.permutation(len(x))
+            for start in range(0, len(x), 1024):
+                rows = order[start:start + 1024]
+                params, state, value = update(params, state, x[rows], y[rows])
+        print(f'clone round {round_ + 1}: {len(x):,} labels, squared error {float(value):.4f}',
+              flush=True)
+    return tuple((np.asarray(w, dtype=float), np.asarray(b, dtype=float)) for w, b in params)
+
+
 def build_agent(env, seed, num_envs, rollouts, learning_rate=3e-4, discount=0.99):
     import flax.linen as nn
     import jax.numpy as jnp
@@ -276,6 +354,16 @@ def train(options):
     agent, actor = build_agent(env, options.seed, options.envs, rollouts,
                                options.learning_rate, options.discount)
     warm = pol.load(options.init) if options.init else None
+    if options.clone:
+        # Behaviour cloning of the shipped swing-up before PPO: a warm start of its own.
+        initial = exported(jax.device_get(actor.state_dict.params), options.robot,
+                           options.catch_cost, {})
+        layers = teach(options.robot, initial.layers, options.clone_rounds,
+                       CatchEnv(options.envs, options.robot, options.catch_cost,
+                                options.reward, options.bonus, options.start_spread,
+                                options.smooth), options.seed)
+        warm = dataclasses.replace(initial, layers=layers, trained={
+            'clone': f'the shipped swing-up, {options.clone_rounds} DAgger rounds'})
     if warm is not None:
         start_from(actor, warm)
     chunk = rollouts * options.eval_every
@@ -396,6 +484,10 @@ def main():
     parser.add_argument('--learning-rate', type=float, default=3e-4)
     parser.add_argument('--discount', type=float, default=0.99,
                         help="PPO's discount a period (0.99: a horizon of about 1 s)")
+    parser.add_argument('--clone', action='store_true',
+                        help='start from a network cloned from the shipped swing-up '
+                        '(behaviour cloning with DAgger), then PPO')
+    parser.add_argument('--clone-rounds', type=int, default=4, help="DAgger's rounds")
     parser.add_argument('--init', default=None,
                         help="a policy file to start from (the actor's layers; a warm start)")
     parser.add_argument('--output', default='policy.json')

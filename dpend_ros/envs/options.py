@@ -12,7 +12,6 @@ Units: s, rad, rad/s, N m; the reward weights per rad^2, (rad/s)^2 and (N m)^2.
 from dataclasses import dataclass, replace
 import math
 
-
 from dpend_ros.core.benchmark import protocols, robustness
 from dpend_ros.core.benchmark.protocols import Protocol
 from dpend_ros.core.benchmark.scores import episode_result, swingups, uptime
