@@ -160,13 +160,9 @@ RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1' jax==0.10.
 	jaxlib==0.10.2 flax==0.12.8 optax==0.2.9
 RL_STAMP := $(RL_VENV)/.dpend_ros-rl
 RL_TEST_STAMP := $(RL_VENV)/.dpend_ros-rl-test
-# The shipped policy's budget: env-steps, not wall time, so that a run anywhere stops
-# where the shipped one did (about 16 minutes here; MINUTES is only a bound).
-TRAIN_STEPS ?= 4096000
+# The shipped policies' budgets: env-steps, not wall time, so that a run anywhere stops
+# where the shipped one did; TRAIN_MINUTES is only a bound.
 TRAIN_MINUTES ?= 60
-TRAIN_SEED ?= 0
-# The robots with a shipped policy (PPO did not swing the acrobot up: docs/gym.md).
-TRAIN_ROBOTS ?= pendubot
 $(RL_STAMP): Makefile
 	test -x $(RL_VENV)/bin/python || $(PYTHON) -m venv $(RL_VENV)
 	$(RL_VENV)/bin/python $(PIP) $(RL_PKGS)
@@ -176,22 +172,22 @@ $(RL_TEST_STAMP): $(RL_STAMP)
 	$(RL_VENV)/bin/python $(PIP) pytest
 	touch $@
 
-# Two stages, each on an env-step budget: PPO from scratch on the nominal plant, then
-# fine-tuned from it with domain randomisation over the robustness battery's ranges
-# (the env's randomize), at a tenth of the learning rate; the second reads the first's
-# file before it writes its own best over it (docs/gym.md).
-TRAIN_RANDOMIZED_STEPS ?= 409600
+# The pendubot's in two stages, each on an env-step budget: PPO from scratch on the
+# nominal plant, then fine-tuned from it with domain randomisation over the robustness
+# battery's ranges (the env's randomize) at a tenth of the learning rate; the second
+# reads the first's file before it writes its own best over it. The acrobot's: a network
+# cloned from the shipped swing-up (DAgger), then PPO at that rate (docs/gym.md).
 TRAIN = PYTHONPATH=$(CURDIR) $(RL_VENV)/bin/python examples/train_ppo.py
+POLICY_FILES = dpend_ros/core/control/policies
 train: $(RL_STAMP)
-	for robot in $(TRAIN_ROBOTS); do \
-		shipped=dpend_ros/core/control/policies/v2_$$robot.json; \
-		$(TRAIN) --robot $$robot --steps $(TRAIN_STEPS) --minutes $(TRAIN_MINUTES) \
-			--seed $(TRAIN_SEED) --output $$shipped --curve docs/ppo_$$robot.png || exit 1; \
-		$(TRAIN) --robot $$robot --init $$shipped --randomize --learning-rate 3e-5 \
-			--steps $(TRAIN_RANDOMIZED_STEPS) --minutes $(TRAIN_MINUTES) \
-			--seed $$(( $(TRAIN_SEED) + 1 )) --output $$shipped \
-			--curve docs/ppo_$${robot}_randomized.png || exit 1; \
-	done
+	$(TRAIN) --robot pendubot --steps 4096000 --minutes $(TRAIN_MINUTES) --seed 0 \
+		--output $(POLICY_FILES)/v2_pendubot.json --curve docs/ppo_pendubot.png
+	$(TRAIN) --robot pendubot --init $(POLICY_FILES)/v2_pendubot.json --randomize \
+		--learning-rate 3e-5 --steps 409600 --minutes $(TRAIN_MINUTES) --seed 1 \
+		--output $(POLICY_FILES)/v2_pendubot.json --curve docs/ppo_pendubot_randomized.png
+	$(TRAIN) --robot acrobot --clone --learning-rate 3e-5 --steps 327680 \
+		--minutes $(TRAIN_MINUTES) --seed 0 --output $(POLICY_FILES)/v2_acrobot.json \
+		--curve docs/ppo_acrobot.png
 
 clean:
 	rm -rf build install log $(VENV) $(UNIT_VENV) $(RL_VENV)

@@ -76,10 +76,13 @@ def main():
         print('|---|---:|---|---:|---:|')
         for _board, robot in entries.POLICIES:
             stages = [entries.shipped_policy('v2', robot).trained]
-            while 'init' in stages[0]:
+            while 'command' in stages[0].get('init', {}):
                 stages.insert(0, stages[0]['init'])
             for k, trained in enumerate(stages, 1):
-                print(f"| {robot} | {k} | `{trained.get('command', '')}` | "
+                # A warm start that is no training run (a clone) is said in the row.
+                clone = trained.get('init', {}).get('clone')
+                start = f' (from {clone})' if clone else ''
+                print(f"| {robot} | {k} | `{trained.get('command', '')}`{start} | "
                       f"{trained.get('env_steps', 0):,} | {trained.get('wall_s', '')} |")
                 suffix = '' if k == 1 else f'_stage{k}'
                 benchlib.figure(f'wall_{robot}{suffix}',

@@ -28,9 +28,9 @@ CONTROLLERS = ('swingup', 'tvlqr', 'mppi', 'policy')
 BATCHED = ('swingup', 'tvlqr', 'policy')
 #: The shipped controllers that run as a ROS node too, by name: their executable.
 NODES = {'swingup': 'swingup', 'mppi': 'mppi', 'policy': 'policy'}
-#: The (board, robot) pairs a learned policy is shipped for (v3 runs v2's: one plant).
-#: The acrobot has none: PPO did not swing it up within the training budget (docs/gym.md).
-POLICIES = (('v2', 'pendubot'),)
+#: The (board, robot) pairs a learned policy is shipped for (v3 runs v2's: one plant);
+#: how each was trained: docs/gym.md.
+POLICIES = (('v2', 'pendubot'), ('v2', 'acrobot'))
 #: The shipped swing-up's gains on each leaderboard's plant (6 N m on one joint): the
 #: best of bench/bench_leaderboard.py's grid on the simulation protocol (deterministic,
 #: no seed), by (version, robot), on the protocol's integration (rk4_joint). Except on

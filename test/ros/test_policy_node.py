@@ -56,7 +56,6 @@ def test_a_bad_policy_file_is_refused_and_the_design_goes_on(ros, launch, namesp
     (('-p', 'policy_file:=/nonexistent/p.json'), 'cannot read the policy /nonexistent/p.json'),
     (('-p', 'mode:=acrobot', '-p',
       'policy_file:=' + policy.policy_path('v2', 'pendubot')), 'not the acrobot'),
-    (('-p', 'mode:=acrobot'), 'no learned policy is shipped for the acrobot'),
 ])
 def test_a_bad_start_up_parameter_is_one_line(namespace, args, words):
     done = run_tool('policy', '--ros-args', '-r', f'__ns:={namespace}', *args, timeout=60)

@@ -158,6 +158,12 @@ def test_the_shipped_policies_score_what_the_docs_say(board, robot):
     assert f'{result:.3f}' == figures[f'policy_v2_{robot}']
 
 
+def test_a_board_with_no_shipped_policy_is_refused_by_name():
+    with pytest.raises(ValueError, match='no learned policy is shipped for the acrobot on '
+                       'simulation v1; there is one for the pendubot on simulation v2'):
+        entries.shipped_policy('v1', 'acrobot')
+
+
 def test_once_caught_the_lqr_holds_up_to_the_release_cost():
     proto = protocols.protocol('v2', 'pendubot')
     loose = dataclasses.replace(random_policy(catch_cost=1.0), release_cost=1e6)
