@@ -19,6 +19,11 @@ episode of each env on a variation of the robustness battery's ranges, and the b
 sample of the tuning seed then counts in the choice of the best; its sensor and motor
 models take the vector env's per-env loop, about ten times slower a step.
 
+``--clone`` starts PPO from a network cloned from the shipped swing-up (its energy pump
+without its command filter) by behaviour cloning with DAgger (:func:`teach`), as the
+shipped acrobot policy is made; ``--init`` from a policy file, as the pendubot's
+randomised stage is.
+
 Every ``--eval-every`` updates the policy's mean action is scored by the RealAIGym
 simulation v2 protocol (in process, numpy alone: dpend_ros.core.control.policy), and the
 best is kept: written as JSON to ``--output`` (the file ``benchmark --controller policy``
