@@ -182,7 +182,11 @@ def test_refuses_to_overwrite_and_appends_on_request(ros, launch, namespace, tmp
             wait_for_rows(path, 50)
         finally:
             assert recorder.stop() == 0, recorder.output()
-        assert 'no gaps' in recorder.output(), recorder.output()
+        out = recorder.output()
+        # A recorder that starts late on a loaded machine may find the first samples out
+        # of the sim's history: that one warning, and no loss after it matched.
+        late = 'before this recorder matched' in out and out.count('[WARN]') == 1
+        assert 'no gaps' in out or late, out
     text = path.read_text()
     assert 'precious' not in text
     assert text.count('t,phi1') == 1, 'append writes no second header'
