@@ -258,15 +258,12 @@ def teach(robot, layers, rounds, env, seed, epochs=30, learning_rate=1e-3):
     rng = np.random.default_rng(seed)
     observations, labels = [], []
     for round_ in range(rounds):
-        student = pol.Policy(robot, PERIOD, tuple((np.asarray(w, dtype=float),
-                                                   np.asarray(b, dtype=float))
-                                                  for w, b in params),
-                             OBS_SCALE, 50.0, env.policy.catch_cost, LQR_R, {})
+        student = dataclasses.replace(env.policy, layers=_numpy_layers(params))
         obs, _ = env.reset(seed=int(rng.integers(0, 2**31)))
         for _ in range(env.env.options.max_steps):
             measured = env.env.measured
             taught = np.clip(teacher.torques(*measured.T)[env.joint] / env.limit, -1.0, 1.0)
-            free = ~env.catch.override(*measured.T, (np.zeros(len(obs)),) * 2)[2]
+            free = env.catch.cost_to_go(*measured.T) >= env.policy.catch_cost
             observations.append(obs[free])
             labels.append(taught[free])
             acting = taught if round_ == 0 else student.actions(obs)[:, 0]
@@ -280,6 +277,11 @@ def teach(robot, layers, rounds, env, seed, epochs=30, learning_rate=1e-3):
                 params, state, value = update(params, state, x[rows], y[rows])
         print(f'clone round {round_ + 1}: {len(x):,} labels, squared error {float(value):.4f}',
               flush=True)
+    return _numpy_layers(params)
+
+
+def _numpy_layers(params):
+    """Return ((weight, bias), ...) of jax arrays as float64 numpy arrays."""
     return tuple((np.asarray(w, dtype=float), np.asarray(b, dtype=float)) for w, b in params)
 
 

@@ -72,7 +72,7 @@ class PendulumVectorEnv(VectorEnv):
         self._ideal = o.ideal_hardware
         # With randomize, an env whose episode varies the plant has a stepper of its own.
         self._plants = [o.params] * n
-        self._own = [None] * n
+        self._own = {}  # env index: its RowStepper
         self._steps_per_sample = 1.0 / (o.publish_rate * o.dt)
         self._y = np.zeros((n, 4))
         self._measured = np.zeros((n, 4))
@@ -128,8 +128,10 @@ class PendulumVectorEnv(VectorEnv):
         start, noise_seed = o.draw_start(self._rngs[i])
         v = o.draw_variation(self._rngs[i], noise_seed)
         params = self._plants[i] = v.params
-        self._own[i] = (None if params is o.params
-                        else ensemble.RowStepper(params, o.dt, o.integrator))
+        if params is o.params:
+            self._own.pop(i, None)
+        else:
+            self._own[i] = ensemble.RowStepper(params, o.dt, o.integrator)
         self._forced_always[i] = _always_forced(v)
         self._episodes[i] += 1
         episode = int(self._episodes[i])
@@ -198,7 +200,7 @@ class PendulumVectorEnv(VectorEnv):
         self._samples[live] += 1
         self._actions[live] += 1
         true = np.concatenate([self._y[:, :2], ensemble.omegas(self._y, o.params)], axis=1)
-        for i in self._own_rows():
+        for i in self._own:
             true[i, 2:] = ensemble.omegas(self._y[i:i + 1], self._plants[i])[0]
         measured = true
         if not self._ideal:
@@ -252,17 +254,12 @@ class PendulumVectorEnv(VectorEnv):
                     applied1[i], applied2[i] = actuator.apply(tau, t)
             np.copyto(self._mode, np.where(step_forced, 2, 1))
             self._mode[counts <= s] = 0
-            own = self._own_rows()
-            for i in own:
+            for i, stepper in self._own.items():
                 # A varied plant's row, on its own stepper (a view of the row, in place).
-                self._own[i].step(self._y[i:i + 1], self._mode[i:i + 1], applied1[i:i + 1],
-                                  applied2[i:i + 1])
-            self._mode[own] = 0
+                stepper.step(self._y[i:i + 1], self._mode[i:i + 1], applied1[i:i + 1],
+                             applied2[i:i + 1])
+                self._mode[i] = 0
             self._stepper.step(self._y, self._mode, applied1, applied2)
-
-    def _own_rows(self):
-        """Return the envs whose episode runs a varied plant, on a stepper of their own."""
-        return [i for i, stepper in enumerate(self._own) if stepper is not None]
 
     def _score(self, live, before, tau, ended, info):
         o = self.options
