@@ -608,8 +608,13 @@ class RowStepper:
         if self._made is None or self._made.shape != y.shape:
             self._made = np.full(y.shape, np.nan)
             self._x = np.zeros((4, len(y)))
-        fresh = ~(y == self._made).all(axis=1)
-        if fresh.any():
+        if self.backend == 'numba':
+            fresh = np.empty(len(y), dtype=bool)
+            any_fresh = ensemble_numba.changed_rows(y, self._made, fresh) > 0
+        else:
+            fresh = ~(y == self._made).all(axis=1)
+            any_fresh = fresh.any()
+        if any_fresh:
             x = self._joint.to_joint(tuple(np.ascontiguousarray(y[fresh].T)))
             self._x[:, fresh] = np.array(x)
         if self.backend == 'numba':

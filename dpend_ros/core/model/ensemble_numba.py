@@ -15,9 +15,17 @@ the C library's sin, cos, tanh and atan, so that the results stay bit for bit th
 core's (test_ensemble checks it). It pays where numpy's cost per call dominates: a few
 pendulums stepped every millisecond (the sim's ghosts), and large grids.
 
+Large calls (at least :data:`PARALLEL_WORK` row-steps) run on every core this process
+may use: the compiled loops release the GIL, and the rows are split into one block a
+thread, the caller's and a pool's. Each row is still the same operations on its own
+numbers, so the results do not depend on the thread count (test_ensemble_numba runs
+them with DPEND_ROS_THREADS 1 and 2). DPEND_ROS_THREADS=1, or a process pinned to one
+core, keeps every call on its calling thread.
+
 Units as in :mod:`dpend_ros.core.model.physics`: rad, kg m^2/s, s, N m.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 import functools
 import importlib.util
 import math
@@ -27,6 +35,12 @@ from dpend_ros.core.model import physics
 
 #: Set to 0 to use the numpy fallback even where numba is installed (to compare them).
 SWITCH = 'DPEND_ROS_NUMBA'
+#: The most threads a large call is split between (default: the cores this process may use).
+THREADS = 'DPEND_ROS_THREADS'
+#: Row-steps in a call from which it is split between threads: a hand-over to the pool
+#: costs tens of microseconds, a row-step about a tenth of one.
+PARALLEL_WORK = 2048
+_pool = (None, 0)  # the threads beside the caller's, and how many: made when needed
 
 
 @functools.lru_cache(maxsize=None)
@@ -81,18 +95,18 @@ def _rk4(q1, q2, p1, p2, dt, c, forced, tau1, tau2):
             p2 + sixth * (a4 + 2.0 * (b4 + c4) + d4))
 
 
-def _rk4_steps(y, steps, dt, c, forced, tau1, tau2):
-    """Advance each row of y (N, 4) by ``steps`` RK4 steps of dt, in place."""
-    for i in range(y.shape[0]):
+def _rk4_steps(lo, hi, y, steps, dt, c, forced, tau1, tau2):
+    """Advance rows lo to hi of y (N, 4) by ``steps`` RK4 steps of dt, in place."""
+    for i in range(lo, hi):
         q1, q2, p1, p2 = y[i, 0], y[i, 1], y[i, 2], y[i, 3]
         for _ in range(steps):
             q1, q2, p1, p2 = _rk4(q1, q2, p1, p2, dt, c, forced, tau1, tau2)
         y[i, 0], y[i, 1], y[i, 2], y[i, 3] = q1, q2, p1, p2
 
 
-def _rk4_rows(y, dt, c, mode, tau1, tau2):
-    """One RK4 step of dt for each row of y (N, 4) in place: mode 0 none, 1 free, 2 forced."""
-    for i in range(y.shape[0]):
+def _rk4_rows(lo, hi, y, dt, c, mode, tau1, tau2):
+    """One RK4 step of dt for rows lo to hi of y (N, 4): mode 0 none, 1 free, 2 forced."""
+    for i in range(lo, hi):
         if mode[i] != 0:
             y[i, 0], y[i, 1], y[i, 2], y[i, 3] = _rk4(
                 y[i, 0], y[i, 1], y[i, 2], y[i, 3], dt, c, mode[i] == 2, tau1[i], tau2[i])
@@ -137,9 +151,9 @@ def _joint_rk4(q1, q2, dq1, dq2, tau1, tau2, h, k):
             dq2 + h * ((a4 + 2.0 * (b4 + c4) + d4) / 6.0))
 
 
-def _joint_rows(x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
-    """One joint RK4 step of dt for each row: x (4, N) joint states, y (N, 4) canonical."""
-    for i in range(y.shape[0]):
+def _joint_rows(lo, hi, x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
+    """One joint RK4 step of dt for rows lo to hi: x (4, N) joint states, y (N, 4)."""
+    for i in range(lo, hi):
         if mode[i] == 0:
             continue
         if mode[i] == 2:
@@ -158,6 +172,16 @@ def _joint_rows(x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
         y[i, 3] = m12 * dq1 + forced_k[2] * omega2
         for j in range(4):
             made[i, j] = y[i, j]
+
+
+def _changed(y, made, fresh):
+    """Set fresh[i] where row i of y is not the state made[i]; return how many are."""
+    count = 0
+    for i in range(y.shape[0]):
+        fresh[i] = not (y[i, 0] == made[i, 0] and y[i, 1] == made[i, 1]
+                        and y[i, 2] == made[i, 2] and y[i, 3] == made[i, 3])
+        count += fresh[i]
+    return count
 
 
 def joint_constants(params, losses):
@@ -181,8 +205,9 @@ def joint_kernels():
     """
     Compile the joint-state RK4 (or load it from numba's cache), once a process.
 
-    Returns ``(step, rows)``: ``step(q1, q2, dq1, dq2, tau1, tau2, h, k)`` for other
-    compiled loops to call (inlined), and the rows' loop behind :func:`joint_rows`.
+    Returns ``(step, rows, changed)``: ``step(q1, q2, dq1, dq2, tau1, tau2, h, k)`` for
+    other compiled loops to call (inlined), the rows' loop behind :func:`joint_rows`, and
+    :func:`changed_rows`'s.
     numpy's error model: a row that blows up gives inf or NaN, as numpy's columns do.
     """
     numba = import_numba()
@@ -190,7 +215,51 @@ def joint_kernels():
     globals()['_joint_field'] = numba.njit(inline='always', **options)(_joint_field)
     step = numba.njit(inline='always', **options)(_joint_rk4)
     globals()['_joint_rk4'] = step  # what the compiled rows call
-    return step, numba.njit(**options)(_joint_rows)
+    return (step, numba.njit(nogil=True, **options)(_joint_rows),
+            numba.njit(**options)(_changed))
+
+
+def _parts(work, n):
+    """Return how many threads a call of ``work`` row-steps over n rows is split between."""
+    if work < PARALLEL_WORK or n < 2:
+        return 1
+    cores = len(os.sched_getaffinity(0))
+    try:
+        cores = min(cores, int(os.environ.get(THREADS, cores)))
+    except ValueError:
+        pass  # not a number: every core, as unset
+    return max(1, min(cores, n))
+
+
+def _forget_pool():
+    # A forked child has none of the parent's threads: it makes a pool of its own.
+    global _pool
+    _pool = (None, 0)
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
+def run_rows(kernel, n, work, *args):
+    """
+    Run ``kernel(lo, hi, *args)`` over rows 0 to n, in blocks on threads when large.
+
+    :param kernel: a compiled loop over rows lo to hi that releases the GIL (nogil)
+    :param work: the row-steps of the call, to tell whether threads pay
+    """
+    global _pool
+    parts = _parts(work, n)
+    if parts == 1:
+        return kernel(0, n, *args)
+    pool, size = _pool
+    if size < parts - 1:
+        pool, size = _pool = (ThreadPoolExecutor(parts - 1, 'dpend_ros-rows'), parts - 1)
+    bounds = [n * k // parts for k in range(parts + 1)]
+    others = [pool.submit(kernel, bounds[k], bounds[k + 1], *args)
+              for k in range(1, parts)]
+    kernel(bounds[0], bounds[1], *args)
+    for other in others:
+        other.result()
 
 
 def joint_rows(x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
@@ -205,7 +274,18 @@ def joint_rows(x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
     :param forced_k: :func:`joint_constants` with losses, for mode 2 (torques tau1[i],
         tau2[i], N m); ``free_k`` without, for mode 1; mode 0 leaves the row
     """
-    return joint_kernels()[1](x, y, made, dt, forced_k, free_k, mode, tau1, tau2)
+    n = y.shape[0]
+    return run_rows(joint_kernels()[1], n, n, x, y, made, dt, forced_k, free_k, mode, tau1,
+                    tau2)
+
+
+def changed_rows(y, made, fresh):
+    """
+    Mark the rows of y (N, 4) that are not the states made (N, 4), as ``~(y == made).all(1)``.
+
+    :param fresh: (N,) bool, written; returns how many rows are marked
+    """
+    return joint_kernels()[2](y, made, fresh)
 
 
 def import_numba():
@@ -228,7 +308,8 @@ def _compiled():
     globals()['_field'] = field  # what the compiled step calls
     step = numba.njit(cache=True, inline='always')(_rk4)
     globals()['_rk4'] = step  # what the compiled loops call
-    return numba.njit(cache=True)(_rk4_steps), numba.njit(cache=True)(_rk4_rows)
+    return (numba.njit(cache=True, nogil=True)(_rk4_steps),
+            numba.njit(cache=True, nogil=True)(_rk4_rows))
 
 
 def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
@@ -238,7 +319,8 @@ def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
     :param c: :func:`~.physics.field_constants` of the shared parameters, as a tuple
     :param forced: apply the torques tau1, tau2 (N m) and the losses
     """
-    return _compiled()[0](y, steps, dt, c, forced, tau1, tau2)
+    n = y.shape[0]
+    return run_rows(_compiled()[0], n, n * steps, y, steps, dt, c, forced, tau1, tau2)
 
 
 def rk4_rows(y, dt, c, mode, tau1, tau2):
@@ -248,4 +330,4 @@ def rk4_rows(y, dt, c, mode, tau1, tau2):
     :param mode: (N,) int8: 0 leaves the row, 1 takes the free step, 2 the forced one
         with the row's torques tau1[i], tau2[i] (N m) and the losses
     """
-    return _compiled()[1](y, dt, c, mode, tau1, tau2)
+    return run_rows(_compiled()[1], y.shape[0], y.shape[0], y, dt, c, mode, tau1, tau2)
