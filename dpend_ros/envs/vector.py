@@ -23,7 +23,7 @@ An env whose state stops being finite terminates, keeping its last sound state.
 from dpend_ros.core.model import ensemble, physics
 from dpend_ros.core.simulation import hardware, knocks
 from dpend_ros.core.simulation.commands import clamp
-from dpend_ros.envs import rewards
+from dpend_ros.envs import rewards, vector_numba
 from dpend_ros.envs.options import make_options
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -88,6 +88,14 @@ class PendulumVectorEnv(VectorEnv):
         self._knockers = [None] * n
         self._limits = np.array(o.limits)
         self._mode = np.empty(n, dtype=np.int8)
+        # numba's two passes a step, on ideal hardware (vector_numba); else numpy's.
+        self._passes = vector_numba.Passes(o) if vector_numba.available(o) else None
+        if self._passes is not None:
+            self._tau = np.zeros((2, n))
+            self._forced = np.zeros(n, dtype=bool)
+            self._counts = np.zeros(n, dtype=np.int64)
+            self._reward = np.zeros(n)
+            self._ends = np.zeros((2, n), dtype=bool)
 
     @property
     def measured(self):
@@ -120,7 +128,12 @@ class PendulumVectorEnv(VectorEnv):
                 self._rngs[i], _ = seeding.np_random(s)
             self._reset_env(i)
         self._autoreset[:] = False
-        return rewards.observe(self._measured, self.options.max_velocity), {}
+        return self._observe(), {}
+
+    def _observe(self):
+        if self._passes is not None:
+            return self._passes.observe(self._measured)
+        return rewards.observe(self._measured, self.options.max_velocity)
 
     def _reset_env(self, i):
         """Start env i's next episode, as the single env's reset and Simulation.reset."""
@@ -178,6 +191,8 @@ class PendulumVectorEnv(VectorEnv):
 
     def step(self, actions):
         """Step every env one control period; reset those that ended at the last step."""
+        if self._passes is not None and not self._own:
+            return self._step_compiled(actions)
         o = self.options
         tau = self._torques(actions)
         resetting = self._autoreset.copy()
@@ -226,8 +241,38 @@ class PendulumVectorEnv(VectorEnv):
             self._reset_env(i)
         reward[resetting] = 0.0
         self._autoreset = terminated | truncated
-        return (rewards.observe(self._measured, o.max_velocity), reward, terminated,
-                truncated, info)
+        return self._observe(), reward, terminated, truncated, info
+
+    def _step_compiled(self, actions):
+        """Step as :meth:`step` does, in numba's two passes around the row stepper."""
+        p = self._passes
+        a = np.asarray(actions, dtype=float)
+        tau1, tau2 = self._tau
+        most = -1
+        if a.shape == self.action_space.shape:
+            most = p.prepare(a, p.actuated, p.normalize, p.scale, p.limits,
+                             self._forced_always, self._autoreset, self._samples,
+                             self._actions, self._steps, self._steps_per_sample,
+                             _SCHEDULE_SLACK, tau1, tau2, self._forced, self._counts,
+                             self._mode)
+        if most < 0:
+            raise ValueError(f'the actions must be an array of shape '
+                             f'{self.action_space.shape} of finite numbers (N m), got '
+                             f'{np.shape(actions)}')
+        y_before = self._y.copy()
+        for s in range(most):
+            if s:
+                p.modes(self._forced, self._counts, s, self._mode)
+            self._stepper.step(self._y, self._mode, tau1, tau2)
+        resetting = self._autoreset.copy()
+        terminated, truncated = self._ends
+        p.finish(self._y, y_before, resetting, tau1, tau2, self._actions, self._measured,
+                 self._reward, terminated, truncated)
+        for i in np.flatnonzero(resetting):
+            self._reset_env(i)
+        np.logical_or(terminated, truncated, out=self._autoreset)
+        return (self._observe(), self._reward.copy(), terminated.copy(), truncated.copy(),
+                {})
 
     def _step_with_hardware(self, counts, forced, tau1, tau2):
         """Take the steps with actuators: each env's applied torque, step by step."""
