@@ -63,6 +63,10 @@ TEST_PKGS := $(TOOL_PKGS) $(UNIT_PKGS) rosbags playwright import-linter \
 RUN_STAMP := $(VENV)/.dpend_ros-run
 TEST_STAMP := $(VENV)/.dpend_ros-test
 UNIT_STAMP := $(UNIT_VENV)/.dpend_ros-unit
+# Set here, before the rules that name them: make expands a rule's prerequisites as it
+# reads the rule.
+RL_STAMP := $(RL_VENV)/.dpend_ros-rl
+RL_TEST_STAMP := $(RL_VENV)/.dpend_ros-rl-test
 SOURCES := $(shell find dpend_ros -name '*.py' -o -name '*.html' -o -name '*.js' \
 	-o -name '*.css') $(wildcard config/*.yaml launch/*.py urdf/* rviz/* foxglove/*) \
 	setup.py setup.cfg package.xml
@@ -158,8 +162,6 @@ docs: build
 #   jax, jaxlib, flax, optax       pinned: the same versions train the same weights
 RL_PKGS := $(CORE_PKGS) numba gymnasium matplotlib 'skrl[jax]==2.1.1' jax==0.10.2 \
 	jaxlib==0.10.2 flax==0.12.8 optax==0.2.9
-RL_STAMP := $(RL_VENV)/.dpend_ros-rl
-RL_TEST_STAMP := $(RL_VENV)/.dpend_ros-rl-test
 # The shipped policies' budgets: env-steps, not wall time, so that a run anywhere stops
 # where the shipped one did; TRAIN_MINUTES is only a bound.
 TRAIN_MINUTES ?= 60

@@ -38,7 +38,8 @@ def test_installed_layout():
 def test_no_file_the_package_ships_is_ignored_by_git():
     # A clean clone is what CI and users build: a shipped file that .gitignore hides
     # (the TVLQR plans once were) is on the developer's disk and nowhere else.
-    if not os.path.isdir(os.path.join(SOURCE, '.git')):
+    # .git is a directory in a clone and a file in a worktree (git worktree add).
+    if not os.path.exists(os.path.join(SOURCE, '.git')):
         pytest.fail(f'{SOURCE} is no git checkout: this test reads the tracked files')
     shipped = ('dpend_ros', 'config', 'launch', 'urdf', 'rviz', 'foxglove', 'resource')
     ignored = subprocess.run(
