@@ -307,10 +307,15 @@ def test_joint_states_carry_the_sensors_reading_and_phase_state_both(ros, launch
         start_sim(launch, ns, **UNEQUAL, **START, **sensor)
         phases.wait_for(150)
         joints.wait_for(20)  # the volatile reader of joint_states may match later
+        received = joints.snapshot()
+        # The history reader may still be catching up on a busy machine: its rows are read
+        # once they reach the newest joint_states taken here.
+        newest = max(stamp_seconds(msg) for msg in received)
+        wait_until(lambda: phase_rows(phases.snapshot()[-1:])[0]['t'] >= newest)
         runs.append({r['t']: r for r in phase_rows(phases.snapshot())})
         rows = runs[-1]
         matched = 0
-        for msg in joints.snapshot():
+        for msg in received:
             row = rows.get(stamp_seconds(msg))
             if row is None:
                 continue
