@@ -20,7 +20,7 @@ from dpend_ros.ros import describe
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterEvent)
 import rclpy
-from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -61,6 +61,10 @@ def integer_descriptor(description, low, high, read_only=False):
 #: wait set at every lockstep period, and cost a fifth of its rate (docs/control.md). A
 #: subscriber that asks for an incompatible QoS is still warned, by its own node.
 QUIET = PublisherEventCallbacks(use_default_callbacks=False)
+#: For a subscription whose QoS every publisher matches (best effort, volatile), or that
+#: is waited on at every period: no QoS event handlers either. A node that wakes for every
+#: sample (the view, at the sim's 100 Hz) rebuilds its wait set with them each time.
+QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 #: Private rclpy state that accept_integers_for relies on (rclpy 7.x, Jazzy);
 #: test/ros/test_node.py fails loudly if it moves.

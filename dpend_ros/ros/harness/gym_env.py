@@ -29,10 +29,9 @@ from dpend_ros.envs.options import variation_values
 from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
-from dpend_ros.ros.node import QUIET
+from dpend_ros.ros.node import QUIET, QUIET_SUBSCRIPTION
 from dpend_ros.ros.topics import effort, knock, phase_state
 from rclpy.duration import Duration
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -42,8 +41,6 @@ from std_srvs.srv import Trigger
 #: As the swing-up node reads it: the one sample a lockstep sim waits on is kept.
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: The step's subscription takes no QoS event handlers either (see node.QUIET).
-QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 #: Default wall time (s) to wait for the sim to come up and for each answer.
 DEFAULT_TIMEOUT = 30.0
 _NAMESPACES = itertools.count()

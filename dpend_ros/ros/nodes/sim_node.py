@@ -24,11 +24,11 @@ from dpend_ros.core.validate import (
     MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
 from dpend_ros.ros import node
 from dpend_ros.ros.node import (
-    accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET, StartupError)
+    accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET,
+    QUIET_SUBSCRIPTION, StartupError)
 from dpend_ros.ros.topics import (
     clock, diagnostics, effort, ghost_states, knock, markers, phase_state, reset)
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -304,7 +304,7 @@ class SimNode(node.DpendNode):
         self._effort_subs = effort.subscribe(self, self._on_effort)
         self._knock_sub = self.create_subscription(
             Float64MultiArray, knock.TOPIC, self._on_knock, knock.qos(),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+            event_callbacks=QUIET_SUBSCRIPTION)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._crash = self.create_guard_condition(self._raise_crash)

@@ -22,8 +22,8 @@ from dpend_ros.core.validate import check_frame_rate
 from dpend_ros.ros import node
 from dpend_ros.ros.follow import node_of, WriterFollower
 from dpend_ros.ros.node import (
-    accept_integers_for, declare_all, descriptor, integer_descriptor, RemoteParameters,
-    resolve_node_name, StartupError)
+    accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET,
+    QUIET_SUBSCRIPTION, RemoteParameters, resolve_node_name, StartupError)
 from dpend_ros.ros.topics import effort, ghost_states, knock, phase_state
 from dpend_ros.web import protocol
 from dpend_ros.web.server import DEFAULT_MAX_CLIENTS, is_loopback, WebServer
@@ -97,14 +97,19 @@ class ViewNode(node.DpendNode):
         self._frames = protocol.FrameBuilder()
         self._params = {}
         self._effort = None  # (client number, (tau1, tau2)) held by a page
-        self._effort_pub = self.create_publisher(Float64MultiArray, effort.TOPIC, 10)
+        # No QoS event handlers (node.QUIET): the view wakes for each of the sim's samples,
+        # and rebuilds its wait set with every handler each time (bench_view).
+        self._effort_pub = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
+                                                 event_callbacks=QUIET)
         self._reset = self.create_client(Trigger, 'reset')
-        self._knock_pub = self.create_publisher(Float64MultiArray, knock.TOPIC, knock.qos())
+        self._knock_pub = self.create_publisher(Float64MultiArray, knock.TOPIC, knock.qos(),
+                                                event_callbacks=QUIET)
         self._knocks = random.Random()  # the page's knocks: any state, no seed to repeat
         self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
-                                 SAMPLES_QOS)
+                                 SAMPLES_QOS, event_callbacks=QUIET_SUBSCRIPTION)
         ghosts = self.create_subscription(Float64MultiArray, ghost_states.TOPIC,
-                                          self._on_ghosts, SAMPLES_QOS)
+                                          self._on_ghosts, SAMPLES_QOS,
+                                          event_callbacks=QUIET_SUBSCRIPTION)
         self._ghost_writer = WriterFollower(
             lambda: len(self.get_publishers_info_by_topic(ghosts.topic_name)))
         self.create_timer(HOLD_PERIOD, self._hold_effort)
