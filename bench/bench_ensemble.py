@@ -6,7 +6,8 @@ loop is compiled here with `cc -O2` (no -ffast-math, no -march, so no FMA contra
 the same operations in the same order as dpend_ros.core.model.physics, one pendulum after another.
 Both run on one core; the final states are compared bit for bit. The ensemble core is
 measured twice: with numpy alone (the scalar core below ensemble.SMALL pendulums), and
-with the optional numba backend where it is installed.
+with the optional numba backend where it is installed; then the numba backend on one
+thread against every core the process may use.
 """
 
 import ctypes
@@ -81,6 +82,7 @@ def main():
     params = physics.Params()
     # The first 9 field constants (the conservative ones), as the C loop's k[] takes them.
     k = np.array(physics.field_constants(params)[:9])
+    os.environ[ensemble_numba.THREADS] = '1'  # one core, as the C loop
     with tempfile.TemporaryDirectory() as directory:
         lib = compile_c(directory)
         print(f'RK4 pendulum-steps per second, one core, dt {DT} s '
@@ -122,6 +124,46 @@ def main():
                 cells += [f'{n * steps / e_time / 1e6:.2f} M/s', f'{c_time / e_time:.0%}']
             print('| ' + ' | '.join(cells) + ' |')
     print('C and the ensemble core agree bit for bit at every N.')
+    print()
+    del os.environ[ensemble_numba.THREADS]
+    threads(params)
+
+
+def threads(params):
+    """Time the numba backend on one thread and on every core, in turn (best of 5 each)."""
+    cores = len(os.sched_getaffinity(0))
+    if not ensemble_numba.available() or cores < 2:
+        print('Every core: not measured (numba is not installed, or one core).')
+        return
+    print(f'The numba backend on one thread (`{ensemble_numba.THREADS}=1`) and on the '
+          f'{cores} cores (the default), in the same run; the results are the same bits:')
+    print()
+    print('| N | one thread | every core | speed-up |')
+    print('|---:|---:|---:|---:|')
+    for n in (2_048, 10_000, 100_000):
+        steps = max(20, WORK // n)
+        states = starts(n, params)
+        rates, results = [], []
+        for setting in ('1', str(cores)):
+            os.environ[ensemble_numba.THREADS] = setting
+            crowd = ensemble.Ensemble(states, params, DT, backend='numba')
+            best = None
+            for _ in range(5):
+                crowd.set_states(states)
+                began = time.perf_counter()
+                for _ in range(steps):
+                    crowd.step()
+                elapsed = time.perf_counter() - began
+                best = elapsed if best is None else min(best, elapsed)
+            rates.append(n * steps / best)
+            results.append(crowd.states)
+        del os.environ[ensemble_numba.THREADS]
+        if not np.array_equal(*results):
+            sys.exit(f'N={n}: one thread and every core disagree')
+        print(f'| {n:,} | {rates[0] / 1e6:.2f} M/s | {rates[1] / 1e6:.2f} M/s | '
+              f'{rates[1] / rates[0]:.2f}x |')
+        if n == 100_000:
+            benchlib.figure('threads_speedup', f'{rates[1] / rates[0]:.2f}')
 
 
 if __name__ == '__main__':

@@ -7,6 +7,7 @@ Gymnasium's SyncVectorEnv at 512 envs) for the envs; the row stepper alone for t
 physical limit of the vector env; the bare rclpy ping-pong for the env over ROS.
 """
 
+import math
 import os
 import time
 
@@ -46,6 +47,84 @@ def vector(env, n):
     env.reset(seed=0)
     actions = np.stack([env.single_action_space.sample() for _ in range(n)])
     return rate(lambda: env.step(actions), n)
+
+
+def trig_floor(n):
+    """Return rows/s of the six libm calls a vector env's step makes a row, compiled."""
+    numba = ensemble_numba.import_numba()
+
+    @numba.njit(cache=False)
+    def six(m, out):
+        # The velocities' cos and sin of phi1 - phi2, the observation's of phi1 and phi2.
+        for i in range(m.shape[0]):
+            d = m[i, 0] - m[i, 1]
+            out[i] = (math.cos(d) + math.sin(d) + math.cos(m[i, 0]) + math.sin(m[i, 0])
+                      + math.cos(m[i, 1]) + math.sin(m[i, 1]))
+    m = np.random.default_rng(0).uniform(-4.0, 4.0, (n, 4))
+    out = np.empty(n)
+    return rate(lambda: six(m, out), n)
+
+
+def against_the_stepper(backend, n=4096):
+    """Time the vector env, its row stepper alone and the trig it cannot skip, in rounds."""
+    options = PendulumVectorEnv(num_envs=1).options
+    stepper = ensemble.RowStepper(options.params, options.dt, options.integrator)
+    y = np.zeros((n, 4))
+    y[:, 0] = 0.1
+    mode = np.full(n, 2, dtype=np.int8)
+    tau = np.ones(n)
+    env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
+                             vectorization_mode='vector_entry_point')
+    print(f'The vector env x {n} ({backend}) against its row stepper alone (the physical '
+          "limit, every row forced) and the step's six libm calls a row (cos and sin of "
+          'phi1 - phi2 for the velocities, of phi1 and phi2 for the observation), one core, '
+          f'in {ROUNDS} rounds:')
+    print()
+    print('| round | vector env, env-steps/s | row stepper alone | the six calls alone | '
+          'env / stepper | env / (stepper + six calls) |')
+    print('|---|---|---|---|---|---|')
+    shares, floors = [], []
+    for k in range(ROUNDS):
+        ours = vector(env, n)
+        limit = rate(lambda: stepper.step(y, mode, tau, tau), n)
+        trig = trig_floor(n)
+        floor = 1.0 / (1.0 / limit + 1.0 / trig)
+        shares.append(ours / limit)
+        floors.append(ours / floor)
+        print(f'| {k + 1} | {ours:,.0f} | {limit:,.0f} | {trig:,.0f} | {ours / limit:.0%} | '
+              f'{ours / floor:.0%} |')
+    share, of_floor = np.median(shares), np.median(floors)
+    print()
+    print(f'Median: the vector env steps at {share:.0%} of its row stepper, and at '
+          f'{of_floor:.0%} of the stepper and the six calls together.')
+    benchlib.figure('vector_share', f'{share:.0%}')
+    benchlib.figure('vector_share_floor', f'{of_floor:.0%}')
+    env.close()
+
+
+def every_core(n=4096):
+    """Time the vector env on one thread and on every core, in rounds (not pinned)."""
+    cores = len(os.sched_getaffinity(0))
+    env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
+                             vectorization_mode='vector_entry_point')
+    print(f'The vector env x {n} on one thread (`{ensemble_numba.THREADS}=1`) and on its '
+          f'{cores} cores (the default), {ROUNDS} rounds in turn:')
+    print()
+    print('| round | one thread, env-steps/s | every core | speed-up |')
+    print('|---|---|---|---|')
+    ups = []
+    for k in range(ROUNDS):
+        os.environ[ensemble_numba.THREADS] = '1'
+        one = vector(env, n)
+        del os.environ[ensemble_numba.THREADS]
+        every = vector(env, n)
+        ups.append(every / one)
+        print(f'| {k + 1} | {one:,.0f} | {every:,.0f} | {every / one:.2f}x |')
+    print()
+    up = np.median(ups)
+    print(f'Median speed-up on {cores} cores: {up:.2f}x.')
+    benchlib.figure('vector_cores', f'{up:.2f}')
+    env.close()
 
 
 def ros_env_rate(steps=3000):
@@ -105,17 +184,12 @@ def main():
     del os.environ[ensemble_numba.SWITCH]
     print(f'| PendulumVectorEnv x 4096 (numpy, without numba) | {value:,.0f} | '
           f'{value / sync:.0f}x |')
-    options = PendulumVectorEnv(num_envs=1).options
-    stepper = ensemble.RowStepper(options.params, options.dt, options.integrator)
-    y = np.zeros((4096, 4))
-    y[:, 0] = 0.1
-    mode = np.full(4096, 2, dtype=np.int8)
-    tau = np.ones(4096)
-    limit = rate(lambda: stepper.step(y, mode, tau, tau), 4096)
-    print(f'| the row stepper alone x 4096 ({stepper.backend}): the physical limit | '
-          f'{limit:,.0f} | {limit / sync:.0f}x |')
+    print()
+    against_the_stepper(backend)
     print()
     os.sched_setaffinity(0, set(range(os.cpu_count())))
+    every_core()
+    print()
     median = share_of_floor('`gymnasium.make(..., backend="ros")`, steps/s', ros_env_rate)
     print()
     print(f'The env over ROS steps at {median:.0%} of the floor (the median of {ROUNDS} '
