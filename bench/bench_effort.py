@@ -106,6 +106,7 @@ def main():
         f50, f99 = summary('rclpy round trip between two processes (floor)', floor)
         s50, s99 = summary('effort_commands publish to first joint_states with it', delays)
         print(f'\nratio to the floor: p50 {s50 / f50:.2f}, p99 {s99 / f99:.2f}')
+        benchlib.figure('p50_ratio', f'{s50 / f50:.2f}')
     finally:
         sim.stop()
         echo.terminate()

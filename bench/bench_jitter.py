@@ -60,6 +60,26 @@ def run(ros, rate, hogs):
             len(figures))
 
 
+def bare_loop(rate, seconds=SECONDS):
+    """Return the bare loop's lateness (us): the median mean and p50, largest p99, max."""
+    import numpy as np
+    period = 1.0 / rate
+    late = []
+    due = time.monotonic()
+    end = due + seconds
+    while due < end:
+        due += period
+        delay = due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        late.append(max(0.0, time.monotonic() - due) * 1e6)
+    per_second = np.array_split(np.array(late), int(seconds))
+    return (statistics.median(float(np.mean(x)) for x in per_second),
+            statistics.median(float(np.percentile(x, 50)) for x in per_second),
+            max(float(np.percentile(x, 99)) for x in per_second),
+            max(float(np.max(x)) for x in per_second), len(per_second))
+
+
 def main():
     ros = TestNode()
     cores = os.cpu_count()
@@ -73,11 +93,25 @@ def main():
             load = 'idle' if not hogs else f'{hogs} CPU hogs'
             print(f'| {rate:g} Hz | {load} | {mean:.1f} | {p50:.1f} | {p99:.1f} | '
                   f'{most:.1f} | {count} |')
+            if rate == 1000.0 and not hogs:
+                sim_p99, sim_max = p99, most
+        if rate == 1000.0:
+            # The floor: a bare Python loop sleeping to the same deadlines, idle, same run.
+            mean, p50, p99, most, count = bare_loop(rate)
+            print(f'| {rate:g} Hz | idle: a bare Python loop sleeping to the same deadlines '
+                  f'(the floor) | {mean:.1f} | {p50:.1f} | {p99:.1f} | {most:.1f} | {count} |')
+            bare_p99 = p99
     print(f"| 1000 Hz | ROS 2 pendulum demo, stock kernel (its authors' figures) | "
           f"{DEMO['mean']} | | | {DEMO['max']} | |")
     print()
     print('The sim runs on a stock kernel as an ordinary process (no real-time priority, '
           'no memory locking), in CPython; the demo is C++ with its own real-time setup.')
+    print()
+    print(f'At 1 kHz, idle: the p99 is {sim_p99 / bare_p99:.2f} times the bare loop in the '
+          f'same run (goal: within 1.5), and the max {sim_max / 1e3:.2f} ms (goal: under '
+          '2 ms).')
+    benchlib.figure('p99_ratio', f'{sim_p99 / bare_p99:.2f}')
+    benchlib.figure('max_ms', f'{sim_max / 1e3:.2f}')
     ros.close()
 
 

@@ -95,6 +95,7 @@ def main():
     print(f'| real-time factor error over {sent[-1] - sent[10]:.0f} s (defaults, dt 1 ms) | '
           f'{abs(factor - 1.0) * 100:.3f} % | < 0.5 % |')
     print(f'| CPU share of one core at the defaults (100 Hz) | {share * 100:.1f} % | < 5 % |')
+    benchlib.figure('cpu_100hz', f'{share * 100:.1f} %')
     print(f'| publish-period jitter at 100 Hz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
 
@@ -129,6 +130,7 @@ def main():
     print(f'| integrator-only speed-up, same run | {integrator_only:.1f}x | |')
     print(f'| node / integrator-only, no subscriber | {speedup / integrator_only * 100:.0f} % '
           '| >= 65 % |')
+    benchlib.figure('rtf0_share', f'{speedup / integrator_only * 100:.0f} %')
     print(f'| node / integrator-only, one subscriber | '
           f'{speedup_watched / integrator_only * 100:.0f} % | |')
     ros.close()
