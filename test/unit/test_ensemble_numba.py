@@ -157,12 +157,14 @@ def test_every_row_is_stepped_once_however_the_rows_are_split(n, monkeypatch):
     params = physics.Params()
     start = ensemble.states_from_omega(np.linspace(0, 1, n), np.full(n, 2.0), 0.0, 0.0,
                                        params)
+    steps = ensemble_numba.PARALLEL_WORK // n + 1  # just enough work to be split
+    assert ensemble_numba._parts(n * steps, n) == min(n, 2)
     y = np.ascontiguousarray(start.copy())
-    ensemble_numba.rk4_steps(y, 2048, 1e-3, tuple(physics.field_constants(params)), False,
+    ensemble_numba.rk4_steps(y, steps, 1e-3, tuple(physics.field_constants(params)), False,
                              0.0, 0.0)
     monkeypatch.setenv(ensemble_numba.THREADS, '1')
     z = np.ascontiguousarray(start.copy())
-    ensemble_numba.rk4_steps(z, 2048, 1e-3, tuple(physics.field_constants(params)), False,
+    ensemble_numba.rk4_steps(z, steps, 1e-3, tuple(physics.field_constants(params)), False,
                              0.0, 0.0)
     np.testing.assert_array_equal(y, z)
     assert not np.array_equal(y, start)
