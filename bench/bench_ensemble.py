@@ -11,6 +11,7 @@ thread against every core the process may use.
 """
 
 import ctypes
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -123,20 +124,52 @@ def main():
                     sys.exit(f'N={n}: C and the {backend} backend disagree')
                 cells += [f'{n * steps / e_time / 1e6:.2f} M/s', f'{c_time / e_time:.0%}']
             print('| ' + ' | '.join(cells) + ' |')
-    print('C and the ensemble core agree bit for bit at every N.')
-    print()
-    del os.environ[ensemble_numba.THREADS]
-    threads(params)
+        print('C and the ensemble core agree bit for bit at every N.')
+        print()
+        del os.environ[ensemble_numba.THREADS]
+        threads(params, lib, k)
 
 
-def threads(params):
+def c_rate(lib, k, n, steps, core, out):
+    """Run the C loop over n pendulums pinned to ``core``; put its rate (1/s) in ``out``."""
+    os.sched_setaffinity(0, {core})
+    y = np.ascontiguousarray(starts(n, physics.Params()))
+    began = time.perf_counter()
+    lib.rk4(y.ctypes.data, n, steps, DT, k.ctypes.data)
+    out.put(n * steps / (time.perf_counter() - began))
+
+
+def c_on_cores(lib, k, cores, n=100_000, steps=40):
+    """Return the C loop's pendulum-steps/s summed over one process a core, at once."""
+    context = multiprocessing.get_context('fork')
+    out = context.Queue()
+    workers = [context.Process(target=c_rate, args=(lib, k, n, steps, core, out))
+               for core in cores]
+    for w in workers:
+        w.start()
+    rates = [out.get(timeout=300) for _ in workers]
+    for w in workers:
+        w.join(timeout=60)
+    return sum(rates)
+
+
+def threads(params, lib, k):
     """Time the numba backend on one thread and on every core, in turn (best of 5 each)."""
-    cores = len(os.sched_getaffinity(0))
-    if not ensemble_numba.available() or cores < 2:
+    cores = sorted(os.sched_getaffinity(0))
+    if not ensemble_numba.available() or len(cores) < 2:
         print('Every core: not measured (numba is not installed, or one core).')
         return
+    # The machine's own ceiling: the C loop in one process a core at once, against one.
+    ups = [c_on_cores(lib, k, cores) / c_on_cores(lib, k, cores[:1]) for _ in range(3)]
+    ceiling = float(np.median(ups))
+    print(f'The machine: the C loop at N = 100,000 in {len(cores)} processes at once, one a '
+          f'core, sums to {ceiling:.2f} times one process alone (the median of 3): what '
+          'its cores give together.')
+    print()
+    benchlib.figure('cores_ceiling', f'{ceiling:.2f}')
     print(f'The numba backend on one thread (`{ensemble_numba.THREADS}=1`) and on the '
-          f'{cores} cores (the default), in the same run; the results are the same bits:')
+          f'{len(cores)} cores (the default), in the same run; the results are the same '
+          'bits:')
     print()
     print('| N | one thread | every core | speed-up |')
     print('|---:|---:|---:|---:|')

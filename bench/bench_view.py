@@ -113,6 +113,7 @@ def main():
     print(f'| view / the floor | {view_cpu / bare_cpu:.2f} |')
     benchlib.figure('view_floor', f'{view_cpu / bare_cpu:.2f}')
     benchlib.figure('view_sim', f'{view_cpu / sim_cpu:.2f}')
+    benchlib.figure('floor_sim', f'{bare_cpu / sim_cpu:.2f}')
     print(f'| frames drawn by Chromium | {fps:.1f} per s |')
     print(f'| frames received from the view | {frames:.1f} per s |')
     print(f'| delay, sample published to frame drawn | p50 {p50:.1f} ms, p99 {p99:.1f} ms '

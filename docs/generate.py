@@ -87,7 +87,9 @@ def with_blocks(path):
 OUTPUTS = {
     os.path.join('docs', 'parameters.md'): reference.parameters_markdown,
     os.path.join('config', 'params.yaml'): reference.params_yaml,
-    os.path.join('docs', 'benchmarks.md'): benchmarks_markdown,
+    # The template's goals quote figures too: they are put in the page it makes.
+    os.path.join('docs', 'benchmarks.md'): lambda: with_figures(
+        os.path.join('docs', 'benchmarks.md'), benchmarks_markdown()),
 }
 OUTPUTS.update({path: (lambda path=path: with_figures(path)) for path in QUOTING})
 # A page with blocks gets its figures too, in the same pass.
