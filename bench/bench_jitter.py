@@ -63,17 +63,9 @@ def run(ros, rate, hogs):
 def bare_loop(rate, seconds=SECONDS):
     """Return the bare loop's lateness (us): the median mean and p50, largest p99, max."""
     import numpy as np
-    period = 1.0 / rate
-    late = []
-    due = time.monotonic()
-    end = due + seconds
-    while due < end:
-        due += period
-        delay = due - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        late.append(max(0.0, time.monotonic() - due) * 1e6)
-    per_second = np.array_split(np.array(late), int(seconds))
+    due, woke, _cpu = benchlib.bare_loop(1.0 / rate, seconds)
+    late = np.maximum(0.0, np.array(woke) - np.array(due)) * 1e6
+    per_second = np.array_split(late, int(seconds))
     return (statistics.median(float(np.mean(x)) for x in per_second),
             statistics.median(float(np.percentile(x, 50)) for x in per_second),
             max(float(np.percentile(x, 99)) for x in per_second),

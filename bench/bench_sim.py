@@ -63,17 +63,8 @@ def unwatched_speedup():
 
 def baseline_jitter(period, seconds=10.0):
     """Jitter and CPU share of a bare Python loop sleeping to the same deadlines."""
-    times = []
-    cpu = time.thread_time()
-    due = time.monotonic()
-    end = due + seconds
-    while due < end:
-        due += period
-        delay = due - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        times.append(time.time())
-    return jitter(np.array(times), period) + ((time.thread_time() - cpu) / seconds,)
+    _due, woke, cpu = benchlib.bare_loop(period, seconds)
+    return jitter(np.array(woke), period) + (cpu / seconds,)
 
 
 def jitter(sent, period):

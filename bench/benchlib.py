@@ -15,6 +15,7 @@ import json
 import os
 import platform
 import sys
+import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.dirname(HERE)
@@ -24,6 +25,29 @@ for folder in ('test', os.path.join('test', 'ros'), os.path.join('test', 'unit')
         sys.path.insert(0, path)
 
 TABLES = os.path.join(SOURCE, 'docs', 'benchmarks')
+
+
+def bare_loop(period, seconds):
+    """
+    Run a bare Python loop that sleeps to deadlines ``period`` s apart, for ``seconds``.
+
+    The floor of a thread that wakes on time: returns the deadlines and the wake-ups
+    (monotonic s, two lists) and the loop's CPU time (s).
+    """
+    due, woke = [], []
+    cpu = time.thread_time()
+    deadline = time.monotonic()
+    end = deadline + seconds
+    while deadline < end:
+        deadline += period
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        due.append(deadline)
+        woke.append(time.monotonic())
+    return due, woke, time.thread_time() - cpu
+
+
 #: Distributions whose versions a table names, when installed.
 VERSIONS = ('dpend_ros', 'numpy', 'scipy', 'numba', 'rclpy', 'aiohttp', 'dask', 'pin',
             'gymnasium', 'playwright')
