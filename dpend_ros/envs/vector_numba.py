@@ -1,5 +1,5 @@
 """
-The vector env's own work around the row stepper, compiled by numba: one pass a step.
+The vector env's own work around the row stepper, compiled by numba: two passes a step.
 
 :class:`~dpend_ros.envs.vector.PendulumVectorEnv` spends most of a step outside the
 physics when each of its numpy operations walks all N rows: the torques, the schedule,
