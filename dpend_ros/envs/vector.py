@@ -178,13 +178,16 @@ class PendulumVectorEnv(VectorEnv):
         o = self.options
         a = np.asarray(actions, dtype=float)
         if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
-            raise ValueError(f'the actions must be an array of shape '
-                             f'{self.action_space.shape} of finite numbers (N m), got '
-                             f'{np.shape(actions)}')
+            raise self._bad_actions(actions)
         tau = np.zeros((self.num_envs, 2))
         for k, joint in enumerate(o.actuated):
             tau[:, joint] = a[:, k] * o.limits[joint] if o.normalize_actions else a[:, k]
         return np.minimum(self._limits, np.maximum(-self._limits, tau))
+
+    def _bad_actions(self, actions):
+        """Return the error that refuses ``actions``, on either path."""
+        return ValueError(f'the actions must be an array of shape {self.action_space.shape} '
+                          f'of finite numbers (N m), got {np.shape(actions)}')
 
     def _due(self, k):
         return np.ceil(k * self._steps_per_sample - _SCHEDULE_SLACK).astype(np.int64)
@@ -256,9 +259,7 @@ class PendulumVectorEnv(VectorEnv):
                              _SCHEDULE_SLACK, tau1, tau2, self._forced, self._counts,
                              self._mode)
         if most < 0:
-            raise ValueError(f'the actions must be an array of shape '
-                             f'{self.action_space.shape} of finite numbers (N m), got '
-                             f'{np.shape(actions)}')
+            raise self._bad_actions(actions)
         y_before = self._y.copy()
         for s in range(most):
             if s:
