@@ -180,15 +180,14 @@ def threads(params, lib, k):
         for setting in ('1', str(cores)):
             os.environ[ensemble_numba.THREADS] = setting
             crowd = ensemble.Ensemble(states, params, DT, backend='numba')
-            best = None
-            for _ in range(5):
+
+            def timed():
                 crowd.set_states(states)
                 began = time.perf_counter()
                 for _ in range(steps):
                     crowd.step()
-                elapsed = time.perf_counter() - began
-                best = elapsed if best is None else min(best, elapsed)
-            rates.append(n * steps / best)
+                return time.perf_counter() - began
+            rates.append(n * steps / best_of(5, timed))
             results.append(crowd.states)
         del os.environ[ensemble_numba.THREADS]
         if not np.array_equal(*results):

@@ -7,6 +7,7 @@ Gymnasium's SyncVectorEnv at 512 envs) for the envs; the row stepper alone for t
 physical limit of the vector env; the bare rclpy ping-pong for the env over ROS.
 """
 
+import functools
 import math
 import os
 import time
@@ -49,17 +50,22 @@ def vector(env, n):
     return rate(lambda: env.step(actions), n)
 
 
+def _six(m, out):
+    # The velocities' cos and sin of phi1 - phi2, the observation's of phi1 and phi2.
+    for i in range(m.shape[0]):
+        d = m[i, 0] - m[i, 1]
+        out[i] = (math.cos(d) + math.sin(d) + math.cos(m[i, 0]) + math.sin(m[i, 0])
+                  + math.cos(m[i, 1]) + math.sin(m[i, 1]))
+
+
+@functools.lru_cache(maxsize=None)
+def _six_compiled():
+    return ensemble_numba.import_numba().njit(_six)  # compiled once, not once a round
+
+
 def trig_floor(n):
     """Return rows/s of the six libm calls a vector env's step makes a row, compiled."""
-    numba = ensemble_numba.import_numba()
-
-    @numba.njit(cache=False)
-    def six(m, out):
-        # The velocities' cos and sin of phi1 - phi2, the observation's of phi1 and phi2.
-        for i in range(m.shape[0]):
-            d = m[i, 0] - m[i, 1]
-            out[i] = (math.cos(d) + math.sin(d) + math.cos(m[i, 0]) + math.sin(m[i, 0])
-                      + math.cos(m[i, 1]) + math.sin(m[i, 1]))
+    six = _six_compiled()
     m = np.random.default_rng(0).uniform(-4.0, 4.0, (n, 4))
     out = np.empty(n)
     return rate(lambda: six(m, out), n)
