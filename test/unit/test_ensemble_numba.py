@@ -123,21 +123,21 @@ def test_calls_from_several_threads_at_once_each_give_their_own_numbers():
         np.testing.assert_array_equal(alone[k], together[k])
 
 
-def _child(queue):
-    params = physics.Params()
+def _large_call():
+    """Return the digest of one large free rk4_steps call (split between threads)."""
     y = np.zeros((N, 4))
     y[:, 0] = 0.5
-    ensemble_numba.rk4_steps(y, 3, 1e-3, tuple(physics.field_constants(params)), False,
-                             0.0, 0.0)
-    queue.put(hashlib.sha256(y.tobytes()).hexdigest())
+    ensemble_numba.rk4_steps(y, 3, 1e-3, tuple(physics.field_constants(physics.Params())),
+                             False, 0.0, 0.0)
+    return hashlib.sha256(y.tobytes()).hexdigest()
+
+
+def _child(queue):
+    queue.put(_large_call())
 
 
 def test_a_forked_child_runs_large_calls_on_a_pool_of_its_own():
-    params = physics.Params()
-    y = np.zeros((N, 4))
-    y[:, 0] = 0.5
-    ensemble_numba.rk4_steps(y, 3, 1e-3, tuple(physics.field_constants(params)), False,
-                             0.0, 0.0)  # the parent's pool exists before the fork
+    parent = _large_call()  # the parent's pool exists before the fork
     context = multiprocessing.get_context('fork')
     queue = context.Queue()
     child = context.Process(target=_child, args=(queue,))
@@ -148,7 +148,7 @@ def test_a_forked_child_runs_large_calls_on_a_pool_of_its_own():
         child.join(timeout=30)
         if child.is_alive():
             child.kill()
-    assert digest == hashlib.sha256(y.tobytes()).hexdigest()
+    assert digest == parent
 
 
 @pytest.mark.parametrize('n', [1, 2, 3, 2049])
