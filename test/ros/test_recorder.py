@@ -183,8 +183,10 @@ def test_refuses_to_overwrite_and_appends_on_request(ros, launch, namespace, tmp
         finally:
             assert recorder.stop() == 0, recorder.output()
         out = recorder.output()
-        # A recorder that starts late on a loaded machine may find the first samples out
-        # of the sim's history: that one warning, and no loss after it matched.
+        # A recorder that starts late on a loaded machine has been seen to get its first
+        # sample past sample 0 though within the sim's history (an open fault of the
+        # history's delivery under load; issue 26's note): that one warning, and no loss
+        # after it matched.
         late = 'before this recorder matched' in out and out.count('[WARN]') == 1
         assert 'no gaps' in out or late, out
     text = path.read_text()
