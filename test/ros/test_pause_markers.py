@@ -4,7 +4,7 @@ import math
 import time
 
 from dpend_ros.core.model import physics
-from dpend_ros.ros.topics import markers
+from dpend_ros.ros.topics import markers, phase_state
 import pytest
 from sim_helpers import (
     check_consecutive, phase_rows, row_params, set_parameters, sim_args, wait_until)
@@ -66,6 +66,18 @@ def test_paused_freezes_time_and_resumes_without_catching_up(ros, launch, namesp
     assert sent[-1] - resumed_wall > 0.35, 'resuming caught up the pause in a burst'
 
 
+def rows_through(phases, t):
+    """
+    Return the phase_state rows by time once they reach ``t`` (s).
+
+    Markers and phase_state are two topics with two readers: a marker can arrive before
+    the sample it draws.
+    """
+    wait_until(lambda: phases.messages and phase_rows(phases.messages[-1:])[0]['t'] >= t,
+               what=f'phase_state up to t = {t} s')
+    return {round(r['t'], 6): r for r in phase_rows(phases.snapshot())}
+
+
 def check_markers(array, row, frame):
     """Check that the markers of one sample draw its state with its parameters."""
     by_id = {m.id: m for m in array.markers}
@@ -103,12 +115,14 @@ def test_the_markers_pace_is_their_rate_at_samples(sample_rate, sent):
 
 
 def test_markers_draw_each_state_at_a_display_rate(ros, launch, namespace):
-    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state')
+    # Transient local, as the sim keeps it: this reader may match after the markers' one,
+    # and still gets the samples that the first markers draw.
+    phases = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
     drawn = ros.subscribe(MarkerArray, f'{namespace}/{markers.TOPIC}', 10)
     launch('sim', *sim_args(namespace, fixed_frame='map', trail_length=0.5, m2=2.0))
     node = f'{namespace}/dpend_sim'
     arrays = drawn.wait_for(40)
-    rows = {round(r['t'], 6): r for r in phase_rows(phases.snapshot())}
+    rows = rows_through(phases, stamp(arrays[-1].markers[0]))
     first = stamp(arrays[0].markers[0])
     for array in arrays:
         t = stamp(array.markers[0])
@@ -132,9 +146,8 @@ def test_markers_draw_each_state_at_a_display_rate(ros, launch, namespace):
         drawn.messages[-1].markers[markers.BOB1].scale.x, markers.bob_diameter(3.0)),
         what='markers with the new m1')
     count = len(drawn.messages)
-    drawn.wait_for(count + 3)
-    rows = {round(r['t'], 6): r for r in phase_rows(phases.snapshot())}
-    array = drawn.snapshot()[-1]
+    array = drawn.wait_for(count + 3)[-1]
+    rows = rows_through(phases, stamp(array.markers[0]))
     row = rows[round(stamp(array.markers[0]), 6)]
     assert row['l1'] == 0.5
     by_id = check_markers(array, row, 'map')
