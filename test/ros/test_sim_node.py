@@ -20,7 +20,7 @@ from sim_helpers import (
     set_parameters_atomically, sim_args, wait_until)
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
-from test_recorder import read_csv
+from test_recorder import read_csv, wait_for_rows
 
 UNEQUAL = {'m1': 1.0, 'm2': 2.0, 'l1': 1.0, 'l2': 0.7}
 START = {'initial_phi1': 1.0, 'initial_phi2': -0.5,
@@ -531,6 +531,8 @@ def test_a_blow_up_is_never_published_shows_on_diagnostics_and_is_recovered(
             'energy balance error H - H0 - W (J)', 'commands clamped to max_effort',
             'lockstep periods that waited for a command'} <= keys
 
+    # The recorder is matched and writing before the blow-up (a start can take 20 s).
+    wait_for_rows(csv_path, 1)
     # The case: dt = 0.1 and initial_omega1 = 1000 are each allowed.
     node = f'{namespace}/dpend_sim'
     assert all(r.successful for r in set_parameters(ros, node, publish_rate=10.0, dt=0.1,
@@ -546,6 +548,7 @@ def test_a_blow_up_is_never_published_shows_on_diagnostics_and_is_recovered(
     assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
     wait_until(lambda: len(phases.snapshot()) > held + 50, what='samples after the cure')
     wait_until(lambda: healthy(statuses()[-1]), what='OK (or a timing WARN) again')
+    wait_for_rows(csv_path, 50)
     assert recorder.stop() == 0
     _header, rows = read_csv(csv_path)  # every value finite
     assert len(rows) > 50
