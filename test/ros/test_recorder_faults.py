@@ -7,6 +7,7 @@ import signal
 import threading
 import time
 
+from dpend_ros.ros.topics import phase_state
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from sim_helpers import check_row_consistent, phase_rows, sim_args, wait_until
@@ -55,21 +56,35 @@ def test_a_recorder_beyond_the_history_says_exactly_what_it_lacks(
     first = int(rows[0]['sample'])
     assert first > 1000
     assert f'could not get samples 0 to {first - 1} ({first} sample(s))' in out, out
-    # On a loaded machine the late burst can also overrun the history part-way; every
-    # such gap must be named exactly too, and the closing count must add them all up.
+    check_named_gaps(rows, out)
+    assert 'no gaps' not in out
+
+
+def check_named_gaps(rows, out):
+    """
+    Check that the recorder named each gap in ``rows`` exactly; return the gaps' ends.
+
+    A recorder that matches late at 1 kHz on a loaded machine gets the history in a burst,
+    and the history can move on under it part-way; each such gap must be named exactly,
+    and the closing count must add them all up. Between gaps, the rows are the physics.
+    """
+    first = int(rows[0]['sample'])
     missing = first
     start = 0
+    ends = []
     for i, (a, b) in enumerate(zip(rows, rows[1:]), start=1):
         if b['sample'] != a['sample'] + 1:
             gap = int(b['sample'] - a['sample']) - 1
             assert f'missed {gap} sample(s) between sample {int(a["sample"])} and ' \
                 f'{int(b["sample"])}' in out, out
             missing += gap
+            ends.append(int(b['sample']))
             check_file_against_physics(rows[start:i])
             start = i
     check_file_against_physics(rows[start:])
-    assert f'from sample {first}, {missing} missing (listed above)' in out, out
-    assert 'no gaps' not in out
+    closing = f'{missing} missing (listed above)' if missing else 'no gaps'
+    assert f'from sample {first}, {closing}' in out, out
+    return ends
 
 
 def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
@@ -219,11 +234,10 @@ def test_memory_stays_flat_over_60_s_at_1_khz(launch, namespace, tmp_path):
     # DRAIN_LIMIT (10 s) before it writes and exits: CI's clean clone once took over 15 s.
     assert recorder.stop() == 0
     # A recorder that matched more than the history's 2 s after the sim began starts
-    # later (and says so); from its first sample on, none may be missed.
+    # later (and says so), and its late burst may lose what the history let go of on the
+    # way (named exactly). Once it has caught up, over the minute, none may be missed.
     _, rows = read_csv(path)
-    samples = [int(r['sample']) for r in rows]
-    assert samples == list(range(samples[0], samples[0] + len(samples)))
     output = recorder.output()
-    assert 'missed' not in output and 'restarted' not in output, output
-    assert ('no gaps' if samples[0] == 0
-            else f'from sample {samples[0]}, {samples[0]} missing') in output, output
+    ends = check_named_gaps(rows, output)
+    assert all(end < int(rows[0]['sample']) + phase_state.DEPTH for end in ends), output
+    assert len(rows) > 60000 and 'restarted' not in output, output
