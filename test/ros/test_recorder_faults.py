@@ -7,10 +7,12 @@ import signal
 import threading
 import time
 
+from bags import phase_rows_of, read_with_rosbags
 from dpend_ros.ros.topics import phase_state
+import pytest
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from sim_helpers import check_row_consistent, phase_rows, sim_args, wait_until
+from sim_helpers import check_row_consistent, phase_rows, rows_in, sim_args, wait_until
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from test_recorder import (
@@ -58,6 +60,68 @@ def test_a_recorder_beyond_the_history_says_exactly_what_it_lacks(
     assert f'could not get samples 0 to {first - 1} ({first} sample(s))' in out, out
     check_named_gaps(rows, out)
     assert 'no gaps' not in out
+    # A first sample within DEPTH has a second reader ask the history again; its own came
+    # no earlier, so the first reader's held samples are the recording (checked above).
+    asked = 'asking for the history again with a second reader' in out
+    assert asked == (first < phase_state.DEPTH), out
+    assert 'the second reader got the history' not in out, out
+
+
+@pytest.mark.parametrize('probe_from', [0, 40, 45, None])
+def test_a_second_reader_recovers_the_head_of_the_history_that_the_first_missed(
+        ros, launch, namespace, tmp_path, capfd, probe_from):
+    # eProsima/Fast-DDS#3822: now and then a late reader is not given the head of the
+    # history (here, once in a few loaded runs, a recorder 3 s late began at sample 73).
+    # That cannot be provoked, so the recorder is run in this process on the real sim's
+    # samples: its first reader gets them from sample 40, its second from probe_from
+    # (None: nothing within PROBE_WAIT).
+    from dpend_ros.ros.nodes import recorder_node
+    from rclpy.serialization import serialize_message
+    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
+    sim = launch('sim', *sim_args(namespace, **UNEQUAL))
+    messages = seen.wait_for(200)[:200]
+    sent = seen.sent
+    assert sim.stop() == 0
+    # By position: this test's own late reader may miss the head too.
+    samples = [int(r['sample']) for r in phase_rows(messages)]
+    assert samples == list(range(samples[0], samples[0] + 200))
+    path = tmp_path / 'probe.csv'
+    recorder = recorder_node.RecorderNode(
+        context=ros.context, namespace=namespace, parameter_overrides=[
+            Parameter('output_path', value=str(path)), Parameter('format', value='both')])
+    try:
+        def deliver(reader, k):
+            recorder._on_phase(reader, serialize_message(messages[k]),
+                               {'source_timestamp': int(sent[k] * 1e9)})
+        first_reader = recorder._subscription
+        for k in range(40, 60):
+            deliver(first_reader, k)
+        probe = recorder._probe
+        assert probe is not None and rows_in(path) == 0, 'held while a second reader asks'
+        if probe_from is None:
+            recorder._probe_until = time.monotonic()  # as if PROBE_WAIT had passed
+            recorder.flush()
+        else:
+            for k in range(probe_from, 60):
+                deliver(probe, k)
+        # The recording reader, and the other one, which may still have had a message in
+        # the executor's hands when it went.
+        for k in range(60, 200):
+            deliver(recorder._subscription, k)
+            deliver(first_reader if probe_from == 0 else probe, k)
+    finally:
+        recorder.destroy_node()
+    out = capfd.readouterr().err
+    _, rows = read_csv(path)
+    first = samples[0 if probe_from == 0 else 40]
+    assert [int(r['sample']) for r in rows] == samples[samples.index(first):], out
+    check_file_against_physics(rows)
+    won = f'the second reader got the history from sample {samples[0]}'
+    assert (won in out) == (probe_from == 0), out
+    closing = f'{first} missing' if first else 'no gaps'
+    assert f'from sample {first}, {closing}' in out, out
+    bagged, _ = read_with_rosbags(str(path)[:-4])
+    assert phase_rows_of(m for m, _t, _r in bagged[f'{namespace}/phase_state']) == rows
 
 
 def check_named_gaps(rows, out):

@@ -44,6 +44,9 @@ WRITE_CHUNK = 1 << 16
 DRAIN_TIME = 0.2
 DRAIN_QUIET = 1.0
 DRAIN_LIMIT = 10.0
+#: s that a second reader of phase_state has to deliver its first sample (see
+#: ``RecorderNode._start_probe``); the samples of the first are held meanwhile.
+PROBE_WAIT = 10.0
 
 IF_EXISTS = ('error', 'overwrite', 'append')
 FORMATS = ('csv', 'bag', 'both')
@@ -193,12 +196,16 @@ class RecorderNode(node.DpendNode):
         self.stop_requested = False
         self._stopped_at = None  # wall time (s) of the stop request
         raw = self._bag is not None
-        on_sample = self._on_raw_sample if raw else (
+        self._raw, self._depth = raw, depth
+        self._on_main = self._on_raw_sample if raw else (
             lambda msg, info: self._on_sample(msg, None, info))
-        self._subscription = self.create_subscription(
-            Float64MultiArray, values['topic'],
-            node.queue_taking(lambda: self._subscription, on_sample),
-            phase_state.qos(depth), raw=raw)
+        # A second reader of phase_state, asking the history again (_start_probe); the
+        # first reader's samples held meanwhile, as (sample, bag record) pairs.
+        self._probe = None
+        self._probed = False
+        self._probe_first = self._probe_until = None
+        self._held = []
+        self._subscription = self._subscribe_phase(values['topic'])
         # The bag's subscriptions by topic name; phase_state's is the one above.
         self._bag_topics = {phase_state.TOPIC: self._subscription}
         self._phase_in_bag = raw and (phase_state.TOPIC in topics or values['topic'] in topics)
@@ -210,6 +217,76 @@ class RecorderNode(node.DpendNode):
         if self.bag_path is not None:
             # The one line a user looks for: where the bag is.
             self.get_logger().info(f'bag: {self.bag_path}')
+
+    def _subscribe_phase(self, topic):
+        """Return a new reader of phase_state; each takes its own queue (_on_phase)."""
+        made = []
+        made.append(self.create_subscription(
+            Float64MultiArray, topic, node.queue_taking(
+                lambda: made[0], lambda message, info: self._on_phase(made[0], message, info)),
+            phase_state.qos(self._depth), raw=self._raw))
+        return made[0]
+
+    def _on_phase(self, subscription, message, info):
+        """Route a phase_state message by its reader: the recording's, the probe's, or gone."""
+        if subscription is self._subscription:
+            self._on_main(message, info)
+        elif self._probe is not None and subscription is self._probe:
+            self._on_probe(message, info)
+        # else: a reader destroyed while the executor held a message of it
+
+    def _start_probe(self, index):
+        """
+        Ask the sim's history again with a second reader: the first got sample ``index`` first.
+
+        Sample ``index`` > 0 came first although the history (:data:`phase_state.DEPTH`
+        samples) may still hold sample 0: Fast DDS now and then leaves the head of the
+        history undelivered to a late-joining reader (eProsima/Fast-DDS#3822). A second
+        reader gets the history delivered anew; the first reader's samples are held
+        until the second's first sample says which one records the run.
+        """
+        self._probed = True
+        self._probe_first = index
+        self._probe_until = time.monotonic() + PROBE_WAIT
+        self._probe = self._subscribe_phase(self._subscription.topic_name)
+        self.get_logger().info(
+            f'sample {index} came first, within the history that phase_state keeps (depth '
+            f'{phase_state.DEPTH}): asking for the history again with a second reader')
+
+    def _on_probe(self, message, info):
+        """Take the probe's first sample of the followed run: switch to it, or end it."""
+        msg = message
+        if self._raw:
+            try:
+                msg = deserialize_message(message, Float64MultiArray)
+            except Exception:  # rclpy raises a bare RMWError for bytes of another type
+                return  # the recording's own reader counts and names the bad ones
+        try:
+            index = phase_state.decode(msg)['sample']
+        except ValueError:
+            return
+        if phase_state.source_of(msg) != self._follower.source:
+            return
+        if index >= self._probe_first:
+            self._end_probe()
+            return
+        # The second reader got more of the run: it records it from here on.
+        old, self._subscription = self._subscription, self._probe
+        self._bag_topics[phase_state.TOPIC] = self._subscription
+        self._probe, self._held = None, []
+        self.destroy_subscription(old)
+        self.get_logger().info(f'the second reader got the history from sample {index}')
+        self._on_main(message, info)
+
+    def _end_probe(self):
+        """End the probe: the first reader records the run, from the samples it held."""
+        if self._probe is None:
+            return
+        probe, self._probe = self._probe, None
+        self.destroy_subscription(probe)
+        held, self._held = self._held, []
+        for sample, record in held:
+            self._accept(sample, record)
 
     def _recover(self, path):
         """Recover a bag cut off before its end at ``path`` (a crash of the last run)."""
@@ -317,18 +394,29 @@ class RecorderNode(node.DpendNode):
             if self._follower.is_new_intruder(source):
                 self._warn_intruder(source)
             return
-        if record is not None:
-            record()
         if verdict == SourceFollower.RESTART:
             self._index = None
             self.get_logger().warning(
                 f'phase_state comes from a new run of {self._follower.node}: the sim '
                 'restarted')
             self._missed_start(sample['sample'], 'of the restarted sim')
+        self._accept(sample, record)
+
+    def _accept(self, sample, record):
+        """Write one followed sample to the CSV and the bag, or hold it during a probe."""
+        index = sample['sample']
+        if self._probe is None and not self._probed and self._first is None \
+                and 0 < index < phase_state.DEPTH and not self.stop_requested:
+            self._start_probe(index)
+        if self._probe is not None:
+            self._held.append((sample, record))
+            return
+        if record is not None:
+            record()
         if self._fd is not None:
             self._writer.writerow(sample[c] for c in COLUMNS)
         self._received += 1
-        self._check_gap(sample['sample'])
+        self._check_gap(index)
         if self._buffer.tell() >= WRITE_CHUNK:
             self.flush()
 
@@ -366,11 +454,14 @@ class RecorderNode(node.DpendNode):
         self._missing += index
         self.get_logger().warning(
             f'could not get samples 0 to {index - 1} ({index} sample(s)) {when}: they '
-            f'had left the history that phase_state keeps (depth {phase_state.DEPTH}); '
-            f'recording from sample {index}')
+            f'were no longer in the history that phase_state keeps (depth '
+            f'{phase_state.DEPTH}), or DDS did not deliver them; recording from sample '
+            f'{index}')
 
     def flush(self):
         """Write the buffered rows (in one write: only whole lines land), and the bag's chunk."""
+        if self._probe is not None and time.monotonic() >= self._probe_until:
+            self._end_probe()
         if self._bag is not None and self.failure is None and not self._bag.closed:
             try:
                 self._bag.flush()
@@ -432,6 +523,7 @@ class RecorderNode(node.DpendNode):
 
     def drain(self, executor):
         """Take the samples sent before the stop (and those of the bag's other topics)."""
+        self._end_probe()
         began = time.monotonic()
         quiet_since, received = began, self._received
         while self.failure is None:
@@ -450,6 +542,7 @@ class RecorderNode(node.DpendNode):
         return 1 if self.failure else 0
 
     def destroy_node(self):
+        self._end_probe()
         self.flush()
         if self._fd is not None:
             os.close(self._fd)
