@@ -22,7 +22,7 @@ from dpend_ros.core.simulation.realtime import RealTimeLoop
 from dpend_ros.core.validate import (
     check_names, check_nonempty, check_trail_length, check_within, DT_RANGE, MAX_GHOSTS,
     MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
-from dpend_ros.ros import node
+from dpend_ros.ros import cdr, node
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET,
     QUIET_SUBSCRIPTION, StartupError)
@@ -42,6 +42,29 @@ NODE_NAME = 'dpend_sim'
 #: is phase_state's job (depth 2000).
 JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def joint_states_splice(names, frame_id):
+    """
+    Return the :class:`~dpend_ros.ros.cdr.Splice` of the sim's joint_states.
+
+    ``encode((sec, nanosec), position, velocity, effort)``, two values each: the bytes
+    that rclpy makes of that JointState, without its conversion at each publish.
+    """
+    msg = JointState()
+    msg.name = list(names)
+    msg.header.frame_id = frame_id
+    return cdr.Splice(msg, [(_set_stamp, 'iI'), (_setter('position'), '2d'),
+                            (_setter('velocity'), '2d'), (_setter('effort'), '2d')])
+
+
+def _set_stamp(msg, values):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = values
+
+
+def _setter(name):
+    return lambda msg, values: setattr(msg, name, values)
+
 
 #: How long (s) a reset waits for the stepping thread.
 CALL_TIMEOUT = 5.0
@@ -289,10 +312,10 @@ class SimNode(node.DpendNode):
         self._painter = markers.Painter(v['fixed_frame'], v['trail_length'])
         self._markers = markers.Pacer()
         # The messages are reused, and only the loop's thread touches them.
-        self._joint_msg = JointState()
+        self._joint_splice = None  # made by _label
         self._energy_msg = Float64()
         self._clock_msg = clock.TYPE()
-        self._phase_msg = phase_state.make_message(phase_state.source_name(self))
+        self._phase_encoder = phase_state.RawEncoder(phase_state.source_name(self))
         self._label(v)
         self._audience = Audience(False, False, False)
         self._audience_checked = -1.0
@@ -337,8 +360,7 @@ class SimNode(node.DpendNode):
     # Publishing, on the loop's thread -----------------------------------------------
 
     def _label(self, values):
-        self._joint_msg.name = values['joint_names']
-        self._joint_msg.header.frame_id = values['frame_id']
+        self._joint_splice = joint_states_splice(values['joint_names'], values['frame_id'])
         self._knock_settings = (values['knock_effort'], values['knock_length'])
         self._publish_clock = values['publish_clock']
 
@@ -364,18 +386,14 @@ class SimNode(node.DpendNode):
             self._refresh_audience()
         sec, nanosec = stamp_parts(sample.t)
         audience = self._audience
-        msg = self._joint_msg
-        msg.header.stamp.sec = sec
-        msg.header.stamp.nanosec = nanosec
         # What a controller sees: the sensor's reading (the true state when ideal).
-        msg.position = sample.measured[:2]
-        msg.velocity = sample.measured[2:]
-        msg.effort = sample.tau
-        self._joint_pub.publish(msg)
+        measured = sample.measured
+        self._joint_pub.publish(self._joint_splice.encode(
+            (sec, nanosec), measured[:2], measured[2:], sample.tau))
         if audience.hamiltonian:
             self._energy_msg.data = sample.hamiltonian
             self._energy_pub.publish(self._energy_msg)
-        self._phase_pub.publish(phase_state.encode(self._phase_msg, sample))
+        self._phase_pub.publish(self._phase_encoder.encode(sample))
         if sample.ghosts:
             self._ghost_pub.publish(
                 ghost_states.encode(self._ghost_msg, sample.t, sample.ghosts))

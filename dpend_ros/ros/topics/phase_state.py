@@ -14,6 +14,7 @@ import os
 import time
 
 from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
+from dpend_ros.ros import cdr
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -77,6 +78,27 @@ def encode(msg, sample):
     """Fill ``msg`` (from :func:`make_message`) with ``sample``; return it."""
     msg.data = phase_row(sample)
     return msg
+
+
+class RawEncoder:
+    """
+    phase_state messages of one source as their bytes, for ``Publisher.publish(bytes)``.
+
+    The bytes of :func:`encode`'s message, made without rclpy's conversion of it at each
+    publish (:class:`dpend_ros.ros.cdr.Splice`): a third of the cost of a sample.
+    """
+
+    def __init__(self, source=''):
+        self._splice = cdr.Splice(make_message(source),
+                                  [(_set_data, f'{len(PHASE_FIELDS)}d')])
+
+    def encode(self, sample):
+        """Return the serialized message of ``sample`` (bytes)."""
+        return self._splice.encode(phase_row(sample))
+
+
+def _set_data(msg, values):
+    msg.data = values
 
 
 def decode(msg):

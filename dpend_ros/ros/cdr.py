@@ -1,0 +1,88 @@
+"""
+A message's CDR bytes as rclpy serializes them, made by splicing numbers into fixed bytes.
+
+rclpy's ``Publisher.publish(msg)`` converts the Python message to C and serializes it at
+every call: for the sim's phase_state (36 doubles and a label) and joint_states that is
+most of a publish (docs/benchmarks.md). ``Publisher.publish(data)`` with ``bytes`` sends
+them as they are. A :class:`Splice` serializes a template message once, with rclpy, and
+locates in its bytes the fields that change (runs of doubles, a stamp); each message
+after that is one ``struct`` pack of the fixed bytes and the new numbers. The bytes are
+rclpy's for the same values: test/ros/test_cdr.py checks them against
+``rclpy.serialization.serialize_message``.
+"""
+
+import struct
+
+from rclpy.serialization import serialize_message
+
+#: The first sentinel value of a slot of doubles; each value after it is the next double.
+_DOUBLE_SENTINEL = 1.2345678901234567e-299
+#: The first sentinel of a slot of 32-bit integers (``i`` or ``I``).
+_INT_SENTINEL = 0x1A2B3C00
+
+
+class Splice:
+    """
+    The CDR bytes of messages that differ from a template only in fixed-size slots.
+
+    :param message: the template, filled in but for the slots; it is changed (the
+        slots are set to sentinels), so pass one of its own
+    :param slots: ``[(assign, fmt)]``: ``assign(message, values)`` sets one slot to the
+        tuple ``values``, whose ``struct`` format (without byte order) is ``fmt``, such as
+        ``'36d'`` for 36 doubles or ``'iI'`` for a stamp's sec and nanosec
+    :raises ValueError: when a slot cannot be located, once, in the template's bytes
+    """
+
+    def __init__(self, message, slots):
+        sentinels = []
+        for k, (assign, fmt) in enumerate(slots):
+            values = _sentinels(fmt, k)
+            assign(message, values)
+            sentinels.append(values)
+        raw = serialize_message(message)
+        # The encapsulation header's second byte: 1 for little-endian CDR.
+        order = '<' if raw[1] & 1 else '>'
+        found = []
+        for k, (_assign, fmt) in enumerate(slots):
+            packed = struct.pack(order + fmt, *sentinels[k])
+            at = raw.find(packed)
+            if at < 0 or raw.find(packed, at + 1) >= 0:
+                raise ValueError(f'slot {k} ({fmt}) is not once in the serialized template')
+            found.append((at, len(packed), k, fmt))
+        found.sort()
+        layout, fixed, cut = [order], [], 0
+        self._order = []  # the slot of each position in the pack, in byte order
+        for at, size, k, fmt in found:
+            if at < cut:
+                raise ValueError(f'slot {k} ({fmt}) overlaps another')
+            layout.append(f'{at - cut}s{fmt}')
+            fixed.append(raw[cut:at])
+            self._order.append(k)
+            cut = at + size
+        layout.append(f'{len(raw) - cut}s')
+        fixed.append(raw[cut:])
+        self._fixed = fixed
+        self._struct = struct.Struct(''.join(layout))
+        self.size = len(raw)
+
+    def encode(self, *values):
+        """
+        Return the message's bytes with slot ``k`` set to ``values[k]`` (a tuple each).
+
+        :raises struct.error: when a slot's values do not fit its format
+        """
+        args = []
+        for fixed, k in zip(self._fixed, self._order):
+            args.append(fixed)
+            args.extend(values[k])
+        args.append(self._fixed[-1])
+        return self._struct.pack(*args)
+
+
+def _sentinels(fmt, k):
+    """Return distinct values for slot ``k`` of format ``fmt``, none of another slot's."""
+    # One value per item of the format (its zeros tell doubles from integers), numbered
+    # across the slots.
+    zeros = struct.unpack('=' + fmt, bytes(struct.calcsize('=' + fmt)))
+    return tuple(_DOUBLE_SENTINEL * (1.0 + (k * 1000 + i) / 4096.0) if isinstance(zero, float)
+                 else _INT_SENTINEL + k * 1000 + i for i, zero in enumerate(zeros))

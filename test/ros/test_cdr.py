@@ -1,0 +1,103 @@
+"""
+dpend_ros.ros.cdr: spliced bytes against rclpy's own serializer, in this process.
+
+CDR leaves its padding bytes unspecified, and rclpy's serializer leaves them as its buffer
+held them (two serializations of one message can differ there). So each spliced message
+is read back by rclpy's deserializer and compared field by field, every double by its
+bits, and its size is that of rclpy's bytes.
+"""
+
+import struct
+
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
+from dpend_ros.ros import cdr
+from dpend_ros.ros.nodes.sim_node import joint_states_splice
+from dpend_ros.ros.topics import phase_state
+from hypothesis import given, settings, strategies as st
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+pytestmark = pytest.mark.in_process
+
+#: Every double, -0.0, subnormals and the largest ones included (the sim sends no
+#: non-finite number, but the bytes of one are spliced as rclpy makes them too).
+DOUBLES = st.floats(allow_nan=False, allow_infinity=True, width=64)
+NAMES = st.text(st.characters(codec='utf-8', exclude_characters='\x00'), max_size=12)
+
+
+def samples():
+    """Return the samples of a run with a knock, a torque and a noisy sensor and actuator."""
+    sim = Simulation(physics.Params(m1=1.3, m2=0.7, l1=0.9, l2=1.1, b1=0.01),
+                     InitialConditions(1.0, -0.5, 0.3, -0.2))
+    sim.set_actuator(0.5, (0.2, 0.1), [], 3)
+    sim.set_sensor((1e-3, 1e-3, 1e-2, 1e-2), 0.0, 4)
+    sim.set_effort((0.4, -0.3))
+    sim.knock(2.0, -1.0, 0.3)
+    return [sim.sample()] + list(sim.advance(2.0, 10 ** 6))
+
+
+def fields_of(msg):
+    """Return a message's fields as nested tuples, each double as its 8 bytes."""
+    if isinstance(msg, float):
+        return struct.pack('<d', msg)
+    if isinstance(msg, (int, str)):
+        return msg
+    if hasattr(msg, 'get_fields_and_field_types'):
+        return tuple((name, fields_of(getattr(msg, name)))
+                     for name in msg.get_fields_and_field_types())
+    return tuple(fields_of(item) for item in msg)
+
+
+def check_same(data, msg):
+    """Check that ``data`` reads back as ``msg`` and is as long as rclpy's bytes of it."""
+    assert len(data) == len(serialize_message(msg))
+    assert fields_of(deserialize_message(data, type(msg))) == fields_of(msg)
+
+
+def test_phase_state_bytes_are_rclpys_for_every_sample_of_a_run():
+    source = '/robot1/dpend_sim#1f2e.18c0ffee'
+    encoder = phase_state.RawEncoder(source)
+    msg = phase_state.make_message(source)
+    run = samples()
+    assert len(run) > 100
+    for sample in run:
+        data = encoder.encode(sample)
+        assert isinstance(data, bytes)
+        check_same(data, phase_state.encode(msg, sample))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(DOUBLES, min_size=36, max_size=36), NAMES)
+def test_a_slot_of_doubles_is_spliced_as_rclpy_serializes_it(values, label):
+    template = Float64MultiArray()
+    template.layout.dim = [phase_state.make_message(label).layout.dim[0]]
+    splice = cdr.Splice(template, [(lambda m, v: setattr(m, 'data', v), '36d')])
+    msg = Float64MultiArray()
+    msg.layout.dim = [phase_state.make_message(label).layout.dim[0]]
+    msg.data = values
+    check_same(splice.encode(tuple(values)), msg)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(NAMES, min_size=0, max_size=3), NAMES,
+       st.integers(-2 ** 31, 2 ** 31 - 1), st.integers(0, 2 ** 32 - 1),
+       st.lists(DOUBLES, min_size=6, max_size=6))
+def test_joint_states_are_spliced_as_rclpy_serializes_them(names, frame, sec, nanosec, v):
+    splice = joint_states_splice(names, frame)
+    msg = JointState()
+    msg.name = names
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    msg.position, msg.velocity, msg.effort = v[:2], v[2:4], v[4:]
+    check_same(splice.encode((sec, nanosec), v[:2], v[2:4], v[4:]), msg)
+
+
+def test_a_slot_that_is_not_in_the_bytes_is_refused():
+    with pytest.raises(ValueError, match='slot 0'):
+        cdr.Splice(Float64MultiArray(), [(lambda m, v: None, '2d')])
+    splice = joint_states_splice(['a', 'b'], 'base')
+    with pytest.raises(struct.error):
+        splice.encode((0, 0), (1.0,), (2.0, 3.0), (4.0, 5.0))  # one position, not two
