@@ -79,6 +79,11 @@ class Splice:
         return self._struct.pack(*args)
 
 
+def setter(name):
+    """Return ``assign(message, values)`` for a slot that is the field ``name`` whole."""
+    return lambda message, values: setattr(message, name, values)
+
+
 def _sentinels(fmt, k):
     """Return distinct values for slot ``k`` of format ``fmt``, none of another slot's."""
     # One value per item of the format (its zeros tell doubles from integers), numbered

@@ -13,7 +13,7 @@ from dpend_ros.core.model import physics
 from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 from dpend_ros.ros import cdr
 from dpend_ros.ros.nodes.sim_node import joint_states_splice
-from dpend_ros.ros.topics import phase_state
+from dpend_ros.ros.topics import effort, phase_state
 from hypothesis import given, settings, strategies as st
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -74,7 +74,7 @@ def test_phase_state_bytes_are_rclpys_for_every_sample_of_a_run():
 def test_a_slot_of_doubles_is_spliced_as_rclpy_serializes_it(values, label):
     template = Float64MultiArray()
     template.layout.dim = [phase_state.make_message(label).layout.dim[0]]
-    splice = cdr.Splice(template, [(lambda m, v: setattr(m, 'data', v), '36d')])
+    splice = cdr.Splice(template, [(cdr.setter('data'), '36d')])
     msg = Float64MultiArray()
     msg.layout.dim = [phase_state.make_message(label).layout.dim[0]]
     msg.data = values
@@ -93,6 +93,12 @@ def test_joint_states_are_spliced_as_rclpy_serializes_them(names, frame, sec, na
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
     msg.position, msg.velocity, msg.effort = v[:2], v[2:4], v[4:]
     check_same(splice.encode((sec, nanosec), v[:2], v[2:4], v[4:]), msg)
+
+
+@settings(max_examples=100, deadline=None)
+@given(DOUBLES, DOUBLES)
+def test_an_effort_command_is_spliced_as_rclpy_serializes_it(tau1, tau2):
+    check_same(effort.command_bytes(tau1, tau2), effort.make_command(tau1, tau2))
 
 
 def test_a_slot_that_is_not_in_the_bytes_is_refused():

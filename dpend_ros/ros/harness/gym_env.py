@@ -171,7 +171,7 @@ class RosSimulator:
 
     def step(self, command):
         """Publish a clamped command; return the measured state of the sample answering it."""
-        self._publisher.publish(effort.make_command(*command.tau))
+        self._publisher.publish(effort.command_bytes(*command.tau))
         answer = None
 
         def answered():

@@ -158,7 +158,7 @@ class ControllerNode(node.DpendNode):
                                      periods=self._periods(msg, controller.period))
         else:
             tau = controller.torques(*msg.position, *msg.velocity)
-        self._publisher.publish(effort.make_command(*tau))
+        self._publisher.publish(effort.command_bytes(*tau))
         think = getattr(controller, 'think', None)
         if think is not None:
             think()  # after the answer: a plan ahead is for a later period

@@ -54,16 +54,12 @@ def joint_states_splice(names, frame_id):
     msg = JointState()
     msg.name = list(names)
     msg.header.frame_id = frame_id
-    return cdr.Splice(msg, [(_set_stamp, 'iI'), (_setter('position'), '2d'),
-                            (_setter('velocity'), '2d'), (_setter('effort'), '2d')])
+    return cdr.Splice(msg, [(_set_stamp, 'iI'), (cdr.setter('position'), '2d'),
+                            (cdr.setter('velocity'), '2d'), (cdr.setter('effort'), '2d')])
 
 
 def _set_stamp(msg, values):
     msg.header.stamp.sec, msg.header.stamp.nanosec = values
-
-
-def _setter(name):
-    return lambda msg, values: setattr(msg, name, values)
 
 
 #: How long (s) a reset waits for the stepping thread.

@@ -9,9 +9,11 @@ two values in one dimension.
 """
 
 import collections
+import functools
 import math
 
 from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
+from dpend_ros.ros import cdr
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -88,6 +90,21 @@ def make_command(tau1, tau2, labelled=False):
         msg.layout.dim = [MultiArrayDimension(label=LABEL, size=2, stride=2)]
     msg.data = [float(tau1), float(tau2)]
     return msg
+
+
+def command_bytes(tau1, tau2):
+    """
+    Return the bytes of ``make_command(tau1, tau2)``, for ``Publisher.publish(bytes)``.
+
+    Spliced (:class:`dpend_ros.ros.cdr.Splice`): a lockstep controller answers every
+    period, and rclpy's conversion of the message is most of a publish.
+    """
+    return _command_splice().encode((tau1, tau2))
+
+
+@functools.cache
+def _command_splice():
+    return cdr.Splice(make_command(0.0, 0.0), [(cdr.setter('data'), '2d')])
 
 
 def parse_effort(msg):

@@ -90,15 +90,11 @@ class RawEncoder:
 
     def __init__(self, source=''):
         self._splice = cdr.Splice(make_message(source),
-                                  [(_set_data, f'{len(PHASE_FIELDS)}d')])
+                                  [(cdr.setter('data'), f'{len(PHASE_FIELDS)}d')])
 
     def encode(self, sample):
         """Return the serialized message of ``sample`` (bytes)."""
         return self._splice.encode(phase_row(sample))
-
-
-def _set_data(msg, values):
-    msg.data = values
 
 
 def decode(msg):
