@@ -227,26 +227,43 @@ def test_closed_loop_pd_holds_the_pendulum_upright(ros, launch, namespace):
     ros.node.destroy_publisher(controller.publisher)
 
 
-@pytest.mark.parametrize('qos', [RELIABLE, BEST_EFFORT], ids=['reliable', 'best_effort'])
-def test_effort_subscription_hears_each_command_once(ros, namespace, qos):
+@pytest.mark.parametrize('kind', ['reliable', 'best_effort', 'reliable_beside_best_effort'])
+def test_effort_subscription_hears_each_command_once(ros, namespace, kind):
     from dpend_ros.ros.topics import effort
     heard = []
     subscriptions = effort.subscribe(ros.node, lambda msg: heard.append(msg.data[0]))
-    for subscription in subscriptions:
-        assert subscription.topic_name == 'effort_commands' or \
-            subscription.topic_name.endswith('/effort_commands')
-    publisher = ros.node.create_publisher(Float64MultiArray, 'effort_commands', qos)
-    wait_until(lambda: publisher.get_subscription_count() == (2 if qos is RELIABLE else 1))
-    for i in range(20):
-        publisher.publish(make_command(float(i), 0.0))
-        wait_until(lambda: i in heard, what=f'command {i}')
-    # A duplicate would have arrived by the time the next command did.
-    publisher.publish(make_command(-1.0, 0.0))
-    wait_until(lambda: -1.0 in heard, what='the last command')
-    assert heard == [float(i) for i in range(20)] + [-1.0]
-    ros.node.destroy_publisher(publisher)
-    for subscription in subscriptions:
-        ros.node.destroy_subscription(subscription)
+    publishers = []
+    try:
+        if kind != 'reliable':
+            # The reliable subscription refuses it: the best-effort one is made, and
+            # matches it.
+            publishers.append(ros.node.create_publisher(
+                Float64MultiArray, 'effort_commands', BEST_EFFORT))
+            wait_until(lambda: publishers[0].get_subscription_count() == 1)
+            assert len(subscriptions) == 2
+        else:
+            assert len(subscriptions) == 1
+        for subscription in subscriptions:
+            assert subscription.topic_name == 'effort_commands' or \
+                subscription.topic_name.endswith('/effort_commands')
+        if kind != 'best_effort':
+            # A reliable publisher meets every subscription there is: one or both.
+            publishers.append(ros.node.create_publisher(
+                Float64MultiArray, 'effort_commands', RELIABLE))
+            wait_until(lambda: publishers[-1].get_subscription_count() == len(subscriptions))
+        publisher = publishers[-1]
+        for i in range(20):
+            publisher.publish(make_command(float(i), 0.0))
+            wait_until(lambda: i in heard, what=f'command {i}')
+        # A duplicate would have arrived by the time the next command did.
+        publisher.publish(make_command(-1.0, 0.0))
+        wait_until(lambda: -1.0 in heard, what='the last command')
+        assert heard == [float(i) for i in range(20)] + [-1.0]
+    finally:
+        for publisher in publishers:
+            ros.node.destroy_publisher(publisher)
+        for subscription in subscriptions:
+            ros.node.destroy_subscription(subscription)
 
 
 @settings(max_examples=300, deadline=None)

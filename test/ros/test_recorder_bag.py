@@ -317,12 +317,11 @@ def test_the_tours_one_shot_command_is_in_the_bag(ros, launch, namespace, tmp_pa
     path = tmp_path / 'tour.csv'
     rec = recorder(launch, namespace, path, 'format:=both')
     wait_for_rows(path, 50)
-    # The README's -w 3 (the sim's two subscriptions, reliable and best effort, and the
-    # recorder's) and --keep-alive 1: with 0.1 s, a recorder beside a CPU-bound process
-    # lacked one of the three.
+    # The README's -w 2 (the sim's subscription and the recorder's) and --keep-alive 1:
+    # with 0.1 s, a recorder beside a CPU-bound process lacked one of the three.
     for _ in range(3):
         subprocess.run([sys.executable, '-c', TOPIC_PUB_ONCE, f'{namespace}/effort_commands',
-                        '3', '1.0'], check=True, timeout=60)
+                        '2', '1.0'], check=True, timeout=60)
     wait_until(lambda: sum(1 for r in read_csv(path)[1] if r['tau1'] == 2.0) > 0,
                what='the command applied')
     wait_for_rows(path, 20)

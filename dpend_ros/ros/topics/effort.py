@@ -31,19 +31,21 @@ def subscribe(node, callback, depth=10):
     A best-effort subscription matches best-effort and reliable publishers alike, but
     drops what a reliable publisher sends before the reader has matched it: the one
     message of `ros2 topic pub --once` is often lost that way. A reliable subscription
-    gets that message resent, but refuses best-effort publishers. So there are both, and
-    the copy that a reliable publisher sends to each is dropped by its publication
-    (source timestamp and sequence number). A best-effort publisher is expected not to
-    match the reliable subscription, so rclpy's incompatible-QoS warning is silenced: the
-    subscriptions take no QoS event handlers.
+    gets that message resent, but refuses best-effort publishers. So the reliable one is
+    made at once, and the best-effort one when the reliable one first meets a publisher
+    it refuses (its incompatible-QoS event, which replaces rclpy's warning). From then
+    on a reliable publisher's commands reach both, and the second copy is dropped by its
+    publication (source timestamp and sequence number). Until then, as in lockstep with
+    one controller, each command is taken once: a second subscription would cost a
+    callback and two wait-set rebuilds a period (../shared/LOCKSTEP_PERF.md). A
+    best-effort publisher may lose what it sends before the second subscription
+    matches it, as best effort may anyway.
 
-    Returns the two subscriptions.
+    Returns the list of subscriptions: the reliable one, then the best-effort one once
+    it is made.
     """
     seen = collections.deque(maxlen=_REMEMBERED)
-    # No QoS event handlers at all: the reliable one's incompatible-QoS warning is the one
-    # to silence, and the best-effort one matches every publisher. Handlers are waitables,
-    # rebuilt into the executor's wait set at every lockstep period.
-    quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+    made = []
 
     def once(msg, info):
         key = (info['source_timestamp'], info['publication_sequence_number'])
@@ -52,16 +54,24 @@ def subscribe(node, callback, depth=10):
         seen.append(key)
         callback(msg)
 
-    return [
-        node.create_subscription(
-            Float64MultiArray, TOPIC, once,
-            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                       reliability=ReliabilityPolicy.RELIABLE), event_callbacks=quiet),
-        node.create_subscription(
-            Float64MultiArray, TOPIC, once,
-            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                       reliability=ReliabilityPolicy.BEST_EFFORT), event_callbacks=quiet),
-    ]
+    def refused(_info):
+        # On the executor's thread, as every callback of the node.
+        if len(made) == 1:
+            made.append(node.create_subscription(
+                Float64MultiArray, TOPIC, once,
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                           reliability=ReliabilityPolicy.BEST_EFFORT),
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)))
+
+    # One QoS event handler, the incompatible-QoS one: handlers are waitables, rebuilt
+    # into the executor's wait set at every lockstep period.
+    made.append(node.create_subscription(
+        Float64MultiArray, TOPIC, once,
+        QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                   reliability=ReliabilityPolicy.RELIABLE),
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=refused,
+                                                   use_default_callbacks=False)))
+    return made
 
 
 def hear(node, callback, depth):
