@@ -22,7 +22,7 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -343,6 +343,11 @@ def exit_within(code, limit=TEARDOWN_LIMIT):
 PYBIND_INTERRUPTED = 'Unable to convert call argument'
 
 
+#: s between two looks at the signal count while a node spins (a guard condition wakes it
+#: at once for a signal; this bounds a stop whose KeyboardInterrupt was swallowed).
+SIGNAL_CHECK = 0.5
+
+
 class InterruptOnce:
     """
     A SIGINT and SIGTERM handler that raises KeyboardInterrupt the first time only.
@@ -350,16 +355,28 @@ class InterruptOnce:
     `ros2 launch` forwards a terminal's Ctrl-C to nodes that the terminal has already
     signalled (they share its process group), so each node gets SIGINT twice. A second
     KeyboardInterrupt raised inside destroy_node would print a traceback and cut the
-    clean-up short; later signals are therefore only counted.
+    clean-up short; later signals are therefore only counted. Nor is it raised inside a
+    finalizer (``__del__``, which the main thread can be running when the signal comes):
+    Python would print "Exception ignored" with a traceback and drop it, and the node
+    would not stop. :meth:`DpendNode.spin` stops on :attr:`received` then.
     """
 
     def __init__(self):
         self.received = 0
 
-    def __call__(self, _signum, _frame):
+    def __call__(self, _signum, frame):
         self.received += 1
-        if self.received == 1:
+        if self.received == 1 and not _in_finalizer(frame):
             raise KeyboardInterrupt
+
+
+def _in_finalizer(frame):
+    """Return True when ``frame`` runs inside a ``__del__`` (one on its stack)."""
+    while frame is not None:
+        if frame.f_code.co_name == '__del__':
+            return True
+        frame = frame.f_back
+    return False
 
 
 def handle_signals(node, handler):
@@ -393,21 +410,30 @@ class DpendNode(Node):
     """
     A node that :func:`main` runs: it may change how it spins, stops and exits.
 
-    The defaults suit a node that only reacts to callbacks: rclpy.spin, and SIGINT or
-    SIGTERM raising KeyboardInterrupt once (:class:`InterruptOnce`). Each subclass names
-    its ``EXECUTABLE`` and its ``PARAMETERS`` (``{name: (default, descriptor)}``).
+    The defaults suit a node that only reacts to callbacks: a SingleThreadedExecutor, and
+    SIGINT or SIGTERM raising KeyboardInterrupt once (:class:`InterruptOnce`). Each
+    subclass names its ``EXECUTABLE`` and its ``PARAMETERS`` (``{name: (default, descriptor)}``).
     """
 
     EXECUTABLE = ''
     PARAMETERS = {}
+    _interrupt_once = None  # the handler that signal_handler() made
 
     def signal_handler(self):
         """Return the SIGINT and SIGTERM handler (see :func:`handle_signals`)."""
-        return InterruptOnce()
+        self._interrupt_once = InterruptOnce()
+        return self._interrupt_once
 
     def spin(self):
         """Run until a signal or an external shutdown ends the node."""
-        rclpy.spin(self)
+        interrupt = self._interrupt_once
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            while interrupt is None or not interrupt.received:
+                executor.spin_once(timeout_sec=SIGNAL_CHECK)
+        finally:
+            executor.shutdown()
 
     def exit_code(self):
         """Return the process's exit code once the node is destroyed (0: success)."""

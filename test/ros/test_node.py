@@ -191,6 +191,40 @@ def test_an_interrupt_that_surfaces_as_pybinds_runtime_error_is_a_clean_stop(
         assert done.returncode != 0 and 'RuntimeError' in done.stderr
 
 
+#: A node whose callback drops an object whose __del__ is running when SIGINT comes.
+FINALIZED = """
+import os, signal, sys, time
+from dpend_ros.ros import node
+
+class Finalized:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:  # the handler runs here, inside __del__
+            pass
+
+class Probe(node.DpendNode):
+    def __init__(self):
+        super().__init__('dpend_finalized_probe')
+        self.create_timer(0.05, lambda: Finalized())  # collected at once
+
+node.main(Probe, 'dpend_finalized_probe', [sys.argv[0], '--ros-args'])
+print('clean exit')
+"""
+
+
+def test_a_signal_that_comes_inside_a_finalizer_still_stops_the_node_cleanly(tmp_path):
+    # Seen in a loaded run: a KeyboardInterrupt raised inside a Future's __del__ was
+    # printed as "Exception ignored" with a traceback, and dropped: the sim ran on.
+    script = tmp_path / 'finalized.py'
+    script.write_text(FINALIZED)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0 and 'clean exit' in done.stdout, done.stderr
+    assert 'Traceback' not in done.stderr and 'Exception ignored' not in done.stderr, \
+        done.stderr
+
+
 @pytest.mark.parametrize('source', ['command line', 'params file'])
 def test_a_misspelt_parameter_is_refused_with_the_closest_names(tmp_path, source):
     # rclpy ignores a parameter that no node declares: the defaults would run silently.
