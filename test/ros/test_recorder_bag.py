@@ -69,8 +69,9 @@ def test_both_writes_a_bag_of_every_topic_that_is_the_csv_sample_for_sample(
     wait_for_rows(path, 200)
     command = ros.node.create_publisher(Float64MultiArray, f'{namespace}/effort_commands', 10)
     try:
-        # The sim's two subscriptions (reliable and best effort) and the recorder's.
-        wait_until(lambda: command.get_subscription_count() >= 3, what='the sim and recorder')
+        # The sim's subscription (reliable: no best-effort publisher has come) and the
+        # recorder's.
+        wait_until(lambda: command.get_subscription_count() >= 2, what='the sim and recorder')
         command.publish(Float64MultiArray(data=[1.5, -0.5]))
         wait_for_rows(path, 100)
     finally:
@@ -134,14 +135,16 @@ def test_a_sigkill_loses_at_most_a_flush_period_and_the_bag_still_reads(
     # that what the kill loses is its unflushed chunk, not a backlog of a loaded machine.
     wait_until(lambda: flushed_samples(bag, topic(namespace, 'phase_state'))
                >= last_index(seen) - 100, what='the recorder to keep up')
+    # What the sim had sent as the kill was decided: taken after the kill, it would count
+    # what a loaded sim sent while the kill and its wait ran (186 samples once).
+    published = last_index(seen)
     rec.popen.kill()
     rec.popen.wait()
-    published = last_index(seen)
     records = read_with_mcap(bag)
     rows = phase_rows_of(m for name, m, _s, _r in records
                          if name == topic(namespace, 'phase_state'))
     assert rows[0]['sample'] == 0 and [r['sample'] for r in rows] == list(range(len(rows)))
-    # 0.2 s at 200 Hz is 40 samples; allow the kill's own latency on a loaded machine.
+    # 0.2 s at 200 Hz is 40 samples, and the recorder within 100 of the sim.
     assert len(rows) >= published - 40 - 100, (len(rows), published)
     assert records[-1][0] == '<truncated>', 'the MCAP has no summary: it was cut off'
     # metadata.yaml is rewritten after each flushed chunk: it counts what the file holds

@@ -67,59 +67,75 @@ def test_a_recorder_beyond_the_history_says_exactly_what_it_lacks(
     assert 'the second reader got the history' not in out, out
 
 
-@pytest.mark.parametrize('probe_from', [0, 40, 45, None])
+def run_messages(source, count):
+    """Return ``count`` phase_state messages of ``source``: the core's run of UNEQUAL."""
+    from dpend_ros.core.model import physics
+    from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
+    params = {k: v for k, v in UNEQUAL.items() if not k.startswith('initial_')}
+    sim = Simulation(physics.Params(**params),
+                     InitialConditions(UNEQUAL['initial_phi1'], UNEQUAL['initial_phi2']))
+    run = [sim.sample()] + list(sim.advance((count - 1) / 100.0 + 1e-9, 10 ** 6))
+    assert len(run) == count
+    return [phase_state.encode(phase_state.make_message(source), s) for s in run]
+
+
+@pytest.mark.parametrize('probe_from', [0, 40, 45, None, 'restart'])
 def test_a_second_reader_recovers_the_head_of_the_history_that_the_first_missed(
-        ros, launch, namespace, tmp_path, capfd, probe_from):
+        ros, namespace, tmp_path, capfd, probe_from):
     # eProsima/Fast-DDS#3822: now and then a late reader is not given the head of the
-    # history (here, once in a few loaded runs, a recorder 3 s late began at sample 73).
-    # That cannot be provoked, so the recorder is run in this process on the real sim's
-    # samples: its first reader gets them from sample 40, its second from probe_from
-    # (None: nothing within PROBE_WAIT).
+    # history (here, once in a few loaded runs, a recorder 3 s late began at sample 73,
+    # and one began a crashed sim's new run at sample 4). That cannot be provoked, so the
+    # recorder is run in this process on the core's samples of the sim's run: its first
+    # reader gets them from sample 40, its second from probe_from (None: nothing within
+    # PROBE_WAIT; 'restart': from 0, after a first run of the sim that ended).
     from dpend_ros.ros.nodes import recorder_node
     from rclpy.serialization import serialize_message
-    seen = ros.subscribe(Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
-    sim = launch('sim', *sim_args(namespace, **UNEQUAL))
-    messages = seen.wait_for(200)[:200]
-    sent = seen.sent
-    assert sim.stop() == 0
-    # By position: this test's own late reader may miss the head too.
-    samples = [int(r['sample']) for r in phase_rows(messages)]
-    assert samples == list(range(samples[0], samples[0] + 200))
+    node = f'{namespace}/dpend_sim'
+    before = run_messages(f'{node}#1.{time.time_ns() - 10 ** 11:x}', 30)
+    messages = run_messages(f'{node}#2.{time.time_ns():x}', 200)
     path = tmp_path / 'probe.csv'
     recorder = recorder_node.RecorderNode(
         context=ros.context, namespace=namespace, parameter_overrides=[
             Parameter('output_path', value=str(path)), Parameter('format', value='both')])
     try:
-        def deliver(reader, k):
-            recorder._on_phase(reader, serialize_message(messages[k]),
-                               {'source_timestamp': int(sent[k] * 1e9)})
+        def deliver(reader, msg, sent):
+            recorder._on_phase(reader, serialize_message(msg), {'source_timestamp': sent})
+
         first_reader = recorder._subscription
+        if probe_from == 'restart':
+            for k, msg in enumerate(before):
+                deliver(first_reader, msg, k)
+        held = rows_in(path)
         for k in range(40, 60):
-            deliver(first_reader, k)
+            deliver(first_reader, messages[k], time.time_ns())
         probe = recorder._probe
-        assert probe is not None and rows_in(path) == 0, 'held while a second reader asks'
+        assert probe is not None and rows_in(path) == held, 'held while a second reader asks'
         if probe_from is None:
             recorder._probe_until = time.monotonic()  # as if PROBE_WAIT had passed
             recorder.flush()
         else:
-            for k in range(probe_from, 60):
-                deliver(probe, k)
+            for k in range(probe_from if probe_from != 'restart' else 0, 60):
+                deliver(probe, messages[k], time.time_ns())
         # The recording reader, and the other one, which may still have had a message in
         # the executor's hands when it went.
         for k in range(60, 200):
-            deliver(recorder._subscription, k)
-            deliver(first_reader if probe_from == 0 else probe, k)
+            deliver(recorder._subscription, messages[k], time.time_ns())
+            deliver(first_reader if probe_from in (0, 'restart') else probe, messages[k],
+                    time.time_ns())
     finally:
         recorder.destroy_node()
     out = capfd.readouterr().err
     _, rows = read_csv(path)
-    first = samples[0 if probe_from == 0 else 40]
-    assert [int(r['sample']) for r in rows] == samples[samples.index(first):], out
-    check_file_against_physics(rows)
-    won = f'the second reader got the history from sample {samples[0]}'
-    assert (won in out) == (probe_from == 0), out
+    first = 0 if probe_from in (0, 'restart') else 40
+    kept = 30 if probe_from == 'restart' else 0
+    assert [int(r['sample']) for r in rows] == list(range(kept)) + list(range(first, 200)), out
+    check_file_against_physics(rows[:kept])
+    check_file_against_physics(rows[kept:])
+    won = 'the second reader got the history from sample 0'
+    assert (won in out) == (first == 0), out
+    assert ('the sim restarted' in out) == (probe_from == 'restart'), out
     closing = f'{first} missing' if first else 'no gaps'
-    assert f'from sample {first}, {closing}' in out, out
+    assert f'from sample {rows[0]["sample"]:.0f}, {closing}' in out, out
     bagged, _ = read_with_rosbags(str(path)[:-4])
     assert phase_rows_of(m for m, _t, _r in bagged[f'{namespace}/phase_state']) == rows
 

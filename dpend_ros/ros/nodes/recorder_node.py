@@ -237,7 +237,7 @@ class RecorderNode(node.DpendNode):
 
     def _start_probe(self, index):
         """
-        Ask the sim's history again with a second reader: the first got sample ``index`` first.
+        Ask the history again with a second reader: the first got sample ``index`` first.
 
         Sample ``index`` > 0 came first although the history (:data:`phase_state.DEPTH`
         samples) may still hold sample 0: Fast DDS now and then leaves the head of the
@@ -395,17 +395,17 @@ class RecorderNode(node.DpendNode):
                 self._warn_intruder(source)
             return
         if verdict == SourceFollower.RESTART:
-            self._index = None
+            self._index = None  # what it lacks is told at its first sample (_check_gap)
+            self._probed = False  # the new run's history may be asked again too
             self.get_logger().warning(
                 f'phase_state comes from a new run of {self._follower.node}: the sim '
                 'restarted')
-            self._missed_start(sample['sample'], 'of the restarted sim')
         self._accept(sample, record)
 
     def _accept(self, sample, record):
         """Write one followed sample to the CSV and the bag, or hold it during a probe."""
         index = sample['sample']
-        if self._probe is None and not self._probed and self._first is None \
+        if self._probe is None and not self._probed and self._index is None \
                 and 0 < index < phase_state.DEPTH and not self.stop_requested:
             self._start_probe(index)
         if self._probe is not None:
@@ -434,7 +434,7 @@ class RecorderNode(node.DpendNode):
             self._first = index
             self._missed_start(index, 'before this recorder matched the sim')
         elif self._index is None:
-            pass  # the first sample of a new run, told by _on_sample
+            self._missed_start(index, 'of the restarted sim')  # a new run's first
         elif index > self._index + 1:
             missed = index - self._index - 1
             self._missing += missed
