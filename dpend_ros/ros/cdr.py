@@ -63,7 +63,6 @@ class Splice:
         fixed.append(raw[cut:])
         self._fixed = fixed
         self._struct = struct.Struct(''.join(layout))
-        self.size = len(raw)
 
     def encode(self, *values):
         """
