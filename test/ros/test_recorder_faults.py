@@ -140,6 +140,31 @@ def test_a_second_reader_recovers_the_head_of_the_history_that_the_first_missed(
     assert phase_rows_of(m for m, _t, _r in bagged[f'{namespace}/phase_state']) == rows
 
 
+def named_gaps(rows, out):
+    """
+    Check that the recorder named each gap in ``rows`` exactly; return the rows' runs.
+
+    Each run is a slice of ``rows`` whose samples follow one another. The closing count
+    must add up the missing start and every gap.
+    """
+    first = int(rows[0]['sample'])
+    missing = first
+    start = 0
+    runs = []
+    for i, (a, b) in enumerate(zip(rows, rows[1:]), start=1):
+        if b['sample'] != a['sample'] + 1:
+            gap = int(b['sample'] - a['sample']) - 1
+            assert f'missed {gap} sample(s) between sample {int(a["sample"])} and ' \
+                f'{int(b["sample"])}' in out, out
+            missing += gap
+            runs.append(slice(start, i))
+            start = i
+    runs.append(slice(start, len(rows)))
+    closing = f'{missing} missing (listed above)' if missing else 'no gaps'
+    assert f'from sample {first}, {closing}' in out, out
+    return runs
+
+
 def check_named_gaps(rows, out):
     """
     Check that the recorder named each gap in ``rows`` exactly; return the gaps' ends.
@@ -148,23 +173,10 @@ def check_named_gaps(rows, out):
     and the history can move on under it part-way; each such gap must be named exactly,
     and the closing count must add them all up. Between gaps, the rows are the physics.
     """
-    first = int(rows[0]['sample'])
-    missing = first
-    start = 0
-    ends = []
-    for i, (a, b) in enumerate(zip(rows, rows[1:]), start=1):
-        if b['sample'] != a['sample'] + 1:
-            gap = int(b['sample'] - a['sample']) - 1
-            assert f'missed {gap} sample(s) between sample {int(a["sample"])} and ' \
-                f'{int(b["sample"])}' in out, out
-            missing += gap
-            ends.append(int(b['sample']))
-            check_file_against_physics(rows[start:i])
-            start = i
-    check_file_against_physics(rows[start:])
-    closing = f'{missing} missing (listed above)' if missing else 'no gaps'
-    assert f'from sample {first}, {closing}' in out, out
-    return ends
+    runs = named_gaps(rows, out)
+    for run in runs:
+        check_file_against_physics(rows[run])
+    return [int(rows[run.start]['sample']) for run in runs[1:]]
 
 
 def test_a_stalled_recorder_loses_nothing_and_the_sim_keeps_time(
@@ -292,7 +304,18 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
     _, rows = read_csv(path)
     for row in rows:
         check_row_consistent(row)
-    assert len({r['episode'] for r in rows}) > 450
+    # Every reset is in the file, or in a gap that the recorder named: between two
+    # samples that follow one another at most one reset (each reset publishes its first
+    # sample), and the last reset's episode is there. How much a recorder starved of CPU
+    # misses at 1 kHz is a matter of load (bench/), not of this test.
+    out = recorder.output()
+    for run in named_gaps(rows, out):
+        steps = {b['episode'] - a['episode'] for a, b in zip(rows[run], rows[run][1:])}
+        assert steps <= {0.0, 1.0}, (steps, rows[run.start]['sample'])
+    assert rows[-1]['episode'] == 500.0
+    episodes = {r['episode'] for r in rows}
+    closing = [line for line in out.splitlines() if 'recorded' in line]
+    assert len(episodes) > 100, closing
 
 
 def test_memory_stays_flat_over_60_s_at_1_khz(launch, namespace, tmp_path):
