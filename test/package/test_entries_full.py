@@ -6,7 +6,7 @@ leaderboard (SLSQP from each start of PLAN_SWINGS, the best simulation score kep
 plan made again must be the shipped one: the same swing-up, to SLSQP's tolerance (its
 BLAS moves the last bits of its path, not its optimum), and scoring the same. Each is a
 plan made anew from a rising rod that swings the plant up (in the unit suite once, now
-here alone: twenty SLSQP runs cover it).
+here alone: five SLSQP runs for each).
 """
 
 from dpend_ros.core import entries
@@ -26,17 +26,13 @@ def made(spec):
     return plan, score, scored
 
 
-@pytest.fixture(scope='module')
-def plans():
-    # Twenty optimisations, on both cores at once.
-    with worker_pool() as pool:
-        return dict(zip(SPECS, pool.map(made, SPECS)))
-
-
 @pytest.mark.parametrize('version, robot', SPECS)
-def test_each_shipped_plan_is_made_again_by_its_rule(plans, version, robot):
+def test_each_shipped_plan_is_made_again_by_its_rule(version, robot):
+    # Five optimisations in a worker of one BLAS thread. One plan a test, not all four in
+    # a module fixture: the suite's workers would each make all four.
+    with worker_pool(1) as pool:
+        plan, score, scored = pool.submit(made, (version, robot)).result()
     shipped = tvlqr.load_plan(tvlqr.plan_path(version, robot))
-    plan, score, scored = plans[(version, robot)]
     assert [swing for swing, _value in scored] == list(entries.PLAN_SWINGS)
     assert score == max(value for _swing, value in scored if value is not None)
     assert (plan.dt, plan.steps, plan.x.shape) == (shipped.dt, shipped.steps, shipped.x.shape)
