@@ -9,8 +9,13 @@ locates in its bytes the fields that change (runs of doubles, a stamp); each mes
 after that is one ``struct`` pack of the fixed bytes and the new numbers. The bytes are
 rclpy's for the same values: test/ros/test_cdr.py checks them against
 ``rclpy.serialization.serialize_message``.
+
+Taking a message converts it from C to Python the same way. A :class:`Reader` reads the
+fields of a raw message's bytes in order instead, for the few types a 1 kHz reader needs
+(the recorder's phase_state); test_cdr checks it against rclpy's deserializer.
 """
 
+import functools
 import struct
 
 from rclpy.serialization import serialize_message
@@ -90,3 +95,61 @@ def _sentinels(fmt, k):
     zeros = struct.unpack('=' + fmt, bytes(struct.calcsize('=' + fmt)))
     return tuple(_DOUBLE_SENTINEL * (1.0 + (k * 1000 + i) / 4096.0) if isinstance(zero, float)
                  else _INT_SENTINEL + k * 1000 + i for i, zero in enumerate(zeros))
+
+
+class Reader:
+    """
+    The fields of a message's CDR bytes (XCDR1, either byte order), read in their order.
+
+    Each read aligns as CDR does, from the end of the 4-byte encapsulation header, and
+    checks that the bytes hold what it reads.
+
+    :param data: a serialized message, as a raw subscription takes it (``bytes``)
+    :raises ValueError: naming the fault, here and at any read past the end
+    """
+
+    def __init__(self, data):
+        if len(data) < 4 or data[0] != 0 or data[1] > 1:
+            raise ValueError(f'not a CDR message: its header is {bytes(data[:4])!r}')
+        self._data = data
+        self._order = '<' if data[1] else '>'
+        self._at = 4
+
+    def _take(self, size, align):
+        at = self._at + (-(self._at - 4)) % align
+        if at + size > len(self._data):
+            raise ValueError(f'the message ends at byte {len(self._data)}, within a field '
+                             f'of {size} bytes at byte {at}')
+        self._at = at + size
+        return at
+
+    def uint32(self):
+        """Return the next uint32."""
+        return _unpacker(self._order, 'I').unpack_from(self._data, self._take(4, 4))[0]
+
+    def string(self):
+        """Return the next text: UTF-8 and its terminating NUL, as CDR keeps a string."""
+        size = self.uint32()
+        if size == 0:
+            return ''
+        at = self._take(size, 1)
+        text = self._data[at:at + size]
+        if text[-1] != 0:
+            raise ValueError(f'a string at byte {at} does not end in NUL')
+        try:
+            return text[:-1].decode('utf-8')
+        except UnicodeDecodeError as error:
+            raise ValueError(f'a string at byte {at} is not UTF-8: {error}') from None
+
+    def doubles(self):
+        """Return the next sequence of float64, as a tuple of floats."""
+        count = self.uint32()
+        if count == 0:
+            return ()
+        return _unpacker(self._order, f'{count}d').unpack_from(
+            self._data, self._take(8 * count, 8))
+
+
+@functools.lru_cache(maxsize=64)
+def _unpacker(order, fmt):
+    return struct.Struct(order + fmt)

@@ -107,3 +107,67 @@ def test_a_slot_that_is_not_in_the_bytes_is_refused():
     splice = joint_states_splice(['a', 'b'], 'base')
     with pytest.raises(struct.error):
         splice.encode((0, 0), (1.0,), (2.0, 3.0), (4.0, 5.0))  # one position, not two
+
+
+def dims(labels):
+    from std_msgs.msg import MultiArrayDimension
+    return [MultiArrayDimension(label=label, size=k, stride=2 * k)
+            for k, label in enumerate(labels)]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(NAMES, max_size=4), st.integers(0, 2 ** 32 - 1),
+       st.lists(DOUBLES, max_size=40))
+def test_the_reader_reads_what_rclpys_deserializer_reads(labels, offset, values):
+    msg = Float64MultiArray()
+    msg.layout.dim = dims(labels)
+    msg.layout.data_offset = offset
+    msg.data = values
+    reader = cdr.Reader(serialize_message(msg))
+    read = []
+    for _ in range(reader.uint32()):
+        read.append((reader.string(), reader.uint32(), reader.uint32()))
+    assert read == [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    assert reader.uint32() == offset
+    assert [struct.pack('<d', v) for v in reader.doubles()] == \
+        [struct.pack('<d', v) for v in values]
+
+
+def test_phase_state_bytes_decode_as_the_message_does():
+    source = '/robot1/dpend_sim#1f2e.18c0ffee'
+    msg = phase_state.make_message(source)
+    for sample in samples():
+        phase_state.encode(msg, sample)
+        values, read_source = phase_state.decode_bytes(serialize_message(msg))
+        assert read_source == source == phase_state.source_of(msg)
+        assert values == phase_state.decode(msg)
+        assert [type(v) for v in values.values()] == \
+            [type(v) for v in phase_state.decode(msg).values()]
+    assert phase_state.decode_bytes(serialize_message(phase_state.encode(
+        phase_state.make_message(), samples()[0])))[1] == ''
+
+
+def test_bytes_that_are_not_a_phase_state_sample_are_named():
+    good = serialize_message(phase_state.encode(phase_state.make_message('s'), samples()[0]))
+    from std_msgs.msg import String
+    cases = [
+        (good[:len(good) // 2], 'the message ends at byte'),
+        (good[:3], 'not a CDR message'),
+        (b'\x07' + good[1:], 'not a CDR message'),
+        (serialize_message(String(data='phi1,phi2')), 'the message ends at byte'),
+        (serialize_message(Float64MultiArray(data=[1.0, 2.0])), 'the layout names 0 fields'),
+    ]
+    short = phase_state.make_message('s')
+    short.layout.dim[0].label = 't,phi1'
+    short.data = [0.0, 1.0]
+    cases.append((serialize_message(short), 'the layout lacks the field(s)'))
+    bad_utf8 = bytearray(good)
+    at = bad_utf8.index(b't,')
+    bad_utf8[at] = 0xff
+    cases.append((bytes(bad_utf8), 'is not UTF-8'))
+    unterminated = bytearray(good)
+    unterminated[at - 4 + struct.unpack_from('<I', good, at - 4)[0] + 3] = ord('x')
+    cases.append((bytes(unterminated), 'does not end in NUL'))
+    for data, problem in cases:
+        with pytest.raises(ValueError, match=problem.replace('(', r'\(').replace(')', r'\)')):
+            phase_state.decode_bytes(data)

@@ -271,6 +271,39 @@ def test_gaps_are_reported(ros, launch, namespace, tmp_path):
     assert [r['sample'] for r in rows] == [0.0, 1.0, 4.0]
 
 
+
+def test_a_malformed_sample_is_named_dropped_and_counted(ros, launch, namespace, tmp_path):
+    """One sample whose layout lacks fields, between good ones: named, and the rest kept."""
+    from dpend_ros.ros.topics import phase_state
+    from dpend_ros.core.simulation.simulation import Sample
+    path = tmp_path / 'malformed.csv'
+    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
+                      '-p', f'output_path:={path}')
+    recorder.wait_for_output('recording')
+    publisher = ros.node.create_publisher(
+        Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
+    wait_until(lambda: publisher.get_subscription_count() > 0)
+    params = physics.Params()
+    for index in (0, 1, 2):
+        state = physics.state_from_omega(0.1 * index, 0.0, 0.0, 0.0, params)
+        sample = Sample(0.01 * index, state, physics.momentum_to_omega(state, params),
+                        physics.hamiltonian(state, params), 0, index, params)
+        msg = phase_state.encode(phase_state.make_message(), sample)
+        if index == 1:
+            msg.layout.dim[0].label = msg.layout.dim[0].label.replace(',phi2,', ',phi_2,')
+        publisher.publish(msg)
+    wait_until(lambda: rows_in(path) == 2)
+    assert recorder.stop() == 0
+    ros.node.destroy_publisher(publisher)
+    out = recorder.output()
+    assert 'dropping a malformed phase_state message: the layout lacks the field(s) phi2' \
+        in out, out
+    assert 'recorded 2 samples' in out and '1 malformed dropped' in out, out
+    assert 'Traceback' not in out
+    _, rows = read_csv(path)
+    assert [r['sample'] for r in rows] == [0.0, 2.0]
+
+
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
 

@@ -83,7 +83,8 @@ def phase_values(names, data):
     if len(names) != len(data):
         raise ValueError(f'the layout names {len(names)} fields but the message has '
                          f'{len(data)} values')
-    missing = [f for f in PHASE_FIELDS if f not in names]
+    present = set(names)
+    missing = [f for f in PHASE_FIELDS if f not in present]
     if missing:
         raise ValueError(f"the layout lacks the field(s) {', '.join(missing)}")
     values = dict(zip(names, data))

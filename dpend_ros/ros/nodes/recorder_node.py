@@ -195,10 +195,9 @@ class RecorderNode(node.DpendNode):
         self.failure = None
         self.stop_requested = False
         self._stopped_at = None  # wall time (s) of the stop request
-        raw = self._bag is not None
-        self._raw, self._depth = raw, depth
-        self._on_main = self._on_raw_sample if raw else (
-            lambda msg, info: self._on_sample(msg, None, info))
+        # phase_state is taken raw and read from its bytes (phase_state.decode_bytes),
+        # also for a CSV alone: at 1 kHz rclpy's conversion to a message was most of it.
+        self._depth = depth
         # A second reader of phase_state, asking the history again (_start_probe); the
         # first reader's samples held meanwhile, as (sample, bag record) pairs.
         self._probe = None
@@ -208,8 +207,9 @@ class RecorderNode(node.DpendNode):
         self._subscription = self._subscribe_phase(values['topic'])
         # The bag's subscriptions by topic name; phase_state's is the one above.
         self._bag_topics = {phase_state.TOPIC: self._subscription}
-        self._phase_in_bag = raw and (phase_state.TOPIC in topics or values['topic'] in topics)
-        if raw:
+        self._phase_in_bag = self._bag is not None and (
+            phase_state.TOPIC in topics or values['topic'] in topics)
+        if self._bag is not None:
             self._subscribe_bag_topics(topics, values['topic'], depth)
         self.create_timer(values['flush_period'], self.flush)
         where = ' and '.join(p for p in (self.path, self.bag_path) if p)
@@ -224,13 +224,13 @@ class RecorderNode(node.DpendNode):
         made.append(self.create_subscription(
             Float64MultiArray, topic, node.queue_taking(
                 lambda: made[0], lambda message, info: self._on_phase(made[0], message, info)),
-            phase_state.qos(self._depth), raw=self._raw))
+            phase_state.qos(self._depth), raw=True))
         return made[0]
 
     def _on_phase(self, subscription, message, info):
         """Route a phase_state message by its reader: the recording's, the probe's, or gone."""
         if subscription is self._subscription:
-            self._on_main(message, info)
+            self._on_sample(message, info)
         elif self._probe is not None and subscription is self._probe:
             self._on_probe(message, info)
         # else: a reader destroyed while the executor held a message of it
@@ -253,20 +253,15 @@ class RecorderNode(node.DpendNode):
             f'sample {index} came first, within the history that phase_state keeps (depth '
             f'{phase_state.DEPTH}): asking for the history again with a second reader')
 
-    def _on_probe(self, message, info):
+    def _on_probe(self, data, info):
         """Take the probe's first sample of the followed run: switch to it, or end it."""
-        msg = message
-        if self._raw:
-            try:
-                msg = deserialize_message(message, Float64MultiArray)
-            except Exception:  # rclpy raises a bare RMWError for bytes of another type
-                return  # the recording's own reader counts and names the bad ones
         try:
-            index = phase_state.decode(msg)['sample']
+            sample, source = phase_state.decode_bytes(data)
         except ValueError:
+            return  # the recording's own reader counts and names the bad ones
+        if source != self._follower.source:
             return
-        if phase_state.source_of(msg) != self._follower.source:
-            return
+        index = sample['sample']
         if index >= self._probe_first:
             self._end_probe()
             return
@@ -276,7 +271,7 @@ class RecorderNode(node.DpendNode):
         self._probe, self._held = None, []
         self.destroy_subscription(old)
         self.get_logger().info(f'the second reader got the history from sample {index}')
-        self._on_main(message, info)
+        self._on_sample(data, info)
 
     def _end_probe(self):
         """End the probe: the first reader records the run, from the samples it held."""
@@ -363,32 +358,18 @@ class RecorderNode(node.DpendNode):
             self._fail(f'cannot write {self.bag_path}: {error.strerror}')
             self._bag.abandon()
 
-    def _on_raw_sample(self, data, info):
-        """Put a phase_state sample (bytes) in the bag, then decode it for the CSV and gaps."""
+    def _on_sample(self, data, info):
+        """Take a phase_state sample (bytes): to the CSV, the bag and the gap count."""
         if self.failure is not None:
             return
         try:
-            msg = deserialize_message(data, Float64MultiArray)
-        except Exception as error:  # rclpy raises a bare RMWError for bytes of another type
-            self._rejected += 1
-            self.get_logger().error(f'dropping a phase_state message that does not decode: '
-                                    f'{error}', throttle_duration_sec=5.0)
-            return
-        self._on_sample(msg, functools.partial(self._record, phase_state.TOPIC, data, info,
-                                               True) if self._phase_in_bag else None, info)
-
-    def _on_sample(self, msg, record=None, info=None):
-        if self.failure is not None:
-            return
-        try:
-            sample = phase_state.decode(msg)
+            sample, source = phase_state.decode_bytes(data)
         except ValueError as error:
             self._rejected += 1
             self.get_logger().error(f'dropping a malformed phase_state message: {error}',
                                     throttle_duration_sec=5.0)
             return
-        source = phase_state.source_of(msg)
-        sent = info['source_timestamp'] * 1e-9 if info else None
+        sent = info['source_timestamp'] * 1e-9
         verdict = self._follower.take(source, time.monotonic(), sent)
         if verdict == SourceFollower.FOREIGN:
             if self._follower.is_new_intruder(source):
@@ -400,6 +381,8 @@ class RecorderNode(node.DpendNode):
             self.get_logger().warning(
                 f'phase_state comes from a new run of {self._follower.node}: the sim '
                 'restarted')
+        record = functools.partial(self._record, phase_state.TOPIC, data, info, True) \
+            if self._phase_in_bag else None
         self._accept(sample, record)
 
     def _accept(self, sample, record):

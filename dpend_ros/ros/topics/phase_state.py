@@ -10,6 +10,7 @@ reader follows one sim (:mod:`dpend_ros.ros.follow`) where rclpy cannot say who 
 message.
 """
 
+import functools
 import os
 import time
 
@@ -105,3 +106,35 @@ def decode(msg):
     """
     names = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
     return phase_values(names, msg.data)
+
+
+def decode_bytes(data):
+    """
+    Return ``({field: value}, source)`` of a phase_state message's serialized bytes.
+
+    The values are :func:`decode`'s and the source :func:`source_of`'s, read straight
+    from the bytes (:class:`dpend_ros.ros.cdr.Reader`): a third of the cost of taking
+    the message from rclpy and decoding it, for a reader at 1 kHz (the recorder).
+
+    :raises ValueError: naming what does not fit, bytes of another type among it
+    """
+    reader = cdr.Reader(data)
+    labels = []
+    for _ in range(reader.uint32()):  # layout.dim: label, size, stride
+        labels.append(reader.string())
+        reader.uint32()
+        reader.uint32()
+    reader.uint32()  # layout.data_offset
+    values = reader.doubles()
+    source = ''
+    for label in labels[1:]:
+        if label.startswith(SOURCE_PREFIX):
+            source = label[len(SOURCE_PREFIX):]
+            break
+    return phase_values(_names(labels[0]) if labels else (), values), source
+
+
+@functools.lru_cache(maxsize=16)
+def _names(label):
+    # One sim's every message has the same label.
+    return tuple(label.split(','))
