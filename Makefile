@@ -143,7 +143,16 @@ $(UNIT_STAMP): Makefile
 	$(UNIT_VENV)/bin/python $(PIP) $(UNIT_PKGS)
 	touch $@
 
-unit: $(UNIT_STAMP)
+# numba's cache of the kernels, beside their modules (python -m dpend_ros.envs.numba_cache):
+# made after the install and again when a kernel's module changes, so that the suite's
+# two workers load them instead of each compiling them (some 15 s of a core each).
+NUMBA_STAMP := $(UNIT_VENV)/.dpend_ros-numba
+$(NUMBA_STAMP): $(UNIT_STAMP) dpend_ros/core/model/ensemble_numba.py \
+		dpend_ros/envs/vector_numba.py dpend_ros/envs/numba_cache.py
+	PYTHONPATH=$(CURDIR) $(UNIT_VENV)/bin/python -m dpend_ros.envs.numba_cache
+	touch $@
+
+unit: $(UNIT_STAMP) $(NUMBA_STAMP)
 	@! $(UNIT_VENV)/bin/python -c 'import rclpy' 2>/dev/null || \
 		{ echo "$(UNIT_VENV) has rclpy; the unit suite must run without it"; exit 1; }
 	cd test && $(UNIT_PYTEST) -m 'not full' unit $(PYTEST_ARGS)

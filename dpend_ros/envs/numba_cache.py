@@ -1,0 +1,59 @@
+"""
+Compile the package's numba kernels into numba's cache: ``python -m dpend_ros.envs.numba_cache``.
+
+The kernels of the ensemble (:mod:`dpend_ros.core.model.ensemble_numba`) and of the
+vector env (:mod:`dpend_ros.envs.vector_numba`) compile at their first call, some 15 s of
+a core in all, and are then loaded from the cache that numba keeps beside their modules
+(``cache=True``). make runs this once after an install, so that each test worker, and the
+first run of an ensemble or a training, loads them instead. It makes each one through the
+calls the package itself makes, with tiny inputs, so that each kernel is compiled for the
+argument types those calls pass.
+"""
+
+import sys
+
+from dpend_ros.core.model import ensemble, ensemble_numba, physics
+import numpy as np
+
+
+def compile_kernels():
+    """Compile (or load) every numba kernel of the package; return False without numba."""
+    if not ensemble_numba.available():
+        return False
+    params = physics.Params(b1=0.01, b2=0.02)
+    states = [physics.state_from_omega(0.1 * k, -0.2, 0.3, 0.0, params) for k in range(2)]
+    crowd = ensemble.Ensemble(states, params, 1e-3, backend='numba')
+    crowd.step(np.array([0.1, -0.1]), 0.05)
+    crowd.step()
+    mode = np.array([0, 1, 2], dtype=np.int8)
+    tau = np.array([0.1, -0.2, 0.3])
+    for integrator in ('rk4', 'rk4_joint'):
+        y = np.array([states[0], states[1], states[0]])
+        ensemble.RowStepper(params, 1e-3, integrator).step(y, mode, tau, -tau)
+        _vector_env(integrator)
+    return True
+
+
+def _vector_env(integrator):
+    import gymnasium
+    import dpend_ros.envs  # noqa: F401 (registers the ids)
+    venv = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=2,
+                              vectorization_mode='vector_entry_point', episode_time=0.01,
+                              control_period=0.004, integrator=integrator)
+    venv.reset(seed=0)
+    for _ in range(4):  # past the episode's end: an autoreset
+        venv.step(np.zeros((2, 1)))
+    venv.close()
+
+
+def main():
+    """Compile the kernels; say so, or that numba is not installed (exit 0 either way)."""
+    if compile_kernels():
+        print('numba kernels compiled into its cache')
+    else:
+        print('numba is not installed: nothing to compile')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
