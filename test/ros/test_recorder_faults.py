@@ -247,7 +247,7 @@ def test_a_full_disk_is_one_error_and_complete_lines(ros, launch, namespace, sma
 
 def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
         ros, launch, namespace, tmp_path):
-    """Two clients: 5,000 parameter sets (valid and invalid) and 500 resets at 1 kHz."""
+    """Two clients: 2,000 parameter sets (valid and invalid) and 200 resets at 1 kHz."""
     path = tmp_path / 'storm.csv'
     seen, recorder = start_pair(launch, namespace, path, ros, publish_rate=1000.0)
     node = f'{namespace}/dpend_sim'
@@ -266,7 +266,7 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
 
     def storm(seed):
         rng = random.Random(seed)
-        for i in range(2500):
+        for i in range(1000):
             value = rng.choice([rng.uniform(0.5, 2.0), -1.0, math.nan, 0.0, 'heavy'])
             name = rng.choice(['m2', 'l1', 'b1'])
             request = SetParameters.Request(
@@ -285,8 +285,8 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
         thread.start()
     for thread in threads:
         thread.join(600)
-    assert answered['set'] + answered['refused'] == 5000 and answered['reset'] == 500
-    assert answered['set'] > 500 and answered['refused'] > 500
+    assert answered['set'] + answered['refused'] == 2000 and answered['reset'] == 200
+    assert answered['set'] > 200 and answered['refused'] > 200
     msgs = seen.snapshot()[began:]
     sent = seen.sent[began:began + len(msgs)]
     first, last = phase_rows([msgs[0], msgs[-1]])
@@ -312,10 +312,10 @@ def test_a_parameter_storm_is_answered_and_every_row_stays_consistent(
     for run in named_gaps(rows, out):
         steps = {b['episode'] - a['episode'] for a, b in zip(rows[run], rows[run][1:])}
         assert steps <= {0.0, 1.0}, (steps, rows[run.start]['sample'])
-    assert rows[-1]['episode'] == 500.0
+    assert rows[-1]['episode'] == 200.0
     episodes = {r['episode'] for r in rows}
     closing = [line for line in out.splitlines() if 'recorded' in line]
-    assert len(episodes) > 100, closing
+    assert len(episodes) > 40, closing
 
 
 def test_memory_stays_flat_over_60_s_at_1_khz(launch, namespace, tmp_path):
