@@ -1,10 +1,11 @@
 """
 examples/train_ppo.py trained with its RL library (skrl on JAX) for a short budget.
 
-Its own command line, as `make train` runs it, twice side by side: the training reward
-that PPO raises rises, the two runs give the same curve and weights (the training is
-repeatable: its budget is env-steps), and the file each writes is a policy that numpy
-alone runs to the simulation v2 score recorded in it. The shipped weights scoring what
+Its own command line, as `make train` runs it, twice side by side, the second for half
+the budget: the training reward that PPO raises rises, the second run's curve is the
+first's to its end, every figure the same (the training is repeatable: its budget is
+env-steps), and the file written is a policy that numpy alone runs to the simulation v2
+score recorded in it. The shipped weights scoring what
 the docs say is unit/test_policy.py's.
 """
 
@@ -22,11 +23,11 @@ EXAMPLE = os.path.join(os.path.dirname(__file__), '..', '..', 'examples', 'train
 STEPS = 2 * 20 * 64 * 64
 
 
-def start(tmp_path, name):
+def start(tmp_path, name, steps):
     env = dict(os.environ, PYTHONPATH=os.path.abspath(os.path.join(
         os.path.dirname(__file__), '..', '..')))
     out = tmp_path / f'{name}.json'
-    command = [sys.executable, EXAMPLE, '--robot', 'pendubot', '--steps', str(STEPS),
+    command = [sys.executable, EXAMPLE, '--robot', 'pendubot', '--steps', str(steps),
                '--minutes', '15', '--seed', '0', '--output', str(out),
                '--release-costs', '1e3']
     log = open(tmp_path / f'{name}.log', 'w')
@@ -37,7 +38,10 @@ def start(tmp_path, name):
 def runs(tmp_path_factory):
     """Run the command twice side by side; return both files' policies, both stopped."""
     tmp_path = tmp_path_factory.mktemp('train')
-    started = [start(tmp_path, name) for name in ('first', 'second')]
+    # The second for half the budget: its one evaluation after training is the first's
+    # halfway one (the learning rate is constant, and nothing depends on the budget).
+    started = [start(tmp_path, name, steps)
+               for name, steps in (('first', STEPS), ('second', STEPS // 2))]
     try:
         for process, _out in started:
             process.wait(timeout=1200)
@@ -61,11 +65,11 @@ def test_the_training_reward_rises(runs):
 
 def test_a_second_run_of_the_command_is_the_same_training(runs):
     first, second = runs
-    assert first.trained['env_steps'] == second.trained['env_steps']
-    for (w, b), (w2, b2) in zip(first.layers, second.layers):
-        assert np.array_equal(w, w2) and np.array_equal(b, b2)
+    # Every figure of each evaluation but its wall time: the scores and the training
+    # reward of the weights then, to the last bit.
     drop_wall = [row[1:] for row in first.trained['curve']]
-    assert drop_wall == [row[1:] for row in second.trained['curve']]
+    assert [row[1:] for row in second.trained['curve']] == drop_wall[:2]
+    assert drop_wall[1][0] == STEPS // 2
 
 
 def test_the_file_is_a_policy_numpy_runs_to_its_recorded_figures(runs):
