@@ -246,11 +246,17 @@ def test_recorder_parameters_are_described(ros, launch, namespace, tmp_path):
     assert not result.successful and 'read-only' in result.reason
 
 
-def test_gaps_are_reported(ros, launch, namespace, tmp_path):
-    """A sample index that jumps is counted and logged, not silently skipped."""
+def record_samples(request, ros, launch, namespace, path, indices,
+                   change=lambda msg, index: None):
+    """
+    Start a recorder, publish phase_state samples ``indices`` to it; return the recorder.
+
+    The samples are the default plant's at rest, sample k at t = 0.01 k s;
+    ``change(msg, index)`` may alter each message before it is published. The publisher
+    stays (transient local: the samples stay offered) until the test ends.
+    """
     from dpend_ros.ros.topics import phase_state
     from dpend_ros.core.simulation.simulation import Sample
-    path = tmp_path / 'gaps.csv'
     recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
                       '-p', f'output_path:={path}')
     recorder.wait_for_output('recording')
@@ -258,43 +264,39 @@ def test_gaps_are_reported(ros, launch, namespace, tmp_path):
         Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
     wait_until(lambda: publisher.get_subscription_count() > 0)
     params = physics.Params()
-    for index in (0, 1, 4):
-        state = physics.state_from_omega(0.1 * index, 0.0, 0.0, 0.0, params)
-        sample = Sample(0.01 * index, state, physics.momentum_to_omega(state, params),
-                        physics.hamiltonian(state, params), 0, index, params)
-        publisher.publish(phase_state.encode(phase_state.make_message(), sample))
-    wait_until(lambda: 'missed 2 sample(s) between sample 1 and 4' in recorder.output())
-    assert recorder.stop() == 0
-    assert 'recorded 3 samples' in recorder.output() and '2 missing' in recorder.output()
-    ros.node.destroy_publisher(publisher)
-    _, rows = read_csv(path)
-    assert [r['sample'] for r in rows] == [0.0, 1.0, 4.0]
-
-
-
-def test_a_malformed_sample_is_named_dropped_and_counted(ros, launch, namespace, tmp_path):
-    """One sample whose layout lacks fields, between good ones: named, and the rest kept."""
-    from dpend_ros.ros.topics import phase_state
-    from dpend_ros.core.simulation.simulation import Sample
-    path = tmp_path / 'malformed.csv'
-    recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}',
-                      '-p', f'output_path:={path}')
-    recorder.wait_for_output('recording')
-    publisher = ros.node.create_publisher(
-        Float64MultiArray, f'{namespace}/phase_state', phase_state.qos())
-    wait_until(lambda: publisher.get_subscription_count() > 0)
-    params = physics.Params()
-    for index in (0, 1, 2):
+    for index in indices:
         state = physics.state_from_omega(0.1 * index, 0.0, 0.0, 0.0, params)
         sample = Sample(0.01 * index, state, physics.momentum_to_omega(state, params),
                         physics.hamiltonian(state, params), 0, index, params)
         msg = phase_state.encode(phase_state.make_message(), sample)
+        change(msg, index)
+        publisher.publish(msg)
+    request.addfinalizer(lambda: ros.node.destroy_publisher(publisher))
+    return recorder
+
+
+def test_gaps_are_reported(request, ros, launch, namespace, tmp_path):
+    """A sample index that jumps is counted and logged, not silently skipped."""
+    path = tmp_path / 'gaps.csv'
+    recorder = record_samples(request, ros, launch, namespace, path, (0, 1, 4))
+    wait_until(lambda: 'missed 2 sample(s) between sample 1 and 4' in recorder.output())
+    assert recorder.stop() == 0
+    assert 'recorded 3 samples' in recorder.output() and '2 missing' in recorder.output()
+    _, rows = read_csv(path)
+    assert [r['sample'] for r in rows] == [0.0, 1.0, 4.0]
+
+
+def test_a_malformed_sample_is_named_dropped_and_counted(
+        request, ros, launch, namespace, tmp_path):
+    """One sample whose layout lacks fields, between good ones: named, and the rest kept."""
+    def misname(msg, index):
         if index == 1:
             msg.layout.dim[0].label = msg.layout.dim[0].label.replace(',phi2,', ',phi_2,')
-        publisher.publish(msg)
+
+    path = tmp_path / 'malformed.csv'
+    recorder = record_samples(request, ros, launch, namespace, path, (0, 1, 2), misname)
     wait_until(lambda: rows_in(path) == 2)
     assert recorder.stop() == 0
-    ros.node.destroy_publisher(publisher)
     out = recorder.output()
     assert 'dropping a malformed phase_state message: the layout lacks the field(s) phi2' \
         in out, out
