@@ -113,8 +113,8 @@ def decode_bytes(data):
     Return ``({field: value}, source)`` of a phase_state message's serialized bytes.
 
     The values are :func:`decode`'s and the source :func:`source_of`'s, read straight
-    from the bytes (:class:`dpend_ros.ros.cdr.Reader`): a third of the cost of taking
-    the message from rclpy and decoding it, for a reader at 1 kHz (the recorder).
+    from the bytes (:class:`dpend_ros.ros.cdr.Reader`): about half the cost of having
+    rclpy make the message and decoding that, for a reader at 1 kHz (the recorder).
 
     :raises ValueError: naming what does not fit, bytes of another type among it
     """
