@@ -27,10 +27,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 1 )))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ROS_DOMAIN_ID
 
-# --no-compile: pip would compile every module of every package to bytecode (jax's and
-# the ROS wheels' thousands); Python compiles those imported, once, as it imports them.
-# The unit venv installed in 35 s instead of 78 s.
-PIP := -m pip install --quiet --disable-pip-version-check --no-compile
+PIP := -m pip install --quiet --disable-pip-version-check
 # Why each package is here (docs/dependencies.md says more):
 #   ros-jazzy-rclpy[fastrtps]      rclpy, rcl and the Fast DDS middleware (the extra is needed)
 #   ros-jazzy-common-interfaces    sensor_msgs, std_msgs, std_srvs, rosgraph_msgs, ...
