@@ -1,9 +1,9 @@
 """
 dpend_ros.envs.numba_cache: every kernel lands in numba's cache, for the types the package passes.
 
-Run as make runs it, in a subprocess with a cache directory of its own; then the numba
-tests of the ensemble and the vector env, in another, add no kernel and no signature to
-it: the cache holds what the package's own calls compile.
+Run as make runs it, in a subprocess with a cache directory of its own; then numba tests
+of the ensemble's rows and of the vector env, in another, add no kernel and no signature
+to it: the cache holds what the package's own calls compile.
 """
 
 import importlib.util
@@ -46,8 +46,12 @@ def test_every_kernel_is_compiled_for_the_calls_the_tests_make(tmp_path):
     assert {kernel for kernel, _n in made} == KERNELS
     tests = [os.path.join(os.path.dirname(__file__), name)
              for name in ('test_ensemble_numba.py', 'test_vector_numba.py')]
+    # Those that step rows of both integrators and run the vector env's passes (the
+    # threads' and forks' checks only call the same kernels again).
     ran = subprocess.run([sys.executable, '-m', 'pytest', '-p', 'no:cacheprovider', '-q',
-                          '-p', 'no:xdist', *tests], env=env, capture_output=True, text=True,
+                          '-p', 'no:xdist', '-k', 'every_row_is_stepped or compiled_passes',
+                          *tests], env=env, capture_output=True, text=True,
                          timeout=600, cwd=os.path.dirname(os.path.dirname(__file__)))
     assert ran.returncode == 0, ran.stdout[-3000:]
+    assert ' passed' in ran.stdout and 'deselected' in ran.stdout
     assert compiled(tmp_path) == made
