@@ -88,7 +88,8 @@ $(TEST_STAMP): $(RUN_STAMP)
 
 venv: $(RUN_STAMP)
 
-install/.built: $(RUN_STAMP) $(SOURCES)
+# With make -j test, the build waits for the test tools' install into the same venv.
+install/.built: $(RUN_STAMP) $(SOURCES) | $(if $(filter test,$(MAKECMDGOALS)),$(TEST_STAMP))
 	source $(VENV_ABS)/bin/activate && colcon build --event-handlers console_direct- \
 		> /dev/null && colcon list | grep -q '(ros.ament_python)'
 	touch $@
