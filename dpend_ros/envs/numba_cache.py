@@ -35,8 +35,7 @@ def compile_kernels():
 
 
 def _vector_env(integrator):
-    import gymnasium
-    import dpend_ros.envs  # noqa: F401 (registers the ids)
+    import gymnasium  # the ids are registered: this module is in dpend_ros.envs
     venv = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=2,
                               vectorization_mode='vector_entry_point', episode_time=0.01,
                               control_period=0.004, integrator=integrator)

@@ -125,7 +125,7 @@ class Reader:
 
     def uint32(self):
         """Return the next uint32."""
-        return _unpacker(self._order, 'I').unpack_from(self._data, self._take(4, 4))[0]
+        return _UINT32[self._order].unpack_from(self._data, self._take(4, 4))[0]
 
     def string(self):
         """Return the next text: UTF-8 and its terminating NUL, as CDR keeps a string."""
@@ -148,6 +148,9 @@ class Reader:
             return ()
         return _unpacker(self._order, f'{count}d').unpack_from(
             self._data, self._take(8 * count, 8))
+
+
+_UINT32 = {order: struct.Struct(order + 'I') for order in '<>'}
 
 
 @functools.lru_cache(maxsize=64)

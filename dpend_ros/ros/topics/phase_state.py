@@ -104,8 +104,7 @@ def decode(msg):
 
     :raises ValueError: naming what does not fit
     """
-    names = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
-    return phase_values(names, msg.data)
+    return phase_values(_names(msg.layout.dim[0].label) if msg.layout.dim else (), msg.data)
 
 
 def decode_bytes(data):
