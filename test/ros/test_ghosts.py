@@ -8,7 +8,7 @@ import aiohttp
 
 from dpend_ros.ros.topics import ghost_states, markers, phase_state
 import numpy as np
-from sim_helpers import phase_rows, set_parameters, sim_args
+from sim_helpers import phase_rows, set_parameters, sim_args, wait_until
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from view_helpers import start_view
@@ -41,10 +41,18 @@ def test_sim_publishes_ghosts_and_draws_them(ros, launch, namespace):
     assert ros.call(Trigger, f'{namespace}/reset', Trigger.Request()).success
     assert set_parameters(ros, node, ghosts=0)[0].successful
     off = time.time()
-    phases.wait_for(len(phases.messages) + 50)
-    # Told by when the sim sent them (a loaded test process takes messages late): at most
-    # the one of the step that took the change.
-    assert sum(1 for sent in ghosts.sent if sent > off) <= 1
+
+    def samples_past_the_last_ghost():
+        last = max(ghost_states.decode(m)[0] for m in ghosts.snapshot())
+        return sum(1 for r in phase_rows(phases.snapshot()) if r['t'] > last)
+
+    # The ghosts stop while the sim goes on (a ghost that kept coming would move the mark).
+    wait_until(lambda: samples_past_the_last_ghost() >= 50, 60,
+               what='50 phase_state samples past the last ghost message')
+    # The change takes effect at the end of the burst of steps that the stepping thread
+    # was in (a thread woken late by a loaded machine publishes the periods it is behind
+    # first): told by when the sim sent them, a loaded test process taking them late.
+    assert all(sent < off + 0.5 for sent in ghosts.sent), max(ghosts.sent) - off
     bad = set_parameters(ros, node, ghost_offset=5.0)[0]
     assert not bad.successful and 'ghost_offset' in bad.reason
 
