@@ -24,7 +24,8 @@ def simulate(out, robot, *args, timeout=300):
     return done
 
 
-@pytest.mark.parametrize('robot', protocols.ROBOTS)
+# The pendubot's: the acrobot's run over ROS is the next test's, on a controller it finds.
+@pytest.mark.parametrize('robot', ['pendubot'])
 def test_a_started_ros_controller_gives_the_in_process_run_bit_for_bit(
         tmp_path, namespace, robot):
     simulate(tmp_path / 'in_process', robot)
