@@ -84,10 +84,13 @@ def test_each_env_of_the_compiled_path_is_the_single_env(case, monkeypatch):
             restart = terminated or truncated
 
 
-def test_a_row_that_blows_up_ends_and_keeps_its_last_sound_state(monkeypatch):
+# Both integrators' rows: rk4's canonical stepper and rk4_joint's joint states.
+@pytest.mark.parametrize('integrator, omega1', [('rk4', 1000.0), ('rk4_joint', 3000.0)])
+def test_a_row_that_blows_up_ends_and_keeps_its_last_sound_state(
+        integrator, omega1, monkeypatch):
     # dt = 0.1 and omega1 = 1000 are each allowed, and RK4 gives NaN within steps.
-    options = {'dt': 0.1, 'control_period': 0.1, 'integrator': 'rk4', 'episode_time': 10.0,
-               'start_state': (2.0, 2.5, 1000.0, 0.0)}
+    options = {'dt': 0.1, 'control_period': 0.1, 'integrator': integrator,
+               'episode_time': 10.0, 'start_state': (2.0, 2.5, omega1, 0.0)}
     actions = np.zeros((6, 3, 1))
     compiled = run(3, actions, '1', monkeypatch, **options)
     with np.errstate(invalid='ignore', over='ignore'):  # numpy's columns say so; numba not
