@@ -239,8 +239,11 @@ def test_effort_subscription_hears_each_command_once(ros, namespace, kind):
             # matches it.
             publishers.append(ros.node.create_publisher(
                 Float64MultiArray, 'effort_commands', BEST_EFFORT))
-            wait_until(lambda: publishers[0].get_subscription_count() == 1)
-            assert len(subscriptions) == 2
+            # The list gains it once create_subscription returns, on the executor's thread:
+            # after DDS has matched it, which the publisher may see first.
+            wait_until(lambda: publishers[0].get_subscription_count() == 1
+                       and len(subscriptions) == 2,
+                       what='the best-effort subscription, made and matched')
         else:
             assert len(subscriptions) == 1
         for subscription in subscriptions:
