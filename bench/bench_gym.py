@@ -7,9 +7,11 @@ Gymnasium's SyncVectorEnv at 512 envs) for the envs; the row stepper alone for t
 physical limit of the vector env; the bare rclpy ping-pong for the env over ROS.
 """
 
+import cProfile
 import functools
 import math
 import os
+import pstats
 import time
 
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
@@ -108,6 +110,64 @@ def against_the_stepper(backend, n=4096):
     env.close()
 
 
+#: The compiled loops of a vector-env step: those that split their rows between threads
+#: (ensemble_numba.run_rows), and those that run on the calling thread.
+THREADED = ('_joint_rows', '_rk4_rows', '_finish', '_observe')
+ONE_THREAD = ('_prepare', '_modes', '_changed')
+
+
+def where_a_step_goes(n=4096, steps=300):
+    """Profile the vector env's steps on one thread: each compiled loop's share of a step."""
+    os.environ[ensemble_numba.THREADS] = '1'
+    try:
+        env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
+                                 vectorization_mode='vector_entry_point')
+        env.reset(seed=0)
+        actions = np.stack([env.single_action_space.sample() for _ in range(n)])
+        for _ in range(20):
+            env.step(actions)
+        shares = {name: [] for name in THREADED + ONE_THREAD}
+        for _ in range(ROUNDS):
+            profile = cProfile.Profile()
+            profile.enable()
+            for _ in range(steps):
+                env.step(actions)
+            profile.disable()
+            # Every function's own time (tottime): their sum is the steps' whole time.
+            own = {}
+            for (_file, _line, name), (_cc, _nc, tottime, _ct, _callers) in \
+                    pstats.Stats(profile).stats.items():
+                own[name] = own.get(name, 0.0) + tottime
+            total = sum(own.values())
+            for name in shares:
+                shares[name].append(own.get(name, 0.0) / total)
+        env.close()
+    finally:
+        del os.environ[ensemble_numba.THREADS]
+    median = {name: float(np.median(values)) for name, values in shares.items()
+              if max(values) > 0.0}
+    print(f"Where a step of the vector env x {n} goes on one thread: each compiled loop's "
+          f'share of the step (cProfile, median of {ROUNDS} rounds of {steps} steps); the '
+          "rest is the step's Python around them:")
+    print()
+    print('| compiled loop | share of a step | on |')
+    print('|---|---|---|')
+    for name, share in median.items():
+        where = 'every core' if name in THREADED else 'the calling thread'
+        print(f'| `{name}` | {share:.1%} | {where} |')
+    threaded = sum(share for name, share in median.items() if name in THREADED)
+    print(f'| the rest (Python, numpy) | {1.0 - sum(median.values()):.1%} | '
+          'the calling thread |')
+    cores = len(os.sched_getaffinity(0))
+    bound = 1.0 / ((1.0 - threaded) + threaded / cores)
+    print()
+    print(f'The loops that split their rows are {threaded:.0%} of a step: even split '
+          f'perfectly, {cores} cores could make a step at most {bound:.2f} times as fast as '
+          'one thread (Amdahl).')
+    benchlib.figure('vector_threaded_share', f'{threaded:.0%}')
+    benchlib.figure('vector_amdahl', f'{bound:.2f}')
+
+
 def every_core(n=4096):
     """Time the vector env on one thread and on every core, in rounds (not pinned)."""
     cores = len(os.sched_getaffinity(0))
@@ -195,6 +255,8 @@ def main():
     print()
     os.sched_setaffinity(0, set(range(os.cpu_count())))
     every_core()
+    print()
+    where_a_step_goes()
     print()
     median = share_of_floor('`gymnasium.make(..., backend="ros")`, steps/s', ros_env_rate)
     print()

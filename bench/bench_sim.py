@@ -7,6 +7,8 @@ own (the test suite's fixtures lock one).
 """
 
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -20,11 +22,29 @@ from sensor_msgs.msg import JointState  # noqa: E402
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 
 
-def cpu_seconds(pid):
-    """Return the user + system CPU time (s) that process ``pid`` has used."""
-    with open(f'/proc/{pid}/stat') as f:
+def _cpu_of(stat):
+    """Return the user + system CPU time (s) in a /proc stat file."""
+    with open(stat) as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+
+def cpu_seconds(pid):
+    """Return the user + system CPU time (s) that process ``pid`` has used."""
+    return _cpu_of(f'/proc/{pid}/stat')
+
+
+def dds_cpu_seconds(pid):
+    """Return the CPU time (s) of process ``pid``'s Fast DDS threads (named dds.*)."""
+    total = 0.0
+    for task in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{task}/comm') as f:
+                if f.read().startswith('dds.'):
+                    total += _cpu_of(f'/proc/{pid}/task/{task}/stat')
+        except OSError:
+            continue  # a thread that ended
+    return total
 
 
 def stamp(msg):
@@ -32,19 +52,27 @@ def stamp(msg):
 
 
 def run(ros, namespace, seconds, **params):
-    """Run sim for ``seconds`` after it first publishes; return messages and CPU share."""
+    """
+    Run sim for ``seconds`` after it first publishes.
+
+    Returns its messages, when each was sent, its CPU share of a core, and the part of
+    that CPU which Fast DDS's own threads used.
+    """
     joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
     args = ['--ros-args', '-r', f'__ns:={namespace}']
     for name, value in params.items():
         args += ['-p', f'{name}:={value}']
     sim = RosProcess('sim', *args)
     joints.wait_for(10, timeout=30)
-    began_cpu, began = cpu_seconds(sim.popen.pid), time.monotonic()
+    pid = sim.popen.pid
+    began_cpu, began_dds, began = cpu_seconds(pid), dds_cpu_seconds(pid), time.monotonic()
     time.sleep(seconds)
-    share = (cpu_seconds(sim.popen.pid) - began_cpu) / (time.monotonic() - began)
+    used = cpu_seconds(pid) - began_cpu
+    share = used / (time.monotonic() - began)
+    dds_part = (dds_cpu_seconds(pid) - began_dds) / used if used else 0.0
     messages, sent = joints.snapshot(), list(joints.sent)
     assert sim.stop() == 0
-    return messages, np.array(sent[:len(messages)]), share
+    return messages, np.array(sent[:len(messages)]), share, dds_part
 
 
 def unwatched_speedup():
@@ -59,6 +87,69 @@ def unwatched_speedup():
     assert sim.stop() == 0
     line = [x for x in sim.output().splitlines() if 'real-time factor' in x][1]
     return float(line.split('real-time factor ')[1].split(',')[0])
+
+
+#: The floor of the sim's CPU at 100 Hz: a bare rclpy node whose one thread sleeps to the
+#: same deadlines and publishes what the sim publishes there, as the sim does (its
+#: messages' bytes, with its QoS), to the same subscriber: no physics, no schedule.
+FLOOR = r"""
+import sys, threading, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.serialization import serialize_message
+from dpend_ros.core.simulation.fields import PHASE_FIELDS
+from dpend_ros.ros.nodes.sim_node import JOINT_STATES_QOS
+from dpend_ros.ros.topics import phase_state
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+namespace, period = sys.argv[1], float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('dpend_floor', namespace=namespace)
+joints = node.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
+phases = node.create_publisher(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
+joint = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
+                   effort=[0.0, 0.0])
+joint.header.frame_id = 'world'
+phase = phase_state.make_message(phase_state.source_name(node))
+phase.data = [0.5] * len(PHASE_FIELDS)
+joint_bytes, phase_bytes = serialize_message(joint), serialize_message(phase)
+
+
+def loop():
+    deadline = time.monotonic()
+    while rclpy.ok():
+        deadline += period
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        joints.publish(joint_bytes)
+        phases.publish(phase_bytes)
+
+
+threading.Thread(target=loop, daemon=True).start()
+print('publishing', flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass  # the bench's terminate()
+"""
+
+
+def floor_share(ros, namespace, seconds):
+    """Return the CPU share of FLOOR at 100 Hz, with a joint_states subscriber, as run()."""
+    joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
+    floor = subprocess.Popen([sys.executable, '-c', FLOOR, namespace, '0.01'],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert floor.stdout.readline() == 'publishing\n'
+        joints.wait_for(10, timeout=30)
+        began_cpu, began = cpu_seconds(floor.pid), time.monotonic()
+        time.sleep(seconds)
+        return (cpu_seconds(floor.pid) - began_cpu) / (time.monotonic() - began)
+    finally:
+        ros.unsubscribe(joints)
+        floor.terminate()
+        floor.wait(30)
 
 
 def baseline_jitter(period, seconds=10.0):
@@ -77,7 +168,7 @@ def main():
     print('# bench_sim (dpend_sim over DDS on loopback)')
     print()
 
-    messages, sent, share = run(ros, '/bench_rt', 60.0)
+    messages, sent, share, dds_part = run(ros, '/bench_rt', 60.0)
     stamps = np.array([stamp(m) for m in messages])
     factor = (stamps[-1] - stamps[10]) / (sent[-1] - sent[10])
     p50, p99 = jitter(sent[10:], 0.01)
@@ -87,6 +178,8 @@ def main():
           f'{abs(factor - 1.0) * 100:.3f} % | < 0.5 % |')
     print(f'| CPU share of one core at the defaults (100 Hz) | {share * 100:.1f} % | < 5 % |')
     benchlib.figure('cpu_100hz', f'{share * 100:.1f} %')
+    print(f"| of which Fast DDS's own threads (dds.*) | {dds_part:.0%} | |")
+    benchlib.figure('cpu_dds_part', f'{dds_part:.0%}')
     print(f'| publish-period jitter at 100 Hz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
 
@@ -95,8 +188,14 @@ def main():
           f'{p99 * 1e3:.3f} ms | |')
     print(f'| CPU share of that bare loop, which only sleeps and wakes | '
           f'{bare_share * 100:.1f} % | |')
+    floor = floor_share(ros, '/bench_floor', 60.0)
+    print('| CPU share of a bare rclpy node that wakes at 100 Hz and publishes the same two '
+          'messages (their bytes, with their QoS) to the same subscriber: the floor | '
+          f'{floor * 100:.1f} % | |')
+    print(f"| the sim's CPU share, over that floor's | {share / floor:.2f}x | |")
+    benchlib.figure('cpu_floor', f'{floor * 100:.1f} %')
 
-    messages, sent, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
+    messages, sent, _, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
     p50, p99 = jitter(sent[10:], 0.001)
     print(f'| publish-period jitter at 1 kHz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
@@ -104,7 +203,7 @@ def main():
     print(f'| the same for a bare Python loop sleeping to 1 kHz deadlines | {p50 * 1e3:.3f} / '
           f'{p99 * 1e3:.3f} ms | |')
 
-    messages, sent, _ = run(ros, '/bench_fast', 10.0, real_time_factor=0.0)
+    messages, sent, _, _ = run(ros, '/bench_fast', 10.0, real_time_factor=0.0)
     stamps = np.array([stamp(m) for m in messages])
     speedup_watched = (stamps[-1] - stamps[10]) / (sent[-1] - sent[10])
     speedup = unwatched_speedup()
