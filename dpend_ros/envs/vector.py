@@ -227,14 +227,20 @@ class PendulumVectorEnv(VectorEnv):
                 sensor = self._sensors[i]
                 if sensor is not None:
                     measured[i] = sensor.measure(*(float(v) for v in true[i]))
-        lost = live & ~np.all(np.isfinite(self._y), axis=1)
-        if lost.any():
-            # The last sound state is kept, as the simulation keeps it.
-            self._y[lost] = y_before[lost]
-            measured[lost] = before[lost]
+        lost = live & ~(np.all(np.isfinite(self._y), axis=1)
+                        & np.all(np.isfinite(measured), axis=1))
         self._measured[live] = measured[live]
-        reward = np.asarray(rewards.reward(o, self._measured.T, (tau1, tau2)), dtype=float)
-        reward = np.broadcast_to(reward, (self.num_envs,)).copy()
+        reward = self._reward_of(tau1, tau2)
+        if o.reward_fn is None:
+            # A state can stay finite while its reward overflows: that row is lost too (a
+            # user's reward is the user's to give).
+            lost |= live & ~np.isfinite(reward)
+        if lost.any():
+            # The last sound state is kept, as the simulation keeps it, and the step costs
+            # what the single env's step that blows up costs: its reward at that state.
+            self._y[lost] = y_before[lost]
+            self._measured[lost] = before[lost]
+            reward = self._reward_of(tau1, tau2)
         terminated = lost
         truncated = live & (self._actions >= o.max_steps)
         info = {}
@@ -245,6 +251,11 @@ class PendulumVectorEnv(VectorEnv):
         reward[resetting] = 0.0
         self._autoreset = terminated | truncated
         return self._observe(), reward, terminated, truncated, info
+
+    def _reward_of(self, tau1, tau2):
+        """Return each env's reward (N,) at its measured state under torques (N,) (N m)."""
+        reward = rewards.reward(self.options, self._measured.T, (tau1, tau2))
+        return np.broadcast_to(np.asarray(reward, dtype=float), (self.num_envs,)).copy()
 
     def _step_compiled(self, actions):
         """Step as :meth:`step` does, in numba's two passes around the row stepper."""

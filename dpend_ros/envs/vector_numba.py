@@ -85,10 +85,32 @@ def _modes(forced, counts, s, mode):
         mode[i] = 0 if counts[i] <= s else (2 if forced[i] else 1)
 
 
+def _reward_of(m1, m2, w1, w2, u1, u2, kind, weights, r, energy_k):
+    """Return the reward of one measured state (rad, rad/s) under torques u1, u2 (N m)."""
+    if kind == 0:
+        # rewards.quadratic, with rewards._wrap's one floor.
+        a = m1 - math.pi
+        e1 = a - rewards.TWO_PI * math.floor((a + math.pi) / rewards.TWO_PI)
+        b = m2 - m1
+        e2 = b - rewards.TWO_PI * math.floor((b + math.pi) / rewards.TWO_PI)
+        e4 = w2 - w1
+        cost = (weights[0] * e1 * e1 + weights[1] * e2 * e2 + weights[2] * w1 * w1
+                + weights[3] * e4 * e4)
+        return -(cost + r * (u1 * u1 + u2 * u2))
+    # rewards.energy_of and rewards.energy.
+    kinetic = (0.5 * energy_k[0] * w1 * w1 + 0.5 * energy_k[1] * w2 * w2
+               + (energy_k[2] * math.cos(m1 - m2) + energy_k[3]) * w1 * w2)
+    e = kinetic + energy_k[4] * math.cos(m1) + energy_k[5] * math.cos(m2)
+    distance = abs(e - energy_k[6]) / (energy_k[6] - energy_k[7])
+    return -(distance + r * (u1 * u1 + u2 * u2))
+
+
 def _finish(lo, hi, y, y_before, autoreset, k, kind, weights, r, energy_k, tau1, tau2,
             actions_taken, max_steps, measured, reward, terminated, truncated):
     """
     After the steps, rows lo to hi: velocities, a lost row's last sound state, rewards, ends.
+
+    A row is lost when its state, its velocities or its reward is not finite.
 
     k: (alpha, delta, beta, gamma, det0, beta2, two_beta_gamma) of the plant;
     energy_k: (alpha, delta, beta, gamma, neg_grav1, neg_grav2, up, down).
@@ -96,45 +118,38 @@ def _finish(lo, hi, y, y_before, autoreset, k, kind, weights, r, energy_k, tau1,
     for i in range(lo, hi):
         live = not autoreset[i]
         lost = False
+        u1, u2 = tau1[i], tau2[i]
         if live:
             phi1, phi2, p1, p2 = y[i, 0], y[i, 1], y[i, 2], y[i, 3]
-            if (math.isfinite(phi1) and math.isfinite(phi2) and math.isfinite(p1)
-                    and math.isfinite(p2)):
+            sound = (math.isfinite(phi1) and math.isfinite(phi2) and math.isfinite(p1)
+                     and math.isfinite(p2))
+            if sound:
                 # physics.momentum_to_omega, in its order.
                 d = phi1 - phi2
                 c = math.cos(d)
                 s = math.sin(d)
                 m12 = k[2] * c + k[3]
                 inv = 1.0 / (k[4] + k[5] * s * s - k[6] * c)
+                w1 = (k[1] * p1 - m12 * p2) * inv
+                w2 = (k[0] * p2 - m12 * p1) * inv
+                value = _reward_of(phi1, phi2, w1, w2, u1, u2, kind, weights, r, energy_k)
+                sound = math.isfinite(w1) and math.isfinite(w2) and math.isfinite(value)
+            if sound:
                 measured[i, 0] = phi1
                 measured[i, 1] = phi2
-                measured[i, 2] = (k[1] * p1 - m12 * p2) * inv
-                measured[i, 3] = (k[0] * p2 - m12 * p1) * inv
+                measured[i, 2] = w1
+                measured[i, 3] = w2
+                reward[i] = value
             else:
-                # The last sound state is kept, as the simulation keeps it.
+                # The last sound state is kept, as the simulation keeps it, and the step
+                # costs its reward at that state, as the single env's step that blows up.
                 lost = True
                 for j in range(4):
                     y[i, j] = y_before[i, j]
-        m1, m2, w1, w2 = measured[i, 0], measured[i, 1], measured[i, 2], measured[i, 3]
-        u1, u2 = tau1[i], tau2[i]
-        if kind == 0:
-            # rewards.quadratic, with rewards._wrap's one floor.
-            a = m1 - math.pi
-            e1 = a - rewards.TWO_PI * math.floor((a + math.pi) / rewards.TWO_PI)
-            b = m2 - m1
-            e2 = b - rewards.TWO_PI * math.floor((b + math.pi) / rewards.TWO_PI)
-            e4 = w2 - w1
-            cost = (weights[0] * e1 * e1 + weights[1] * e2 * e2 + weights[2] * w1 * w1
-                    + weights[3] * e4 * e4)
-            value = -(cost + r * (u1 * u1 + u2 * u2))
+                reward[i] = _reward_of(measured[i, 0], measured[i, 1], measured[i, 2],
+                                       measured[i, 3], u1, u2, kind, weights, r, energy_k)
         else:
-            # rewards.energy_of and rewards.energy.
-            kinetic = (0.5 * energy_k[0] * w1 * w1 + 0.5 * energy_k[1] * w2 * w2
-                       + (energy_k[2] * math.cos(m1 - m2) + energy_k[3]) * w1 * w2)
-            e = kinetic + energy_k[4] * math.cos(m1) + energy_k[5] * math.cos(m2)
-            distance = abs(e - energy_k[6]) / (energy_k[6] - energy_k[7])
-            value = -(distance + r * (u1 * u1 + u2 * u2))
-        reward[i] = value if live else 0.0
+            reward[i] = 0.0
         terminated[i] = lost
         truncated[i] = live and actions_taken[i] >= max_steps
 
@@ -155,7 +170,8 @@ def kernels():
     """Compile the passes (or load them from numba's cache), once a process."""
     numba = ensemble_numba.import_numba()
     options = {'cache': True, 'error_model': 'numpy'}
-    globals()['_clip'] = numba.njit(inline='always', **options)(_clip)  # what they call
+    for name in ('_clip', '_reward_of'):  # what they call
+        globals()[name] = numba.njit(inline='always', **options)(globals()[name])
     # The passes over rows release the GIL: large vector envs split them between threads
     # as the row stepper's (ensemble_numba.run_rows).
     return (numba.njit(**options)(_prepare), numba.njit(**options)(_modes),

@@ -84,11 +84,13 @@ def test_each_env_of_the_compiled_path_is_the_single_env(case, monkeypatch):
             restart = terminated or truncated
 
 
-# Both integrators' rows: rk4's canonical stepper and rk4_joint's joint states.
-@pytest.mark.parametrize('integrator, omega1', [('rk4', 1000.0), ('rk4_joint', 3000.0)])
+# Both integrators' rows: rk4's canonical stepper and rk4_joint's joint states. From
+# omega1 = 1000 rk4_joint's state stays finite while its reward overflows to -inf.
+@pytest.mark.parametrize('integrator, omega1', [
+    ('rk4', 1000.0), ('rk4_joint', 3000.0), ('rk4_joint', 1000.0)])
 def test_a_row_that_blows_up_ends_and_keeps_its_last_sound_state(
         integrator, omega1, monkeypatch):
-    # dt = 0.1 and omega1 = 1000 are each allowed, and RK4 gives NaN within steps.
+    # dt = 0.1 and omega1 = 1000 are each allowed, and RK4 gives NaN or overflows.
     options = {'dt': 0.1, 'control_period': 0.1, 'integrator': integrator,
                'episode_time': 10.0, 'start_state': (2.0, 2.5, omega1, 0.0)}
     actions = np.zeros((6, 3, 1))
@@ -101,6 +103,11 @@ def test_a_row_that_blows_up_ends_and_keeps_its_last_sound_state(
     assert ends[:, 0].any(), 'a row blew up and terminated'
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(gains))
     assert np.all(np.isfinite(measured))
+    # A row that ends a live step keeps its state and, under the same torque (0), costs
+    # what that state cost at the step before.
+    for t, i in zip(*np.nonzero(ends[1:, 0] & ~ends[:-1].any(axis=1))):
+        np.testing.assert_array_equal(obs[t + 2, i], obs[t + 1, i])
+        assert gains[t + 1, i] == gains[t, i] != 0.0
 
 
 @pytest.mark.parametrize('bad, message', [
