@@ -53,6 +53,46 @@ def test_state_matches_the_physics_module():
     assert sim.state == physics.integrate(initial, PARAMS, 1e-3, 500, 'gl4')
 
 
+def run_in_chunks(sim, until, max_steps):
+    """Advance ``sim`` to ``until`` (s), max_steps a call; return its samples and end."""
+    samples, error = [], None
+    while sim.time + sim.dt <= until + 1e-9 * sim.dt:
+        try:
+            samples += sim.advance(until, max_steps)
+        except ArithmeticError as caught:
+            samples += caught.samples
+            error = str(caught)
+            break
+    return samples, error, sim.state, sim.time, sim.work
+
+
+@pytest.mark.parametrize('integrator', ['rk4', 'gl4'])
+@pytest.mark.parametrize('start, dt, rate, until', [
+    (START, 1e-3, 100.0, 0.5),
+    (START, 1e-3, 30.0, 0.4037),  # 33 and 34 steps a sample, an end between samples
+    (InitialConditions(2.0, 2.5, 1e60, 0.0), 0.1, 2.5, 2.0),  # rk4 fails in its 2nd step
+    (InitialConditions(2.0, 2.5, 20.0, 0.0), 0.1, 5.0, 5.0),  # loses its energy balance
+])
+def test_free_steps_in_one_loop_are_the_steps_one_at_a_time(
+        integrator, start, dt, rate, until):
+    # max_steps 1 takes the per-step loop; a whole stretch to a sample, the tight loop.
+    def sim():
+        return Simulation(physics.Params(), start, dt=dt, publish_rate=rate,
+                          integrator=integrator)
+
+    one_at_a_time = run_in_chunks(sim(), until, 1)
+    for chunk in (7, 10 ** 6):
+        assert run_in_chunks(sim(), until, chunk) == one_at_a_time
+    samples, error, state, time, _ = one_at_a_time
+    if start is START:
+        assert error is None and len(samples) == int(until * rate)
+        initial = physics.state_from_omega(1.0, -0.5, 0.3, -0.2, physics.Params())
+        assert state == physics.integrate(initial, physics.Params(), dt, round(time / dt),
+                                          integrator)
+    else:
+        assert error is not None and state == (samples[-1].state if samples else sim().state)
+
+
 def test_parameter_change_keeps_angles_and_velocities():
     sim = Simulation(PARAMS, START)
     sim.advance(0.2, 10**6)

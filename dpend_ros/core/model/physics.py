@@ -312,7 +312,17 @@ def kinetic_energy(state, params, lib=math):
 
 def hamiltonian(state, params, lib=math):
     """Hamiltonian H = T + V (J) of a canonical state."""
-    return (kinetic_energy(state, params, lib)
+    return hamiltonian_at(state, momentum_to_omega(state, params, lib), params, lib)
+
+
+def hamiltonian_at(state, omega, params, lib=math):
+    """
+    Hamiltonian H = T + V (J) of a canonical state whose velocities are known.
+
+    :param omega: (omega1, omega2) in rad/s, :func:`momentum_to_omega` of ``state``: H is
+        then :func:`hamiltonian`'s, bit for bit, without making them again
+    """
+    return (0.5 * (state[2] * omega[0] + state[3] * omega[1])
             + potential_energy(state[0], state[1], params, lib))
 
 

@@ -49,15 +49,29 @@ EFFORT_LABEL = 'tau1,tau2'
 
 def phase_row(sample):
     """Return the values of a :class:`~.simulation.Sample` in PHASE_FIELDS order."""
-    p = sample.params
-    return ((sample.t,) + sample.state[:2] + sample.omega + sample.state[2:]
-            + (sample.hamiltonian, float(sample.episode), float(sample.index),
-               p.m1, p.m2, p.l1, p.l2, p.g)
-            + sample.tau + (sample.work, p.b1, p.b2, p.cf1, p.cf2, p.friction_velocity,
-                            p.com1, p.com2, p.inertia1, p.inertia2, p.Ir, p.gr,
-                            float(p.shape_index))
-            + (sample.measured or sample.state[:2] + sample.omega)
-            + sample.applied)
+    t, state, omega, h, episode, index, params, tau, work, _, measured, applied = sample
+    phi1, phi2, p1, p2 = state
+    masses, losses = _param_values(params)
+    return (t, phi1, phi2, *omega, p1, p2, h, float(episode), float(index), *masses, *tau,
+            work, *losses, *(measured or (phi1, phi2) + omega), *applied)
+
+
+#: The last Params that phase_row met, and its two runs of values: a sim's samples share
+#: one Params until a parameter changes (an identity test; Params' == says "the same
+#: plant", which two Params with different fields can be). One tuple, swapped whole.
+_last_params = (None, None)
+
+
+def _param_values(p):
+    """Return the two runs of phase_row's values that come from the Params ``p``."""
+    global _last_params
+    last, values = _last_params
+    if last is not p:
+        values = ((p.m1, p.m2, p.l1, p.l2, p.g),
+                  (p.b1, p.b2, p.cf1, p.cf2, p.friction_velocity, p.com1, p.com2,
+                   p.inertia1, p.inertia2, p.Ir, p.gr, float(p.shape_index)))
+        _last_params = (p, values)
+    return values
 
 
 def row_params(row):

@@ -10,6 +10,7 @@ N m, J.
 
 from dataclasses import dataclass
 import math
+from typing import NamedTuple
 
 from dpend_ros.core.model import ensemble, physics
 from dpend_ros.core.simulation import hardware, knocks
@@ -46,10 +47,12 @@ class InitialConditions:
     omega2: float = 0.0
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     """
     One published state: all of it belongs to the same integration step.
+
+    A named tuple, not a frozen dataclass: the sim makes one a sample, and a frozen
+    dataclass's ``__init__`` took a third of the core's own cost of a sample.
 
     :param t: simulated time (s)
     :param state: canonical state (phi1, phi2, p1, p2) in rad and kg m^2/s
@@ -240,13 +243,14 @@ class Simulation:
 
     def sample(self):
         """Return the current state as a :class:`Sample`, counted as published."""
-        omega = physics.momentum_to_omega(self.state, self.params)
+        state, params = self.state, self.params
+        omega = physics.momentum_to_omega(state, params)
         t = self.time
         ghosts = () if self._ghosts is None else tuple(map(tuple, self._ghosts.angles()))
-        true = self.state[:2] + omega
+        true = state[:2] + omega
         measured = true if self._sensor is None else self._sensor.measure(*true)
-        sample = Sample(t, self.state, omega, physics.hamiltonian(self.state, self.params),
-                        self.episode, self._samples_made, self.params, self.commands.tau,
+        sample = Sample(t, state, omega, physics.hamiltonian_at(state, omega, params),
+                        self.episode, self._samples_made, params, self.commands.tau,
                         self.work, ghosts, measured, self._applied)
         self._samples_made += 1
         self._sampled_at = t
@@ -301,6 +305,17 @@ class Simulation:
         actuator = self._actuator
         while taken < max_steps and self._epoch_time + (self._steps + 1) * dt <= \
                 until_time + slack:
+            if not self._forced and ghosts is None and self._knocker is None:
+                # Free steps up to the next sample in one tight loop, when they all end in
+                # time (the time test is monotone in the steps): the per-step loop's steps
+                # and stamps, without its bookkeeping, a quarter of a free step.
+                n = min(max_steps - taken, max(1, self._next_sample_step - self._steps))
+                if n > 1 and self._epoch_time + (self._steps + n) * dt <= until_time + slack:
+                    self._free_steps(step, n)
+                    taken += n
+                    if self._steps >= self._next_sample_step:
+                        self._take_sample(samples)
+                    continue
             before = self.state
             forced = self._forced
             pushed = self._knocker is not None and self._knock_step(before)
@@ -343,15 +358,37 @@ class Simulation:
                     self._update_forced()
             taken += 1
             if self._steps >= self._next_sample_step:
-                self._samples_in_epoch += 1
-                self._next_sample_step = self._due_step(self._samples_in_epoch + 1)
-                sample = self.sample()
-                problem = self._problem(sample)
-                if problem is not None:
-                    raise self._blown_up(problem)
-                self._mark_good()
-                samples.append(sample)
+                self._take_sample(samples)
         return taken
+
+    def _free_steps(self, step, n):
+        """Take ``n`` free steps (no torque, no loss, no ghost, no knock) in one loop."""
+        state = self.state
+        done = 0
+        try:
+            for done in range(n):
+                state = step(state)
+        except BaseException:
+            # As in the per-step loop: the state before the failing step, steps counted.
+            self.state = state
+            self._steps += done
+            if done:
+                self._applied = NO_EFFORT
+            raise
+        self.state = state
+        self._steps += n
+        self._applied = NO_EFFORT
+
+    def _take_sample(self, samples):
+        """At a sample step: check the state, remember it as sound, append its sample."""
+        self._samples_in_epoch += 1
+        self._next_sample_step = self._due_step(self._samples_in_epoch + 1)
+        sample = self.sample()
+        problem = self._problem(sample)
+        if problem is not None:
+            raise self._blown_up(problem)
+        self._mark_good()
+        samples.append(sample)
 
     def _knock_step(self, state):
         """Return the knock's torques (N m, clamped) for the step from ``state``, or None."""
