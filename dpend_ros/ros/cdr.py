@@ -68,6 +68,14 @@ class Splice:
         fixed.append(raw[cut:])
         self._fixed = fixed
         self._struct = struct.Struct(''.join(layout))
+        # One pack call with the slots unpacked in byte order, made once, as namedtuple
+        # makes its methods: a loop over the slots at each encode cost as much as the pack.
+        parts = [f'fixed[{i}], *values[{k}]' for i, k in enumerate(self._order)]
+        source = (f'def encode(*values):\n'
+                  f'    return pack({", ".join(parts + [f"fixed[{len(fixed) - 1}]"])})\n')
+        scope = {'pack': self._struct.pack, 'fixed': tuple(fixed)}
+        exec(source, scope)  # noqa: S102 (the source is made here, of integers only)
+        self._encode = scope['encode']
 
     def encode(self, *values):
         """
@@ -75,12 +83,7 @@ class Splice:
 
         :raises struct.error: when a slot's values do not fit its format
         """
-        args = []
-        for fixed, k in zip(self._fixed, self._order):
-            args.append(fixed)
-            args.extend(values[k])
-        args.append(self._fixed[-1])
-        return self._struct.pack(*args)
+        return self._encode(*values)
 
 
 def setter(name):
