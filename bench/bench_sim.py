@@ -135,6 +135,65 @@ except (KeyboardInterrupt, ExternalShutdownException):
 """
 
 
+#: The floor of the sim at real_time_factor 0: a bare rclpy node that takes the sim's
+#: steps (physics' RK4 step, 10 a sample at the defaults) and after each 10 publishes the
+#: sim's two messages (their bytes, with their QoS), with no subscriber: no schedule, no
+#: sample, no check. It prints the integrator alone's speed-up and then its own, in turn.
+RTF0_FLOOR = r"""
+import sys, time
+import rclpy
+from rclpy.serialization import serialize_message
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.fields import PHASE_FIELDS
+from dpend_ros.ros.nodes.sim_node import JOINT_STATES_QOS
+from dpend_ros.ros.topics import phase_state
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+namespace, seconds, rounds = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+rclpy.init()
+node = rclpy.create_node('dpend_rtf0_floor', namespace=namespace)
+joints = node.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
+phases = node.create_publisher(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
+joint = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
+                   effort=[0.0, 0.0])
+joint.header.frame_id = 'world'
+phase = phase_state.make_message(phase_state.source_name(node))
+phase.data = [0.5] * len(PHASE_FIELDS)
+joint_bytes, phase_bytes = serialize_message(joint), serialize_message(phase)
+params = physics.Params()
+step = physics.make_rk4_step(params, 1e-3)
+
+
+def run(publish):
+    state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
+    steps = 0
+    began = time.perf_counter()
+    while time.perf_counter() - began < seconds:
+        for _ in range(10):
+            state = step(state)
+        steps += 10
+        if publish:
+            joints.publish(joint_bytes)
+            phases.publish(phase_bytes)
+    return steps * 1e-3 / (time.perf_counter() - began)
+
+
+for _ in range(rounds):
+    print(run(False), run(True), flush=True)
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def rtf0_floor(rounds=5, seconds=2.0):
+    """Return the median speed-ups of the integrator alone and of RTF0_FLOOR, in turn."""
+    out = subprocess.run([sys.executable, '-c', RTF0_FLOOR, '/bench_rtf0_floor',
+                          str(seconds), str(rounds)], capture_output=True, text=True,
+                         check=True, timeout=60 + 4 * rounds * seconds).stdout
+    pairs = np.array([[float(v) for v in line.split()] for line in out.splitlines()])
+    return np.median(pairs[:, 0]), np.median(pairs[:, 1])
+
+
 def floor_share(ros, namespace, seconds):
     """Return the CPU share of FLOOR at 100 Hz, with a joint_states subscriber, as run()."""
     joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
@@ -223,6 +282,11 @@ def main():
     benchlib.figure('rtf0_share', f'{speedup / integrator_only * 100:.0f} %')
     print(f'| node / integrator-only, one subscriber | '
           f'{speedup_watched / integrator_only * 100:.0f} % | |')
+    alone, floor = rtf0_floor()
+    print('| the floor: a bare rclpy node taking the same steps and publishing the same two '
+          f'messages (their bytes) every 10 steps, no subscriber, over its own integrator '
+          f'(the median of 5 rounds) | {floor / alone * 100:.0f} % | |')
+    benchlib.figure('rtf0_floor', f'{floor / alone * 100:.0f} %')
     ros.close()
 
 
