@@ -89,22 +89,21 @@ def unwatched_speedup():
     return float(line.split('real-time factor ')[1].split(',')[0])
 
 
-#: The floor of the sim's CPU at 100 Hz: a bare rclpy node whose one thread sleeps to the
-#: same deadlines and publishes what the sim publishes there, as the sim does (its
-#: messages' bytes, with its QoS), to the same subscriber: no physics, no schedule.
-FLOOR = r"""
+#: The start of the floors below: a bare rclpy node (in the namespace argv[1]) with the
+#: sim's two publishers, with their QoS, and the bytes of one message of each.
+PUBLISHER = r"""
 import sys, threading, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.serialization import serialize_message
+from dpend_ros.core.model import physics
 from dpend_ros.core.simulation.fields import PHASE_FIELDS
 from dpend_ros.ros.nodes.sim_node import JOINT_STATES_QOS
 from dpend_ros.ros.topics import phase_state
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-namespace, period = sys.argv[1], float(sys.argv[2])
 rclpy.init()
-node = rclpy.create_node('dpend_floor', namespace=namespace)
+node = rclpy.create_node('dpend_floor', namespace=sys.argv[1])
 joints = node.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
 phases = node.create_publisher(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
 joint = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
@@ -113,6 +112,13 @@ joint.header.frame_id = 'world'
 phase = phase_state.make_message(phase_state.source_name(node))
 phase.data = [0.5] * len(PHASE_FIELDS)
 joint_bytes, phase_bytes = serialize_message(joint), serialize_message(phase)
+"""
+
+#: The floor of the sim's CPU at 100 Hz: a bare rclpy node whose one thread sleeps to the
+#: same deadlines (argv[2] apart) and publishes what the sim publishes there, as the sim
+#: does (its messages' bytes, with its QoS), to the same subscriber: no physics, no schedule.
+FLOOR = PUBLISHER + r"""
+period = float(sys.argv[2])
 
 
 def loop():
@@ -134,32 +140,13 @@ except (KeyboardInterrupt, ExternalShutdownException):
     pass  # the bench's terminate()
 """
 
-
 #: The floor of the sim at real_time_factor 0: a bare rclpy node that takes the sim's
 #: steps (physics' RK4 step, 10 a sample at the defaults) and after each 10 publishes the
 #: sim's two messages (their bytes, with their QoS), with no subscriber: no schedule, no
-#: sample, no check. It prints the integrator alone's speed-up and then its own, in turn.
-RTF0_FLOOR = r"""
-import sys, time
-import rclpy
-from rclpy.serialization import serialize_message
-from dpend_ros.core.model import physics
-from dpend_ros.core.simulation.fields import PHASE_FIELDS
-from dpend_ros.ros.nodes.sim_node import JOINT_STATES_QOS
-from dpend_ros.ros.topics import phase_state
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-namespace, seconds, rounds = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-rclpy.init()
-node = rclpy.create_node('dpend_rtf0_floor', namespace=namespace)
-joints = node.create_publisher(JointState, 'joint_states', JOINT_STATES_QOS)
-phases = node.create_publisher(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
-joint = JointState(name=['joint1', 'joint2'], position=[0.1, 0.2], velocity=[0.3, 0.4],
-                   effort=[0.0, 0.0])
-joint.header.frame_id = 'world'
-phase = phase_state.make_message(phase_state.source_name(node))
-phase.data = [0.5] * len(PHASE_FIELDS)
-joint_bytes, phase_bytes = serialize_message(joint), serialize_message(phase)
+#: sample, no check. For argv[3] rounds of argv[2] s each, it prints the integrator
+#: alone's speed-up and then its own.
+RTF0_FLOOR = PUBLISHER + r"""
+seconds, rounds = float(sys.argv[2]), int(sys.argv[3])
 params = physics.Params()
 step = physics.make_rk4_step(params, 1e-3)
 
