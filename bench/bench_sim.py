@@ -6,6 +6,7 @@ the installed `sim` executable and measures it over DDS on loopback, in a domain
 own (the test suite's fixtures lock one).
 """
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -51,12 +52,13 @@ def stamp(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def run(ros, namespace, seconds, **params):
+def run(ros, namespace, seconds, beside=None, **params):
     """
     Run sim for ``seconds`` after it first publishes.
 
-    Returns its messages, when each was sent, its CPU share of a core, and the part of
-    that CPU which Fast DDS's own threads used.
+    Returns its messages, when each was sent, its CPU share of a core, the part of that
+    CPU which Fast DDS's own threads used, and the CPU share over the same time of the
+    process ``beside`` (a pid; None without one).
     """
     joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
     args = ['--ros-args', '-r', f'__ns:={namespace}']
@@ -65,28 +67,65 @@ def run(ros, namespace, seconds, **params):
     sim = RosProcess('sim', *args)
     joints.wait_for(10, timeout=30)
     pid = sim.popen.pid
+    began_beside = cpu_seconds(beside) if beside else 0.0
     began_cpu, began_dds, began = cpu_seconds(pid), dds_cpu_seconds(pid), time.monotonic()
     time.sleep(seconds)
     used = cpu_seconds(pid) - began_cpu
-    share = used / (time.monotonic() - began)
+    beside_used = cpu_seconds(beside) - began_beside if beside else 0.0
+    wall = time.monotonic() - began
     dds_part = (dds_cpu_seconds(pid) - began_dds) / used if used else 0.0
     messages, sent = joints.snapshot(), list(joints.sent)
     assert sim.stop() == 0
-    return messages, np.array(sent[:len(messages)]), share, dds_part
+    return (messages, np.array(sent[:len(messages)]), used / wall, dds_part,
+            beside_used / wall if beside else None)
 
 
-def unwatched_speedup():
-    """Return the speed-up the sim reports in its own status line, with no subscriber."""
+def unwatched_speedup(windows=2):
+    """
+    Return the speed-up the sim reports in its own status lines, with no subscriber.
+
+    The mean of ``windows`` whole status windows (5 s each) after the first, which covers
+    start-up.
+    """
     sim = RosProcess('sim', '--ros-args', '-r', '__ns:=/bench_alone', '-p',
                      'real_time_factor:=0.0')
-    # The second status line covers a whole window after start-up.
-    deadline = time.monotonic() + 30
-    while sim.output().count('real-time factor') < 2:
+    deadline = time.monotonic() + 30 + 6 * windows
+    while sim.output().count('real-time factor') < windows + 1:
         assert time.monotonic() < deadline, sim.output()
         time.sleep(0.2)
     assert sim.stop() == 0
-    line = [x for x in sim.output().splitlines() if 'real-time factor' in x][1]
-    return float(line.split('real-time factor ')[1].split(',')[0])
+    lines = [x for x in sim.output().splitlines() if 'real-time factor' in x][1:windows + 1]
+    return float(np.mean([float(x.split('real-time factor ')[1].split(',')[0])
+                          for x in lines]))
+
+
+def integrator_speedup(steps=300000):
+    """Return the speed-up of physics' RK4 step alone, dt 1 ms, in this process."""
+    params = physics.Params()
+    step = physics.make_rk4_step(params, 1e-3)
+    state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
+    began = time.perf_counter()
+    for _ in range(steps):
+        state = step(state)
+    return steps * 1e-3 / (time.perf_counter() - began)
+
+
+def rtf0_rounds(rounds=5):
+    """
+    Return the sim's speed-ups at real_time_factor 0 and the integrator's, round by round.
+
+    Each round times the integrator, a sim of its own, and the integrator again, and
+    takes the integrator's mean: the VM's speed drifts over minutes, so each ratio is of
+    figures taken within seconds of each other.
+    """
+    sims, alone = [], []
+    before = integrator_speedup()
+    for _ in range(rounds):
+        sims.append(unwatched_speedup())
+        after = integrator_speedup()
+        alone.append((before + after) / 2)
+        before = after
+    return np.array(sims), np.array(alone)
 
 
 #: The start of the floors below: a bare rclpy node (in the namespace argv[1]) with the
@@ -181,17 +220,16 @@ def rtf0_floor(rounds=5, seconds=2.0):
     return np.median(pairs[:, 0]), np.median(pairs[:, 1])
 
 
-def floor_share(ros, namespace, seconds):
-    """Return the CPU share of FLOOR at 100 Hz, with a joint_states subscriber, as run()."""
+@contextlib.contextmanager
+def floor_running(ros, namespace):
+    """Run FLOOR at 100 Hz with a joint_states subscriber, as run() the sim; yield its pid."""
     joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
     floor = subprocess.Popen([sys.executable, '-c', FLOOR, namespace, '0.01'],
                              stdout=subprocess.PIPE, text=True)
     try:
         assert floor.stdout.readline() == 'publishing\n'
         joints.wait_for(10, timeout=30)
-        began_cpu, began = cpu_seconds(floor.pid), time.monotonic()
-        time.sleep(seconds)
-        return (cpu_seconds(floor.pid) - began_cpu) / (time.monotonic() - began)
+        yield floor.pid
     finally:
         ros.unsubscribe(joints)
         floor.terminate()
@@ -214,7 +252,9 @@ def main():
     print('# bench_sim (dpend_sim over DDS on loopback)')
     print()
 
-    messages, sent, share, dds_part = run(ros, '/bench_rt', 60.0)
+    # The floor runs beside the sim, over the same 60 s: the VM's speed drifts.
+    with floor_running(ros, '/bench_floor') as floor_pid:
+        messages, sent, share, dds_part, floor = run(ros, '/bench_rt', 60.0, beside=floor_pid)
     stamps = np.array([stamp(m) for m in messages])
     factor = (stamps[-1] - stamps[10]) / (sent[-1] - sent[10])
     p50, p99 = jitter(sent[10:], 0.01)
@@ -234,14 +274,14 @@ def main():
           f'{p99 * 1e3:.3f} ms | |')
     print(f'| CPU share of that bare loop, which only sleeps and wakes | '
           f'{bare_share * 100:.1f} % | |')
-    floor = floor_share(ros, '/bench_floor', 60.0)
     print('| CPU share of a bare rclpy node that wakes at 100 Hz and publishes the same two '
-          'messages (their bytes, with their QoS) to the same subscriber: the floor | '
+          'messages (their bytes, with their QoS) to the same subscriber, beside the sim over '
+          'the same 60 s: the floor | '
           f'{floor * 100:.1f} % | |')
     print(f"| the sim's CPU share, over that floor's | {share / floor:.2f}x | |")
     benchlib.figure('cpu_floor', f'{floor * 100:.1f} %')
 
-    messages, sent, _, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
+    messages, sent, _, _, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
     p50, p99 = jitter(sent[10:], 0.001)
     print(f'| publish-period jitter at 1 kHz, p50 / p99 | {p50 * 1e3:.3f} / {p99 * 1e3:.3f} ms '
           '| |')
@@ -249,24 +289,23 @@ def main():
     print(f'| the same for a bare Python loop sleeping to 1 kHz deadlines | {p50 * 1e3:.3f} / '
           f'{p99 * 1e3:.3f} ms | |')
 
-    messages, sent, _, _ = run(ros, '/bench_fast', 10.0, real_time_factor=0.0)
+    messages, sent, _, _, _ = run(ros, '/bench_fast', 10.0, real_time_factor=0.0)
     stamps = np.array([stamp(m) for m in messages])
     speedup_watched = (stamps[-1] - stamps[10]) / (sent[-1] - sent[10])
-    speedup = unwatched_speedup()
-    state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, physics.Params())
-    step = physics.make_rk4_step(physics.Params(), 1e-3)
-    began = time.perf_counter()
-    for _ in range(200000):
-        state = step(state)
-    integrator_only = 200000 * 1e-3 / (time.perf_counter() - began)
+    reported, alone = rtf0_rounds()
+    speedup, integrator_only = np.median(reported), np.median(alone)
+    ratios = ', '.join(f'{r * 100:.0f}' for r in reported / alone)
+    share = np.median(reported / alone)
     print('| simulated-time speed-up at real_time_factor 0, publishing every 10 steps, '
-          f'no subscriber | {speedup:.1f}x | |')
+          'no subscriber (the median of 5 rounds, each the mean of 2 status windows of 5 s) '
+          f'| {speedup:.1f}x | |')
     print('| the same, with a joint_states subscriber in another process | '
           f'{speedup_watched:.1f}x | |')
-    print(f'| integrator-only speed-up, same run | {integrator_only:.1f}x | |')
-    print(f'| node / integrator-only, no subscriber | {speedup / integrator_only * 100:.0f} % '
-          '| >= 65 % |')
-    benchlib.figure('rtf0_share', f'{speedup / integrator_only * 100:.0f} %')
+    print('| integrator-only speed-up, same run (the median of the rounds, each timed just '
+          f'before and after its sim) | {integrator_only:.1f}x | |')
+    print(f'| node / integrator-only, no subscriber (the median of the rounds: {ratios} %) '
+          f'| {share * 100:.0f} % | >= 65 % |')
+    benchlib.figure('rtf0_share', f'{share * 100:.0f} %')
     print(f'| node / integrator-only, one subscriber | '
           f'{speedup_watched / integrator_only * 100:.0f} % | |')
     alone, floor = rtf0_floor()
