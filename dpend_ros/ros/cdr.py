@@ -69,7 +69,7 @@ class Splice:
         self._fixed = fixed
         self._struct = struct.Struct(''.join(layout))
         # One pack call with the slots unpacked in byte order, made once, as namedtuple
-        # makes its methods: a loop over the slots at each encode cost as much as the pack.
+        # makes its methods: a loop over the slots at each encode cost half the pack.
         parts = [f'fixed[{i}], *values[{k}]' for i, k in enumerate(self._order)]
         source = (f'def encode(*values):\n'
                   f'    return pack({", ".join(parts + [f"fixed[{len(fixed) - 1}]"])})\n')

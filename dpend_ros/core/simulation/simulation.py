@@ -308,7 +308,7 @@ class Simulation:
             if not self._forced and ghosts is None and self._knocker is None:
                 # Free steps up to the next sample in one tight loop, when they all end in
                 # time (the time test is monotone in the steps): the per-step loop's steps
-                # and stamps, without its bookkeeping, a quarter of a free step.
+                # and stamps, without its bookkeeping (a twentieth of a free RK4 step).
                 n = min(max_steps - taken, max(1, self._next_sample_step - self._steps))
                 if n > 1 and self._epoch_time + (self._steps + n) * dt <= until_time + slack:
                     self._free_steps(step, n)
