@@ -103,11 +103,16 @@ def test_a_row_that_blows_up_ends_and_keeps_its_last_sound_state(
     assert ends[:, 0].any(), 'a row blew up and terminated'
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(gains))
     assert np.all(np.isfinite(measured))
-    # A row that ends a live step keeps its state and, under the same torque (0), costs
-    # what that state cost at the step before.
-    for t, i in zip(*np.nonzero(ends[1:, 0] & ~ends[:-1].any(axis=1))):
-        np.testing.assert_array_equal(obs[t + 2, i], obs[t + 1, i])
-        assert gains[t + 1, i] == gains[t, i] != 0.0
+    # A row that ends a step after a live one keeps its state and, under the same torque
+    # (0), costs what that state cost at the step before.
+    ended = ends.any(axis=1)
+    checked = 0
+    for t, i in zip(*np.nonzero(ends[1:, 0] & ~ended[:-1])):
+        if t == 0 or not ended[t - 1, i]:  # step t was not a reset's
+            np.testing.assert_array_equal(obs[t + 2, i], obs[t + 1, i])
+            assert gains[t + 1, i] == gains[t, i] != 0.0
+            checked += 1
+    assert checked, 'a row ended after a live step'
 
 
 @pytest.mark.parametrize('bad, message', [
