@@ -150,5 +150,6 @@
     topic: "phase_state"
     # Wall time between writes to the OS, s; a hard kill loses at most this much
     flush_period: 0.5
-    # Depth of the reliable subscription, samples (10 s at 1 kHz)
+    # Depth of each reliable subscription, messages (10 s at 1 kHz); its queue is taken every 0.02
+    # s, so it must hold at least that long
     queue_depth: 10000

@@ -20,6 +20,7 @@ from dpend_ros.ros import describe
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterEvent)
 import rclpy
+from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -27,7 +28,9 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_check_compatible, QoSCompatibility
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 import yaml
 
 
@@ -128,6 +131,104 @@ def queue_taking(get_subscription, callback):
         for queued, queued_info in take_pending(get_subscription()):
             callback(queued, queued_info)
     return take
+
+
+class PolledGroup(CallbackGroup):
+    """
+    A callback group whose subscriptions the executor never waits on: a timer takes them.
+
+    rclpy's executor waits on an entity only when its group's :meth:`can_execute` says
+    so (the extension point rclpy's callback groups are). A subscription here is left to
+    its queue in the middleware, which :class:`PolledReaders` empties at each poll.
+    """
+
+    def can_execute(self, entity):
+        return not isinstance(entity, Subscription)
+
+    def beginning_execution(self, entity):
+        return not isinstance(entity, Subscription)
+
+    def ending_execution(self, entity):
+        pass
+
+
+#: s between two looks at the publishers of polled readers' topics, for incompatible QoS.
+QOS_CHECK_PERIOD = 1.0
+
+
+class PolledReaders:
+    """
+    Subscriptions whose queues one timer takes every ``period`` s, for a node that keeps up.
+
+    A reader woken for each message pays the executor's wait, several times the
+    middleware's own cost per message, for each one: a recorder of the sim at 1 kHz spent
+    most of a core on it and, on a loaded machine, fell behind the sim's history. Taken
+    at a poll, a message waits at most ``period`` s in its reader's queue (whose depth
+    must hold that long), and the poll's cost is shared by all that came.
+
+    The readers have no QoS event handlers: with Fast DDS, a reader's events wake the
+    wait set while unread data sits in its queue, so the executor would spin. Publishers
+    offering an incompatible QoS are found on the graph instead, every
+    :data:`QOS_CHECK_PERIOD` s, and each is warned of once, as rclpy's default handler
+    words it (or passed to ``incompatible(topic, endpoint_info, reason)``).
+    """
+
+    def __init__(self, ros_node, period, incompatible=None):
+        """Start polling the readers of ``ros_node`` every ``period`` s (wall time)."""
+        self._node = ros_node
+        self._group = PolledGroup()
+        self._readers = []  # (subscription, callback(message, info)), in polling order
+        self._incompatible = incompatible or self._warn_incompatible
+        self._told = set()  # (topic, publisher gid) already warned of
+        self._checked = None  # monotonic time (s) of the last look at the graph
+        ros_node.create_timer(period, self.poll)
+
+    def subscribe(self, kind, topic, callback, qos, raw=False):
+        """
+        Return a new subscription whose messages go to ``callback(message, info)``.
+
+        They go in the order of the subscriptions made, each one's queue in turn.
+        """
+        subscription = self._node.create_subscription(
+            kind, topic, lambda _message: None, qos, raw=raw, callback_group=self._group,
+            event_callbacks=QUIET_SUBSCRIPTION)
+        self._readers.append((subscription, callback))
+        self._checked = None  # look at its publishers at the next poll
+        return subscription
+
+    def unsubscribe(self, subscription):
+        """Destroy ``subscription``; what is still queued on it is dropped."""
+        self._readers = [r for r in self._readers if r[0] is not subscription]
+        self._node.destroy_subscription(subscription)
+
+    def poll(self):
+        """Take every reader's queue (:data:`TAKE_MOST` at most each) to its callback."""
+        for subscription, callback in list(self._readers):
+            for message, info in take_pending(subscription):
+                callback(message, info)
+        now = time.monotonic()
+        if self._checked is None or now - self._checked >= QOS_CHECK_PERIOD:
+            self._checked = now
+            self.check_publishers()
+
+    def check_publishers(self):
+        """Tell of each publisher, once, whose QoS no reader of its topic here matches."""
+        for subscription, _callback in self._readers:
+            topic = subscription.topic_name
+            for info in self._node.get_publishers_info_by_topic(topic):
+                key = (topic, bytes(info.endpoint_gid))
+                if key in self._told:
+                    continue
+                verdict, reason = qos_check_compatible(info.qos_profile,
+                                                       subscription.qos_profile)
+                if verdict == QoSCompatibility.ERROR:
+                    self._told.add(key)
+                    self._incompatible(topic, info, reason)
+
+    def _warn_incompatible(self, topic, info, reason):
+        self._node.get_logger().warning(
+            f"New publisher discovered on topic '{topic}', offering incompatible QoS. No "
+            f'messages will be received from it ({reason.strip()})')
 
 
 def accept_integers_for(node, float_names):

@@ -6,13 +6,15 @@ import threading
 import time
 
 from dpend_ros.ros.node import (
-    accept_integers_for, OVERRIDES_ATTRIBUTE, queue_taking, take_pending)
+    accept_integers_for, OVERRIDES_ATTRIBUTE, PolledReaders, queue_taking, take_pending)
 from processes import run_tool
 import pytest
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sim_helpers import wait_until
 from std_msgs.msg import Float64MultiArray
 
@@ -68,6 +70,52 @@ def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(ros, raw):
         else:
             assert [msg.data[0] for msg, _info in taken] == [float(k) for k in range(50)]
         assert all(info['source_timestamp'] > 0 for _msg, info in taken)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_polled_reader_is_never_waited_on_and_its_poll_takes_the_queue(ros):
+    """If rclpy stops asking a group's can_execute, the recorder wakes for every message."""
+    node = rclpy.create_node('dpend_poll_probe', context=ros.context)
+    executor = SingleThreadedExecutor(context=ros.context)
+    executor.add_node(node)
+    try:
+        taken, incompatible = [], []
+        readers = PolledReaders(node, 3600.0, lambda *told: incompatible.append(told))
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        subscription = readers.subscribe(
+            Float64MultiArray, 'poll_probe', lambda msg, info: taken.append((msg, info)),
+            reliable, raw=True)
+        publish_acked(node, 'poll_probe', 50)
+        # 50 messages wait in the reader's queue; the executor does not wake for them.
+        began = time.monotonic()
+        executor.spin_once(timeout_sec=0.5)
+        assert taken == [] and time.monotonic() - began >= 0.4
+        readers.poll()
+        values = [deserialize_message(msg, Float64MultiArray).data[0] for msg, _i in taken]
+        assert values == [float(k) for k in range(50)]
+        assert all(info['received_timestamp'] >= info['source_timestamp'] > 0
+                   for _msg, info in taken)
+        # Nor does the executor spin while they wait: Fast DDS wakes a wait set on a
+        # reader's QoS events while its queue holds data (and rclpy waits again, finding
+        # nothing ready), so a polled reader has none.
+        publish_acked(node, 'poll_probe', 5)
+        began, cpu = time.monotonic(), time.thread_time()
+        executor.spin_once(timeout_sec=0.5)
+        assert time.monotonic() - began >= 0.4 and len(taken) == 50
+        assert time.thread_time() - cpu < 0.1, 'the executor spun on a polled reader'
+        # A publisher whose QoS the reader does not match is told of, once.
+        best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_publisher(Float64MultiArray, 'poll_probe', best_effort)
+        wait_until(lambda: any(
+            i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+            for i in node.get_publishers_info_by_topic('poll_probe')),
+            what='the best-effort publisher on the graph')
+        readers.check_publishers()
+        readers.check_publishers()
+        assert [(t, reason.startswith('ERROR')) for t, _i, reason in incompatible] == [
+            (subscription.topic_name, True)]
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -44,6 +44,9 @@ WRITE_CHUNK = 1 << 16
 DRAIN_TIME = 0.2
 DRAIN_QUIET = 1.0
 DRAIN_LIMIT = 10.0
+#: Wall time between takes of the readers' queues, s (node.PolledReaders): at 1 kHz a
+#: poll takes 20 samples of each topic, for one wake of the executor instead of 20 each.
+POLL_PERIOD = 0.02
 #: s that a second reader of phase_state has to deliver its first sample (see
 #: ``RecorderNode._start_probe``); the samples of the first are held meanwhile.
 PROBE_WAIT = 10.0
@@ -72,7 +75,8 @@ PARAMETERS = {
         'Wall time between writes to the OS, s; a hard kill loses at most this much',
         0.01, 10.0, read_only=True)),
     'queue_depth': (10000, descriptor(
-        'Depth of the reliable subscription, samples (10 s at 1 kHz)', read_only=True)),
+        'Depth of each reliable subscription, messages (10 s at 1 kHz); its queue is '
+        f'taken every {POLL_PERIOD} s, so it must hold at least that long', read_only=True)),
 }
 
 
@@ -204,6 +208,7 @@ class RecorderNode(node.DpendNode):
         self._probed = False
         self._probe_first = self._probe_until = None
         self._held = []
+        self._readers = node.PolledReaders(self, POLL_PERIOD)
         self._subscription = self._subscribe_phase(values['topic'])
         # The bag's subscriptions by topic name; phase_state's is the one above.
         self._bag_topics = {phase_state.TOPIC: self._subscription}
@@ -219,11 +224,11 @@ class RecorderNode(node.DpendNode):
             self.get_logger().info(f'bag: {self.bag_path}')
 
     def _subscribe_phase(self, topic):
-        """Return a new reader of phase_state; each takes its own queue (_on_phase)."""
+        """Return a new reader of phase_state, polled (_on_phase tells the readers apart)."""
         made = []
-        made.append(self.create_subscription(
-            Float64MultiArray, topic, node.queue_taking(
-                lambda: made[0], lambda message, info: self._on_phase(made[0], message, info)),
+        made.append(self._readers.subscribe(
+            Float64MultiArray, topic,
+            lambda message, info: self._on_phase(made[0], message, info),
             phase_state.qos(self._depth), raw=True))
         return made[0]
 
@@ -269,7 +274,7 @@ class RecorderNode(node.DpendNode):
         old, self._subscription = self._subscription, self._probe
         self._bag_topics[phase_state.TOPIC] = self._subscription
         self._probe, self._held = None, []
-        self.destroy_subscription(old)
+        self._readers.unsubscribe(old)
         self.get_logger().info(f'the second reader got the history from sample {index}')
         self._on_sample(data, info)
 
@@ -278,7 +283,7 @@ class RecorderNode(node.DpendNode):
         if self._probe is None:
             return
         probe, self._probe = self._probe, None
-        self.destroy_subscription(probe)
+        self._readers.unsubscribe(probe)
         held, self._held = self._held, []
         for sample, record in held:
             self._accept(sample, record)
@@ -297,17 +302,15 @@ class RecorderNode(node.DpendNode):
             'every reader opens it')
 
     def _subscribe_bag_topics(self, topics, phase_topic, depth):
-        """Subscribe raw to the bag's other topics: reliable, the history deep."""
+        """Subscribe raw to the bag's other topics, polled: reliable, the history deep."""
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                          reliability=ReliabilityPolicy.RELIABLE)
         for name in topics:
             if name == phase_state.TOPIC or name == phase_topic:
                 continue
             kind, _type_name = recorded.TYPES[name]
-            self._bag_topics[name] = self.create_subscription(
-                kind, name, node.queue_taking(
-                    lambda name=name: self._bag_topics[name],
-                    lambda data, info, name=name: self._record(name, data, info)),
+            self._bag_topics[name] = self._readers.subscribe(
+                kind, name, lambda data, info, name=name: self._record(name, data, info),
                 qos, raw=True)
 
     def _count_phase_publishers(self, fqn):
@@ -351,7 +354,9 @@ class RecorderNode(node.DpendNode):
                 offered = [i.qos_profile for i in self.get_publishers_info_by_topic(full)]
                 self._bag.add_topic(full, recorded.TYPES[name][1],
                                     offered[0] if offered else subscription.qos_profile)
-            self._bag.write(full, data, time.time_ns(), info['source_timestamp'])
+            # Received as the middleware stamped it: a poll takes it up to POLL_PERIOD later.
+            received = info.get('received_timestamp') or time.time_ns()
+            self._bag.write(full, data, received, info['source_timestamp'])
         except BagError as error:
             self._fail(str(error))
         except OSError as error:  # a full chunk is written as it fills
