@@ -240,12 +240,16 @@ def test_a_full_disk_is_one_error_for_the_bag_too(launch, namespace, small_disk)
     assert 'No space left on device' in errors[0] and 'Traceback' not in out
     rows = phase_rows_of(m for name, m, _s, _r in read_with_mcap(mount / 'full')
                          if name.endswith('phase_state'))
-    # What was written reads back without a gap. From sample 0 only when the recorder
-    # matched within the sim's history, which at 1 kHz a loaded machine can outlast (CI:
-    # from sample 1019).
-    first = rows[0]['sample'] if rows else 0
-    assert len(rows) > 100 and [r['sample'] for r in rows] == list(
-        range(first, first + len(rows)))
+    # What was written reads back whole: its only gaps are those the log names, samples
+    # that never reached the recorder (a loaded CI machine can leave a 1 kHz reader more
+    # than the sim's history behind). From sample 0 only when the recorder matched within
+    # the sim's history, which at 1 kHz a loaded machine can outlast (CI: from sample 1019).
+    samples = [r['sample'] for r in rows]
+    gaps = [(a, b) for a, b in zip(samples, samples[1:]) if b != a + 1]
+    named = [(int(a), int(b)) for a, b in re.findall(
+        r'missed \d+ sample\(s\) between sample (\d+) and (\d+)', out)
+        if samples and int(b) <= samples[-1]]  # not those in the chunk the disk refused
+    assert len(rows) > 100 and gaps == named, (gaps, re.findall(r'\[WARN\].*', out))
 
 
 @pytest.mark.parametrize('fmt, sig', [('bag', signal.SIGTERM), ('both', signal.SIGINT)])
