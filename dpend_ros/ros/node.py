@@ -158,7 +158,7 @@ QOS_CHECK_PERIOD = 1.0
 
 class PolledReaders:
     """
-    Subscriptions whose queues one timer takes every ``period`` s, for a node that keeps up.
+    Subscriptions whose queues one timer takes every ``period`` s, or the caller's polls.
 
     A reader woken for each message pays the executor's wait, several times the
     middleware's own cost per message, for each one: a recorder of the sim at 1 kHz spent
@@ -174,14 +174,21 @@ class PolledReaders:
     """
 
     def __init__(self, ros_node, period, incompatible=None):
-        """Start polling the readers of ``ros_node`` every ``period`` s (wall time)."""
+        """
+        Start polling the readers of ``ros_node`` every ``period`` s (wall time).
+
+        With ``period`` None no timer is made: :meth:`poll` is called by its owner, from
+        any thread (a take holds the subscription's handle; the executor does not wait
+        on it), and the callbacks run on that thread.
+        """
         self._node = ros_node
         self._group = PolledGroup()
         self._readers = []  # (subscription, callback(message, info)), in polling order
         self._incompatible = incompatible or self._warn_incompatible
         self._told = set()  # (topic, publisher gid) already warned of
         self._checked = None  # monotonic time (s) of the last look at the graph
-        ros_node.create_timer(period, self.poll)
+        if period is not None:
+            ros_node.create_timer(period, self.poll)
 
     def subscribe(self, kind, topic, callback, qos, raw=False):
         """
@@ -213,7 +220,7 @@ class PolledReaders:
 
     def check_publishers(self):
         """Tell of each publisher, once, whose QoS no reader of its topic here matches."""
-        for subscription, _callback in self._readers:
+        for subscription, _callback in list(self._readers):
             topic = subscription.topic_name
             for info in self._node.get_publishers_info_by_topic(topic):
                 key = (topic, bytes(info.endpoint_gid))

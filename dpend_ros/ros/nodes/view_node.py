@@ -23,7 +23,7 @@ from dpend_ros.ros import node
 from dpend_ros.ros.follow import node_of, WriterFollower
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET,
-    QUIET_SUBSCRIPTION, RemoteParameters, resolve_node_name, StartupError)
+    RemoteParameters, resolve_node_name, StartupError)
 from dpend_ros.ros.topics import effort, ghost_states, knock, phase_state
 from dpend_ros.web import protocol
 from dpend_ros.web.server import DEFAULT_MAX_CLIENTS, is_loopback, WebServer
@@ -97,22 +97,26 @@ class ViewNode(node.DpendNode):
         self._frames = protocol.FrameBuilder()
         self._params = {}
         self._effort = None  # (client number, (tau1, tau2)) held by a page
-        # No QoS event handlers (node.QUIET): the view wakes for each of the sim's samples,
-        # and rebuilds its wait set with every handler each time (bench_view).
+        # No QoS event handlers (node.QUIET): each would be one more waitable in every
+        # wait set that the executor builds (bench_view).
         self._effort_pub = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                  event_callbacks=QUIET)
         self._reset = self.create_client(Trigger, 'reset')
         self._knock_pub = self.create_publisher(Float64MultiArray, knock.TOPIC, knock.qos(),
                                                 event_callbacks=QUIET)
         self._knocks = random.Random()  # the page's knocks: any state, no seed to repeat
-        self.create_subscription(Float64MultiArray, phase_state.TOPIC, self._on_sample,
-                                 SAMPLES_QOS, event_callbacks=QUIET_SUBSCRIPTION)
-        ghosts = self.create_subscription(Float64MultiArray, ghost_states.TOPIC,
-                                          self._on_ghosts, SAMPLES_QOS,
-                                          event_callbacks=QUIET_SUBSCRIPTION)
+        # The samples are taken on the server's thread as each frame is made
+        # (_next_frame), not by the executor woken for each one: that wake had cost the
+        # view more than the whole sim (bench_view). SAMPLES_QOS keeps 1 s at 100 Hz.
+        self._readers = node.PolledReaders(self, None)
+        self._readers.subscribe(Float64MultiArray, phase_state.TOPIC, self._on_sample,
+                                SAMPLES_QOS, raw=True)
+        ghosts = self._readers.subscribe(Float64MultiArray, ghost_states.TOPIC,
+                                         self._on_ghosts, SAMPLES_QOS)
         self._ghost_writer = WriterFollower(
             lambda: len(self.get_publishers_info_by_topic(ghosts.topic_name)))
-        self.create_timer(HOLD_PERIOD, self._hold_effort)
+        # Runs only while a page holds a torque: an idle timer would wake the executor.
+        self._hold = self.create_timer(HOLD_PERIOD, self._hold_effort, autostart=False)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         # All the state a browser's connect reads exists before the port opens: a client
@@ -217,22 +221,26 @@ class ViewNode(node.DpendNode):
 
     # Samples and frames -------------------------------------------------------------
 
-    def _on_sample(self, msg, info):
-        source = phase_state.source_of(msg)
-        if source:
-            # One run on the page: the followed node's samples (a second sim or a replay
-            # beside it would make the pendulum jump between two runs).
-            with self._lock:
-                followed = self._sim if self._source[0] == 'sim' else self._replay
-            if node_of(source) != followed:
-                return
+    def _on_sample(self, data, info):
+        # Read from the bytes (phase_state.decode_bytes): rclpy's message costs more.
         try:
-            values = phase_state.decode(msg)
-            with self._lock:
-                self._frames.add(values, info['source_timestamp'] * 1e-9)
+            values, source = phase_state.decode_bytes(data)
         except ValueError as error:
             self.get_logger().warning(f'ignoring a phase_state message: {error}',
                                       throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            if source:
+                # One run on the page: the followed node's samples (a second sim or a
+                # replay beside it would make the pendulum jump between two runs).
+                followed = self._sim if self._source[0] == 'sim' else self._replay
+                if node_of(source) != followed:
+                    return
+            try:
+                self._frames.add(values, info['source_timestamp'] * 1e-9)
+            except ValueError as error:
+                self.get_logger().warning(f'ignoring a phase_state message: {error}',
+                                          throttle_duration_sec=5.0)
 
     def _on_ghosts(self, msg, info):
         sequence = info.get('publication_sequence_number')
@@ -248,7 +256,8 @@ class ViewNode(node.DpendNode):
             self._frames.set_ghosts(ghosts, time.time())
 
     def _next_frame(self):
-        # On the server's thread, at the display rate.
+        # On the server's thread, at the display rate, with the samples that came since.
+        self._readers.poll()
         with self._lock:
             frame = self._frames.frame(time.time())
         return None if frame is None else protocol.encode(frame)
@@ -394,11 +403,16 @@ class ViewNode(node.DpendNode):
                 self._effort = (client.number, tau)
             elif self._effort is not None and self._effort[0] == client.number:
                 self._effort = None
+            # Under the lock, as _hold_effort's cancel: a hold is never left without it.
+            if self._effort is not None and self._hold.is_canceled():
+                self._hold.reset()
         self._effort_pub.publish(effort.make_command(*tau))
 
     def _hold_effort(self):
         with self._lock:
             held = self._effort
+            if held is None:
+                self._hold.cancel()  # until a page holds a torque again
         if held is not None:
             self._effort_pub.publish(effort.make_command(*held[1]))
 
