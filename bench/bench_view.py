@@ -25,9 +25,11 @@ from sim_helpers import sim_args  # noqa: E402
 from test_view_browser import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 from view_helpers import URL  # noqa: E402
 
-WINDOW = 20.0
-#: The floor: the cheapest rclpy subscriber to the same samples (the view's QoS, no QoS
-#: event handlers), which only counts them. Its CPU is rclpy's own cost of waking for each.
+#: Rounds of WINDOW s each; the figures are their medians (the VM's speed drifts).
+WINDOW = 10.0
+ROUNDS = 5
+#: What the view paid before it polled: the cheapest rclpy subscriber to the same samples
+#: (the view's QoS, no QoS event handlers), woken for each one, which only counts them.
 BARE_SUBSCRIBER = r"""
 import sys
 import rclpy
@@ -48,6 +50,61 @@ except (KeyboardInterrupt, ExternalShutdownException):
     pass
 print(count[0])
 """
+#: The floor: the frames alone. A bare aiohttp server that sends one frame's worth of JSON
+#: (two samples and the readouts, as the view's frames at 100 samples/s and 60 frames/s)
+#: to each WebSocket client, 60 times a second from a deadline, with nothing else to do.
+#: Its page only counts them; it is opened in the same browser as the view's.
+BARE_FRAMES = r"""
+import asyncio, json, signal, sys, time
+from aiohttp import web
+PAGE = ('<script>window.frames_in = 0; const ws = new WebSocket(`ws://${location.host}/ws`);'
+        'ws.onmessage = () => { window.frames_in += 1; };</script>')
+names = ('t phi1 phi2 omega1 omega2 p1 p2 H W tau1 tau2 m1 m2 l1 l2 g episode '
+         'energy_error real_time_factor').split()
+clients, sent = set(), [0]
+async def index(_request):
+    return web.Response(text=PAGE, content_type='text/html')
+async def socket(request):
+    ws = web.WebSocketResponse()
+    await ws.prepare(request)
+    clients.add(ws)
+    async for _message in ws:
+        pass
+    clients.discard(ws)
+    return ws
+async def tick():
+    loop, k = asyncio.get_running_loop(), 0
+    due = loop.time()
+    while True:
+        k += 1
+        t = k / 60.0
+        frame = {'type': 'frame', 'stamp': time.time(),
+                 'samples': [[t + i * 0.01, 0.1 * i, 0.2, 0.3, 0.4, 1e-12] for i in range(2)],
+                 'state': {name: t + j for j, name in enumerate(names)}, 'ghosts': []}
+        text = json.dumps(frame)
+        for ws in list(clients):
+            await ws.send_str(text)
+            sent[0] += 1
+        due = max(due + 1.0 / 60.0, loop.time())
+        await asyncio.sleep(due - loop.time())
+async def main():
+    app = web.Application()
+    app.router.add_get('/', index)
+    app.router.add_get('/ws', socket)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    site = web.TCPSite(runner, '127.0.0.1', 0)
+    await site.start()
+    print(runner.addresses[0][1], flush=True)
+    stop = asyncio.Event()
+    asyncio.get_running_loop().add_signal_handler(signal.SIGINT, stop.set)
+    task = asyncio.create_task(tick())
+    await stop.wait()
+    task.cancel()
+    await runner.cleanup()
+    print(sent[0], flush=True)
+asyncio.run(main())
+"""
 
 
 def main():
@@ -63,25 +120,32 @@ def main():
     view = RosProcess('view', '--ros-args', '-r', '__ns:=/bench_view', '-p', 'port:=0')
     bare = subprocess.Popen([sys.executable, '-c', BARE_SUBSCRIBER, '/bench_view/phase_state'],
                             stdout=subprocess.PIPE, text=True)
+    frames_only = subprocess.Popen([sys.executable, '-c', BARE_FRAMES],
+                                   stdout=subprocess.PIPE, text=True)
     try:
+        bare_url = f'http://127.0.0.1:{int(frames_only.stdout.readline())}/'
         view.wait_for_output('following /bench_view/dpend_sim')
         url = URL.search(view.output()).group(1)
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             page = browser.new_page(viewport={'width': 1100, 'height': 900})
             page.goto(url)
+            floor_page = browser.new_page()
+            floor_page.goto(bare_url)
+            floor_page.wait_for_function('window.frames_in > 30')
             page.wait_for_function('window.dpendView.frames > 30')
             time.sleep(2.0)  # past start-up: the portraits have points, the trail a tail
             page.evaluate('window.dpendView.delays = []')
-            cpu0 = (cpu_seconds(sim.popen.pid), cpu_seconds(view.popen.pid),
-                    cpu_seconds(bare.pid))
-            wall0, draws0 = time.monotonic(), page.evaluate('window.dpendView.draws')
+            pids = (sim.popen.pid, view.popen.pid, bare.pid, frames_only.pid)
+            began, draws0 = time.monotonic(), page.evaluate('window.dpendView.draws')
             frames0 = page.evaluate('window.dpendView.frames')
-            time.sleep(WINDOW)
-            wall = time.monotonic() - wall0
-            sim_cpu = (cpu_seconds(sim.popen.pid) - cpu0[0]) / wall
-            view_cpu = (cpu_seconds(view.popen.pid) - cpu0[1]) / wall
-            bare_cpu = (cpu_seconds(bare.pid) - cpu0[2]) / wall
+            rounds = []  # (sim, view, bare subscriber, frames floor) CPU shares
+            for _ in range(ROUNDS):
+                cpu0, wall0 = [cpu_seconds(pid) for pid in pids], time.monotonic()
+                time.sleep(WINDOW)
+                wall = time.monotonic() - wall0
+                rounds.append([(cpu_seconds(pid) - c) / wall for pid, c in zip(pids, cpu0)])
+            wall = time.monotonic() - began
             fps = (page.evaluate('window.dpendView.draws') - draws0) / wall
             frames = (page.evaluate('window.dpendView.frames') - frames0) / wall
             delays = np.array(page.evaluate('window.dpendView.delays')) * 1e3
@@ -89,6 +153,11 @@ def main():
                 page.screenshot(path=args.screenshot, full_page=True)
             browser.close()
     finally:
+        frames_only.send_signal(2)
+        try:
+            frames_only.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            frames_only.kill()
         bare.send_signal(2)
         try:
             counted = int(bare.communicate(timeout=20)[0].strip() or 0)
@@ -101,19 +170,30 @@ def main():
             except AssertionError as error:
                 print(error)
     p50, p99 = np.percentile(delays, [50, 99])
-    print(f'web view, one headless Chromium, sim at 100 samples/s, {WINDOW:.0f} s '
-          f'({shutil.which("chromium")}):')
+    sim_cpu, view_cpu, bare_cpu, floor_cpu = np.median(np.array(rounds), axis=0)
+    view_sim = np.median([v / s for s, v, _b, _f in rounds])
+    view_floor = np.median([v / f for _s, v, _b, f in rounds])
+    floor_sim = np.median([f / s for s, _v, _b, f in rounds])
+    woken_sim = np.median([b / s for s, _v, b, _f in rounds])
+    print(f'web view, one headless Chromium, sim at 100 samples/s, {ROUNDS} rounds of '
+          f'{WINDOW:.0f} s, each figure the median of the rounds ({shutil.which("chromium")}):')
     print('| figure | value |')
     print('|---|---|')
     print(f'| CPU of the view | {view_cpu:.1%} of a core |')
     print(f'| CPU of the sim, same run | {sim_cpu:.1%} of a core |')
-    print(f'| view / sim CPU | {view_cpu / sim_cpu:.2f} |')
-    print(f'| CPU of a bare rclpy subscriber to the same samples (the floor), same run | '
-          f'{bare_cpu:.1%} of a core ({counted:,} samples) |')
-    print(f'| view / the floor | {view_cpu / bare_cpu:.2f} |')
-    benchlib.figure('view_floor', f'{view_cpu / bare_cpu:.2f}')
-    benchlib.figure('view_sim', f'{view_cpu / sim_cpu:.2f}')
-    benchlib.figure('floor_sim', f'{bare_cpu / sim_cpu:.2f}')
+    listed = ', '.join(f'{v / s:.2f}' for s, v, _b, _f in rounds)
+    print(f'| view / sim CPU (rounds: {listed}) | {view_sim:.2f} |')
+    print(f'| CPU of a bare aiohttp server sending the same frames, 60 a second, to a page in '
+          f'the same browser (the floor), same run | {floor_cpu:.1%} of a core |')
+    print(f'| view / the floor | {view_floor:.2f} |')
+    print(f'| the floor / sim CPU | {floor_sim:.2f} |')
+    print(f'| CPU of a bare rclpy subscriber woken for each of the same samples (what the '
+          f'view paid before it polled), same run | {bare_cpu:.1%} of a core ({counted:,} '
+          'samples) |')
+    benchlib.figure('view_floor', f'{view_floor:.2f}')
+    benchlib.figure('view_sim', f'{view_sim:.2f}')
+    benchlib.figure('floor_sim', f'{floor_sim:.2f}')
+    benchlib.figure('woken_sim', f'{woken_sim:.2f}')
     print(f'| frames drawn by Chromium | {fps:.1f} per s |')
     print(f'| frames received from the view | {frames:.1f} per s |')
     print(f'| delay, sample published to frame drawn | p50 {p50:.1f} ms, p99 {p99:.1f} ms '
