@@ -24,6 +24,7 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -236,6 +237,75 @@ class PolledReaders:
         self._node.get_logger().warning(
             f"New publisher discovered on topic '{topic}', offering incompatible QoS. No "
             f'messages will be received from it ({reason.strip()})')
+
+
+class WaitingReader:
+    """
+    One subscription served by a thread of its own, which waits on it alone.
+
+    For the topic a node answers in a loop (a controller's joint_states in lockstep):
+    woken by the executor, each message costs a rebuild of the wait set from every
+    entity of the node, in Python, before and after its callback. This thread keeps one
+    wait set of the subscription (and a guard condition to stop it) from wake to wake,
+    as ``rclpy.wait_for_message`` makes one (rclpy's ``_rclpy.WaitSet``;
+    test/ros/test_node.py fails loudly if it moves), and takes each queue behind its
+    wake (:func:`take_pending`). ``callback(message, info)`` runs on this thread: it
+    must lock what it shares with the node's other callbacks. An exception in it is
+    raised again on the executor's thread, so that the node fails as it would have.
+    """
+
+    def __init__(self, ros_node, kind, topic, callback, qos, raw=False, name='reader'):
+        """Subscribe ``callback`` to ``topic`` and start the thread ``name``."""
+        self._context = ros_node.context
+        self._callback = callback
+        self.subscription = ros_node.create_subscription(
+            kind, topic, lambda _message: None, qos, raw=raw, callback_group=PolledGroup(),
+            event_callbacks=QUIET_SUBSCRIPTION)
+        # Not the node's: the executor must not wait on (and take) this one.
+        self._wake = GuardCondition(None, None, context=self._context)
+        self._failed = ros_node.create_guard_condition(self._raise)
+        self.error = None
+        self._stopping = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        subscription, wake = self.subscription, self._wake
+        try:
+            wait_set = rclpy_implementation.WaitSet(1, 1, 0, 0, 0, 0, self._context.handle)
+            while not self._stopping:
+                with subscription.handle, wake.handle:
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(subscription.handle)
+                    wait_set.add_guard_condition(wake.handle)
+                    wait_set.wait(-1)
+                for message, info in take_pending(subscription):
+                    if self._stopping:
+                        return
+                    self._callback(message, info)
+        except InvalidHandle:
+            return  # destroyed under it: the node is going
+        except Exception as error:  # noqa: B902 - a bug: the executor's thread raises it
+            self.error = error
+            self._failed.trigger()
+
+    def _raise(self):
+        if self.error is not None:
+            raise self.error
+
+    def running(self):
+        """Return True while the thread runs."""
+        return self._thread.is_alive()
+
+    def stop(self):
+        """Stop the thread and wait for it (call it before the node is destroyed)."""
+        self._stopping = True
+        try:
+            self._wake.trigger()
+        except InvalidHandle:
+            pass
+        self._thread.join(timeout=5.0)
+        self._wake.destroy()
 
 
 def accept_integers_for(node, float_names):

@@ -6,7 +6,8 @@ import threading
 import time
 
 from dpend_ros.ros.node import (
-    accept_integers_for, OVERRIDES_ATTRIBUTE, PolledReaders, queue_taking, take_pending)
+    accept_integers_for, OVERRIDES_ATTRIBUTE, PolledReaders, queue_taking, take_pending,
+    WaitingReader)
 from processes import run_tool
 import pytest
 import rclpy
@@ -117,6 +118,43 @@ def test_a_polled_reader_is_never_waited_on_and_its_poll_takes_the_queue(ros):
         assert [(t, reason.startswith('ERROR')) for t, _i, reason in incompatible] == [
             (subscription.topic_name, True)]
     finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_waiting_reader_answers_on_its_own_thread_and_its_failure_reaches_the_executor(ros):
+    """If rclpy moves _rclpy.WaitSet (as wait_for_message uses it), controllers stop."""
+    node = rclpy.create_node('dpend_waiting_probe', context=ros.context)
+    executor = SingleThreadedExecutor(context=ros.context)
+    executor.add_node(node)
+    taken = []
+
+    def answer(msg, info):
+        if msg.data[0] < 0:
+            raise ZeroDivisionError('a bug in the callback')
+        taken.append((msg.data[0], threading.current_thread().name, info['source_timestamp']))
+
+    reader = WaitingReader(node, Float64MultiArray, 'waiting_probe', answer, 100,
+                           name='probe_reader')
+    try:
+        publish_acked(node, 'waiting_probe', 20)
+        wait_until(lambda: len(taken) == 20, what='the reader to take all 20')
+        assert [v for v, _n, _s in taken] == [float(k) for k in range(20)]
+        assert {n for _v, n, _s in taken} == {'probe_reader'} and all(s > 0 for *_x, s in taken)
+        # The executor is not woken for them: nothing of the node's runs.
+        began = time.monotonic()
+        executor.spin_once(timeout_sec=0.3)
+        assert time.monotonic() - began >= 0.25
+        # A bug in the callback fails the node where the executor runs, as it would have.
+        node.create_publisher(Float64MultiArray, 'waiting_probe', 10).publish(
+            Float64MultiArray(data=[-1.0]))
+        with pytest.raises(ZeroDivisionError):
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+    finally:
+        reader.stop()
+        assert not reader.running()
         executor.shutdown()
         node.destroy_node()
 
