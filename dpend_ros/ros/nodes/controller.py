@@ -5,13 +5,17 @@ A controller node (dpend_swingup, dpend_mppi) reads the plant from the sim's par
 (:data:`PLANT`), designs its controller from them and from its own parameters, and
 answers every joint_states sample with one effort command; a change of either designs
 it anew. A controller that plans ahead (``think``) plans after the answer is sent.
+The samples are answered on a thread of their own (:class:`~dpend_ros.ros.node.WaitingReader`),
+under a lock that the designs and resets take too.
 """
+
+import threading
 
 from dpend_ros.core.model import physics
 from dpend_ros.ros import node
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, QUIET, RemoteParameters, resolve_node_name,
-    StartupError)
+    StartupError, WaitingReader)
 from dpend_ros.ros.topics import effort
 import numpy
 from rcl_interfaces.msg import SetParametersResult
@@ -88,7 +92,13 @@ class ControllerNode(node.DpendNode):
         self._last_stamp = None  # of the last sample answered (s)
         self._publisher = self.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                 event_callbacks=QUIET)
-        self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
+        # Held by the answer to a sample (the reader's thread) and by whatever changes the
+        # controller (designs and resets, on the executor's).
+        self._lock = threading.Lock()
+        # A thread that waits on joint_states alone: the executor's wake, a rebuild of
+        # its wait set from all of the node's entities, was much of a lockstep period.
+        self._reader = WaitingReader(self, JointState, 'joint_states', self._on_state,
+                                     STATE_QOS, name='joint_states')
         # A new episode of the sim (its reset) needs a controller with no past: ~/reset.
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._validate)
@@ -124,6 +134,10 @@ class ControllerNode(node.DpendNode):
 
     def _design(self, why):
         """Design the controller anew for the plant and the gains; answer a waiting sample."""
+        with self._lock:
+            self._design_locked(why)
+
+    def _design_locked(self, why):
         plant = self._plant
         try:
             params = physics.Params(**{n: plant[n] for n in physics.PARAM_NAMES})
@@ -140,13 +154,15 @@ class ControllerNode(node.DpendNode):
 
     # The loop ---------------------------------------------------------------------------
 
-    def _on_state(self, msg):
-        if self._controller is None:
-            self._unanswered = msg  # answered once the design is ready
-            return
-        self._answer(msg)
+    def _on_state(self, msg, _info):
+        with self._lock:
+            if self._controller is None:
+                self._unanswered = msg  # answered once the design is ready
+                return
+            self._answer(msg)
 
     def _answer(self, msg):
+        """Answer the sample ``msg``; the lock is held."""
         self._unanswered = None
         if len(msg.position) != 2 or len(msg.velocity) != 2:
             self.get_logger().warning('joint_states without two positions and velocities',
@@ -183,10 +199,11 @@ class ControllerNode(node.DpendNode):
         return max(1, round((stamp - last) / period))
 
     def _on_reset(self, _request, response):
-        if self._controller is not None:
-            self._controller.reset()
-        self._balancing = False
-        self._last_stamp = None
+        with self._lock:
+            if self._controller is not None:
+                self._controller.reset()
+            self._balancing = False
+            self._last_stamp = None
         response.success = True
         response.message = f'the controller starts afresh: {self.RESET_MEANS}'
         return response
@@ -207,3 +224,7 @@ class ControllerNode(node.DpendNode):
         self._values.update((p.name, p.value) for p in parameters if p.name in self.PARAMETERS)
         if changed and self._plant is not None:
             self._design('set ' + ', '.join(changed))
+
+    def destroy_node(self):
+        self._reader.stop()
+        super().destroy_node()
