@@ -231,12 +231,13 @@ def test_closed_loop_pd_holds_the_pendulum_upright(ros, launch, namespace):
 def test_effort_subscription_hears_each_command_once(ros, namespace, kind):
     from dpend_ros.ros.topics import effort
     heard = []
-    subscriptions = effort.subscribe(ros.node, lambda msg: heard.append(msg.data[0]))
+    listener = effort.Listener(ros.node, lambda msg: heard.append(msg.data[0]))
+    subscriptions = listener.subscriptions
     publishers = []
     try:
         if kind != 'reliable':
-            # The reliable subscription refuses it: the best-effort one is made, and
-            # matches it.
+            # The reliable subscription refuses it: the best-effort one is made (when the
+            # graph shows it), and matches it.
             publishers.append(ros.node.create_publisher(
                 Float64MultiArray, 'effort_commands', BEST_EFFORT))
             # The list gains it once create_subscription returns, on the executor's thread:
@@ -263,6 +264,7 @@ def test_effort_subscription_hears_each_command_once(ros, namespace, kind):
         wait_until(lambda: -1.0 in heard, what='the last command')
         assert heard == [float(i) for i in range(20)] + [-1.0]
     finally:
+        listener.stop()
         for publisher in publishers:
             ros.node.destroy_publisher(publisher)
         for subscription in subscriptions:

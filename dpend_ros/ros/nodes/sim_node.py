@@ -320,7 +320,9 @@ class SimNode(node.DpendNode):
 
         self._loop = RealTimeLoop.from_config(config, self._publish, self._log)
         self.create_service(Trigger, reset.SERVICE, self._on_reset)
-        self._effort_subs = effort.subscribe(self, self._on_effort)
+        # Named before the listener starts: its thread may hand on a command at once.
+        self._effort_topic = self.resolve_topic_name(effort.TOPIC)
+        self._effort = effort.Listener(self, self._on_effort)
         self._knock_sub = self.create_subscription(
             Float64MultiArray, knock.TOPIC, self._on_knock, knock.qos(),
             event_callbacks=QUIET_SUBSCRIPTION)
@@ -337,6 +339,7 @@ class SimNode(node.DpendNode):
             f'{config.real_time_factor}')
 
     def destroy_node(self):
+        self._effort.stop()
         self._loop.stop()
         super().destroy_node()
 
@@ -418,7 +421,7 @@ class SimNode(node.DpendNode):
             self._bad_commands += 1
             if self._should_warn(str(error)):
                 self.get_logger().warning(
-                    f'ignoring an effort command on {self._effort_subs[0].topic_name}: '
+                    f'ignoring an effort command on {self._effort_topic}: '
                     f'{error}; the torques in force go on ({self._bad_commands} ignored '
                     'so far)')
             return

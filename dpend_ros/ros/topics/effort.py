@@ -11,9 +11,11 @@ two values in one dimension.
 import collections
 import functools
 import math
+import threading
 
 from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
 from dpend_ros.ros import cdr
+from dpend_ros.ros.node import WaitingReader
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -24,54 +26,73 @@ TOPIC = 'effort_commands'
 _REMEMBERED = 64
 
 
-def subscribe(node, callback, depth=10):
+#: s between two looks at the graph for a best-effort publisher (:class:`Listener`).
+GRAPH_PERIOD = 0.5
+
+
+class Listener:
     """
-    Subscribe ``callback(msg)`` to effort_commands so that every publisher is heard once.
+    ``callback(msg)`` on effort_commands, so that every publisher is heard once.
 
     A best-effort subscription matches best-effort and reliable publishers alike, but
     drops what a reliable publisher sends before the reader has matched it: the one
     message of `ros2 topic pub --once` is often lost that way. A reliable subscription
     gets that message resent, but refuses best-effort publishers. So the reliable one is
-    made at once, and the best-effort one when the reliable one first meets a publisher
-    it refuses (its incompatible-QoS event, which replaces rclpy's warning). From then
-    on a reliable publisher's commands reach both, and the second copy is dropped by its
-    publication (source timestamp and sequence number). Until then, as in lockstep with
-    one controller, each command is taken once: a second subscription would cost a
-    callback and two wait-set rebuilds a period (../shared/LOCKSTEP_PERF.md). A
-    best-effort publisher may lose what it sends before the second subscription
-    matches it, as best effort may anyway.
+    made at once, and the best-effort one when a best-effort publisher is on the graph
+    (looked for every :data:`GRAPH_PERIOD` s, which replaces rclpy's incompatible-QoS
+    warning). From then on a reliable publisher's commands reach both, and the second
+    copy is dropped by its publication (source timestamp and sequence number). Until
+    then, as in lockstep with one controller, each command is taken once. A best-effort
+    publisher may lose what it sends before the second subscription matches it, as best
+    effort may anyway.
 
-    Returns the list of subscriptions: the reliable one, then the best-effort one once
-    it is made.
+    The reliable subscription is waited on by a thread of its own
+    (:class:`dpend_ros.ros.node.WaitingReader`), the best-effort one by the executor:
+    in lockstep the executor's wake, a rebuild of its wait set from all of the node's
+    entities, was much of a period. So ``callback`` runs on either thread and must be
+    safe on both; a command is handed on once whichever thread takes it first.
+    :attr:`subscriptions` lists the reliable subscription, then the best-effort one once
+    it is made. Call :meth:`stop` before the node is destroyed.
     """
-    seen = collections.deque(maxlen=_REMEMBERED)
-    made = []
 
-    def once(msg, info):
+    def __init__(self, node, callback, depth=10):
+        """Subscribe ``callback`` on ``node``, keeping ``depth`` commands in each queue."""
+        self._node = node
+        self._callback = callback
+        self._depth = depth
+        self._seen = collections.deque(maxlen=_REMEMBERED)
+        self._lock = threading.Lock()
+        self._reader = WaitingReader(
+            node, Float64MultiArray, TOPIC, self._once,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                       reliability=ReliabilityPolicy.RELIABLE), name='effort_commands')
+        self.subscriptions = [self._reader.subscription]
+        self._graph = node.create_timer(GRAPH_PERIOD, self._look)
+
+    def _once(self, msg, info):
         key = (info['source_timestamp'], info['publication_sequence_number'])
-        if key in seen:
-            return
-        seen.append(key)
-        callback(msg)
+        with self._lock:
+            if key in self._seen:
+                return
+            self._seen.append(key)
+        self._callback(msg)
 
-    def refused(_info):
-        # On the executor's thread, as every callback of the node.
-        if len(made) == 1:
-            made.append(node.create_subscription(
-                Float64MultiArray, TOPIC, once,
-                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+    def _look(self):
+        # On the executor's thread.
+        topic = self.subscriptions[0].topic_name
+        if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+               for i in self._node.get_publishers_info_by_topic(topic)):
+            self._graph.cancel()
+            self.subscriptions.append(self._node.create_subscription(
+                Float64MultiArray, TOPIC, self._once,
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
                            reliability=ReliabilityPolicy.BEST_EFFORT),
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)))
 
-    # One QoS event handler, the incompatible-QoS one: handlers are waitables, rebuilt
-    # into the executor's wait set at every lockstep period.
-    made.append(node.create_subscription(
-        Float64MultiArray, TOPIC, once,
-        QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                   reliability=ReliabilityPolicy.RELIABLE),
-        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=refused,
-                                                   use_default_callbacks=False)))
-    return made
+    def stop(self):
+        """Stop the reliable subscription's thread and the look at the graph."""
+        self._graph.cancel()
+        self._reader.stop()
 
 
 def hear(node, callback, depth):
