@@ -239,6 +239,37 @@ class PolledReaders:
             f'messages will be received from it ({reason.strip()})')
 
 
+class OneWait:
+    """
+    A wait set of one subscription (and a guard condition), kept from wait to wait.
+
+    rclpy's executor builds its wait set anew at each wait from every entity of its
+    nodes, in Python; this one is rclpy's ``_rclpy.WaitSet`` as ``rclpy.wait_for_message``
+    makes it (test/ros/test_node.py fails loudly if it moves). The subscription belongs
+    in a :class:`PolledGroup`, so that no executor takes its messages.
+    """
+
+    def __init__(self, subscription, context, guard=None):
+        """Wait on ``subscription`` (and ``guard``, a GuardCondition) in rclpy ``context``."""
+        self._subscription = subscription
+        self._guard = guard
+        self._wait_set = rclpy_implementation.WaitSet(
+            1, 0 if guard is None else 1, 0, 0, 0, 0, context.handle)
+
+    def wait(self, timeout=None):
+        """Return when a message or the guard came, or after ``timeout`` s (None: never)."""
+        subscription, guard, wait_set = self._subscription, self._guard, self._wait_set
+        with subscription.handle:
+            wait_set.clear_entities()
+            wait_set.add_subscription(subscription.handle)
+            if guard is None:
+                wait_set.wait(-1 if timeout is None else round(timeout * 1e9))
+                return
+            with guard.handle:
+                wait_set.add_guard_condition(guard.handle)
+                wait_set.wait(-1 if timeout is None else round(timeout * 1e9))
+
+
 class WaitingReader:
     """
     One subscription served by a thread of its own, which waits on it alone.
@@ -246,11 +277,10 @@ class WaitingReader:
     For the topic a node answers in a loop (a controller's joint_states in lockstep):
     woken by the executor, each message costs a rebuild of the wait set from every
     entity of the node, in Python, before and after its callback. This thread keeps one
-    wait set of the subscription (and a guard condition to stop it) from wake to wake,
-    as ``rclpy.wait_for_message`` makes one (rclpy's ``_rclpy.WaitSet``;
-    test/ros/test_node.py fails loudly if it moves), and takes each queue behind its
-    wake (:func:`take_pending`). ``callback(message, info)`` runs on this thread: it
-    must lock what it shares with the node's other callbacks. An exception in it is
+    wait set of the subscription (and a guard condition to stop it) from wake to wake
+    (:class:`OneWait`), and takes each queue behind its wake (:func:`take_pending`).
+    ``callback(message, info)`` runs on this thread: it must lock what it shares with
+    the node's other callbacks. An exception in it is
     raised again on the executor's thread, so that the node fails as it would have.
     """
 
@@ -270,15 +300,11 @@ class WaitingReader:
         self._thread.start()
 
     def _run(self):
-        subscription, wake = self.subscription, self._wake
+        subscription = self.subscription
         try:
-            wait_set = rclpy_implementation.WaitSet(1, 1, 0, 0, 0, 0, self._context.handle)
+            waiter = OneWait(subscription, self._context, self._wake)
             while not self._stopping:
-                with subscription.handle, wake.handle:
-                    wait_set.clear_entities()
-                    wait_set.add_subscription(subscription.handle)
-                    wait_set.add_guard_condition(wake.handle)
-                    wait_set.wait(-1)
+                waiter.wait()
                 for message, info in take_pending(subscription):
                     if self._stopping:
                         return

@@ -29,7 +29,7 @@ from dpend_ros.envs.options import variation_values
 from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
-from dpend_ros.ros.node import QUIET, QUIET_SUBSCRIPTION
+from dpend_ros.ros.node import OneWait, PolledGroup, QUIET, QUIET_SUBSCRIPTION, take_pending
 from dpend_ros.ros.topics import effort, knock, phase_state
 from rclpy.duration import Duration
 from rclpy.parameter_client import AsyncParameterClient
@@ -81,10 +81,12 @@ class RosSimulator:
         self._control = driver.node('dpend_gym_env_control')
         self._states = collections.deque()
         self._phases = collections.deque()
-        # rclpy inspects a callback's signature: a builtin's (deque.append) has none.
-        self._node.create_subscription(JointState, 'joint_states',
-                                       lambda msg: self._states.append(msg), STATE_QOS,
-                                       event_callbacks=QUIET_SUBSCRIPTION)
+        # A step waits on joint_states alone, on a wait set kept from step to step
+        # (node.OneWait): no executor's wait set is rebuilt for it, nor takes it.
+        self._state_sub = self._node.create_subscription(
+            JointState, 'joint_states', lambda _msg: None, STATE_QOS,
+            callback_group=PolledGroup(), event_callbacks=QUIET_SUBSCRIPTION)
+        self._state_wait = OneWait(self._state_sub, self._node.context)
         self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                       event_callbacks=QUIET)
         # Keep last 10: between resets, phase_state's samples wait in the reader unspun.
@@ -165,6 +167,8 @@ class RosSimulator:
                 raise LockstepError(f'dpend_sim in {self.namespace} did not take the knocks')
         self._episode = first['episode']
         self._last_ns = round(first['t'] * 1e9)
+        for _taken in take_pending(self._state_sub):
+            pass  # older than the episode: the steps would skip them
         self._states.clear()
         return (first['phi1_measured'], first['phi2_measured'], first['omega1_measured'],
                 first['omega2_measured'])
@@ -176,13 +180,15 @@ class RosSimulator:
 
         def answered():
             nonlocal answer
+            self._states.extend(msg for msg, _info in take_pending(self._state_sub))
             while self._states and answer is None:
                 msg = self._states.popleft()
                 if _stamp_ns(msg.header.stamp) > self._last_ns:
                     answer = msg
             return answer is not None
         try:
-            self._driver.wait(answered, 'dpend_sim did not answer an effort command')
+            self._driver.wait(answered, 'dpend_sim did not answer an effort command',
+                              spin=self._state_wait.wait)
         except LockstepError as error:
             # A sim that blew up keeps its last sound state and waits: the env terminates.
             raise BlowUpError(f"{error}; see the sim's log and /diagnostics") from None

@@ -115,7 +115,7 @@ class Driver:
         self.check()
         self.executor.spin_once(timeout_sec=timeout)
 
-    def wait(self, ready, problem, timeout=None, progress=None):
+    def wait(self, ready, problem, timeout=None, progress=None, spin=None):
         """
         Spin until ``ready()`` is true.
 
@@ -124,6 +124,9 @@ class Driver:
         :param timeout: wall s without progress before the error (default: the driver's)
         :param progress: a callable whose value moves while the awaited thing advances
             (a count of samples); each move restarts the deadline
+        :param spin: ``spin(timeout)`` waits instead of the executor (a
+            :class:`~dpend_ros.ros.node.OneWait`'s wait); the processes are checked as
+            at every spin
         :raises: the driver's error naming ``problem`` and the time waited
         """
         timeout = self.timeout if timeout is None else timeout
@@ -137,7 +140,11 @@ class Driver:
             if time.monotonic() > deadline:
                 text = problem() if callable(problem) else problem
                 raise self.error(f'{text} (waited {timeout:g} s)')
-            self.spin()
+            if spin is None:
+                self.spin()
+            else:
+                self.check()
+                spin(SPIN)
 
     def call(self, future, what, timeout=None):
         """Wait for ``future``; return its result (``what`` names it in the error)."""
