@@ -221,6 +221,10 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         measures = {label: lockstep()}
         if options.before:
+            # A commit, not a name that moves (HEAD): the table stays true after it.
+            options.before = subprocess.run(
+                ['git', 'rev-parse', '--short', options.before], capture_output=True,
+                text=True, check=True, cwd=benchlib.SOURCE).stdout.strip()
             root = benchlib.build(options.before, work)
             before = f'the same, the tree of {options.before}'
             measures[before] = lockstep(os.path.join(root, 'install', 'dpend_ros'))
