@@ -40,6 +40,21 @@ def test_parameter_overrides_are_still_a_dict_that_declare_parameter_reads(ros):
         node.destroy_node()
 
 
+@pytest.fixture
+def spun(ros):
+    """Yield a probe node and an executor of it alone, which the test spins by hand."""
+    node = rclpy.create_node('dpend_probe', context=ros.context)
+    executor = SingleThreadedExecutor(context=ros.context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        try:
+            executor.shutdown()
+        finally:
+            node.destroy_node()
+
+
 def publish_acked(node, topic, count):
     """Publish 0.0, 1.0, ... on ``node``'s own topic; return once its reader holds them all."""
     publisher = node.create_publisher(Float64MultiArray, topic, 100)
@@ -51,82 +66,68 @@ def publish_acked(node, topic, count):
 
 
 @pytest.mark.parametrize('raw', [True, False])
-def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(ros, raw):
+def test_a_callback_takes_the_queue_behind_its_message_in_one_wait(spun, raw):
     """If rclpy moves Subscription.handle.take_message, a lagging recorder falls behind."""
-    node = rclpy.create_node('dpend_queue_probe', context=ros.context)
-    executor = SingleThreadedExecutor(context=ros.context)
-    executor.add_node(node)
-    try:
-        taken, waits = [], []
-        take = queue_taking(lambda: subscription, lambda msg, info: taken.append((msg, info)))
-        subscription = node.create_subscription(
-            Float64MultiArray, 'queue_probe',
-            lambda msg, info: (waits.append(len(taken)), take(msg, info)), 100, raw=raw)
-        # Every message in the reader's queue (acknowledged): one wait takes them all.
-        publish_acked(node, 'queue_probe', 50)
-        executor.spin_once(timeout_sec=5)
-        assert waits == [0] and len(taken) == 50
-        if raw:
-            assert all(isinstance(msg, bytes) for msg, _info in taken)
-        else:
-            assert [msg.data[0] for msg, _info in taken] == [float(k) for k in range(50)]
-        assert all(info['source_timestamp'] > 0 for _msg, info in taken)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
+    node, executor = spun
+    taken, waits = [], []
+    take = queue_taking(lambda: subscription, lambda msg, info: taken.append((msg, info)))
+    subscription = node.create_subscription(
+        Float64MultiArray, 'queue_probe',
+        lambda msg, info: (waits.append(len(taken)), take(msg, info)), 100, raw=raw)
+    # Every message in the reader's queue (acknowledged): one wait takes them all.
+    publish_acked(node, 'queue_probe', 50)
+    executor.spin_once(timeout_sec=5)
+    assert waits == [0] and len(taken) == 50
+    if raw:
+        assert all(isinstance(msg, bytes) for msg, _info in taken)
+    else:
+        assert [msg.data[0] for msg, _info in taken] == [float(k) for k in range(50)]
+    assert all(info['source_timestamp'] > 0 for _msg, info in taken)
 
 
-def test_a_polled_reader_is_never_waited_on_and_its_poll_takes_the_queue(ros):
+def test_a_polled_reader_is_never_waited_on_and_its_poll_takes_the_queue(spun):
     """If rclpy stops asking a group's can_execute, the recorder wakes for every message."""
-    node = rclpy.create_node('dpend_poll_probe', context=ros.context)
-    executor = SingleThreadedExecutor(context=ros.context)
-    executor.add_node(node)
-    try:
-        taken, incompatible = [], []
-        readers = PolledReaders(node, 3600.0, lambda *told: incompatible.append(told))
-        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        subscription = readers.subscribe(
-            Float64MultiArray, 'poll_probe', lambda msg, info: taken.append((msg, info)),
-            reliable, raw=True)
-        publish_acked(node, 'poll_probe', 50)
-        # 50 messages wait in the reader's queue; the executor does not wake for them.
-        began = time.monotonic()
-        executor.spin_once(timeout_sec=0.5)
-        assert taken == [] and time.monotonic() - began >= 0.4
-        readers.poll()
-        values = [deserialize_message(msg, Float64MultiArray).data[0] for msg, _i in taken]
-        assert values == [float(k) for k in range(50)]
-        assert all(info['received_timestamp'] >= info['source_timestamp'] > 0
-                   for _msg, info in taken)
-        # Nor does the executor spin while they wait: Fast DDS wakes a wait set on a
-        # reader's QoS events while its queue holds data (and rclpy waits again, finding
-        # nothing ready), so a polled reader has none.
-        publish_acked(node, 'poll_probe', 5)
-        began, cpu = time.monotonic(), time.thread_time()
-        executor.spin_once(timeout_sec=0.5)
-        assert time.monotonic() - began >= 0.4 and len(taken) == 50
-        assert time.thread_time() - cpu < 0.1, 'the executor spun on a polled reader'
-        # A publisher whose QoS the reader does not match is told of, once.
-        best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        node.create_publisher(Float64MultiArray, 'poll_probe', best_effort)
-        wait_until(lambda: any(
-            i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-            for i in node.get_publishers_info_by_topic('poll_probe')),
-            what='the best-effort publisher on the graph')
-        readers.check_publishers()
-        readers.check_publishers()
-        assert [(t, reason.startswith('ERROR')) for t, _i, reason in incompatible] == [
-            (subscription.topic_name, True)]
-    finally:
-        executor.shutdown()
-        node.destroy_node()
+    node, executor = spun
+    taken, incompatible = [], []
+    readers = PolledReaders(node, 3600.0, lambda *told: incompatible.append(told))
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    subscription = readers.subscribe(
+        Float64MultiArray, 'poll_probe', lambda msg, info: taken.append((msg, info)),
+        reliable, raw=True)
+    publish_acked(node, 'poll_probe', 50)
+    # 50 messages wait in the reader's queue; the executor does not wake for them.
+    began = time.monotonic()
+    executor.spin_once(timeout_sec=0.5)
+    assert taken == [] and time.monotonic() - began >= 0.4
+    readers.poll()
+    values = [deserialize_message(msg, Float64MultiArray).data[0] for msg, _i in taken]
+    assert values == [float(k) for k in range(50)]
+    assert all(info['received_timestamp'] >= info['source_timestamp'] > 0
+               for _msg, info in taken)
+    # Nor does the executor spin while they wait: Fast DDS wakes a wait set on a
+    # reader's QoS events while its queue holds data (and rclpy waits again, finding
+    # nothing ready), so a polled reader has none.
+    publish_acked(node, 'poll_probe', 5)
+    began, cpu = time.monotonic(), time.thread_time()
+    executor.spin_once(timeout_sec=0.5)
+    assert time.monotonic() - began >= 0.4 and len(taken) == 50
+    assert time.thread_time() - cpu < 0.1, 'the executor spun on a polled reader'
+    # A publisher whose QoS the reader does not match is told of, once.
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.create_publisher(Float64MultiArray, 'poll_probe', best_effort)
+    wait_until(lambda: any(
+        i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        for i in node.get_publishers_info_by_topic('poll_probe')),
+        what='the best-effort publisher on the graph')
+    readers.check_publishers()
+    readers.check_publishers()
+    assert [(t, reason.startswith('ERROR')) for t, _i, reason in incompatible] == [
+        (subscription.topic_name, True)]
 
 
-def test_a_waiting_reader_answers_on_its_own_thread_and_its_failure_reaches_the_executor(ros):
+def test_a_waiting_reader_answers_on_its_own_thread_and_its_failure_reaches_the_executor(spun):
     """If rclpy moves _rclpy.WaitSet (as wait_for_message uses it), controllers stop."""
-    node = rclpy.create_node('dpend_waiting_probe', context=ros.context)
-    executor = SingleThreadedExecutor(context=ros.context)
-    executor.add_node(node)
+    node, executor = spun
     taken = []
 
     def answer(msg, info):
@@ -155,8 +156,6 @@ def test_a_waiting_reader_answers_on_its_own_thread_and_its_failure_reaches_the_
     finally:
         reader.stop()
         assert not reader.running()
-        executor.shutdown()
-        node.destroy_node()
 
 
 def test_a_take_is_bounded_so_a_slow_reader_returns_to_its_executor(ros):
