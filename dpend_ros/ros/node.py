@@ -7,6 +7,7 @@ user's mistake found there is one line and exit 1), spin, and on KeyboardInterru
 ExternalShutdownException destroy the node and try_shutdown, as Jazzy's demos do.
 """
 
+import contextlib
 import difflib
 import faulthandler
 import os
@@ -153,6 +154,19 @@ class PolledGroup(CallbackGroup):
         pass
 
 
+def polled_subscription(ros_node, kind, topic, qos, raw=False):
+    """
+    Return a subscription of ``ros_node`` that no executor waits on or takes from.
+
+    Its messages wait in its queue for :func:`take_pending` (:class:`PolledReaders`,
+    :class:`OneWait`). It has no QoS event handlers: with Fast DDS a reader's events
+    wake a wait set while unread data sits in its queue, so an executor would spin.
+    """
+    return ros_node.create_subscription(
+        kind, topic, lambda _message: None, qos, raw=raw, callback_group=PolledGroup(),
+        event_callbacks=QUIET_SUBSCRIPTION)
+
+
 #: s between two looks at the publishers of polled readers' topics, for incompatible QoS.
 QOS_CHECK_PERIOD = 1.0
 
@@ -167,8 +181,7 @@ class PolledReaders:
     at a poll, a message waits at most ``period`` s in its reader's queue (whose depth
     must hold that long), and the poll's cost is shared by all that came.
 
-    The readers have no QoS event handlers: with Fast DDS, a reader's events wake the
-    wait set while unread data sits in its queue, so the executor would spin. Publishers
+    The readers have no QoS event handlers (:func:`polled_subscription`): publishers
     offering an incompatible QoS are found on the graph instead, every
     :data:`QOS_CHECK_PERIOD` s, and each is warned of once, as rclpy's default handler
     words it (or passed to ``incompatible(topic, endpoint_info, reason)``).
@@ -183,7 +196,6 @@ class PolledReaders:
         on it), and the callbacks run on that thread.
         """
         self._node = ros_node
-        self._group = PolledGroup()
         self._readers = []  # (subscription, callback(message, info)), in polling order
         self._incompatible = incompatible or self._warn_incompatible
         self._told = set()  # (topic, publisher gid) already warned of
@@ -197,9 +209,7 @@ class PolledReaders:
 
         They go in the order of the subscriptions made, each one's queue in turn.
         """
-        subscription = self._node.create_subscription(
-            kind, topic, lambda _message: None, qos, raw=raw, callback_group=self._group,
-            event_callbacks=QUIET_SUBSCRIPTION)
+        subscription = polled_subscription(self._node, kind, topic, qos, raw)
         self._readers.append((subscription, callback))
         self._checked = None  # look at its publishers at the next poll
         return subscription
@@ -246,7 +256,7 @@ class OneWait:
     rclpy's executor builds its wait set anew at each wait from every entity of its
     nodes, in Python; this one is rclpy's ``_rclpy.WaitSet`` as ``rclpy.wait_for_message``
     makes it (test/ros/test_node.py fails loudly if it moves). The subscription belongs
-    in a :class:`PolledGroup`, so that no executor takes its messages.
+    is a :func:`polled_subscription`, so that no executor takes its messages.
     """
 
     def __init__(self, subscription, context, guard=None):
@@ -259,15 +269,12 @@ class OneWait:
     def wait(self, timeout=None):
         """Return when a message or the guard came, or after ``timeout`` s (None: never)."""
         subscription, guard, wait_set = self._subscription, self._guard, self._wait_set
-        with subscription.handle:
+        with subscription.handle, (guard.handle if guard else contextlib.nullcontext()):
             wait_set.clear_entities()
             wait_set.add_subscription(subscription.handle)
-            if guard is None:
-                wait_set.wait(-1 if timeout is None else round(timeout * 1e9))
-                return
-            with guard.handle:
+            if guard is not None:
                 wait_set.add_guard_condition(guard.handle)
-                wait_set.wait(-1 if timeout is None else round(timeout * 1e9))
+            wait_set.wait(-1 if timeout is None else round(timeout * 1e9))
 
 
 class WaitingReader:
@@ -280,17 +287,15 @@ class WaitingReader:
     wait set of the subscription (and a guard condition to stop it) from wake to wake
     (:class:`OneWait`), and takes each queue behind its wake (:func:`take_pending`).
     ``callback(message, info)`` runs on this thread: it must lock what it shares with
-    the node's other callbacks. An exception in it is
-    raised again on the executor's thread, so that the node fails as it would have.
+    the node's other callbacks. An exception in it is raised again on the executor's
+    thread, so that the node fails as it would have.
     """
 
     def __init__(self, ros_node, kind, topic, callback, qos, raw=False, name='reader'):
         """Subscribe ``callback`` to ``topic`` and start the thread ``name``."""
         self._context = ros_node.context
         self._callback = callback
-        self.subscription = ros_node.create_subscription(
-            kind, topic, lambda _message: None, qos, raw=raw, callback_group=PolledGroup(),
-            event_callbacks=QUIET_SUBSCRIPTION)
+        self.subscription = polled_subscription(ros_node, kind, topic, qos, raw)
         # Not the node's: the executor must not wait on (and take) this one.
         self._wake = GuardCondition(None, None, context=self._context)
         self._failed = ros_node.create_guard_condition(self._raise)

@@ -29,7 +29,7 @@ from dpend_ros.envs.options import variation_values
 from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
-from dpend_ros.ros.node import OneWait, PolledGroup, QUIET, QUIET_SUBSCRIPTION, take_pending
+from dpend_ros.ros.node import OneWait, polled_subscription, QUIET, take_pending
 from dpend_ros.ros.topics import effort, knock, phase_state
 from rclpy.duration import Duration
 from rclpy.parameter_client import AsyncParameterClient
@@ -83,9 +83,8 @@ class RosSimulator:
         self._phases = collections.deque()
         # A step waits on joint_states alone, on a wait set kept from step to step
         # (node.OneWait): no executor's wait set is rebuilt for it, nor takes it.
-        self._state_sub = self._node.create_subscription(
-            JointState, 'joint_states', lambda _msg: None, STATE_QOS,
-            callback_group=PolledGroup(), event_callbacks=QUIET_SUBSCRIPTION)
+        self._state_sub = polled_subscription(self._node, JointState, 'joint_states',
+                                              STATE_QOS)
         self._state_wait = OneWait(self._state_sub, self._node.context)
         self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                       event_callbacks=QUIET)

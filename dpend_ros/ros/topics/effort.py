@@ -15,8 +15,7 @@ import threading
 
 from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
 from dpend_ros.ros import cdr
-from dpend_ros.ros.node import WaitingReader
-from rclpy.event_handler import SubscriptionEventCallbacks
+from dpend_ros.ros.node import QUIET_SUBSCRIPTION, WaitingReader
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -87,7 +86,7 @@ class Listener:
                 Float64MultiArray, TOPIC, self._once,
                 QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
                            reliability=ReliabilityPolicy.BEST_EFFORT),
-                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)))
+                event_callbacks=QUIET_SUBSCRIPTION))
 
     def stop(self):
         """Stop the reliable subscription's thread and the look at the graph."""
@@ -111,7 +110,7 @@ def hear(node, callback, depth):
         Float64MultiArray, TOPIC, callback,
         QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                    reliability=ReliabilityPolicy.RELIABLE),
-        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        event_callbacks=QUIET_SUBSCRIPTION)
 
 
 def make_command(tau1, tau2, labelled=False):
