@@ -89,8 +89,9 @@ def test_a_replay_and_a_second_sim_leave_the_recorder_one_timeline_and_one_warni
     assert code == 1, out
     assert f'{namespace}/dpend_sim' in out and '--force' in out and '__ns:=' in out, out
     assert 'Traceback' not in out, out
-    # Forced, the replay publishes on the sim's own topics; a second sim joins too.
-    launch('replay', str(old), '--force', '--ros-args', '-r', f'__ns:={namespace}')
+    # Forced, the replay publishes on the sim's own topics; a second sim joins too. It
+    # loops: its 3 s could end before a loaded machine's recorder matched it.
+    launch('replay', str(old), '--force', '--loop', '--ros-args', '-r', f'__ns:={namespace}')
     launch('sim', *sim_args(namespace), '-r', '__node:=dpend_sim2')
     wait_until(lambda: len(warnings_about(rec.output(), 'publishes phase_state too')) >= 2,
                what='the recorder to name both intruders')
