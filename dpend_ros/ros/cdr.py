@@ -12,7 +12,8 @@ rclpy's for the same values: test/ros/test_cdr.py checks them against
 
 Taking a message converts it from C to Python the same way. A :class:`Reader` reads the
 fields of a raw message's bytes in order instead, for the few types a 1 kHz reader needs
-(the recorder's phase_state); test_cdr checks it against rclpy's deserializer.
+(the recorder's phase_state, a controller's joint_states, the sim's effort_commands);
+test_cdr checks it against rclpy's deserializer.
 """
 
 import functools
@@ -126,9 +127,17 @@ class Reader:
         self._at = at + size
         return at
 
+    def tell(self):
+        """Return the offset (bytes from the start of ``data``) where the next read begins."""
+        return self._at
+
     def uint32(self):
         """Return the next uint32."""
         return _UINT32[self._order].unpack_from(self._data, self._take(4, 4))[0]
+
+    def int32(self):
+        """Return the next int32."""
+        return _INT32[self._order].unpack_from(self._data, self._take(4, 4))[0]
 
     def string(self):
         """Return the next text: UTF-8 and its terminating NUL, as CDR keeps a string."""
@@ -154,6 +163,7 @@ class Reader:
 
 
 _UINT32 = {order: struct.Struct(order + 'I') for order in '<>'}
+_INT32 = {order: struct.Struct(order + 'i') for order in '<>'}
 
 
 @functools.lru_cache(maxsize=64)

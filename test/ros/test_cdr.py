@@ -13,7 +13,7 @@ from dpend_ros.core.model import physics
 from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 from dpend_ros.ros import cdr
 from dpend_ros.ros.nodes.sim_node import joint_states_splice
-from dpend_ros.ros.topics import effort, phase_state
+from dpend_ros.ros.topics import effort, joint_states, phase_state
 from hypothesis import given, settings, strategies as st
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -93,6 +93,62 @@ def test_joint_states_are_spliced_as_rclpy_serializes_them(names, frame, sec, na
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
     msg.position, msg.velocity, msg.effort = v[:2], v[2:4], v[4:]
     check_same(splice.encode((sec, nanosec), v[:2], v[2:4], v[4:]), msg)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(NAMES, max_size=3), NAMES, st.integers(-2 ** 31, 2 ** 31 - 1),
+       st.integers(0, 2 ** 32 - 1), st.lists(DOUBLES, max_size=3),
+       st.lists(DOUBLES, max_size=3), st.lists(DOUBLES, max_size=3))
+def test_joint_states_bytes_read_as_rclpys_deserializer_reads_them(
+        names, frame, sec, nanosec, position, velocity, efforts):
+    msg = JointState()
+    msg.name = names
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    msg.position, msg.velocity, msg.effort = position, velocity, efforts
+    data = serialize_message(msg)
+    # Twice: the second read is the remembered layout's, as a sim's every message after
+    # its first. Then a message of the same length with other labels and numbers, which
+    # that layout must not misread.
+    other = JointState(name=[n[::-1] for n in names], position=list(reversed(position)))
+    other.header.frame_id = frame[::-1]
+    other.header.stamp.sec = -1 - sec
+    other.velocity, other.effort = efforts, velocity
+    for data in (data, data, serialize_message(other)):
+        read = joint_states.decode_bytes(data)
+        rclpys = deserialize_message(data, JointState)
+        assert (read.sec, read.nanosec, read.frame_id, read.name) == \
+            (rclpys.header.stamp.sec, rclpys.header.stamp.nanosec, rclpys.header.frame_id,
+             tuple(rclpys.name))
+        for mine, theirs in ((read.position, rclpys.position),
+                             (read.velocity, rclpys.velocity), (read.effort, rclpys.effort)):
+            assert fields_of(mine) == fields_of(list(theirs))
+        assert read.stamp == rclpys.header.stamp.sec + rclpys.header.stamp.nanosec * 1e-9
+        assert read.stamp_ns == rclpys.header.stamp.sec * 10 ** 9 + \
+            rclpys.header.stamp.nanosec
+
+
+def test_a_sims_joint_states_read_from_their_layout_as_rclpy_reads_them():
+    splice = joint_states.splice(['shoulder', 'elbow'], 'base')
+    for k, sample in enumerate(samples()):
+        data = splice.encode(divmod(k * 10 ** 7, 10 ** 9), sample.measured[:2],
+                             sample.measured[2:], sample.tau)
+        read, rclpys = joint_states.decode_bytes(data), deserialize_message(data, JointState)
+        assert (read.sec, read.nanosec) == (rclpys.header.stamp.sec,
+                                            rclpys.header.stamp.nanosec)
+        assert fields_of(read.position + read.velocity + read.effort) == \
+            fields_of(list(rclpys.position) + list(rclpys.velocity) + list(rclpys.effort))
+
+
+def test_bytes_that_are_not_joint_states_are_named():
+    good = serialize_message(JointState(name=['a', 'b'], position=[1.0, 2.0]))
+    from std_msgs.msg import String
+    # Cut within position's first double (rclpy's bytes may end in unused bytes).
+    for data, problem in ((good[:good.index(b'\xf0?')], 'the message ends at byte'),
+                          (good[:2], 'not a CDR message'),
+                          (serialize_message(String(data='joint1')), 'the message ends at byte')):
+        with pytest.raises(ValueError, match=problem):
+            joint_states.decode_bytes(data)
 
 
 @settings(max_examples=100, deadline=None)

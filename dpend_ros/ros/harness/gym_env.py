@@ -30,24 +30,18 @@ from dpend_ros.envs.pendulum import PendulumEnv
 from dpend_ros.ros import processes
 from dpend_ros.ros.harness.lockstep import Driver, LockstepError
 from dpend_ros.ros.node import OneWait, polled_subscription, QUIET, take_pending
-from dpend_ros.ros.topics import effort, knock, phase_state
+from dpend_ros.ros.topics import effort, joint_states, knock, phase_state
 from rclpy.duration import Duration
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 #: As the swing-up node reads it: the one sample a lockstep sim waits on is kept.
-STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE_QOS = joint_states.QOS
 #: Default wall time (s) to wait for the sim to come up and for each answer.
 DEFAULT_TIMEOUT = 30.0
 _NAMESPACES = itertools.count()
-
-
-def _stamp_ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class RosSimulator:
@@ -83,8 +77,10 @@ class RosSimulator:
         self._phases = collections.deque()
         # A step waits on joint_states alone, on a wait set kept from step to step
         # (node.OneWait): no executor's wait set is rebuilt for it, nor takes it.
-        self._state_sub = polled_subscription(self._node, JointState, 'joint_states',
-                                              STATE_QOS)
+        # Taken as bytes and read from them: rclpy's conversion of each message cost a
+        # step as much (joint_states.decode_bytes).
+        self._state_sub = polled_subscription(self._node, JointState, joint_states.TOPIC,
+                                              STATE_QOS, raw=True)
         self._state_wait = OneWait(self._state_sub, self._node.context)
         self._publisher = self._node.create_publisher(Float64MultiArray, effort.TOPIC, 10,
                                                       event_callbacks=QUIET)
@@ -179,10 +175,10 @@ class RosSimulator:
 
         def answered():
             nonlocal answer
-            self._states.extend(msg for msg, _info in take_pending(self._state_sub))
+            self._states.extend(data for data, _info in take_pending(self._state_sub))
             while self._states and answer is None:
-                msg = self._states.popleft()
-                if _stamp_ns(msg.header.stamp) > self._last_ns:
+                msg = joint_states.decode_bytes(self._states.popleft())
+                if msg.stamp_ns > self._last_ns:
                     answer = msg
             return answer is not None
         try:
@@ -191,8 +187,8 @@ class RosSimulator:
         except LockstepError as error:
             # A sim that blew up keeps its last sound state and waits: the env terminates.
             raise BlowUpError(f"{error}; see the sim's log and /diagnostics") from None
-        self._last_ns = _stamp_ns(answer.header.stamp)
-        return tuple(answer.position) + tuple(answer.velocity)
+        self._last_ns = answer.stamp_ns
+        return answer.position + answer.velocity
 
     def close(self):
         """Stop the started sim, and the nodes; never raise."""

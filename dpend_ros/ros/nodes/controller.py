@@ -16,10 +16,9 @@ from dpend_ros.ros import node
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, QUIET, RemoteParameters, resolve_node_name,
     StartupError, WaitingReader)
-from dpend_ros.ros.topics import effort
+from dpend_ros.ros.topics import effort, joint_states
 import numpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -28,8 +27,7 @@ from std_srvs.srv import Trigger
 PLANT = physics.PARAM_NAMES + ('max_effort', 'publish_rate')
 #: Transient local and depth 1: joining a sim that waits in lockstep, the controller gets
 #: the one sample that it is to answer.
-STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE_QOS = joint_states.QOS
 #: How often (s) the sim's parameters are asked for until they come.
 RETRY_PERIOD = 1.0
 #: Seconds a GetParameters request may stay unanswered before it is asked again.
@@ -97,8 +95,10 @@ class ControllerNode(node.DpendNode):
         self._lock = threading.Lock()
         # A thread that waits on joint_states alone: the executor's wake, a rebuild of
         # its wait set from all of the node's entities, was much of a lockstep period.
-        self._reader = WaitingReader(self, JointState, 'joint_states', self._on_state,
-                                     STATE_QOS, name='joint_states')
+        # Taken as bytes and read from them (joint_states.decode_bytes): rclpy's
+        # conversion of each message cost a lockstep period a tenth of its time.
+        self._reader = WaitingReader(self, JointState, joint_states.TOPIC, self._on_state,
+                                     STATE_QOS, raw=True, name='joint_states')
         # A new episode of the sim (its reset) needs a controller with no past: ~/reset.
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._validate)
@@ -154,7 +154,13 @@ class ControllerNode(node.DpendNode):
 
     # The loop ---------------------------------------------------------------------------
 
-    def _on_state(self, msg, _info):
+    def _on_state(self, data, _info):
+        try:
+            msg = joint_states.decode_bytes(data)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a joint_states message: {error}',
+                                      throttle_duration_sec=5.0)
+            return
         with self._lock:
             if self._controller is None:
                 self._unanswered = msg  # answered once the design is ready
@@ -180,7 +186,7 @@ class ControllerNode(node.DpendNode):
             think()  # after the answer: a plan ahead is for a later period
         if controller.balancing != self._balancing:
             self._balancing = controller.balancing
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            stamp = msg.stamp
             self.get_logger().info(
                 f'{"balancing with the LQR" if self._balancing else "swinging up"} '
                 f'at t = {stamp:.2f} s')
@@ -192,7 +198,7 @@ class ControllerNode(node.DpendNode):
         1 in lockstep; more where samples were dropped in real time (a late controller
         takes the newest, its QoS keeping one), so that the controller keeps to time.
         """
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = msg.stamp
         last, self._last_stamp = self._last_stamp, stamp
         if last is None:
             return 1

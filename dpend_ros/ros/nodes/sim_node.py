@@ -22,44 +22,24 @@ from dpend_ros.core.simulation.realtime import RealTimeLoop
 from dpend_ros.core.validate import (
     check_names, check_nonempty, check_trail_length, check_within, DT_RANGE, MAX_GHOSTS,
     MAX_MEASUREMENT_DELAY, MAX_SEED, PUBLISH_RATE_RANGE)
-from dpend_ros.ros import cdr, node
+from dpend_ros.ros import node
 from dpend_ros.ros.node import (
     accept_integers_for, declare_all, descriptor, integer_descriptor, QUIET,
     QUIET_SUBSCRIPTION, StartupError)
 from dpend_ros.ros.topics import (
-    clock, diagnostics, effort, ghost_states, knock, markers, phase_state, reset)
+    clock, diagnostics, effort, ghost_states, joint_states, knock, markers, phase_state,
+    reset)
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'dpend_sim'
-#: Transient local and depth 1, published at every sample whoever listens: a subscriber
-#: that joins late gets the current sample and nothing older (a controller joining a sim
-#: that waits in lockstep gets the sample it is to answer). The whole run, every sample,
-#: is phase_state's job (depth 2000).
-JOINT_STATES_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def joint_states_splice(names, frame_id):
-    """
-    Return the :class:`~dpend_ros.ros.cdr.Splice` of the sim's joint_states.
-
-    ``encode((sec, nanosec), position, velocity, effort)``, two values each: the bytes
-    that rclpy makes of that JointState, without its conversion at each publish.
-    """
-    msg = JointState()
-    msg.name = list(names)
-    msg.header.frame_id = frame_id
-    return cdr.Splice(msg, [(_set_stamp, 'iI'), (cdr.setter('position'), '2d'),
-                            (cdr.setter('velocity'), '2d'), (cdr.setter('effort'), '2d')])
-
-
-def _set_stamp(msg, values):
-    msg.header.stamp.sec, msg.header.stamp.nanosec = values
+#: joint_states' QoS and splice (:mod:`dpend_ros.ros.topics.joint_states`), by their
+#: older names here.
+JOINT_STATES_QOS = joint_states.QOS
+joint_states_splice = joint_states.splice
 
 
 #: How long (s) a reset waits for the stepping thread.
@@ -294,7 +274,7 @@ class SimNode(node.DpendNode):
 
         # Volatile subscribers (robot_state_publisher, `ros2 topic echo`) match too.
         publish = functools.partial(self.create_publisher, event_callbacks=QUIET)
-        self._joint_pub = publish(JointState, 'joint_states', JOINT_STATES_QOS)
+        self._joint_pub = publish(JointState, joint_states.TOPIC, joint_states.QOS)
         self._energy_pub = publish(Float64, 'hamiltonian', 10)
         self._phase_pub = publish(Float64MultiArray, phase_state.TOPIC, phase_state.qos())
         # /clock only while no other node publishes it (and publish_clock is true).
@@ -359,7 +339,7 @@ class SimNode(node.DpendNode):
     # Publishing, on the loop's thread -----------------------------------------------
 
     def _label(self, values):
-        self._joint_splice = joint_states_splice(values['joint_names'], values['frame_id'])
+        self._joint_splice = joint_states.splice(values['joint_names'], values['frame_id'])
         self._knock_settings = (values['knock_effort'], values['knock_length'])
         self._publish_clock = values['publish_clock']
 
