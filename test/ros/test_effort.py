@@ -2,6 +2,7 @@
 
 import math
 import os
+import struct
 import threading
 import time
 
@@ -11,6 +12,7 @@ from dpend_ros.ros.topics.effort import make_command
 from hypothesis import given, settings, strategies as st
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from sim_helpers import (
     check_consecutive, check_row_consistent, phase_rows, row_params, set_parameters,
@@ -231,7 +233,8 @@ def test_closed_loop_pd_holds_the_pendulum_upright(ros, launch, namespace):
 def test_effort_subscription_hears_each_command_once(ros, namespace, kind):
     from dpend_ros.ros.topics import effort
     heard = []
-    listener = effort.Listener(ros.node, lambda msg: heard.append(msg.data[0]))
+    listener = effort.Listener(
+        ros.node, lambda data: heard.append(effort.parse_effort_bytes(data)[0]))
     subscriptions = listener.subscriptions
     publishers = []
     try:
@@ -275,15 +278,26 @@ def test_effort_subscription_hears_each_command_once(ros, namespace, kind):
 @given(st.lists(st.floats() | st.sampled_from([1e308, -1e308, 5e-324]), max_size=5),
        st.integers(0, 3), st.integers(0, 3), st.text(max_size=12), st.integers(0, 2))
 def test_any_command_is_two_finite_torques_or_a_reason(data, dims, size, label, offset):
-    """Arbitrary lengths, NaN, inf and huge values: parse_effort passes or names why."""
+    """
+    Arbitrary lengths, NaN, inf and huge values: parse_effort passes or names why.
+
+    Read from the command's bytes (the sim's way), as rclpy serializes them, it passes or
+    names the same reason.
+    """
     from dpend_ros.ros.topics import effort
     msg = Float64MultiArray(data=data)
     msg.layout.data_offset = offset
     msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size)
                       for _ in range(dims)]
+    data = serialize_message(msg)
     try:
         tau = effort.parse_effort(msg)
     except ValueError as error:
         assert str(error)
+        with pytest.raises(ValueError) as from_bytes:
+            effort.parse_effort_bytes(data)
+        assert str(from_bytes.value) == str(error)
         return
     assert len(tau) == 2 and all(map(math.isfinite, tau))
+    assert [struct.pack('<d', v) for v in effort.parse_effort_bytes(data)] == \
+        [struct.pack('<d', v) for v in tau]

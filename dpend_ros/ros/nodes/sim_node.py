@@ -394,9 +394,9 @@ class SimNode(node.DpendNode):
 
     # Effort commands ----------------------------------------------------------------
 
-    def _on_effort(self, msg):
+    def _on_effort(self, data):
         try:
-            tau = effort.parse_effort(msg)
+            tau = effort.parse_effort_bytes(data)
         except ValueError as error:
             self._bad_commands += 1
             if self._should_warn(str(error)):

@@ -11,6 +11,7 @@ two values in one dimension.
 import collections
 import functools
 import math
+import struct
 import threading
 
 from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
@@ -31,7 +32,9 @@ GRAPH_PERIOD = 0.5
 
 class Listener:
     """
-    ``callback(msg)`` on effort_commands, so that every publisher is heard once.
+    ``callback(data)`` on effort_commands, so that every publisher is heard once.
+
+    ``data`` is the command's serialized bytes, for :func:`parse_effort_bytes`.
 
     A best-effort subscription matches best-effort and reliable publishers alike, but
     drops what a reliable publisher sends before the reader has matched it: the one
@@ -64,17 +67,18 @@ class Listener:
         self._reader = WaitingReader(
             node, Float64MultiArray, TOPIC, self._once,
             QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                       reliability=ReliabilityPolicy.RELIABLE), name='effort_commands')
+                       reliability=ReliabilityPolicy.RELIABLE), raw=True,
+            name='effort_commands')
         self.subscriptions = [self._reader.subscription]
         self._graph = node.create_timer(GRAPH_PERIOD, self._look)
 
-    def _once(self, msg, info):
+    def _once(self, data, info):
         key = (info['source_timestamp'], info['publication_sequence_number'])
         with self._lock:
             if key in self._seen:
                 return
             self._seen.append(key)
-        self._callback(msg)
+        self._callback(data)
 
     def _look(self):
         # On the executor's thread.
@@ -86,7 +90,7 @@ class Listener:
                 Float64MultiArray, TOPIC, self._once,
                 QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
                            reliability=ReliabilityPolicy.BEST_EFFORT),
-                event_callbacks=QUIET_SUBSCRIPTION))
+                event_callbacks=QUIET_SUBSCRIPTION, raw=True))
 
     def stop(self):
         """Stop the reliable subscription's thread and the look at the graph."""
@@ -145,20 +149,51 @@ def parse_effort(msg):
     describe two values (more than one dimension, a size or a data_offset that disagrees
     with the data, or a label naming fields other than tau1,tau2).
     """
-    data = msg.data
+    layout = msg.layout
+    return _checked(msg.data, layout.data_offset, [(d.label, d.size) for d in layout.dim])
+
+
+def parse_effort_bytes(data):
+    """
+    Return :func:`parse_effort` of a command's serialized bytes, read from the bytes.
+
+    rclpy's conversion of the message from C to Python at each take cost a lockstep
+    period more than the rest of the sim's handling of its command (bench_lockstep).
+
+    :raises ValueError: as :func:`parse_effort`, or naming bytes that are no command
+    """
+    if data[:16] == _PLAIN and len(data) >= 36:
+        # [tau1, tau2] with no layout, little endian, as command_bytes makes it.
+        return _checked(_TWO.unpack_from(data, 20), 0, ())
+    reader = cdr.Reader(data)
+    dims = []
+    for _ in range(reader.uint32()):  # layout.dim: label, size, stride
+        dims.append((reader.string(), reader.uint32()))
+        reader.uint32()
+    offset = reader.uint32()
+    return _checked(reader.doubles(), offset, dims)
+
+
+#: The bytes before the doubles of a command with no layout: the encapsulation (XCDR1,
+#: little endian), no dimension, data_offset 0, two values; they start at byte 20.
+_PLAIN = struct.pack('<4sIII', b'\x00\x01\x00\x00', 0, 0, 2)
+_TWO = struct.Struct('<2d')
+
+
+def _checked(data, data_offset, dims):
+    """Return (tau1, tau2) of a command's data, layout.data_offset and (label, size)s."""
     if len(data) != 2:
         raise ValueError(f'data must be [tau1, tau2] in N m, got {len(data)} value(s)')
-    layout = msg.layout
-    if layout.data_offset != 0:
-        raise ValueError(f'layout.data_offset must be 0, got {layout.data_offset}')
-    if layout.dim:
-        if len(layout.dim) != 1:
-            raise ValueError(f'layout must have one dimension, got {len(layout.dim)}')
-        dim = layout.dim[0]
-        if dim.size != 2:
-            raise ValueError(f'layout.dim[0].size is {dim.size}, but data has 2 values')
-        if ',' in dim.label and dim.label.replace(' ', '') != LABEL:
-            raise ValueError(f'layout label {dim.label!r} does not name {LABEL}')
+    if data_offset != 0:
+        raise ValueError(f'layout.data_offset must be 0, got {data_offset}')
+    if dims:
+        if len(dims) != 1:
+            raise ValueError(f'layout must have one dimension, got {len(dims)}')
+        label, size = dims[0]
+        if size != 2:
+            raise ValueError(f'layout.dim[0].size is {size}, but data has 2 values')
+        if ',' in label and label.replace(' ', '') != LABEL:
+            raise ValueError(f'layout label {label!r} does not name {LABEL}')
     tau = (float(data[0]), float(data[1]))
     for name, value in zip(('tau1', 'tau2'), tau):
         if not math.isfinite(value):
