@@ -40,6 +40,9 @@ def run(launch, namespace, path, mode, sim_args=(), seconds=42.0, rate=100):
     recorder = launch('recorder', '--ros-args', '-r', f'__ns:={namespace}', '-p',
                       f'output_path:={path}', '-p', 'flush_period:=0.05')
     sim = launch('sim', *ros_args, *sim_args)
+    # The recorder has the run from sample 0 once it has a row: a lockstep sim at
+    # real_time_factor 0 could otherwise outrun phase_state's history before it matched.
+    wait_until(lambda: rows_in(path) >= 1, timeout=60.0, what="the recorder's first row")
     controller = launch('swingup', *ros_args)
     wait_until(lambda: rows_in(path) > seconds * rate, timeout=120.0,
                what=f'{seconds} s of simulated time')
