@@ -162,6 +162,19 @@ def test_a_command_on_a_published_state_waits_one_step():
     assert sim.state == state
 
 
+def test_a_command_on_a_published_state_is_told_by_the_next_sample_at_a_sample_a_step():
+    """At publish_rate 1/dt the step it waits for ends at a sample: that sample tells it."""
+    sim = Simulation(LOSSY, START, publish_rate=1000.0, command_timeout=0.0)
+    last = sim.advance(0.01, 10**6)[-1]
+    sim.set_effort((1.0, 1.0))
+    first, second = sim.advance(0.012, 10**6)
+    state, _ = physics.integrate_forced(last.state, LOSSY, 1e-3, 1, (0.0, 0.0))
+    assert first.state == state and first.tau == (1.0, 1.0)
+    state, _ = physics.integrate_forced(state, LOSSY, 1e-3, 1, (1.0, 1.0))
+    assert second.state == state and second.tau == (1.0, 1.0)
+    assert first.applied == (0.0, 0.0) and second.applied == (1.0, 1.0)
+
+
 def test_clamp_passive_joint_and_new_limits():
     sim = Simulation(PARAMS, START, max_effort=(0.0, 3.0), command_timeout=0.0)
     sim.advance(0.005, 10**6)

@@ -280,6 +280,11 @@ class Simulation:
                 self._take(self._pending)
                 self._pending = None
                 max_steps -= 1
+                if samples and samples[-1].t == self.time:
+                    # A sample at every step: the one that step made tells the command
+                    # from now, as the step after it is taken with it. No other field
+                    # of a sample depends on the command in force.
+                    samples[-1] = samples[-1]._replace(tau=self.commands.tau)
             self._run(until_time, max_steps, samples)
         except ArithmeticError as error:
             error.samples = samples
