@@ -200,10 +200,13 @@ class FrameBuilder:
         :raises ValueError: for a sample with a value that is not finite, which no page
             could be sent (the frames are strict JSON); the builder keeps what it had
         """
-        bad = [name for name, value in values.items()
-               if isinstance(value, float) and not math.isfinite(value)]
-        if bad:
-            raise ValueError(f"not finite: {', '.join(bad)}")
+        # One sum is finite only when every value is (NaN and inf carry through it); a
+        # sum that overflows is looked at value by value.
+        if not math.isfinite(sum(values.values())):
+            bad = [name for name, value in values.items()
+                   if isinstance(value, float) and not math.isfinite(value)]
+            if bad:
+                raise ValueError(f"not finite: {', '.join(bad)}")
         key = (values['episode'],) + tuple(values[n] for n in ('m1', 'm2', 'l1', 'l2', 'g'))
         if key != self._baseline_key:
             self._baseline_key = key

@@ -203,6 +203,25 @@ def test_phase_state_bytes_decode_as_the_message_does():
         phase_state.make_message(), samples()[0])))[1] == ''
 
 
+def test_phase_state_bytes_of_two_sims_of_one_length_read_each_as_its_own():
+    """The layout remembered for one sim's bytes must not read another's of one length."""
+    run = samples()[:20]
+    messages = {source: phase_state.make_message(source)
+                for source in ('/a/dpend_sim#1', '/b/dpend_sim#1')}
+    for sample in run:
+        for source, msg in messages.items():
+            phase_state.encode(msg, sample)
+            data = serialize_message(msg)
+            values, read_source = phase_state.decode_bytes(data)
+            assert read_source == source
+            assert [struct.pack('<d', v) if isinstance(v, float) else v
+                    for v in values.values()] == \
+                [struct.pack('<d', v) if isinstance(v, float) else v
+                 for v in phase_state.decode(msg).values()]
+    assert len(serialize_message(messages['/a/dpend_sim#1'])) == \
+        len(serialize_message(messages['/b/dpend_sim#1']))
+
+
 def test_bytes_that_are_not_a_phase_state_sample_are_named():
     good = serialize_message(phase_state.encode(phase_state.make_message('s'), samples()[0]))
     from std_msgs.msg import String

@@ -24,6 +24,7 @@ fields, are known to ``plot`` and ``chaos`` without rclpy.
 - effort_commands: [tau1, tau2] in N m, optionally labelled :data:`EFFORT_LABEL`.
 """
 
+import functools
 import math
 
 from dpend_ros.core.model import physics
@@ -85,6 +86,13 @@ def row_params(row):
     return physics.Params(**{name: row[name] for name in physics.PARAM_NAMES if name in row})
 
 
+@functools.lru_cache(maxsize=16)
+def _missing(names):
+    """Return the PHASE_FIELDS that ``names`` lacks (a sim's every sample has one label)."""
+    present = set(names)
+    return [f for f in PHASE_FIELDS if f not in present]
+
+
 def phase_values(names, data):
     """
     Return ``{field: value}`` of one phase_state sample, integers for INTEGER_FIELDS.
@@ -97,8 +105,7 @@ def phase_values(names, data):
     if len(names) != len(data):
         raise ValueError(f'the layout names {len(names)} fields but the message has '
                          f'{len(data)} values')
-    present = set(names)
-    missing = [f for f in PHASE_FIELDS if f not in present]
+    missing = _missing(tuple(names))
     if missing:
         raise ValueError(f"the layout lacks the field(s) {', '.join(missing)}")
     values = dict(zip(names, data))

@@ -12,6 +12,7 @@ message.
 
 import functools
 import os
+import struct
 import time
 
 from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
@@ -116,7 +117,15 @@ def decode_bytes(data):
     rclpy make the message and decoding that, for a reader at 1 kHz (the recorder).
 
     :raises ValueError: naming what does not fit, bytes of another type among it
+
+    A sim's every message has the same bytes before its doubles (the layout, their
+    count): those are read once, and a message after that with the same bytes there is
+    one ``struct`` unpack of its doubles.
     """
+    layout = _layouts.get(len(data))
+    if layout is not None and data[:layout[0]] == layout[1]:
+        _start, _prefix, unpack, names, source = layout
+        return phase_values(names, unpack(data, _start)), source
     reader = cdr.Reader(data)
     labels = []
     for _ in range(reader.uint32()):  # layout.dim: label, size, stride
@@ -130,7 +139,21 @@ def decode_bytes(data):
         if label.startswith(SOURCE_PREFIX):
             source = label[len(SOURCE_PREFIX):]
             break
-    return phase_values(_names(labels[0]) if labels else (), values), source
+    names = _names(labels[0]) if labels else ()
+    decoded = phase_values(names, values)
+    if values and data[1] == 1:  # little endian, as the unpack reads
+        start = reader.tell() - 8 * len(values)
+        if len(_layouts) >= MAX_LAYOUTS:
+            _layouts.clear()
+        _layouts[len(data)] = (start, bytes(data[:start]),
+                               struct.Struct(f'<{len(values)}d').unpack_from, names, source)
+    return decoded, source
+
+
+#: Layouts remembered by :func:`decode_bytes`, by message length: a few sims' worth.
+MAX_LAYOUTS = 8
+#: length: (where the doubles start, the bytes before them, their unpack, names, source)
+_layouts = {}
 
 
 @functools.lru_cache(maxsize=16)
