@@ -96,7 +96,7 @@ class ControllerNode(node.DpendNode):
         # A thread that waits on joint_states alone: the executor's wake, a rebuild of
         # its wait set from all of the node's entities, was much of a lockstep period.
         # Taken as bytes and read from them (joint_states.decode_bytes): rclpy's
-        # conversion of each message cost a lockstep period a tenth of its time.
+        # conversion of each message cost about 18 us, of a lockstep period near 250 us.
         self._reader = WaitingReader(self, JointState, joint_states.TOPIC, self._on_state,
                                      STATE_QOS, raw=True, name='joint_states')
         # A new episode of the sim (its reset) needs a controller with no past: ~/reset.

@@ -157,8 +157,8 @@ def parse_effort_bytes(data):
     """
     Return :func:`parse_effort` of a command's serialized bytes, read from the bytes.
 
-    rclpy's conversion of the message from C to Python at each take cost a lockstep
-    period more than the rest of the sim's handling of its command (bench_lockstep).
+    rclpy's conversion of the message from C to Python at each take cost about 10 us a
+    command, of a lockstep period near 250 us (docs/control.md).
 
     :raises ValueError: as :func:`parse_effort`, or naming bytes that are no command
     """

@@ -1,12 +1,12 @@
 """
 The `joint_states` topic as dpend_sim publishes it: its name, QoS and bytes.
 
-sensor_msgs/JointState, two joints: the shoulder's angle and the elbow's relative angle
-(rad), their rates (rad/s) and the torques applied (N m), stamped with the simulated
-time. The sim splices each message's bytes (:func:`splice`), and its readers that answer
-every sample (a controller, the env over ROS) read them from their bytes
-(:func:`decode_bytes`): rclpy's conversion of the message from C to Python at each take
-cost a lockstep period a tenth of its time (bench_lockstep).
+sensor_msgs/JointState, two joints: their positions (rad), velocities (rad/s) and
+torques (N m) as docs/interfaces.md gives them, stamped with the simulated time. The
+sim splices each message's bytes (:func:`splice`), and its readers that answer every
+sample (a controller, the env over ROS) read them from their bytes (:func:`decode_bytes`):
+rclpy's conversion of the message from C to Python at each take cost about 18 us, of a
+lockstep period near 250 us (docs/control.md).
 """
 
 import struct
@@ -93,7 +93,7 @@ def decode_bytes(data):
     if data[1] == 1:  # little endian, as the layout's unpack reads
         if len(_layouts) >= MAX_LAYOUTS:
             _layouts.clear()
-        _layouts[len(data)] = _Layout(data, frame_id, name, runs)
+        _layouts[len(data)] = _Layout(data, frame_id, name, runs, reader.tell())
     return Reading(sec, nanosec, frame_id, name, *(values for _at, values in runs))
 
 
@@ -106,12 +106,13 @@ class _Layout:
     """
     Where a JointState's stamp and doubles lie in its bytes, and the bytes around them.
 
-    A message whose bytes around the stamp and the doubles (the encapsulation, frame_id,
-    names, the sequences' lengths and their padding) are those of the message that this
-    layout was made of is read with one unpack; any other is not (:meth:`read`).
+    A message whose bytes between the stamp and the doubles (frame_id, names, the
+    sequences' lengths and their padding, up to ``end``, where the last field ends), and
+    whose encapsulation, are those of the message that this layout was made of is read
+    with one unpack; any other is not (:meth:`read`).
     """
 
-    def __init__(self, data, frame_id, name, runs):
+    def __init__(self, data, frame_id, name, runs, end):
         fmt, at, self._fixed = ['<4siI'], 12, []
         self._runs = []  # (index of the first double in the unpacked values, count)
         index = 3
@@ -124,8 +125,10 @@ class _Layout:
                 at = start + 8 * len(values)
             else:
                 self._runs.append((0, 0))
-        fmt.append(f'{len(data) - at}s')
-        self._fixed.append((index, data[at:]))
+        # What follows the last field is no field (rclpy's own bytes may end in unused
+        # bytes): it is not compared.
+        fmt.append(f'{end - at}s{len(data) - end}x')
+        self._fixed.append((index, data[at:end]))
         self._fixed.append((0, data[:4]))
         self._struct = struct.Struct(''.join(fmt))
         self._size = len(data)
