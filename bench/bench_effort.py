@@ -4,7 +4,8 @@ Benchmark of the control path: a command's publish to the first joint_states car
 Run with `make bench`, or in the built environment `python bench/bench_effort.py`. The
 sim runs at publish_rate 1000. The floor is rclpy's own round trip between two processes
 (publish, echo, receive), measured in the same run, since a command's latency can be no
-less than one hop out and one hop back.
+less than one hop out and one hop back. A second floor answers on a 1 kHz grid, as the
+sim's samples go out: a command waits for the next sample, half a period on average.
 """
 
 import subprocess
@@ -32,6 +33,41 @@ rclpy.init()
 node = rclpy.create_node('dpend_bench_echo')
 pub = node.create_publisher(Float64MultiArray, '/bench_effort/pong', 10)
 node.create_subscription(Float64MultiArray, '/bench_effort/ping', pub.publish, 10)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
+#: The floor of any sim that publishes on a 1 kHz grid: the same echo, but its answer
+#: goes out on the grid. A bare rclpy node keeps the last value it heard, and a thread
+#: sleeping to deadlines 1 ms apart (as the sim's stepping thread) publishes it at each
+#: one; so a value waits for the next deadline after it came, as a command waits for the
+#: sim's next sample.
+GRID_ECHO = """
+import threading, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node('dpend_bench_grid_echo')
+pub = node.create_publisher(Float64MultiArray, '/bench_effort/grid_pong', 10)
+last = [Float64MultiArray(data=[0.0])]
+node.create_subscription(Float64MultiArray, '/bench_effort/grid_ping',
+                         lambda msg: last.__setitem__(0, msg), 10)
+
+
+def grid():
+    deadline = time.monotonic()
+    while rclpy.ok():
+        deadline += 1e-3
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        pub.publish(last[0])
+
+
+threading.Thread(target=grid, daemon=True).start()
 try:
     rclpy.spin(node)
 except (KeyboardInterrupt, ExternalShutdownException):
@@ -82,35 +118,47 @@ def summary(name, delays):
 def main():
     ros = TestNode()
     echo = subprocess.Popen([sys.executable, '-c', ECHO], stdin=subprocess.DEVNULL)
+    grid_echo = subprocess.Popen([sys.executable, '-c', GRID_ECHO], stdin=subprocess.DEVNULL)
     sim = RosProcess('sim', '--ros-args', '-r', '__ns:=/bench_effort', '-p',
                      'publish_rate:=1000.0', '-p', 'command_timeout:=0.0')
     try:
-        floor_watch, sim_watch = Stopwatch(), Stopwatch()
+        floor_watch, grid_watch, sim_watch = Stopwatch(), Stopwatch(), Stopwatch()
         ros.node.create_subscription(Float64MultiArray, '/bench_effort/pong',
                                      lambda m: floor_watch.seen(m.data[0]), 10)
+        ros.node.create_subscription(Float64MultiArray, '/bench_effort/grid_pong',
+                                     lambda m: grid_watch.seen(m.data[0]), 100)
         ros.node.create_subscription(JointState, '/bench_effort/joint_states',
                                      lambda m: sim_watch.seen(m.effort[0]), 100)
         ping = ros.node.create_publisher(Float64MultiArray, '/bench_effort/ping', 10)
+        grid_ping = ros.node.create_publisher(Float64MultiArray, '/bench_effort/grid_ping', 10)
         command = ros.node.create_publisher(Float64MultiArray, '/bench_effort/effort_commands',
                                             10)
         deadline = time.monotonic() + 30
-        while ping.get_subscription_count() == 0 or command.get_subscription_count() == 0:
-            assert time.monotonic() < deadline, 'the echo or the sim did not match'
+        while min(p.get_subscription_count() for p in (ping, grid_ping, command)) == 0:
+            assert time.monotonic() < deadline, 'an echo or the sim did not match'
             time.sleep(0.05)
         time.sleep(1.0)  # let both directions of discovery settle
         floor = measure(ros, ping, floor_watch, lambda v: Float64MultiArray(data=[v]))
+        grid = measure(ros, grid_ping, grid_watch, lambda v: Float64MultiArray(data=[v]))
         delays = measure(ros, command, sim_watch, lambda v: make_command(v, 0.0))
         print('## Effort command latency (publish_rate 1000, one core, loopback)')
         print('| path | commands | p50 (ms) | p99 (ms) |')
         print('|---|---|---|---|')
         f50, f99 = summary('rclpy round trip between two processes (floor)', floor)
+        g50, g99 = summary('the same round trip, answered on a 1 kHz grid (the grid floor)',
+                           grid)
         s50, s99 = summary('effort_commands publish to first joint_states with it', delays)
         print(f'\nratio to the floor: p50 {s50 / f50:.2f}, p99 {s99 / f99:.2f}')
+        print(f'ratio to the grid floor: p50 {s50 / g50:.2f}, p99 {s99 / g99:.2f}; the grid '
+              f'floor to the floor: p50 {g50 / f50:.2f}')
         benchlib.figure('p50_ratio', f'{s50 / f50:.2f}')
+        benchlib.figure('p50_grid_ratio', f'{s50 / g50:.2f}')
+        benchlib.figure('grid_floor_ratio', f'{g50 / f50:.2f}')
     finally:
         sim.stop()
-        echo.terminate()
-        echo.wait(10)
+        for process in (echo, grid_echo):
+            process.terminate()
+            process.wait(10)
         ros.close()
 
 
