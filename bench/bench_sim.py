@@ -52,13 +52,13 @@ def stamp(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def run(ros, namespace, seconds, beside=None, **params):
+def run(ros, namespace, seconds, beside=(), **params):
     """
     Run sim for ``seconds`` after it first publishes.
 
     Returns its messages, when each was sent, its CPU share of a core, the part of that
-    CPU which Fast DDS's own threads used, and the CPU share over the same time of the
-    process ``beside`` (a pid; None without one).
+    CPU which Fast DDS's own threads used, and the CPU shares over the same time of the
+    processes ``beside`` (pids), in their order.
     """
     joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
     args = ['--ros-args', '-r', f'__ns:={namespace}']
@@ -67,17 +67,17 @@ def run(ros, namespace, seconds, beside=None, **params):
     sim = RosProcess('sim', *args)
     joints.wait_for(10, timeout=30)
     pid = sim.popen.pid
-    began_beside = cpu_seconds(beside) if beside else 0.0
+    began_beside = [cpu_seconds(other) for other in beside]
     began_cpu, began_dds, began = cpu_seconds(pid), dds_cpu_seconds(pid), time.monotonic()
     time.sleep(seconds)
     used = cpu_seconds(pid) - began_cpu
-    beside_used = cpu_seconds(beside) - began_beside if beside else 0.0
+    beside_used = [cpu_seconds(other) - b for other, b in zip(beside, began_beside)]
     wall = time.monotonic() - began
     dds_part = (dds_cpu_seconds(pid) - began_dds) / used if used else 0.0
     messages, sent = joints.snapshot(), list(joints.sent)
     assert sim.stop() == 0
     return (messages, np.array(sent[:len(messages)]), used / wall, dds_part,
-            beside_used / wall if beside else None)
+            [b / wall for b in beside_used])
 
 
 def unwatched_speedup(windows=2):
@@ -156,17 +156,25 @@ joint_bytes, phase_bytes = serialize_message(joint), serialize_message(phase)
 #: The floor of the sim's CPU at 100 Hz: a bare rclpy node whose one thread sleeps to the
 #: same deadlines (argv[2] apart) and publishes what the sim publishes there, as the sim
 #: does (its messages' bytes, with its QoS), to the same subscriber: no physics, no schedule.
+#: With argv[3] > 0 it first takes that many of physics' RK4 steps (dt 1 ms), as the sim
+#: takes between two samples at its defaults: the floor with the physics.
 FLOOR = PUBLISHER + r"""
-period = float(sys.argv[2])
+period, steps = float(sys.argv[2]), int(sys.argv[3])
+params = physics.Params()
+step = physics.make_rk4_step(params, 1e-3)
+state = physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params)
 
 
 def loop():
+    global state
     deadline = time.monotonic()
     while rclpy.ok():
         deadline += period
         delay = deadline - time.monotonic()
         if delay > 0:
             time.sleep(delay)
+        for _ in range(steps):
+            state = step(state)
         joints.publish(joint_bytes)
         phases.publish(phase_bytes)
 
@@ -211,6 +219,49 @@ rclpy.shutdown()
 """
 
 
+#: The sim's stepping thread without ROS: dpend_sim's RealTimeLoop at its defaults (100
+#: samples/s, dt 1 ms, real time), whose publish only makes the two messages' bytes as the
+#: sim does (argv[1] "encode") or does nothing ("none"). What it costs beside the floor
+#: with the physics is the sim's own Python: its schedule, its sample and its checks.
+LOOP_ALONE = r"""
+import sys, time
+from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
+from dpend_ros.core.simulation.realtime import RealTimeLoop
+from dpend_ros.ros.nodes.sim_node import joint_states_splice, stamp_parts
+from dpend_ros.ros.topics import phase_state
+joint = joint_states_splice(['joint1', 'joint2'], '')
+phase = phase_state.RawEncoder('/bench/dpend_sim#0')
+
+
+def encode(sample):
+    measured = sample.measured
+    joint.encode(stamp_parts(sample.t), measured[:2], measured[2:], sample.tau)
+    phase.encode(sample)
+
+
+publish = encode if sys.argv[1] == 'encode' else (lambda sample: None)
+loop = RealTimeLoop.from_config(SimConfig.from_values(dict(DEFAULT_VALUES)), publish,
+                                lambda level, text: None)
+loop.start(on_crash=lambda error: print(error, flush=True))
+print('running', flush=True)
+while True:
+    time.sleep(1.0)
+"""
+
+
+@contextlib.contextmanager
+def loop_running(publish):
+    """Run LOOP_ALONE with ``publish`` ("encode" or "none"); yield its pid."""
+    loop = subprocess.Popen([sys.executable, '-c', LOOP_ALONE, publish],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert loop.stdout.readline() == 'running\n'
+        yield loop.pid
+    finally:
+        loop.kill()
+        loop.wait(30)
+
+
 def rtf0_floor(rounds=5, seconds=2.0):
     """Return the median speed-ups of the integrator alone and of RTF0_FLOOR, in turn."""
     out = subprocess.run([sys.executable, '-c', RTF0_FLOOR, '/bench_rtf0_floor',
@@ -221,10 +272,14 @@ def rtf0_floor(rounds=5, seconds=2.0):
 
 
 @contextlib.contextmanager
-def floor_running(ros, namespace):
-    """Run FLOOR at 100 Hz with a joint_states subscriber, as run() the sim; yield its pid."""
+def floor_running(ros, namespace, steps=0):
+    """
+    Run FLOOR at 100 Hz with a joint_states subscriber, as run() the sim; yield its pid.
+
+    :param steps: physics steps a period, as FLOOR's argv[3]
+    """
     joints = ros.subscribe(JointState, f'{namespace}/joint_states', qos=100000)
-    floor = subprocess.Popen([sys.executable, '-c', FLOOR, namespace, '0.01'],
+    floor = subprocess.Popen([sys.executable, '-c', FLOOR, namespace, '0.01', str(steps)],
                              stdout=subprocess.PIPE, text=True)
     try:
         assert floor.stdout.readline() == 'publishing\n'
@@ -253,8 +308,11 @@ def main():
     print()
 
     # The floor runs beside the sim, over the same 60 s: the VM's speed drifts.
-    with floor_running(ros, '/bench_floor') as floor_pid:
-        messages, sent, share, dds_part, floor = run(ros, '/bench_rt', 60.0, beside=floor_pid)
+    with floor_running(ros, '/bench_floor') as floor_pid, \
+            floor_running(ros, '/bench_floor_steps', steps=10) as stepping_pid, \
+            loop_running('none') as alone_pid, loop_running('encode') as encoding_pid:
+        messages, sent, share, dds_part, (floor, stepping, alone, encoding) = run(
+            ros, '/bench_rt', 60.0, beside=(floor_pid, stepping_pid, alone_pid, encoding_pid))
     stamps = np.array([stamp(m) for m in messages])
     factor = (stamps[-1] - stamps[10]) / (sent[-1] - sent[10])
     p50, p99 = jitter(sent[10:], 0.01)
@@ -280,6 +338,17 @@ def main():
           f'{floor * 100:.1f} % | |')
     print(f"| the sim's CPU share, over that floor's | {share / floor:.2f}x | |")
     benchlib.figure('cpu_floor', f'{floor * 100:.1f} %')
+    print("| the same bare node taking the sim's 10 RK4 steps (dt 1 ms) before each publish, "
+          f'beside them over the same 60 s: the floor with the physics | {stepping * 100:.1f} % '
+          '| |')
+    print(f"| the sim's CPU share, over that floor's | {share / stepping:.2f}x | |")
+    benchlib.figure('cpu_floor_steps', f'{stepping * 100:.1f} %')
+    print("| the sim's stepping loop (RealTimeLoop) alone at the defaults, no ROS, publishing "
+          f'nothing, beside them over the same 60 s | {alone * 100:.1f} % | |')
+    print("| the same, making the two messages' bytes at each sample as the sim does | "
+          f'{encoding * 100:.1f} % | |')
+    benchlib.figure('cpu_loop_alone', f'{alone * 100:.1f} %')
+    benchlib.figure('cpu_loop_encoding', f'{encoding * 100:.1f} %')
 
     messages, sent, _, _, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
     p50, p99 = jitter(sent[10:], 0.001)
