@@ -4,6 +4,7 @@ import os
 import re
 import shutil
 import signal
+import struct
 
 from bags import mcap_file, phase_rows_of, read_with_mcap, read_with_rosbags
 from mcap.reader import make_reader
@@ -152,12 +153,35 @@ def test_a_sigkill_loses_at_most_a_flush_period_and_the_bag_still_reads(
     counted = int(re.search(r'^  message_count: (\d+)$', (bag / 'metadata.yaml').read_text(),
                             re.MULTILINE).group(1))
     assert 0 < counted <= len(records) - 1
-    # The CSV is written at the same flush: the bag is the CSV row for row, up to the
-    # flush that one of them may have had and the other not.
+    # The CSV is written at the same flush, after the bag's chunk: the bag is the CSV row
+    # for row, and the CSV lacks at most the rows of the bag's last chunk (the kill may
+    # fall between the two writes). A late flush on a loaded machine carries more than
+    # 0.2 s of rows: 198 once.
     _header, csv_rows = read_csv(tmp_path / 'killed.csv')
-    common = min(len(rows), len(csv_rows))
-    assert rows[:common] == csv_rows[:common] and abs(len(rows) - len(csv_rows)) <= 40
+    phase_topic = topic(namespace, 'phase_state')
+    start, end = last_chunk_times(bag)
+    in_last = sum(1 for name, _m, log_time, _r in records
+                  if name == phase_topic and start <= log_time <= end)
+    assert rows[:len(csv_rows)] == csv_rows
+    assert len(rows) - in_last <= len(csv_rows) <= len(rows), \
+        (len(csv_rows), len(rows), in_last)
     check_recovery(launch, namespace, tmp_path, bag, rows)
+
+
+def last_chunk_times(bag):
+    """Return the first and last log times (ns) of the last whole chunk of a cut-off MCAP."""
+    from mcap.exceptions import McapError
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    chunks = []
+    with open(mcap_file(bag), 'rb') as f:
+        try:
+            for record in StreamReader(f, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    chunks.append(record)
+        except (McapError, EOFError, ValueError, struct.error):
+            pass  # the chunk that the kill cut short
+    return chunks[-1].message_start_time, chunks[-1].message_end_time
 
 
 def read_with_make_reader(bag):
