@@ -110,7 +110,12 @@ def integrator_speedup(steps=300000):
     return steps * 1e-3 / (time.perf_counter() - began)
 
 
-def rtf0_rounds(rounds=5):
+#: Rounds of the sim at real_time_factor 0 against its integrator: with five, one run's
+#: rounds spanned 53 to 95 % in two groups, and the median moved from run to run.
+RTF0_ROUNDS = 9
+
+
+def rtf0_rounds(rounds=RTF0_ROUNDS):
     """
     Return the sim's speed-ups at real_time_factor 0 and the integrator's, round by round.
 
@@ -366,7 +371,8 @@ def main():
     ratios = ', '.join(f'{r * 100:.0f}' for r in reported / alone)
     share = np.median(reported / alone)
     print('| simulated-time speed-up at real_time_factor 0, publishing every 10 steps, '
-          'no subscriber (the median of 5 rounds, each the mean of 2 status windows of 5 s) '
+          f'no subscriber (the median of {RTF0_ROUNDS} rounds, each the mean of 2 status '
+          'windows of 5 s) '
           f'| {speedup:.1f}x | |')
     print('| the same, with a joint_states subscriber in another process | '
           f'{speedup_watched:.1f}x | |')
