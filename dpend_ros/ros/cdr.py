@@ -153,6 +153,11 @@ class Reader:
         except UnicodeDecodeError as error:
             raise ValueError(f'a string at byte {at} is not UTF-8: {error}') from None
 
+    def multi_array_layout(self):
+        """Return std_msgs/MultiArrayLayout next: ([(label, size, stride)], data_offset)."""
+        dims = [(self.string(), self.uint32(), self.uint32()) for _ in range(self.uint32())]
+        return dims, self.uint32()
+
     def doubles(self):
         """Return the next sequence of float64, as a tuple of floats."""
         count = self.uint32()

@@ -166,12 +166,8 @@ def parse_effort_bytes(data):
         # [tau1, tau2] with no layout, little endian, as command_bytes makes it.
         return _checked(_TWO.unpack_from(data, 20), 0, ())
     reader = cdr.Reader(data)
-    dims = []
-    for _ in range(reader.uint32()):  # layout.dim: label, size, stride
-        dims.append((reader.string(), reader.uint32()))
-        reader.uint32()
-    offset = reader.uint32()
-    return _checked(reader.doubles(), offset, dims)
+    dims, offset = reader.multi_array_layout()
+    return _checked(reader.doubles(), offset, [(label, size) for label, size, _ in dims])
 
 
 #: The bytes before the doubles of a command with no layout: the encapsulation (XCDR1,

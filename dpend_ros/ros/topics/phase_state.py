@@ -127,13 +127,9 @@ def decode_bytes(data):
         _start, _prefix, unpack, names, source = layout
         return phase_values(names, unpack(data, _start)), source
     reader = cdr.Reader(data)
-    labels = []
-    for _ in range(reader.uint32()):  # layout.dim: label, size, stride
-        labels.append(reader.string())
-        reader.uint32()
-        reader.uint32()
-    reader.uint32()  # layout.data_offset
+    dims, _offset = reader.multi_array_layout()
     values = reader.doubles()
+    labels = [label for label, _size, _stride in dims]
     source = ''
     for label in labels[1:]:
         if label.startswith(SOURCE_PREFIX):
