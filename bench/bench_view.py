@@ -186,13 +186,14 @@ def main():
                 page.screenshot(path=args.screenshot, full_page=True)
             browser.close()
     finally:
-        took = 0
+        taken = {}  # samples that each floor took (its last number printed)
         for floor in (frames_only, frames_takes):
             floor.send_signal(2)
             try:
-                took = int(floor.communicate(timeout=20)[0].split()[-1])
+                taken[floor] = int(floor.communicate(timeout=20)[0].split()[-1])
             except (subprocess.TimeoutExpired, ValueError, IndexError):
                 floor.kill()
+        took = taken.get(frames_takes, 0)
         bare.send_signal(2)
         try:
             counted = int(bare.communicate(timeout=20)[0].strip() or 0)
