@@ -10,10 +10,12 @@ aiohttp serves both the static page and the WebSocket from one asyncio server, w
 per-connection heartbeats and a message size limit; the `websockets` library would need
 a second server (or its own HTTP handling) for the page.
 
-Frames are offered to each browser through a one-frame slot: a browser that draws slowly
-gets the newest frame when it is ready and misses the ones in between, so nothing queues
-and no browser can slow the sim, the view or another browser. Replies (results, errors,
-parameters) are few and queued, so none is lost.
+Each browser's task sends it the newest frame when one falls due (made once for all, by
+:class:`Frames`): a browser that draws slowly gets the newest frame when it is ready and
+misses the ones in between, so nothing queues and no browser can slow the sim, the view
+or another browser. Replies (results, errors, parameters) are few and queued, so none is
+lost. One task a browser and no ticker between them: a frame costs one wake-up of the
+loop, not two (bench_view).
 """
 
 import asyncio
@@ -21,6 +23,7 @@ import collections
 import hmac
 import ipaddress
 import itertools
+import math
 import os
 import socket
 import threading
@@ -68,16 +71,49 @@ def host_name(host_header):
     return host_header.rsplit(':', 1)[0] if host_header.count(':') == 1 else host_header
 
 
+class Frames:
+    """
+    The frames, one each 1 / ``rate`` s of loop time, each made once for every browser.
+
+    :param make: ``make()`` returns the next frame's text, or None when there is none
+    """
+
+    def __init__(self, make, rate):
+        self._make = make
+        self.rate = float(rate)
+        #: The loop time (s) at which the next frame falls due.
+        self.due = -math.inf
+        self._number = 0
+        self._text = None
+
+    def current(self, now):
+        """
+        Return ``(number, text)`` of the newest frame at loop time ``now`` (s).
+
+        A frame due by ``now`` is made first; ``number`` counts the frames made, so
+        that a browser sends each one once.
+        """
+        if now >= self.due:
+            period = 1.0 / self.rate
+            if now - self.due > period:
+                self.due = now  # no one asked for a while: count afresh
+            # Paced from the deadline, so that jitter does not add up.
+            self.due = max(self.due + period, now)
+            self._number += 1
+            self._text = self._make()
+        return self._number, self._text
+
+
 class Client:
-    """One browser's WebSocket: its frame slot and its queue of replies."""
+    """One browser's WebSocket: its queue of replies, and the task that sends."""
 
     def __init__(self, number, ws, loop):
         self.number = number
         self.ws = ws
         self._loop = loop
-        self._frame = None
         self._replies = collections.deque()
-        self._ready = asyncio.Event()
+        #: The future the task sleeps on, resolved by a reply or the next frame's time.
+        self._waiter = None
 
     def send(self, text):
         """Queue a reply to this browser; callable from any thread."""
@@ -88,24 +124,39 @@ class Client:
             self._loop.create_task(self.ws.close(message=b'too many unread replies'))
             return
         self._replies.append(text)
-        self._ready.set()
+        self._wake()
 
-    def offer(self, text):
-        """Make ``text`` the frame to send next, replacing one not yet sent (loop thread)."""
-        self._frame = text
-        self._ready.set()
+    def _wake(self):
+        waiter = self._waiter
+        if waiter is not None and not waiter.done():
+            waiter.set_result(None)
 
-    async def pump(self):
-        """Send replies, then the newest frame, as fast as this browser takes them."""
+    async def pump(self, frames):
+        """
+        Send replies as they come, and each new frame of ``frames`` once it falls due.
+
+        A frame made while this browser was still taking the last one is skipped for
+        the newest: only the frame of the moment is ever sent.
+        """
+        loop = self._loop
+        sent = None  # the number of the last frame sent
         try:
             while not self.ws.closed:
-                await self._ready.wait()
-                self._ready.clear()
                 while self._replies:
                     await self.ws.send_str(self._replies.popleft())
-                if self._frame is not None:
-                    text, self._frame = self._frame, None
-                    await self.ws.send_str(text)
+                number, text = frames.current(loop.time())
+                if number != sent:
+                    sent = number
+                    if text is not None:
+                        await self.ws.send_str(text)
+                        continue
+                self._waiter = loop.create_future()
+                timer = loop.call_at(frames.due, self._wake)
+                try:
+                    await self._waiter
+                finally:
+                    timer.cancel()
+                    self._waiter = None
         except ConnectionError:
             pass  # the browser went away; the handler cleans up
 
@@ -130,11 +181,10 @@ class WebServer:
         # would ask a resolver, off this machine).
         self._names = LOOPBACK_NAMES | {host, socket.gethostname()}
         self._static_dir = static_dir
-        self._frame = frame
         self._on_message = on_message
         self._on_connect = on_connect
         self._on_close = on_close
-        self.frame_rate = frame_rate
+        self._frames = Frames(frame, frame_rate)
         self._clients = {}
         self._admitted = 0
         self._numbers = itertools.count(1)
@@ -142,7 +192,6 @@ class WebServer:
         self._thread = threading.Thread(target=self._loop.run_forever, name='dpend_view_web',
                                         daemon=True)
         self._runner = None
-        self._ticker = None
 
     @property
     def url(self):
@@ -151,9 +200,14 @@ class WebServer:
         query = f'?token={self.token}' if self.token else ''
         return f'http://{host}:{self.port}/{query}'
 
+    @property
+    def frame_rate(self):
+        """Return the frames a second (Hz) sent to each browser."""
+        return self._frames.rate
+
     def set_frame_rate(self, value):
         """Send frames at ``value`` Hz from the next one on."""
-        self.frame_rate = float(value)
+        self._frames.rate = float(value)  # read once a frame, on the loop's thread
 
     def start(self):
         """Bind and serve; raise OSError (port in use, bad address) without leaving a thread."""
@@ -204,11 +258,8 @@ class WebServer:
             raise
         # Port 0 asks for any free port: report the one the system gave.
         self.port = self._runner.addresses[0][1]
-        self._ticker = self._loop.create_task(self._tick())
 
     async def _shutdown(self):
-        if self._ticker is not None:
-            self._ticker.cancel()
         for client in list(self._clients.values()):
             await client.ws.close(code=1001, message=b'the view is shutting down')
         if self._runner is not None:
@@ -216,18 +267,6 @@ class WebServer:
 
     async def _index(self, _request):
         return web.FileResponse(os.path.join(self._static_dir, 'index.html'))
-
-    async def _tick(self):
-        # Frames at the display rate, paced from a deadline so that jitter does not add up.
-        loop = self._loop
-        due = loop.time()
-        while True:
-            text = self._frame() if self._clients else None
-            if text is not None:
-                for client in self._clients.values():
-                    client.offer(text)
-            due = max(due + 1.0 / self.frame_rate, loop.time())
-            await asyncio.sleep(due - loop.time())
 
     def _refusal(self, request):
         """Return why a WebSocket request is refused, or None to accept it."""
@@ -268,16 +307,20 @@ class WebServer:
         ws = web.WebSocketResponse(heartbeat=HEARTBEAT, max_msg_size=MAX_MESSAGE)
         await ws.prepare(request)
         client = Client(next(self._numbers), ws, self._loop)
-        pump = self._loop.create_task(client.pump())
         self._clients[client.number] = client
+        pump = None
         try:
             self._on_connect(client)
+            # After on_connect's replies are queued (call_soon, in order): a browser
+            # hears its hello before its first frame.
+            pump = self._loop.create_task(client.pump(self._frames))
             async for message in ws:
                 if message.type in (WSMsgType.TEXT, WSMsgType.BINARY):
                     # bytes for a binary message: the protocol's owner answers it.
                     self._on_message(client, message.data)
         finally:
             del self._clients[client.number]
-            pump.cancel()
+            if pump is not None:
+                pump.cancel()
             self._on_close(client)
         return ws
