@@ -16,7 +16,7 @@ import threading
 
 from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
 from dpend_ros.ros import cdr
-from dpend_ros.ros.node import QUIET_SUBSCRIPTION, WaitingReader
+from dpend_ros.ros.node import InvalidHandle, QUIET_SUBSCRIPTION, WaitingReader
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -42,11 +42,15 @@ class Listener:
     gets that message resent, but refuses best-effort publishers. So the reliable one is
     made at once, and the best-effort one when a best-effort publisher is on the graph
     (looked for every :data:`GRAPH_PERIOD` s, which replaces rclpy's incompatible-QoS
-    warning). From then on a reliable publisher's commands reach both, and the second
-    copy is dropped by its publication (source timestamp and sequence number). Until
-    then, as in lockstep with one controller, each command is taken once. A best-effort
-    publisher may lose what it sends before the second subscription matches it, as best
-    effort may anyway.
+    warning). The look is a thread's, not an executor timer's: each wake of a timer
+    rebuilt the executor's wait set, some 0.2 % of a core in all, a thirtieth of the
+    sim's CPU at its defaults (bench_sim). The thread counts the topic's publishers
+    against those that the reliable subscription matched, and only one that it has not
+    matched sends the executor to look at their QoS. From then on a reliable publisher's
+    commands reach both, and the second copy is dropped by its publication (source
+    timestamp and sequence number). Until then, as in lockstep with one controller, each
+    command is taken once. A best-effort publisher may lose what it sends before the
+    second subscription matches it, as best effort may anyway.
 
     The reliable subscription is waited on by a thread of its own
     (:class:`dpend_ros.ros.node.WaitingReader`), the best-effort one by the executor:
@@ -70,7 +74,11 @@ class Listener:
                        reliability=ReliabilityPolicy.RELIABLE), raw=True,
             name='effort_commands')
         self.subscriptions = [self._reader.subscription]
-        self._graph = node.create_timer(GRAPH_PERIOD, self._look)
+        self._looking = node.create_guard_condition(self._look)
+        self._done = threading.Event()
+        self._watcher = threading.Thread(target=self._watch, name='effort_graph',
+                                         daemon=True)
+        self._watcher.start()
 
     def _once(self, data, info):
         key = (info['source_timestamp'], info['publication_sequence_number'])
@@ -80,12 +88,26 @@ class Listener:
             self._seen.append(key)
         self._callback(data)
 
+    def _watch(self):
+        # On a thread of its own: a publisher that the reliable subscription has not
+        # matched may be a best-effort one (or one not matched yet), for _look to tell.
+        reliable = self.subscriptions[0]
+        topic = reliable.topic_name
+        try:
+            while not self._done.wait(GRAPH_PERIOD):
+                if self._node.count_publishers(topic) > reliable.get_publisher_count():
+                    self._looking.trigger()
+        except InvalidHandle:
+            return  # the node is going
+
     def _look(self):
         # On the executor's thread.
+        if self._done.is_set():
+            return
         topic = self.subscriptions[0].topic_name
         if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
                for i in self._node.get_publishers_info_by_topic(topic)):
-            self._graph.cancel()
+            self._done.set()
             self.subscriptions.append(self._node.create_subscription(
                 Float64MultiArray, TOPIC, self._once,
                 QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
@@ -94,7 +116,8 @@ class Listener:
 
     def stop(self):
         """Stop the reliable subscription's thread and the look at the graph."""
-        self._graph.cancel()
+        self._done.set()
+        self._watcher.join(timeout=5.0)
         self._reader.stop()
 
 
