@@ -229,6 +229,21 @@ class WebServer:
         finally:
             self._stop_loop()
 
+    def every(self, period, function):
+        """
+        Call ``function()`` on the loop's thread every ``period`` s from now on.
+
+        For a look (at the ROS graph, say) that needs no executor: an executor's timer
+        wakes it to rebuild its wait set each time, ten times the cost of the look here
+        (bench_view). An exception is logged by the loop, and the calls go on.
+        """
+        def call():
+            try:
+                function()
+            finally:
+                self._loop.call_later(period, call)
+        self._loop.call_soon_threadsafe(call)
+
     def broadcast(self, text):
         """Queue ``text`` to every browser (parameters, from any thread)."""
         self._loop.call_soon_threadsafe(self._broadcast, text)

@@ -96,3 +96,25 @@ async def _read(ws, count):
         if len(messages) > count:
             return messages
     raise AssertionError(f'the socket closed after {len(messages)} messages')
+
+
+def test_every_calls_on_the_loops_thread_and_goes_on_after_an_exception(tmp_path):
+    calls = []
+    done = threading.Event()
+
+    def job():
+        calls.append(threading.current_thread().name)
+        if len(calls) == 2:
+            raise RuntimeError('a bug in the job')  # logged by the loop
+        if len(calls) >= 4:
+            done.set()
+
+    server = WebServer('127.0.0.1', 0, str(tmp_path), lambda: None, lambda c, d: None,
+                       lambda c: None, lambda c: None)
+    server.start()
+    try:
+        server.every(0.01, job)
+        assert done.wait(10.0), f'{len(calls)} calls'
+    finally:
+        server.stop()
+    assert set(calls) == {'dpend_view_web'}

@@ -129,7 +129,6 @@ class ViewNode(node.DpendNode):
         self._replay_client = AsyncParameterClient(self, self._replay)
         self._asking_replay = False
         self._replay_params = {}
-        self.create_timer(RETRY_PERIOD, self._watch_source)
         token = values['token']
         if not token and not is_loopback(values['host']):
             token = secrets.token_urlsafe(24)  # printed in the URL, as Jupyter's
@@ -144,6 +143,8 @@ class ViewNode(node.DpendNode):
             raise StartupError(
                 f'cannot serve on {values["host"]}:{values["port"]}: {error.strerror or error}'
                 ' (set host and port, e.g. -p port:=8081)') from None
+        # On the server's thread: a timer would wake the executor twice a second.
+        self._server.every(RETRY_PERIOD, self._watch_source)
         if not is_loopback(values['host']):
             self.get_logger().warning(
                 f'host is {values["host"]}: anyone who can reach port {self._server.port} '
