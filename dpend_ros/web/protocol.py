@@ -31,6 +31,9 @@ View to page:
 import collections
 import json
 import math
+import operator
+
+from dpend_ros.core.simulation.fields import PHASE_FIELDS
 
 #: Parameters of dpend_sim the page may set (the sliders, number boxes and pause).
 NUMBERS = ('m1', 'm2', 'l1', 'l2', 'g',
@@ -169,6 +172,18 @@ def error(reason):
     return encode({'type': 'error', 'reason': reason})
 
 
+_INDEX = {name: k for k, name in enumerate(PHASE_FIELDS)}
+#: The fields whose change restarts the energy baseline H0, and those of a sample in a
+#: frame's ``samples`` (its energy error follows them), by position in PHASE_FIELDS.
+_BASELINE = operator.itemgetter(*(_INDEX[n] for n in ('episode', 'm1', 'm2', 'l1', 'l2', 'g')))
+_POINT = operator.itemgetter(*(_INDEX[n] for n in ('t', 'phi1', 'phi2', 'omega1', 'omega2')))
+_T, _H, _W = _INDEX['t'], _INDEX['H'], _INDEX['W']
+#: The fields of a frame's readout, from its newest sample.
+READOUT = ('t', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H', 'W', 'tau1', 'tau2',
+           'm1', 'm2', 'l1', 'l2', 'g', 'episode')
+_READOUT = operator.itemgetter(*(_INDEX[n] for n in READOUT))
+
+
 class FrameBuilder:
     """
     Collect phase_state samples and make a frame of them at the display rate.
@@ -193,31 +208,39 @@ class FrameBuilder:
 
     def add(self, values, sent):
         """
-        Take one decoded phase_state sample.
+        Take one decoded phase_state sample, ``{field: value}``: see :meth:`add_row`.
 
-        :param values: ``{field: value}`` from :func:`dpend_ros.ros.topics.phase_state.decode`
+        :param values: from :func:`dpend_ros.ros.topics.phase_state.decode`
+        """
+        self.add_row(tuple(values[name] for name in PHASE_FIELDS), sent)
+
+    def add_row(self, row, sent):
+        """
+        Take one phase_state sample, its values in PHASE_FIELDS order.
+
+        :param row: from :func:`dpend_ros.ros.topics.phase_state.decode_row`
         :param sent: the publisher's wall time of the sample (s since the epoch)
         :raises ValueError: for a sample with a value that is not finite, which no page
             could be sent (the frames are strict JSON); the builder keeps what it had
         """
         # One sum is finite only when every value is (NaN and inf carry through it); a
         # sum that overflows is looked at value by value.
-        if not math.isfinite(sum(values.values())):
-            bad = [name for name, value in values.items()
-                   if isinstance(value, float) and not math.isfinite(value)]
+        if not math.isfinite(sum(row)):
+            bad = [name for name, value in zip(PHASE_FIELDS, row) if not math.isfinite(value)]
             if bad:
                 raise ValueError(f"not finite: {', '.join(bad)}")
-        key = (values['episode'],) + tuple(values[n] for n in ('m1', 'm2', 'l1', 'l2', 'g'))
+        # Fields by position, a C call a set (itemgetter): the view takes each sample
+        # cold, where a dict of its fields cost more than the rest of it (bench_view).
+        key = _BASELINE(row)
         if key != self._baseline_key:
             self._baseline_key = key
             # W counts from the baseline, so H - W is H0 at any sample after it.
-            self._h0 = values['H'] - values['W']
-        error = values['H'] - self._h0 - values['W']
-        self._pending.append((values['t'], values['phi1'], values['phi2'],
-                              values['omega1'], values['omega2'], error))
-        self._latest = (values, sent, error)
+            self._h0 = row[_H] - row[_W]
+        error = row[_H] - self._h0 - row[_W]
+        self._pending.append(_POINT(row) + (error,))
+        self._latest = (row, sent, error)
         window = self._window
-        window.append((sent, values['t']))
+        window.append((sent, row[_T]))
         while window and window[0][0] < sent - RATE_WINDOW:
             window.popleft()
 
@@ -239,12 +262,11 @@ class FrameBuilder:
         """
         if not self._pending:
             return None
-        values, sent, error = self._latest
+        row, sent, error = self._latest
         samples = list(self._pending)
         self._pending.clear()
-        readout = {name: values[name] for name in (
-            't', 'phi1', 'phi2', 'omega1', 'omega2', 'p1', 'p2', 'H', 'W', 'tau1', 'tau2',
-            'm1', 'm2', 'l1', 'l2', 'g', 'episode')}
+        readout = dict(zip(READOUT, _READOUT(row)))
+        readout['episode'] = int(readout['episode'])
         readout['energy_error'] = error
         readout['real_time_factor'] = self.real_time_factor(now)
         ghosts, received = self._ghosts

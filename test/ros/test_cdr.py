@@ -10,6 +10,7 @@ bits, and its size is that of rclpy's bytes.
 import struct
 
 from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL
 from dpend_ros.core.simulation.simulation import InitialConditions, Simulation
 from dpend_ros.ros import cdr
 from dpend_ros.ros.nodes.sim_node import joint_states_splice
@@ -222,6 +223,30 @@ def test_phase_state_bytes_of_two_sims_of_one_length_read_each_as_its_own():
         len(serialize_message(messages['/b/dpend_sim#1']))
 
 
+def bits(values):
+    return [struct.pack('<d', v) for v in values]
+
+
+def test_phase_state_rows_are_the_messages_fields_in_their_order_bit_for_bit():
+    source = '/robot1/dpend_sim#1f2e.18c0ffee'
+    msg = phase_state.make_message(source)
+    # The same fields in another order (another sim's label), and one field more.
+    shuffled = phase_state.make_message(source)
+    shuffled.layout.dim[0].label = ','.join(reversed(PHASE_FIELDS))
+    newer = phase_state.make_message(source)
+    newer.layout.dim[0].label = PHASE_LABEL + ',z_new'
+    newer.layout.dim[0].size = newer.layout.dim[0].stride = len(PHASE_FIELDS) + 1
+    for sample in samples()[:30]:
+        phase_state.encode(msg, sample)
+        expected = [float(phase_state.decode(msg)[name]) for name in PHASE_FIELDS]
+        shuffled.data = list(reversed(msg.data))
+        newer.data = list(msg.data) + [7.0]
+        for other in (msg, shuffled, newer):
+            row, read_source = phase_state.decode_row(serialize_message(other))
+            assert read_source == source
+            assert bits(row) == bits(expected)
+
+
 def test_bytes_that_are_not_a_phase_state_sample_are_named():
     good = serialize_message(phase_state.encode(phase_state.make_message('s'), samples()[0]))
     from std_msgs.msg import String
@@ -244,5 +269,7 @@ def test_bytes_that_are_not_a_phase_state_sample_are_named():
     unterminated[at - 4 + struct.unpack_from('<I', good, at - 4)[0] + 3] = ord('x')
     cases.append((bytes(unterminated), 'does not end in NUL'))
     for data, problem in cases:
-        with pytest.raises(ValueError, match=problem.replace('(', r'\(').replace(')', r'\)')):
-            phase_state.decode_bytes(data)
+        for decode in (phase_state.decode_bytes, phase_state.decode_row):
+            with pytest.raises(ValueError,
+                               match=problem.replace('(', r'\(').replace(')', r'\)')):
+                decode(data)

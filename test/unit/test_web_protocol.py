@@ -37,6 +37,23 @@ def test_energy_error_restarts_with_the_sims_baseline():
     assert frames.frame(now=100.06) is None  # nothing new
 
 
+def test_a_row_makes_the_frame_its_fields_make():
+    by_fields, by_rows = FrameBuilder(), FrameBuilder()
+    for k, values in enumerate([sample(0.0, H=5.0), sample(0.01, H=5.5, W=0.5, episode=2),
+                                sample(0.02, H=5.6, W=0.5, episode=2, m2=3.0)]):
+        values['episode'] = int(values['episode'])  # as phase_state.decode gives it
+        by_fields.add(values, sent=100.0 + k)
+        by_rows.add_row(tuple(float(values[name]) for name in FIELDS), sent=100.0 + k)
+    frame = by_rows.frame(now=103.0)
+    assert protocol.encode(frame) == protocol.encode(by_fields.frame(now=103.0))
+    assert '"episode":2,' in protocol.encode(frame)  # a count, as the page shows it
+    row = [0.0] * len(FIELDS)
+    row[FIELDS.index('omega2')] = math.nan
+    with pytest.raises(ValueError, match='not finite: omega2'):
+        by_rows.add_row(tuple(row), sent=104.0)
+    assert by_rows.frame(now=104.0) is None  # what it had is kept; nothing new
+
+
 def test_real_time_factor_from_the_publishers_clock():
     frames = FrameBuilder()
     for k in range(301):  # 3 s of samples, published at half real time

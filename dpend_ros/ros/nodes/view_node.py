@@ -223,9 +223,10 @@ class ViewNode(node.DpendNode):
     # Samples and frames -------------------------------------------------------------
 
     def _on_sample(self, data, info):
-        # Read from the bytes (phase_state.decode_bytes): rclpy's message costs more.
+        # Read from the bytes, as a row (phase_state.decode_row): rclpy's message, or a
+        # dict of the fields, costs more.
         try:
-            values, source = phase_state.decode_bytes(data)
+            row, source = phase_state.decode_row(data)
         except ValueError as error:
             self.get_logger().warning(f'ignoring a phase_state message: {error}',
                                       throttle_duration_sec=5.0)
@@ -238,7 +239,7 @@ class ViewNode(node.DpendNode):
                 if node_of(source) != followed:
                     return
             try:
-                self._frames.add(values, info['source_timestamp'] * 1e-9)
+                self._frames.add_row(row, info['source_timestamp'] * 1e-9)
             except ValueError as error:
                 self.get_logger().warning(f'ignoring a phase_state message: {error}',
                                           throttle_duration_sec=5.0)

@@ -124,7 +124,7 @@ def decode_bytes(data):
     """
     layout = _layouts.get(len(data))
     if layout is not None and data[:layout[0]] == layout[1]:
-        _start, _prefix, unpack, names, source = layout
+        _start, _prefix, unpack, names, source, _canonical = layout
         return phase_values(names, unpack(data, _start)), source
     reader = cdr.Reader(data)
     dims, _offset = reader.multi_array_layout()
@@ -142,14 +142,36 @@ def decode_bytes(data):
         if len(_layouts) >= MAX_LAYOUTS:
             _layouts.clear()
         _layouts[len(data)] = (start, bytes(data[:start]),
-                               struct.Struct(f'<{len(values)}d').unpack_from, names, source)
+                               struct.Struct(f'<{len(values)}d').unpack_from, names, source,
+                               names == PHASE_FIELDS)
     return decoded, source
 
 
 #: Layouts remembered by :func:`decode_bytes`, by message length: a few sims' worth.
 MAX_LAYOUTS = 8
-#: length: (where the doubles start, the bytes before them, their unpack, names, source)
+#: length: (where the doubles start, the bytes before them, their unpack, names, source,
+#: whether the names are PHASE_FIELDS in their order)
 _layouts = {}
+
+
+def decode_row(data):
+    """
+    Return ``(row, source)`` of a phase_state message's serialized bytes.
+
+    ``row`` is the sample's values in :data:`PHASE_FIELDS` order, a tuple: for a reader
+    that wants a few fields of each sample at 100 Hz, cold (the view), for which the dict
+    of :func:`decode_bytes` was most of a sample's cost. A message in the sim's own layout
+    is one unpack; one in another (an older or a newer sim's) is read as decode_bytes
+    reads it. The values are floats as sent, the counts (episode, sample) too: unlike
+    decode_bytes's, they are not checked to be finite, which is the caller's to do.
+
+    :raises ValueError: as :func:`decode_bytes`, for what the layout does not fit
+    """
+    layout = _layouts.get(len(data))
+    if layout is not None and layout[5] and data[:layout[0]] == layout[1]:
+        return layout[2](data, layout[0]), layout[4]
+    values, source = decode_bytes(data)
+    return tuple(float(values[name]) for name in PHASE_FIELDS), source
 
 
 @functools.lru_cache(maxsize=16)
