@@ -233,6 +233,11 @@ class PolledReaders:
         """Tell of each publisher, once, whose QoS no reader of its topic here matches."""
         for subscription, _callback in list(self._readers):
             topic = subscription.topic_name
+            # Counted first: when the reader has matched every publisher of its topic,
+            # none is incompatible, and their list (a few times the count's cost, each
+            # second, in a view that polls at 60 Hz) is not needed.
+            if self._node.count_publishers(topic) <= subscription.get_publisher_count():
+                continue
             for info in self._node.get_publishers_info_by_topic(topic):
                 key = (topic, bytes(info.endpoint_gid))
                 if key in self._told:
