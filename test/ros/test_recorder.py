@@ -135,9 +135,13 @@ def test_hard_kill_loses_at_most_about_a_second(ros, launch, namespace, tmp_path
         return last_row(seen)['t']
 
     def written():
-        # The recorder writes whole lines only (WRITE_CHUNK), so a file being written reads.
-        _, rows = read_csv(path)
-        return rows[-1]['t'] if rows else -1.0
+        # The recorder writes whole lines (WRITE_CHUNK), but a read beside a write can see
+        # it in part (Linux copies a write page by page, and a read does not wait for
+        # it): here only the whole lines count. After the kill the file must end whole.
+        with open(path, newline='') as f:
+            text = f.read()
+        lines = text[:text.rfind('\n') + 1].splitlines()[1:]
+        return float(lines[-1].split(',', 1)[0]) if lines else -1.0
     # A recorder that matched late writes the sim's history first; the bound is on what it
     # has taken and not flushed, so it is measured from a recorder caught up with the wire,
     # over two more seconds of the periodic flush.
