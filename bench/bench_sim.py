@@ -254,6 +254,105 @@ while True:
 """
 
 
+#: Where the time of a period at 100 Hz goes, in a process of its own, for argv[1] rounds:
+#: the sim's period (its RealTimeLoop at the defaults on a clock that steps 10 ms a period,
+#: as its thread runs one between two sleeps, making the two messages' bytes as the sim
+#: does), and the least period (the same 10 RK4 steps, omega and H, one finiteness check
+#: and both messages' bytes, in one function). Each is timed just after a 10 ms sleep, as
+#: the sim's thread wakes, and back to back. Prints per round the medians (us) of: the
+#: sim's after a sleep, back to back, after a 1 ms sleep, after a sleep and 100 us of
+#: spinning; the least one's after a sleep, back to back.
+COLD_PERIODS = r"""
+import math, statistics, sys, time
+from dpend_ros.core.model import physics
+from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
+from dpend_ros.core.simulation.fields import PHASE_FIELDS
+from dpend_ros.core.simulation.realtime import RealTimeLoop
+from dpend_ros.ros import cdr
+from dpend_ros.ros.nodes.sim_node import joint_states_splice, stamp_parts
+from dpend_ros.ros.topics import phase_state
+joint = joint_states_splice(['joint1', 'joint2'], '')
+phase = phase_state.RawEncoder('/bench/dpend_sim#0')
+
+
+def encode(sample):
+    measured = sample.measured
+    joint.encode(stamp_parts(sample.t), measured[:2], measured[2:], sample.tau)
+    phase.encode(sample)
+
+
+now = [0.0]
+loop = RealTimeLoop.from_config(SimConfig.from_values(dict(DEFAULT_VALUES)), encode,
+                                lambda level, text: None, clock=lambda: now[0])
+
+
+def sims_period():
+    # What the thread runs between two sleeps (RealTimeLoop._run), 10 ms on.
+    now[0] += 0.01
+    with loop._state_lock:
+        loop._advance()
+        loop._serve_calls()
+        loop._report()
+        loop._report_health()
+        loop._next_wake()
+
+
+params = physics.Params()
+step = physics.make_rk4_step(params, 1e-3)
+k = physics.field_constants(params)
+pack = cdr.Splice(phase_state.make_message('/bench/dpend_sim#0'),
+                  [(cdr.setter('data'), f'{len(PHASE_FIELDS)}d')]).encode
+fixed = (1.0,) * (len(PHASE_FIELDS) - 16)  # the rest of the 36, which the sim holds fixed
+least = [physics.state_from_omega(2.0, 2.5, 0.0, 0.0, params), 0.0]
+
+
+def least_period():
+    s, t = least
+    for _ in range(10):
+        s = step(s)
+    t += 0.01
+    q1, q2, p1, p2 = s
+    c, sn = math.cos(q1 - q2), math.sin(q1 - q2)
+    m12 = k.beta * c + k.gamma
+    inv = 1.0 / (k.det0 + k.beta2 * sn * sn - k.two_beta_gamma * c)
+    w1, w2 = (k.delta * p1 - m12 * p2) * inv, (k.alpha * p2 - m12 * p1) * inv
+    h = 0.5 * (p1 * w1 + p2 * w2) + (k.neg_grav1 * math.cos(q1) + k.neg_grav2 * math.cos(q2))
+    if not math.isfinite(q1 + q2 + p1 + p2 + h):
+        raise ArithmeticError('not finite')
+    least[0], least[1] = s, t
+    joint.encode(divmod(round(t * 1e9), 1_000_000_000), (q1, q2), (w1, w2), (0.0, 0.0))
+    pack((t, q1, q2, w1, w2, p1, p2, h, 0.0, 0.0) + fixed + (q1, q2, w1, w2, 0.0, 0.0))
+
+
+def timed(period, sleep, spin=0.0, n=100):
+    out = []
+    for _ in range(n):
+        time.sleep(sleep)
+        spun = time.perf_counter() + spin
+        while time.perf_counter() < spun:
+            pass
+        began = time.perf_counter_ns()
+        period()
+        out.append(time.perf_counter_ns() - began)
+    return statistics.median(out) / 1000
+
+
+for _ in range(int(sys.argv[1])):
+    print(timed(sims_period, 0.01), timed(sims_period, 0.0), timed(sims_period, 0.001),
+          timed(sims_period, 0.01, spin=1e-4), timed(least_period, 0.01),
+          timed(least_period, 0.0), flush=True)
+"""
+
+
+def cold_periods(rounds=5):
+    """Return COLD_PERIODS' six medians of ``rounds`` rounds (us), in its order."""
+    out = subprocess.run([sys.executable, '-c', COLD_PERIODS, str(rounds)],
+                         capture_output=True, text=True, check=True,
+                         timeout=60 + 10 * rounds).stdout
+    return np.median(np.array([[float(v) for v in line.split()]
+                               for line in out.splitlines()]), axis=0)
+
+
 @contextlib.contextmanager
 def loop_running(publish):
     """Run LOOP_ALONE with ``publish`` ("encode" or "none"); yield its pid."""
@@ -293,7 +392,11 @@ def floor_running(ros, namespace, steps=0):
     finally:
         ros.unsubscribe(joints)
         floor.terminate()
-        floor.wait(30)
+        try:
+            floor.wait(30)
+        except subprocess.TimeoutExpired:  # Fast DDS's teardown has hung here once
+            floor.kill()
+            floor.wait(30)
 
 
 def baseline_jitter(period, seconds=10.0):
@@ -354,6 +457,30 @@ def main():
           f'{encoding * 100:.1f} % | |')
     benchlib.figure('cpu_loop_alone', f'{alone * 100:.1f} %')
     benchlib.figure('cpu_loop_encoding', f'{encoding * 100:.1f} %')
+    sim_cold, sim_warm, sim_1ms, sim_spun, least_cold, least_warm = cold_periods()
+    print("| a period of the sim's stepping loop at the defaults (10 RK4 steps, the sample and "
+          "its checks, both messages' bytes, the schedule), timed just after a 10 ms sleep, "
+          'as its thread wakes / back to back, in a process of its own (the median of 5 '
+          f'rounds of 100) | {sim_cold:.0f} / {sim_warm:.0f} us | |')
+    print('| the least such period: the same steps, omega and H, one finiteness check and '
+          "both messages' bytes, in one function, after a 10 ms sleep / back to back | "
+          f'{least_cold:.0f} / {least_warm:.0f} us | |')
+    print("| the sim's period after a sleep, over its period back to back | "
+          f'{sim_cold / sim_warm:.1f}x | |')
+    print("| the sim's period after a 1 ms sleep / after a 10 ms sleep and then 100 us of "
+          f'spinning | {sim_1ms:.0f} / {sim_spun:.0f} us | |')
+    benchlib.figure('period_1ms', f'{sim_1ms:.0f} us')
+    benchlib.figure('period_spun', f'{sim_spun:.0f} us')
+    least_share = floor + least_cold * 1e-6 * 100  # 100 periods a second
+    print('| the floor plus the least period after a sleep, 100 times a second: the least CPU '
+          'share of a sim in Python on this machine, same run | '
+          f'{least_share * 100:.1f} % | |')
+    benchlib.figure('cpu_least', f'{least_share * 100:.1f} %')
+    benchlib.figure('period_cold', f'{sim_cold:.0f} us')
+    benchlib.figure('period_warm', f'{sim_warm:.0f} us')
+    benchlib.figure('period_least_cold', f'{least_cold:.0f} us')
+    benchlib.figure('period_least_warm', f'{least_warm:.0f} us')
+    benchlib.figure('period_cold_ratio', f'{sim_cold / sim_warm:.1f}x')
 
     messages, sent, _, _, _ = run(ros, '/bench_khz', 15.0, publish_rate=1000.0)
     p50, p99 = jitter(sent[10:], 0.001)
