@@ -224,11 +224,9 @@ rclpy.shutdown()
 """
 
 
-#: The sim's stepping thread without ROS: dpend_sim's RealTimeLoop at its defaults (100
-#: samples/s, dt 1 ms, real time), whose publish only makes the two messages' bytes as the
-#: sim does (argv[1] "encode") or does nothing ("none"). What it costs beside the floor
-#: with the physics is the sim's own Python: its schedule, its sample and its checks.
-LOOP_ALONE = r"""
+#: The sim's RealTimeLoop and its ``encode(sample)``, which makes the two messages' bytes
+#: at a sample as the sim does: the start of the scripts below.
+ENCODE = r"""
 import sys, time
 from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
 from dpend_ros.core.simulation.realtime import RealTimeLoop
@@ -242,6 +240,14 @@ def encode(sample):
     measured = sample.measured
     joint.encode(stamp_parts(sample.t), measured[:2], measured[2:], sample.tau)
     phase.encode(sample)
+"""
+
+
+#: The sim's stepping thread without ROS: dpend_sim's RealTimeLoop at its defaults (100
+#: samples/s, dt 1 ms, real time), whose publish only makes the two messages' bytes as the
+#: sim does (argv[1] "encode") or does nothing ("none"). What it costs beside the floor
+#: with the physics is the sim's own Python: its schedule, its sample and its checks.
+LOOP_ALONE = ENCODE + r"""
 
 
 publish = encode if sys.argv[1] == 'encode' else (lambda sample: None)
@@ -262,23 +268,11 @@ while True:
 #: the sim's thread wakes, and back to back. Prints per round the medians (us) of: the
 #: sim's after a sleep, back to back, after a 1 ms sleep, after a sleep and 100 us of
 #: spinning; the least one's after a sleep, back to back.
-COLD_PERIODS = r"""
-import math, statistics, sys, time
+COLD_PERIODS = ENCODE + r"""
+import math, statistics
 from dpend_ros.core.model import physics
-from dpend_ros.core.simulation.config import DEFAULT_VALUES, SimConfig
 from dpend_ros.core.simulation.fields import PHASE_FIELDS
-from dpend_ros.core.simulation.realtime import RealTimeLoop
 from dpend_ros.ros import cdr
-from dpend_ros.ros.nodes.sim_node import joint_states_splice, stamp_parts
-from dpend_ros.ros.topics import phase_state
-joint = joint_states_splice(['joint1', 'joint2'], '')
-phase = phase_state.RawEncoder('/bench/dpend_sim#0')
-
-
-def encode(sample):
-    measured = sample.measured
-    joint.encode(stamp_parts(sample.t), measured[:2], measured[2:], sample.tau)
-    phase.encode(sample)
 
 
 now = [0.0]
