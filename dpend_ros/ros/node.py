@@ -560,7 +560,7 @@ PYBIND_INTERRUPTED = 'Unable to convert call argument'
 #: s between two looks at the signal count while a node spins (a guard condition wakes it
 #: at once for a signal; this bounds a stop whose KeyboardInterrupt was swallowed). Each
 #: look rebuilds the executor's wait set, about 1 ms of a core cold: long, so that an idle
-#: node sleeps (bench_sim).
+#: node sleeps.
 SIGNAL_CHECK = 5.0
 
 

@@ -43,8 +43,8 @@ class Listener:
     made at once, and the best-effort one when a best-effort publisher is on the graph
     (looked for every :data:`GRAPH_PERIOD` s, which replaces rclpy's incompatible-QoS
     warning). The look is a thread's, not an executor timer's: each wake of a timer
-    rebuilt the executor's wait set, some 0.2 % of a core in all, a thirtieth of the
-    sim's CPU at its defaults (bench_sim). The thread counts the topic's publishers
+    rebuilt the executor's wait set, some 0.2 % of a core in all (per thread, from
+    /proc), a thirtieth of the sim's CPU at its defaults. The thread counts the topic's publishers
     against those that the reliable subscription matched, and only one that it has not
     matched sends the executor to look at their QoS. From then on a reliable publisher's
     commands reach both, and the second copy is dropped by its publication (source
