@@ -37,6 +37,10 @@ class FakeNode:
         assert topic == '/clock'
         return [Info(n, g) for n, g in self.graph.items()]
 
+    def count_publishers(self, topic):
+        assert topic == '/clock'
+        return len(self.graph)
+
     def get_logger(self):
         node = self
 

@@ -82,7 +82,12 @@ class OneClock:
         self._checked = now
         if self._since is None:
             self._since = now
-        mine, others = self._others()
+        if self._node.count_publishers(TOPIC) <= (self.publisher is not None):
+            # Alone on the graph: the count says so at a third of the cost of the list,
+            # which the sim's thread would read twice a second, cold.
+            mine, others = None, []
+        else:
+            mine, others = self._others()
         gids = {gid for gid, _ in others}
         self._seen = {g: self._seen.get(g, now) for g in gids}
         if self.publisher is not None and others:
