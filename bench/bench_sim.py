@@ -440,6 +440,7 @@ def main():
           f'{floor * 100:.1f} % | |')
     print(f"| the sim's CPU share, over that floor's | {share / floor:.2f}x | |")
     benchlib.figure('cpu_floor', f'{floor * 100:.1f} %')
+    benchlib.figure('cpu_over_floor', f'{share / floor:.2f}')
     print("| the same bare node taking the sim's 10 RK4 steps (dt 1 ms) before each publish, "
           f'beside them over the same 60 s: the floor with the physics | {stepping * 100:.1f} % '
           '| |')
