@@ -171,6 +171,18 @@ def polled_subscription(ros_node, kind, topic, qos, raw=False):
 QOS_CHECK_PERIOD = 1.0
 
 
+def has_unmatched_publisher(ros_node, subscription):
+    """
+    Return True when ``subscription``'s topic has a publisher that it has not matched.
+
+    One of an incompatible QoS, or one not matched yet. Two counts, against the list
+    of the publishers' QoS (get_publishers_info_by_topic) that tells which: about 190 us
+    cold for the graph's count against 480 us for the list, here.
+    """
+    return ros_node.count_publishers(subscription.topic_name) > \
+        subscription.get_publisher_count()
+
+
 class PolledReaders:
     """
     Subscriptions whose queues one timer takes every ``period`` s, or the caller's polls.
@@ -233,10 +245,9 @@ class PolledReaders:
         """Tell of each publisher, once, whose QoS no reader of its topic here matches."""
         for subscription, _callback in list(self._readers):
             topic = subscription.topic_name
-            # Counted first: when the reader has matched every publisher of its topic,
-            # none is incompatible, and their list (a few times the count's cost, each
-            # second, in a view that polls at 60 Hz) is not needed.
-            if self._node.count_publishers(topic) <= subscription.get_publisher_count():
+            # A publisher the reader has matched is compatible: the list is read only
+            # when one is not (each second, in a view that polls at 60 Hz).
+            if not has_unmatched_publisher(self._node, subscription):
                 continue
             for info in self._node.get_publishers_info_by_topic(topic):
                 key = (topic, bytes(info.endpoint_gid))

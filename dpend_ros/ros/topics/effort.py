@@ -16,7 +16,8 @@ import threading
 
 from dpend_ros.core.simulation.fields import EFFORT_LABEL as LABEL
 from dpend_ros.ros import cdr
-from dpend_ros.ros.node import InvalidHandle, QUIET_SUBSCRIPTION, WaitingReader
+from dpend_ros.ros.node import (
+    has_unmatched_publisher, InvalidHandle, QUIET_SUBSCRIPTION, WaitingReader)
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -44,8 +45,9 @@ class Listener:
     (looked for every :data:`GRAPH_PERIOD` s, which replaces rclpy's incompatible-QoS
     warning). The look is a thread's, not an executor timer's: each wake of a timer
     rebuilt the executor's wait set, some 0.2 % of a core in all (per thread, from
-    /proc), a thirtieth of the sim's CPU at its defaults. The thread counts the topic's publishers
-    against those that the reliable subscription matched, and only one that it has not
+    /proc), a thirtieth of the sim's CPU at its defaults. The thread counts the topic's
+    publishers against those that the reliable subscription matched
+    (:func:`~dpend_ros.ros.node.has_unmatched_publisher`), and only one that it has not
     matched sends the executor to look at their QoS. From then on a reliable publisher's
     commands reach both, and the second copy is dropped by its publication (source
     timestamp and sequence number). Until then, as in lockstep with one controller, each
@@ -92,10 +94,9 @@ class Listener:
         # On a thread of its own: a publisher that the reliable subscription has not
         # matched may be a best-effort one (or one not matched yet), for _look to tell.
         reliable = self.subscriptions[0]
-        topic = reliable.topic_name
         try:
             while not self._done.wait(GRAPH_PERIOD):
-                if self._node.count_publishers(topic) > reliable.get_publisher_count():
+                if has_unmatched_publisher(self._node, reliable):
                     self._looking.trigger()
         except InvalidHandle:
             return  # the node is going

@@ -14,6 +14,7 @@ import functools
 import os
 import struct
 import time
+from typing import NamedTuple
 
 from dpend_ros.core.simulation.fields import PHASE_FIELDS, PHASE_LABEL, phase_row, phase_values
 from dpend_ros.ros import cdr
@@ -122,10 +123,9 @@ def decode_bytes(data):
     count): those are read once, and a message after that with the same bytes there is
     one ``struct`` unpack of its doubles.
     """
-    layout = _layouts.get(len(data))
-    if layout is not None and data[:layout[0]] == layout[1]:
-        _start, _prefix, unpack, names, source, _canonical = layout
-        return phase_values(names, unpack(data, _start)), source
+    layout = _remembered(data)
+    if layout is not None:
+        return phase_values(layout.names, layout.unpack(data, layout.start)), layout.source
     reader = cdr.Reader(data)
     dims, _offset = reader.multi_array_layout()
     values = reader.doubles()
@@ -141,17 +141,35 @@ def decode_bytes(data):
         start = reader.tell() - 8 * len(values)
         if len(_layouts) >= MAX_LAYOUTS:
             _layouts.clear()
-        _layouts[len(data)] = (start, bytes(data[:start]),
-                               struct.Struct(f'<{len(values)}d').unpack_from, names, source,
-                               names == PHASE_FIELDS)
+        _layouts[len(data)] = _Layout(
+            start, bytes(data[:start]), struct.Struct(f'<{len(values)}d').unpack_from, names,
+            source, names == PHASE_FIELDS)
     return decoded, source
+
+
+class _Layout(NamedTuple):
+    """What :func:`decode_bytes` remembers of a sim's messages of one length."""
+
+    start: int  #: where the doubles start
+    prefix: bytes  #: the bytes before them
+    unpack: object  #: ``unpack(data, start)`` of the doubles
+    names: tuple  #: the fields' names, in order
+    source: str
+    canonical: bool  #: whether the names are PHASE_FIELDS in their order
 
 
 #: Layouts remembered by :func:`decode_bytes`, by message length: a few sims' worth.
 MAX_LAYOUTS = 8
-#: length: (where the doubles start, the bytes before them, their unpack, names, source,
-#: whether the names are PHASE_FIELDS in their order)
+#: length: :class:`_Layout`
 _layouts = {}
+
+
+def _remembered(data):
+    """Return the :class:`_Layout` that ``data`` has, if one is remembered, else None."""
+    layout = _layouts.get(len(data))
+    if layout is not None and data[:layout.start] == layout.prefix:
+        return layout
+    return None
 
 
 def decode_row(data):
@@ -167,9 +185,9 @@ def decode_row(data):
 
     :raises ValueError: as :func:`decode_bytes`, for what the layout does not fit
     """
-    layout = _layouts.get(len(data))
-    if layout is not None and layout[5] and data[:layout[0]] == layout[1]:
-        return layout[2](data, layout[0]), layout[4]
+    layout = _remembered(data)
+    if layout is not None and layout.canonical:
+        return layout.unpack(data, layout.start), layout.source
     values, source = decode_bytes(data)
     return tuple(float(values[name]) for name in PHASE_FIELDS), source
 
