@@ -171,16 +171,18 @@ def polled_subscription(ros_node, kind, topic, qos, raw=False):
 QOS_CHECK_PERIOD = 1.0
 
 
-def has_unmatched_publisher(ros_node, subscription):
+def has_unmatched_publisher(ros_node, subscription, matched=None):
     """
     Return True when ``subscription``'s topic has a publisher that it has not matched.
 
     One of an incompatible QoS, or one not matched yet. Two counts, against the list
     of the publishers' QoS (get_publishers_info_by_topic) that tells which: about 190 us
-    cold for the graph's count against 480 us for the list, here.
+    cold for the graph's count against 480 us for the list, here. ``matched``: the
+    subscription's count of matched publishers, when the caller has it.
     """
-    return ros_node.count_publishers(subscription.topic_name) > \
-        subscription.get_publisher_count()
+    if matched is None:
+        matched = subscription.get_publisher_count()
+    return ros_node.count_publishers(subscription.topic_name) > matched
 
 
 class PolledReaders:
@@ -197,6 +199,12 @@ class PolledReaders:
     offering an incompatible QoS are found on the graph instead, every
     :data:`QOS_CHECK_PERIOD` s, and each is warned of once, as rclpy's default handler
     words it (or passed to ``incompatible(topic, endpoint_info, reason)``).
+
+    A reader of a topic that is seldom published (``seldom``) is taken only while its
+    last look found a publisher matched: an empty take costs some 60 us cold here, 4 %
+    of a view's frame at 60 Hz for ghosts that no sim may ever send (bench_view). Its
+    messages wait in its queue meanwhile: the first of a new publisher's comes at most
+    :data:`QOS_CHECK_PERIOD` s late, and its queue's depth must hold that long.
     """
 
     def __init__(self, ros_node, period, incompatible=None):
@@ -209,45 +217,65 @@ class PolledReaders:
         """
         self._node = ros_node
         self._readers = []  # (subscription, callback(message, info)), in polling order
+        self._seldom = set()  # the seldom readers' subscriptions
+        self._idle = set()  # those with no publisher matched at the last look
         self._incompatible = incompatible or self._warn_incompatible
         self._told = set()  # (topic, publisher gid) already warned of
         self._checked = None  # monotonic time (s) of the last look at the graph
         if period is not None:
             ros_node.create_timer(period, self.poll)
 
-    def subscribe(self, kind, topic, callback, qos, raw=False):
+    def subscribe(self, kind, topic, callback, qos, raw=False, seldom=False):
         """
         Return a new subscription whose messages go to ``callback(message, info)``.
 
         They go in the order of the subscriptions made, each one's queue in turn.
+        ``seldom``: taken only while a publisher is matched (see the class).
         """
         subscription = polled_subscription(self._node, kind, topic, qos, raw)
         self._readers.append((subscription, callback))
+        if seldom:
+            self._seldom.add(subscription)
         self._checked = None  # look at its publishers at the next poll
         return subscription
 
     def unsubscribe(self, subscription):
         """Destroy ``subscription``; what is still queued on it is dropped."""
         self._readers = [r for r in self._readers if r[0] is not subscription]
+        self._seldom.discard(subscription)
+        self._idle.discard(subscription)
         self._node.destroy_subscription(subscription)
 
     def poll(self):
         """Take every reader's queue (:data:`TAKE_MOST` at most each) to its callback."""
-        for subscription, callback in list(self._readers):
-            for message, info in take_pending(subscription):
-                callback(message, info)
         now = time.monotonic()
         if self._checked is None or now - self._checked >= QOS_CHECK_PERIOD:
             self._checked = now
             self.check_publishers()
+        idle = self._idle
+        for subscription, callback in list(self._readers):
+            if subscription in idle:
+                continue
+            for message, info in take_pending(subscription):
+                callback(message, info)
 
     def check_publishers(self):
-        """Tell of each publisher, once, whose QoS no reader of its topic here matches."""
+        """
+        Tell of each publisher, once, whose QoS no reader of its topic here matches.
+
+        And take again the seldom readers that have a publisher matched now.
+        """
         for subscription, _callback in list(self._readers):
             topic = subscription.topic_name
+            matched = subscription.get_publisher_count()
+            if subscription in self._seldom:
+                if matched:
+                    self._idle.discard(subscription)
+                else:
+                    self._idle.add(subscription)
             # A publisher the reader has matched is compatible: the list is read only
             # when one is not (each second, in a view that polls at 60 Hz).
-            if not has_unmatched_publisher(self._node, subscription):
+            if not has_unmatched_publisher(self._node, subscription, matched):
                 continue
             for info in self._node.get_publishers_info_by_topic(topic):
                 key = (topic, bytes(info.endpoint_gid))

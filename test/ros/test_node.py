@@ -5,6 +5,7 @@ import sys
 import threading
 import time
 
+from dpend_ros.ros import node as node_module
 from dpend_ros.ros.node import (
     accept_integers_for, OVERRIDES_ATTRIBUTE, PolledReaders, queue_taking, take_pending,
     WaitingReader)
@@ -123,6 +124,32 @@ def test_a_polled_reader_is_never_waited_on_and_its_poll_takes_the_queue(spun):
     readers.check_publishers()
     assert [(t, reason.startswith('ERROR')) for t, _i, reason in incompatible] == [
         (subscription.topic_name, True)]
+
+
+def test_a_seldom_reader_is_taken_only_while_a_publisher_is_matched(spun, monkeypatch):
+    """A view's ghosts: no empty take each frame, and nothing lost once they come."""
+    node, _executor = spun
+    monkeypatch.setattr(node_module, 'QOS_CHECK_PERIOD', 3600.0)  # looks only by hand
+    taken = []
+    readers = PolledReaders(node, None)
+    subscription = readers.subscribe(
+        Float64MultiArray, 'seldom_probe', lambda msg, info: taken.append(msg.data[0]),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), seldom=True)
+    readers.poll()  # the first poll looks: no publisher
+    publish_acked(node, 'seldom_probe', 5)
+    readers.poll()
+    assert taken == [], 'taken before a look found its publisher'
+    readers.check_publishers()
+    readers.poll()
+    assert taken == [0.0, 1.0, 2.0, 3.0, 4.0], 'what waited in its queue is all taken'
+    # Without the publisher, idle again at the next look; a reader not seldom is not.
+    publisher = [p for p in node.publishers if p.topic_name.endswith('/seldom_probe')][0]
+    node.destroy_publisher(publisher)
+    wait_until(lambda: subscription.get_publisher_count() == 0, what='the publisher to go')
+    readers.check_publishers()
+    publish_acked(node, 'seldom_probe', 2)
+    readers.poll()
+    assert len(taken) == 5
 
 
 def test_a_waiting_reader_answers_on_its_own_thread_and_its_failure_reaches_the_executor(spun):

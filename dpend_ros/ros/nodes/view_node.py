@@ -111,8 +111,9 @@ class ViewNode(node.DpendNode):
         self._readers = node.PolledReaders(self, None)
         self._readers.subscribe(Float64MultiArray, phase_state.TOPIC, self._on_sample,
                                 SAMPLES_QOS, raw=True)
+        # Seldom: most sims have no ghosts, and an empty take each frame costs.
         ghosts = self._readers.subscribe(Float64MultiArray, ghost_states.TOPIC,
-                                         self._on_ghosts, SAMPLES_QOS)
+                                         self._on_ghosts, SAMPLES_QOS, seldom=True)
         self._ghost_writer = WriterFollower(
             lambda: len(self.get_publishers_info_by_topic(ghosts.topic_name)))
         # Runs only while a page holds a torque: an idle timer would wake the executor.
