@@ -140,9 +140,14 @@ def _is_number(value):
         return False
 
 
+#: One encoder for every message: json.dumps with options makes a new one at each call,
+#: a sixth of a frame's encoding, cold, at 60 frames a second (bench_view).
+_ENCODER = json.JSONEncoder(allow_nan=False, separators=(',', ':'))
+
+
 def encode(message):
     """Return the JSON text of a message to a page (finite floats only)."""
-    return json.dumps(message, allow_nan=False, separators=(',', ':'))
+    return _ENCODER.encode(message)
 
 
 def hello(namespace, sim):

@@ -320,7 +320,11 @@ class WebServer:
             self._admitted -= 1
 
     async def _serve(self, request):
-        ws = web.WebSocketResponse(heartbeat=HEARTBEAT, max_msg_size=MAX_MESSAGE)
+        # No permessage-deflate, which aiohttp grants a browser by default: it would
+        # compress every frame (about 1 kB, some 60 kB/s) for each browser, CPU spent to
+        # save bandwidth that even a slow network has (bench_view).
+        ws = web.WebSocketResponse(heartbeat=HEARTBEAT, max_msg_size=MAX_MESSAGE,
+                                   compress=False)
         await ws.prepare(request)
         client = Client(next(self._numbers), ws, self._loop)
         self._clients[client.number] = client

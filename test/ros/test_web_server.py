@@ -118,3 +118,23 @@ def test_every_calls_on_the_loops_thread_and_goes_on_after_an_exception(tmp_path
     finally:
         server.stop()
     assert set(calls) == {'dpend_view_web'}
+
+
+def test_frames_go_uncompressed_to_a_browser_that_offers_deflate(tmp_path):
+    """Chromium offers permessage-deflate; each frame compressed costs CPU for nothing."""
+    server = WebServer('127.0.0.1', 0, str(tmp_path), lambda: '{"type":"frame"}',
+                       lambda c, d: None, lambda c: None, lambda c: None)
+    server.start()
+    try:
+        compress, message = asyncio.run(asyncio.wait_for(_offer_deflate(server.url + 'ws'),
+                                                         30.0))
+    finally:
+        server.stop()
+    assert compress == 0, 'the server took permessage-deflate'
+    assert json.loads(message) == {'type': 'frame'}
+
+
+async def _offer_deflate(url):
+    async with aiohttp.ClientSession() as session:
+        async with session.ws_connect(url, compress=15) as ws:
+            return ws.compress, (await ws.receive_str())

@@ -54,6 +54,13 @@ def test_a_row_makes_the_frame_its_fields_make():
     assert by_rows.frame(now=104.0) is None  # what it had is kept; nothing new
 
 
+def test_a_message_is_compact_strict_json():
+    assert protocol.encode({'type': 'x', 'v': [1.5, 2]}) == '{"type":"x","v":[1.5,2]}'
+    for bad in (math.nan, math.inf):
+        with pytest.raises(ValueError):
+            protocol.encode({'type': 'x', 'v': bad})  # the page's JSON.parse has no NaN
+
+
 def test_real_time_factor_from_the_publishers_clock():
     frames = FrameBuilder()
     for k in range(301):  # 3 s of samples, published at half real time
