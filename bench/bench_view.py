@@ -53,7 +53,8 @@ print(count[0])
 #: The floor: the frames alone. A bare aiohttp server that sends one frame's worth of JSON
 #: (two samples and the readouts, as the view's frames at 100 samples/s and 60 frames/s)
 #: to each WebSocket client, 60 times a second from a deadline, with nothing else to do.
-#: Its page only counts them; it is opened in the same browser as the view's. Given a
+#: Its page only counts them; it is opened in the same browser as the view's; like the
+#: view's, its WebSocket refuses permessage-deflate, which aiohttp would grant. Given a
 #: topic (argv[1]), it also takes that topic's queued samples at each frame, as the view
 #: does, straight from a bare rclpy subscription that no executor waits on (raw, as the
 #: view takes them, with the view's QoS): the floor of any view that shows every sample.
@@ -87,7 +88,7 @@ clients, sent, taken = set(), [0], [0]
 async def index(_request):
     return web.Response(text=PAGE, content_type='text/html')
 async def socket(request):
-    ws = web.WebSocketResponse()
+    ws = web.WebSocketResponse(compress=False)
     await ws.prepare(request)
     clients.add(ws)
     async for _message in ws:
