@@ -6,8 +6,9 @@ vector env (:mod:`dpend_ros.envs.vector_numba`) compile at their first call, som
 a core in all, and are then loaded from the cache that numba keeps beside their modules
 (``cache=True``). make runs this once after an install, so that each test worker, and the
 first run of an ensemble or a training, loads them instead. It makes each one through the
-calls the package itself makes, with tiny inputs, so that each kernel is compiled for the
-argument types those calls pass.
+calls the package itself makes, so that each kernel is compiled for the argument types
+those calls pass: with two rows, and with :data:`~.ensemble_numba.PARALLEL_WORK` rows,
+which a machine of several cores splits between threads (the loops' split twins).
 """
 
 import sys
@@ -21,27 +22,29 @@ def compile_kernels():
     if not ensemble_numba.available():
         return False
     params = physics.Params(b1=0.01, b2=0.02)
-    states = [physics.state_from_omega(0.1 * k, -0.2, 0.3, 0.0, params) for k in range(2)]
-    crowd = ensemble.Ensemble(states, params, 1e-3, backend='numba')
-    crowd.step(np.array([0.1, -0.1]), 0.05)
-    crowd.step()
-    mode = np.array([0, 1, 2], dtype=np.int8)
-    tau = np.array([0.1, -0.2, 0.3])
-    for integrator in ('rk4', 'rk4_joint'):
-        y = np.array([states[0], states[1], states[0]])
-        ensemble.RowStepper(params, 1e-3, integrator).step(y, mode, tau, -tau)
-        _vector_env(integrator)
+    for n in (2, ensemble_numba.PARALLEL_WORK):
+        states = [physics.state_from_omega(0.1 * (k % 3), -0.2, 0.3, 0.0, params)
+                  for k in range(n)]
+        crowd = ensemble.Ensemble(states, params, 1e-3, backend='numba')
+        crowd.step(np.full(n, 0.1), 0.05)
+        crowd.step()
+        mode = np.arange(n, dtype=np.int8) % 3
+        tau = np.linspace(-0.3, 0.3, n)
+        for integrator in ('rk4', 'rk4_joint'):
+            y = np.array(states)
+            ensemble.RowStepper(params, 1e-3, integrator).step(y, mode, tau, -tau)
+            _vector_env(integrator, n)
     return True
 
 
-def _vector_env(integrator):
+def _vector_env(integrator, n):
     import gymnasium  # the ids are registered: this module is in dpend_ros.envs
-    venv = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=2,
+    venv = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
                               vectorization_mode='vector_entry_point', episode_time=0.01,
                               control_period=0.004, integrator=integrator)
     venv.reset(seed=0)
     for _ in range(4):  # past the episode's end: an autoreset
-        venv.step(np.zeros((2, 1)))
+        venv.step(np.zeros((n, 1)))
     venv.close()
 
 

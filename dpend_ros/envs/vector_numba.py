@@ -165,6 +165,23 @@ def _observe(lo, hi, measured, max_velocity, out):
         out[i, 5] = _clip(measured[i, 3], max_velocity)
 
 
+def _finish_split(parts, n, y, y_before, autoreset, k, kind, weights, r, energy_k, tau1,
+                  tau2, actions_taken, max_steps, measured, reward, terminated, truncated):
+    # _finish in blocks on numba's threads (ensemble_numba.RowLoop).
+    for j in _prange(parts):
+        _finish(n * j // parts, n * (j + 1) // parts, y, y_before, autoreset, k, kind,
+                weights, r, energy_k, tau1, tau2, actions_taken, max_steps, measured, reward,
+                terminated, truncated)
+
+
+def _observe_split(parts, n, measured, max_velocity, out):
+    for j in _prange(parts):
+        _observe(n * j // parts, n * (j + 1) // parts, measured, max_velocity, out)
+
+
+_prange = range  # numba.prange, once the twins are compiled
+
+
 @functools.lru_cache(maxsize=None)
 def kernels():
     """Compile the passes (or load them from numba's cache), once a process."""
@@ -175,8 +192,8 @@ def kernels():
     # The passes over rows release the GIL: large vector envs split them between threads
     # as the row stepper's (ensemble_numba.run_rows).
     return (numba.njit(**options)(_prepare), numba.njit(**options)(_modes),
-            numba.njit(nogil=True, **options)(_finish),
-            numba.njit(nogil=True, **options)(_observe))
+            ensemble_numba.RowLoop(_finish, _finish_split, options),
+            ensemble_numba.RowLoop(_observe, _observe_split, options))
 
 
 class Passes:

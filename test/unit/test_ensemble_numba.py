@@ -55,35 +55,43 @@ else:
         out = env.step(rng.uniform(-6, 6, (n, 1)))
         for part in out[:4]:
             digest.update(np.ascontiguousarray(part).tobytes())
-print(ensemble_numba._parts(n, n), digest.hexdigest())
+print(ensemble_numba._parts(n, n), ensemble_numba.threads_path(n, n), digest.hexdigest())
 """
 
 
-def start(threads, n=N):
-    """Start PROGRAM in a fresh process with DPEND_ROS_THREADS set."""
+def start(threads, n=N, layer=None):
+    """Start PROGRAM in a fresh process with DPEND_ROS_THREADS (and numba's layer) set."""
     env = dict(os.environ, PYTHONPATH=os.path.dirname(HERE) + '/..')
     env[ensemble_numba.THREADS] = str(threads)
+    env.pop('NUMBA_THREADING_LAYER', None)
+    if layer is not None:
+        env['NUMBA_THREADING_LAYER'] = layer
     return subprocess.Popen([sys.executable, '-c', PROGRAM, str(n)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def result(process):
-    """Return (parts, digest) of a started PROGRAM, which must end within its deadline."""
+    """Return (parts, path, digest) of a started PROGRAM, which must end in its deadline."""
     try:
         out, err = process.communicate(timeout=300)
     finally:
         process.kill()
     assert process.returncode == 0, err
-    parts, digest = out.split()
-    return int(parts), digest
+    parts, path, digest = out.split()
+    return int(parts), path, digest
 
 
-def test_one_thread_or_two_give_the_same_bits():
-    # Side by side: each uses the cores only part of the time.
-    one, two = start(1), start(2)
-    one, two = result(one), result(two)
-    assert one[0] == 1 and two[0] == 2, 'the calls were split as set'
-    assert one[1] == two[1]
+def test_one_thread_or_two_on_either_path_give_the_same_bits():
+    # Side by side: each uses the cores only part of the time. numba's workqueue layer is
+    # not thread-safe: with it, the blocks go to the pool.
+    runs = [start(1), start(2), start(2, layer='workqueue')]
+    one, two, pooled = (result(run) for run in runs)
+    assert (one[0], two[0], pooled[0]) == (1, 2, 2), 'the calls were split as set'
+    assert one[1] == 'caller' and pooled[1] == 'pool'
+    assert one[2] == pooled[2]
+    need(two[1] == 'numba', "numba has no thread-safe threading layer here (Debian's "
+         'libgomp1 gives it OpenMP)')
+    assert two[2] == one[2]
 
 
 def test_a_small_call_stays_on_its_thread_and_a_bad_setting_is_every_core(monkeypatch):

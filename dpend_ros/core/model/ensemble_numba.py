@@ -16,11 +16,16 @@ core's (test_ensemble checks it). It pays where numpy's cost per call dominates:
 pendulums stepped every millisecond (the sim's ghosts), and large grids.
 
 Large calls (at least :data:`PARALLEL_WORK` row-steps) run on every core this process
-may use: the compiled loops release the GIL, and the rows are split into one block a
-thread, the caller's and a pool's. Each row is still the same operations on its own
-numbers, so the results do not depend on the thread count (test_ensemble_numba runs
-them with DPEND_ROS_THREADS 1 and 2). DPEND_ROS_THREADS=1, or a process pinned to one
-core, keeps every call on its calling thread.
+may use, the rows split into one block a thread. Where numba has a thread-safe threading
+layer (OpenMP, from Debian's libgomp1, or TBB), the blocks run on its threads: a
+hand-over costs a few microseconds there, as its threads wait for the next one awake a
+while. Elsewhere, and in a forked child (GNU OpenMP is not fork-safe), they run on the
+caller's thread and a pool's, as the compiled loops release the GIL: a hand-over costs
+some 80 us there, the waking of a sleeping thread on this VM (bench_gym's vector env
+makes three a step). Each row is still the same operations on its own numbers, so the
+results do not depend on the thread count or the path (test_ensemble_numba runs them
+with DPEND_ROS_THREADS 1 and 2, on each path). DPEND_ROS_THREADS=1, or a process pinned
+to one core, keeps every call on its calling thread.
 
 Units as in :mod:`dpend_ros.core.model.physics`: rad, kg m^2/s, s, N m.
 """
@@ -30,6 +35,7 @@ import functools
 import importlib.util
 import math
 import os
+import threading
 
 from dpend_ros.core.model import physics
 
@@ -41,6 +47,12 @@ THREADS = 'DPEND_ROS_THREADS'
 #: costs tens of microseconds, a row-step about a tenth of one.
 PARALLEL_WORK = 2048
 _pool = (None, 0)  # the threads beside the caller's, and how many: made when needed
+#: Whether numba's threads may take the blocks (None: not looked at yet; False in a
+#: forked child).
+_team = None
+_team_lock = threading.Lock()
+#: numba.prange in the compiled split loops, once numba is imported; range before.
+_prange = range
 
 
 @functools.lru_cache(maxsize=None)
@@ -112,6 +124,20 @@ def _rk4_rows(lo, hi, y, dt, c, mode, tau1, tau2):
                 y[i, 0], y[i, 1], y[i, 2], y[i, 3], dt, c, mode[i] == 2, tau1[i], tau2[i])
 
 
+# The split twins (RowLoop): the loop over rows 0 to n, in ``parts`` blocks on numba's
+# threads. One a loop, each at module level, so that numba caches its machine code.
+
+def _rk4_steps_split(parts, n, y, steps, dt, c, forced, tau1, tau2):
+    for j in _prange(parts):
+        _rk4_steps(n * j // parts, n * (j + 1) // parts, y, steps, dt, c, forced, tau1,
+                   tau2)
+
+
+def _rk4_rows_split(parts, n, y, dt, c, mode, tau1, tau2):
+    for j in _prange(parts):
+        _rk4_rows(n * j // parts, n * (j + 1) // parts, y, dt, c, mode, tau1, tau2)
+
+
 def _joint_field(q1, q2, dq1, dq2, tau1, tau2, k):
     # physics.make_joint_vector_field's f, without the work rate; k from joint_constants.
     k11, k12, delta, beta, det0, beta2, two_bg, neg_grav1, neg_grav2 = (
@@ -174,6 +200,12 @@ def _joint_rows(lo, hi, x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
             made[i, j] = y[i, j]
 
 
+def _joint_rows_split(parts, n, x, y, made, dt, forced_k, free_k, mode, tau1, tau2):
+    for j in _prange(parts):
+        _joint_rows(n * j // parts, n * (j + 1) // parts, x, y, made, dt, forced_k, free_k,
+                    mode, tau1, tau2)
+
+
 def _changed(y, made, fresh):
     """Set fresh[i] where row i of y is not the state made[i]; return how many are."""
     count = 0
@@ -215,8 +247,73 @@ def joint_kernels():
     globals()['_joint_field'] = numba.njit(inline='always', **options)(_joint_field)
     step = numba.njit(inline='always', **options)(_joint_rk4)
     globals()['_joint_rk4'] = step  # what the compiled rows call
-    return (step, numba.njit(nogil=True, **options)(_joint_rows),
+    return (step, RowLoop(_joint_rows, _joint_rows_split, options),
             numba.njit(**options)(_changed))
+
+
+class RowLoop:
+    """
+    A loop over rows lo to hi, compiled, and its split twin, compiled when first needed.
+
+    ``serial(lo, hi, *args)`` releases the GIL; the twin, a module-level function
+    ``split(parts, n, *args)`` that calls the loop's global name on each of ``parts``
+    blocks of rows 0 to n in a prange, runs them on numba's threads. The loop must not
+    raise (numpy's error model): an exception in numba's threads is lost.
+    """
+
+    def __init__(self, loop, split, options):
+        """Compile ``loop`` (a module-level function) with numba ``options``."""
+        numba = import_numba()
+        self.serial = numba.njit(nogil=True, **options)(loop)
+        # The twin calls the loop by its name: the compiled one.
+        loop.__globals__[loop.__name__] = self.serial
+        loop.__globals__['_prange'] = numba.prange
+        self._split_source = split
+        self._options = options
+        self._split = None
+        self._lock = threading.Lock()
+
+    def split(self, parts, n, *args):
+        """Run the loop over rows 0 to n in ``parts`` blocks on as many of numba's threads."""
+        numba = import_numba()
+        with self._lock:
+            if self._split is None:
+                self._split = numba.njit(parallel=True, **self._options)(self._split_source)
+        before = numba.get_num_threads()  # this thread's, for its other parallel loops
+        numba.set_num_threads(parts)
+        try:
+            self._split(parts, n, *args)
+        finally:
+            numba.set_num_threads(before)
+
+
+def _probe(n):
+    total = 0
+    for i in _prange(n):
+        total += i
+    return total
+
+
+def _team_threads():
+    """
+    Return how many of numba's threads may take blocks here, or 0 when none may.
+
+    The first call runs a small parallel loop, which starts numba's threading layer: a
+    layer that is not thread-safe (workqueue, numba's last resort) is not used, as two of
+    the caller's threads could launch loops at once.
+    """
+    global _team
+    if _team is None:
+        with _team_lock:
+            if _team is None:
+                numba = import_numba()
+                globals()['_prange'] = numba.prange
+                try:
+                    numba.njit(parallel=True, cache=True)(_probe)(2)
+                    _team = numba.threading_layer() in ('omp', 'tbb')
+                except (ValueError, ImportError):  # no threading layer could be loaded
+                    _team = False
+    return import_numba().config.NUMBA_NUM_THREADS if _team else 0
 
 
 def _parts(work, n):
@@ -232,25 +329,43 @@ def _parts(work, n):
 
 
 def _forget_pool():
-    # A forked child has none of the parent's threads: it makes a pool of its own.
-    global _pool
+    # A forked child has none of the parent's threads: it makes a pool of its own, and
+    # leaves numba's threads alone (GNU OpenMP hangs in a child of a process that used it).
+    global _pool, _team
     _pool = (None, 0)
+    _team = False
 
 
 os.register_at_fork(after_in_child=_forget_pool)
 
 
-def run_rows(kernel, n, work, *args):
+def threads_path(work, n):
     """
-    Run ``kernel(lo, hi, *args)`` over rows 0 to n, in blocks on threads when large.
+    Return where a call of ``work`` row-steps over n rows runs its blocks.
 
-    :param kernel: a compiled loop over rows lo to hi that releases the GIL (nogil)
+    ``'caller'``: on its calling thread alone; ``'numba'``: on numba's threads;
+    ``'pool'``: on its calling thread and a pool's.
+    """
+    parts = _parts(work, n)
+    if parts == 1:
+        return 'caller'
+    return 'numba' if parts <= _team_threads() else 'pool'
+
+
+def run_rows(loop, n, work, *args):
+    """
+    Run ``loop`` over rows 0 to n, in blocks on threads when large.
+
+    :param loop: a :class:`RowLoop`
     :param work: the row-steps of the call, to tell whether threads pay
     """
     global _pool
     parts = _parts(work, n)
+    kernel = loop.serial
     if parts == 1:
         return kernel(0, n, *args)
+    if parts <= _team_threads():
+        return loop.split(parts, n, *args)
     pool, size = _pool
     if size < parts - 1:
         pool, size = _pool = (ThreadPoolExecutor(parts - 1, 'dpend_ros-rows'), parts - 1)
@@ -304,12 +419,15 @@ def import_numba():
 def _compiled():
     numba = import_numba()
     # Compiled once per machine: cache=True keeps the machine code beside this module.
-    field = numba.njit(cache=True, inline='always')(_field)
+    # numpy's error model, as the numpy fallback's: a division by zero gives inf or NaN
+    # (a raise would be lost on numba's threads).
+    options = {'cache': True, 'error_model': 'numpy'}
+    field = numba.njit(inline='always', **options)(_field)
     globals()['_field'] = field  # what the compiled step calls
-    step = numba.njit(cache=True, inline='always')(_rk4)
+    step = numba.njit(inline='always', **options)(_rk4)
     globals()['_rk4'] = step  # what the compiled loops call
-    return (numba.njit(cache=True, nogil=True)(_rk4_steps),
-            numba.njit(cache=True, nogil=True)(_rk4_rows))
+    return (RowLoop(_rk4_steps, _rk4_steps_split, options),
+            RowLoop(_rk4_rows, _rk4_rows_split, options))
 
 
 def rk4_steps(y, steps, dt, c, forced, tau1, tau2):
