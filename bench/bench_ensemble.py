@@ -53,6 +53,24 @@ void rk4(double *y, long n, long steps, double dt, const double *k) {
     }
 }
 """
+#: A hand-over alone: one call of RowStepper.step over 4,096 rows that takes none of
+#: their steps (every mode 0), timed on the path that DPEND_ROS_THREADS and numba's
+#: threading layer make, in a process of its own (the layer is the process's).
+HANDOVER = r"""
+import statistics, sys, time
+import numpy as np
+from dpend_ros.core.model import ensemble, ensemble_numba, physics
+n = 4096
+stepper = ensemble.RowStepper(physics.Params(), 1e-3, 'rk4')
+y, mode, tau = np.zeros((n, 4)), np.zeros(n, dtype=np.int8), np.zeros(n)
+stepper.step(y, mode, tau, tau)
+times = []
+for _ in range(3000):
+    began = time.perf_counter()
+    stepper.step(y, mode, tau, tau)
+    times.append(time.perf_counter() - began)
+print(ensemble_numba.threads_path(n, n), statistics.median(times) * 1e6)
+"""
 #: Pendulum-steps per measurement: enough for a second or so of work.
 WORK = 4_000_000
 DT = 1e-3
@@ -167,6 +185,7 @@ def threads(params, lib, k):
           'its cores give together.')
     print()
     benchlib.figure('cores_ceiling', f'{ceiling:.2f}')
+    handover(len(cores))
     print(f'The numba backend on one thread (`{ensemble_numba.THREADS}=1`) and on the '
           f'{len(cores)} cores (the default), in the same run; the results are the same '
           'bits:')
@@ -177,7 +196,7 @@ def threads(params, lib, k):
         steps = max(20, WORK // n)
         states = starts(n, params)
         rates, results = [], []
-        for setting in ('1', str(cores)):
+        for setting in ('1', str(len(cores))):
             os.environ[ensemble_numba.THREADS] = setting
             crowd = ensemble.Ensemble(states, params, DT, backend='numba')
 
@@ -196,6 +215,43 @@ def threads(params, lib, k):
               f'{rates[1] / rates[0]:.2f}x |')
         if n == 100_000:
             benchlib.figure('threads_speedup', f'{rates[1] / rates[0]:.2f}')
+
+
+def handover(cores):
+    """Time a call that hands its rows to threads and takes no steps, on each path."""
+    print('A hand-over: one call of the row stepper over 4,096 rows that takes none of '
+          'their steps, the median of 3,000, in a process of its own for each path, '
+          '3 rounds in turn:')
+    print()
+    settings = (('its calling thread alone', {ensemble_numba.THREADS: '1'}),
+                ("numba's threads (its OpenMP layer)", {ensemble_numba.THREADS: str(cores)}),
+                ("the pool of Python threads (numba's workqueue layer, not thread-safe)",
+                 {ensemble_numba.THREADS: str(cores), 'NUMBA_THREADING_LAYER': 'workqueue'}))
+    times = {name: [] for name, _env in settings}
+    for _ in range(3):
+        for name, env in settings:
+            out = subprocess.run([sys.executable, '-c', HANDOVER], check=True,
+                                 capture_output=True, text=True,
+                                 env={**os.environ, **env}).stdout.split()
+            times[name].append((out[0], float(out[1])))
+    print('| the blocks run on | path | us a call (rounds) | median |')
+    print('|---|---|---:|---:|')
+    medians = {}
+    for name, _env in settings:
+        paths = {path for path, _t in times[name]}
+        values = [t for _p, t in times[name]]
+        medians[name] = float(np.median(values))
+        print(f"| {name} | {', '.join(sorted(paths))} | "
+              f"{', '.join(f'{t:.1f}' for t in values)} | {medians[name]:.1f} |")
+    alone, numba_us, pool_us = (medians[name] for name, _env in settings)
+    print()
+    print(f'Less the call on its calling thread alone, a hand-over takes {numba_us - alone:.0f}'
+          f" us on numba's threads and {pool_us - alone:.0f} us on the pool: numba's stay "
+          "awake a while after each call, the pool's sleep, and this VM takes tens of "
+          'microseconds to wake one.')
+    print()
+    benchlib.figure('handover_numba_us', f'{numba_us - alone:.0f}')
+    benchlib.figure('handover_pool_us', f'{pool_us - alone:.0f}')
 
 
 if __name__ == '__main__':
