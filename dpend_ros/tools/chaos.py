@@ -22,7 +22,7 @@ import time
 
 from dpend_ros.core import cli
 from dpend_ros.core.chaos import analysis
-from dpend_ros.core.model import ensemble, physics
+from dpend_ros.core.model import ensemble, ensemble_numba, physics
 from dpend_ros.core.simulation import fields
 import numpy as np
 
@@ -289,9 +289,12 @@ def _run_on_client(function, tiles, options, run, bar, stop):
     cluster = None
     try:
         if options.workers:
-            # Loopback only, and no dashboard: nothing listens beyond this machine.
+            # Loopback only, and no dashboard: nothing listens beyond this machine. The
+            # workers are the parallelism: each one's compiled loops keep to its thread
+            # (numba's threads, which wait awake, would contend for the cores).
             cluster = LocalCluster(n_workers=options.workers, threads_per_worker=1,
-                                   processes=True, host='127.0.0.1', dashboard_address=None)
+                                   processes=True, host='127.0.0.1', dashboard_address=None,
+                                   env={ensemble_numba.THREADS: '1'})
             client = Client(cluster)
         else:
             client = Client(options.scheduler, timeout=10)

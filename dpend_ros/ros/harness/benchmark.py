@@ -51,7 +51,7 @@ import time
 
 from dpend_ros.core import cli, entries
 from dpend_ros.core.benchmark import battery, protocols, robustness, scores
-from dpend_ros.core.model import physics
+from dpend_ros.core.model import ensemble_numba, physics
 from dpend_ros.ros import processes
 
 INTERRUPTED = cli.INTERRUPTED
@@ -330,13 +330,15 @@ def _battery_over_ros(proto, cases, options, take):
 @contextlib.contextmanager
 def one_blas_thread():
     """
-    Start the workers with one BLAS thread each: they are the parallelism.
+    Start the workers with one BLAS thread each, and one for the compiled loops.
 
-    Spawned, they read it as they load numpy (a forked worker would inherit this
-    process's thread pool); a plan's matrices are small, and the workers' BLAS threads
-    would otherwise contend for the cores (3 times slower on two).
+    They are the parallelism. Spawned, they read it as they load numpy (a forked worker
+    would inherit this process's thread pool); a plan's matrices are small, and the
+    workers' BLAS threads would otherwise contend for the cores (3 times slower on two),
+    as numba's threads, which wait awake, would.
     """
-    names = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+    names = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS',
+             ensemble_numba.THREADS)
     saved = {name: os.environ.get(name) for name in names}
     os.environ.update(dict.fromkeys(names, '1'))
     try:
