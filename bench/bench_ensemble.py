@@ -71,6 +71,8 @@ for _ in range(3000):
     times.append(time.perf_counter() - began)
 print(ensemble_numba.threads_path(n, n), statistics.median(times) * 1e6)
 """
+#: Rounds of one thread against every core, each timed in turn.
+ROUNDS = 7
 #: Pendulum-steps per measurement: enough for a second or so of work.
 WORK = 4_000_000
 DT = 1e-3
@@ -187,34 +189,42 @@ def threads(params, lib, k):
     benchlib.figure('cores_ceiling', f'{ceiling:.2f}')
     handover(len(cores))
     print(f'The numba backend on one thread (`{ensemble_numba.THREADS}=1`) and on the '
-          f'{len(cores)} cores (the default), in the same run; the results are the same '
-          'bits:')
+          f'{len(cores)} cores (the default), timed in turn in each of {ROUNDS} rounds (the '
+          "VM's speed drifts: a ratio of one round's two is sound, one of figures taken "
+          'minutes apart is not); the results are the same bits:')
     print()
-    print('| N | one thread | every core | speed-up |')
-    print('|---:|---:|---:|---:|')
+    print('| N | one thread, median | every core, median | speed-up (rounds) | median |')
+    print('|---:|---:|---:|---|---:|')
     for n in (2_048, 10_000, 100_000):
         steps = max(20, WORK // n)
         states = starts(n, params)
-        rates, results = [], []
+        crowds = {}
         for setting in ('1', str(len(cores))):
             os.environ[ensemble_numba.THREADS] = setting
-            crowd = ensemble.Ensemble(states, params, DT, backend='numba')
-
-            def timed():
+            crowds[setting] = ensemble.Ensemble(states, params, DT, backend='numba')
+            crowds[setting].step()  # compiled, or loaded from the cache
+        rounds = []
+        for _ in range(ROUNDS):
+            rates = []
+            for setting, crowd in crowds.items():
+                os.environ[ensemble_numba.THREADS] = setting
                 crowd.set_states(states)
                 began = time.perf_counter()
                 for _ in range(steps):
                     crowd.step()
-                return time.perf_counter() - began
-            rates.append(n * steps / best_of(5, timed))
-            results.append(crowd.states)
+                rates.append(n * steps / (time.perf_counter() - began))
+            rounds.append(rates)
         del os.environ[ensemble_numba.THREADS]
-        if not np.array_equal(*results):
+        one, every = (crowd.states for crowd in crowds.values())
+        if not np.array_equal(one, every):
             sys.exit(f'N={n}: one thread and every core disagree')
-        print(f'| {n:,} | {rates[0] / 1e6:.2f} M/s | {rates[1] / 1e6:.2f} M/s | '
-              f'{rates[1] / rates[0]:.2f}x |')
+        ups = [b / a for a, b in rounds]
+        speedup = float(np.median(ups))
+        one_rate, every_rate = np.median(np.array(rounds), axis=0)
+        print(f'| {n:,} | {one_rate / 1e6:.2f} M/s | {every_rate / 1e6:.2f} M/s | '
+              f"{', '.join(f'{u:.2f}' for u in ups)} | {speedup:.2f}x |")
         if n == 100_000:
-            benchlib.figure('threads_speedup', f'{rates[1] / rates[0]:.2f}')
+            benchlib.figure('threads_speedup', f'{speedup:.2f}')
 
 
 def handover(cores):
