@@ -173,6 +173,17 @@ def c_on_cores(lib, k, cores, n=100_000, steps=40):
     return sum(rates)
 
 
+def cores_ceiling(lib, k, cores):
+    """
+    Return what the cores give the C loop together: one process a core at once, summed.
+
+    Against one process alone, on each core in turn (the mean): the VM's cores are not
+    alike, and one alone on the slower would make two seem more than twice one.
+    """
+    alone = np.mean([c_on_cores(lib, k, [core]) for core in cores])
+    return c_on_cores(lib, k, cores) / alone
+
+
 def threads(params, lib, k):
     """Time the numba backend on one thread and on every core, in turn (best of 5 each)."""
     cores = sorted(os.sched_getaffinity(0))
@@ -180,11 +191,11 @@ def threads(params, lib, k):
         print('Every core: not measured (numba is not installed, or one core).')
         return
     # The machine's own ceiling: the C loop in one process a core at once, against one.
-    ups = [c_on_cores(lib, k, cores) / c_on_cores(lib, k, cores[:1]) for _ in range(3)]
+    ups = [cores_ceiling(lib, k, cores) for _ in range(3)]
     ceiling = float(np.median(ups))
     print(f'The machine: the C loop at N = 100,000 in {len(cores)} processes at once, one a '
-          f'core, sums to {ceiling:.2f} times one process alone (the median of 3): what '
-          'its cores give together.')
+          f'core, sums to {ceiling:.2f} times one process alone on each core in turn (the '
+          'median of 3): what its cores give together.')
     print()
     benchlib.figure('cores_ceiling', f'{ceiling:.2f}')
     handover(len(cores))

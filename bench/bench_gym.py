@@ -12,11 +12,13 @@ import functools
 import math
 import os
 import pstats
+import tempfile
 import time
 
 import benchlib  # noqa: E402, I100  (first: it puts the test helpers on sys.path)
+import bench_ensemble  # noqa: E402, I100
 from bench_lockstep import ROUNDS, share_of_floor  # noqa: E402, I100
-from dpend_ros.core.model import ensemble, ensemble_numba  # noqa: E402
+from dpend_ros.core.model import ensemble, ensemble_numba, physics  # noqa: E402
 import dpend_ros.envs  # noqa: E402, F401  (registers the ids)
 from dpend_ros.envs.vector import PendulumVectorEnv  # noqa: E402
 import gymnasium  # noqa: E402
@@ -169,28 +171,52 @@ def where_a_step_goes(n=4096, steps=300):
 
 
 def every_core(n=4096):
-    """Time the vector env on one thread and on every core, in rounds (not pinned)."""
+    """
+    Time the vector env on one thread and on every core, in rounds (not pinned).
+
+    Beside it in each round, what the machine's cores give a C loop of the same RK4
+    (bench_ensemble's, one process a core at once against one alone): the VM's second
+    core is not always a whole one, and how much of one it is changes within minutes.
+    """
     cores = len(os.sched_getaffinity(0))
     env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
                              vectorization_mode='vector_entry_point')
+    directory = tempfile.TemporaryDirectory()
+    lib = bench_ensemble.compile_c(directory.name)
+    k = np.array(physics.field_constants(physics.Params())[:9])
+    every_cpu = sorted(os.sched_getaffinity(0))
+    path = {'numba': "numba's threads", 'pool': 'a pool of Python threads',
+            'caller': 'its calling thread'}[ensemble_numba.threads_path(n, n)]
     print(f'The vector env x {n} on one thread (`{ensemble_numba.THREADS}=1`) and on its '
-          f'{cores} cores (the default), {ROUNDS} rounds in turn:')
+          f'{cores} cores (the default: its loops split on {path}), {ROUNDS} rounds in '
+          'turn:')
     print()
-    print('| round | one thread, env-steps/s | every core | speed-up |')
-    print('|---|---|---|---|')
-    ups = []
-    for k in range(ROUNDS):
+    print('| round | one thread, env-steps/s | every core | speed-up | the C loop on every '
+          "core, same round | the env's speed-up / the C loop's |")
+    print('|---|---|---|---|---|---|')
+    ups, ceilings = [], []
+    for r in range(ROUNDS):
         os.environ[ensemble_numba.THREADS] = '1'
         one = vector(env, n)
         del os.environ[ensemble_numba.THREADS]
         every = vector(env, n)
+        ceiling = bench_ensemble.cores_ceiling(lib, k, every_cpu)
         ups.append(every / one)
-        print(f'| {k + 1} | {one:,.0f} | {every:,.0f} | {every / one:.2f}x |')
+        ceilings.append(ceiling)
+        print(f'| {r + 1} | {one:,.0f} | {every:,.0f} | {every / one:.2f}x | {ceiling:.2f}x | '
+              f'{every / one / ceiling:.0%} |')
     print()
     up = np.median(ups)
-    print(f'Median speed-up on {cores} cores: {up:.2f}x.')
+    ceiling = np.median(ceilings)
+    of_ceiling = np.median(np.array(ups) / np.array(ceilings))
+    print(f'Median speed-up on {cores} cores: {up:.2f}x, where the C loop got {ceiling:.2f}x '
+          f'(the medians of the rounds): {of_ceiling:.0%} of what the cores gave it, round by '
+          'round.')
     benchlib.figure('vector_cores', f'{up:.2f}')
+    benchlib.figure('vector_cores_ceiling', f'{ceiling:.2f}')
+    benchlib.figure('vector_cores_of_ceiling', f'{of_ceiling:.0%}')
     env.close()
+    directory.cleanup()
 
 
 def ros_env_rate(steps=3000):
@@ -208,6 +234,9 @@ def ros_env_rate(steps=3000):
 
 
 def main():
+    # numba sizes its thread pool by the cores it may use when it is imported: every core
+    # here, before the pinning, for every_core's loops.
+    os.environ.setdefault('NUMBA_NUM_THREADS', str(len(os.sched_getaffinity(0))))
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     print('## Gymnasium environments')
     print()
