@@ -165,9 +165,12 @@ def _observe(lo, hi, measured, max_velocity, out):
         out[i, 5] = _clip(measured[i, 3], max_velocity)
 
 
+_prange = range  # numba.prange, once the twins are compiled (ensemble_numba.RowLoop)
+
+
 def _finish_split(parts, n, y, y_before, autoreset, k, kind, weights, r, energy_k, tau1,
                   tau2, actions_taken, max_steps, measured, reward, terminated, truncated):
-    # _finish in blocks on numba's threads (ensemble_numba.RowLoop).
+    # _finish in blocks on numba's threads.
     for j in _prange(parts):
         _finish(n * j // parts, n * (j + 1) // parts, y, y_before, autoreset, k, kind,
                 weights, r, energy_k, tau1, tau2, actions_taken, max_steps, measured, reward,
@@ -177,9 +180,6 @@ def _finish_split(parts, n, y, y_before, autoreset, k, kind, weights, r, energy_
 def _observe_split(parts, n, measured, max_velocity, out):
     for j in _prange(parts):
         _observe(n * j // parts, n * (j + 1) // parts, measured, max_velocity, out)
-
-
-_prange = range  # numba.prange, once the twins are compiled
 
 
 @functools.lru_cache(maxsize=None)

@@ -21,6 +21,11 @@ ROOT = os.path.join(os.path.dirname(__file__), '..', '..')
 KERNELS = {'ensemble_numba._rk4_steps', 'ensemble_numba._rk4_rows', 'ensemble_numba._joint_rows',
            'ensemble_numba._changed', 'vector_numba._prepare', 'vector_numba._modes',
            'vector_numba._finish', 'vector_numba._observe'}
+#: Their split twins, where numba's threads take large calls, and the look at its layer.
+SPLIT = {'ensemble_numba._rk4_steps_split', 'ensemble_numba._rk4_rows_split',
+         'ensemble_numba._joint_rows_split', 'vector_numba._finish_split',
+         'vector_numba._observe_split'}
+PROBE = 'ensemble_numba._probe'
 
 
 def compiled(cache):
@@ -43,7 +48,11 @@ def test_every_kernel_is_compiled_for_the_calls_the_tests_make(tmp_path):
     assert done.returncode == 0, done.stderr
     assert done.stdout == 'numba kernels compiled into its cache\n'
     made = compiled(tmp_path)
-    assert {kernel for kernel, _n in made} == KERNELS
+    work = ensemble_numba.PARALLEL_WORK
+    path = ensemble_numba.threads_path(work, work)
+    expected = KERNELS | ({PROBE} if path != 'caller' else set()) | (
+        SPLIT if path == 'numba' else set())
+    assert {kernel for kernel, _n in made} == expected
     tests = [os.path.join(os.path.dirname(__file__), name)
              for name in ('test_ensemble_numba.py', 'test_vector_numba.py')]
     # Those that step rows of both integrators and run the vector env's passes (the
