@@ -52,6 +52,34 @@ void rk4(double *y, long n, long steps, double dt, const double *k) {
         s[0] = q1; s[1] = q2; s[2] = p1; s[3] = p2;
     }
 }
+/* The same loop split as the package splits a call: rows in one block a thread, and
+   after each call (one step of every row) all wait for all. The waiters spin, as
+   OpenMP's do between loops, so that no call waits for a sleeping thread to wake. */
+#include <pthread.h>
+#include <stdatomic.h>
+typedef struct { double *y; long lo, hi, calls; double dt; const double *k;
+                 atomic_long *arrived; long threads; } block;
+static void *run_block(void *arg) {
+    block *b = arg;
+    for (long c = 0; c < b->calls; c++) {
+        rk4(b->y + 4 * b->lo, b->hi - b->lo, 1, b->dt, b->k);
+        atomic_fetch_add(b->arrived, 1);
+        while (atomic_load(b->arrived) < (c + 1) * b->threads) { }
+    }
+    return 0;
+}
+void rk4_split(double *y, long n, long calls, double dt, const double *k, long threads) {
+    pthread_t ids[64];
+    block blocks[64];
+    atomic_long arrived = 0;
+    for (long t = 0; t < threads; t++) {
+        blocks[t] = (block){y, n * t / threads, n * (t + 1) / threads, calls, dt, k,
+                            &arrived, threads};
+        if (t) pthread_create(&ids[t], 0, run_block, &blocks[t]);
+    }
+    run_block(&blocks[0]);
+    for (long t = 1; t < threads; t++) pthread_join(ids[t], 0);
+}
 """
 #: A hand-over alone: one call of RowStepper.step over 4,096 rows that takes none of
 #: their steps (every mode 0), timed on the path that DPEND_ROS_THREADS and numba's
@@ -83,11 +111,35 @@ def compile_c(directory):
     library = os.path.join(directory, 'librk4.so')
     with open(source, 'w') as f:
         f.write(C_SOURCE)
-    subprocess.run(['cc', '-O2', '-shared', '-fPIC', '-o', library, source, '-lm'], check=True)
+    subprocess.run(['cc', '-O2', '-shared', '-fPIC', '-pthread', '-o', library, source,
+                    '-lm'], check=True)
     lib = ctypes.CDLL(library)
     lib.rk4.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
                         ctypes.c_void_p]
+    lib.rk4_split.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
+                              ctypes.c_void_p, ctypes.c_long]
     return lib
+
+
+def c_split_speedup(lib, k, threads, n=4096, calls=400):
+    """
+    Return the C loop's speed-up split on ``threads`` threads, against one, in one process.
+
+    One step of every row a call, all waiting for all after each: the least that a split
+    call of n rows costs on these cores, with no Python and no numba.
+    """
+    y0 = np.ascontiguousarray(starts(n, physics.Params()))
+
+    def timed(count):
+        y = y0.copy()
+        began = time.perf_counter()
+        lib.rk4_split(y.ctypes.data, n, calls, DT, k.ctypes.data, count)
+        return time.perf_counter() - began, y
+    one, y_one = timed(1)
+    every, y_every = timed(threads)
+    if not np.array_equal(y_one, y_every):
+        sys.exit('the split C loop disagrees with itself on one thread')
+    return one / every
 
 
 def starts(n, params):
