@@ -27,31 +27,65 @@ import numpy as np  # noqa: E402
 SECONDS = 3.0
 
 
-def rate(step, batch=1):
-    """Return calls of ``step()`` per second times ``batch``, over about SECONDS."""
+#: Seconds a measurement of the tables' rounds (in_rounds).
+ROUND_SECONDS = 1.0
+
+
+def rate(step, batch=1, seconds=SECONDS):
+    """Return calls of ``step()`` per second times ``batch``, over about ``seconds``."""
     step()
     count, began = 0, time.perf_counter()
-    while time.perf_counter() - began < SECONDS:
+    while time.perf_counter() - began < seconds:
         for _ in range(50):
             step()
         count += 50
     return count * batch / (time.perf_counter() - began)
 
 
-def single(env):
+def single(env, seconds=SECONDS):
     env.reset(seed=0)
     action = env.action_space.sample()
 
     def step():
         if env.step(action)[3]:
             env.reset()
-    return rate(step)
+    return rate(step, 1, seconds)
 
 
-def vector(env, n):
+def vector(env, n, seconds=SECONDS):
     env.reset(seed=0)
     actions = np.stack([env.single_action_space.sample() for _ in range(n)])
-    return rate(lambda: env.step(actions), n)
+    return rate(lambda: env.step(actions), n, seconds)
+
+
+def in_rounds(measures):
+    """
+    Run each of ``measures`` ({name: measure()}) in turn, ROUNDS times; return the rates.
+
+    {name: [rate of each round]}: a ratio of two of one round's is sound where the VM's
+    speed drifts by half within minutes.
+    """
+    rates = {name: [] for name in measures}
+    for _ in range(ROUNDS):
+        for name, measure in measures.items():
+            rates[name].append(measure())
+    return rates
+
+
+def ratio(rates, name, anchor):
+    """Return the median over the rounds of one round's ``name`` / its ``anchor``."""
+    return float(np.median(np.array(rates[name]) / np.array(rates[anchor])))
+
+
+def without_numba(measure):
+    """Return ``measure`` run with the numpy fallback (DPEND_ROS_NUMBA=0)."""
+    def measured():
+        os.environ[ensemble_numba.SWITCH] = '0'
+        try:
+            return measure()
+        finally:
+            del os.environ[ensemble_numba.SWITCH]
+    return measured
 
 
 def _six(m, out):
@@ -175,8 +209,10 @@ def every_core(n=4096):
     Time the vector env on one thread and on every core, in rounds (not pinned).
 
     Beside it in each round, what the machine's cores give a C loop of the same RK4
-    (bench_ensemble's, one process a core at once against one alone): the VM's second
-    core is not always a whole one, and how much of one it is changes within minutes.
+    (bench_ensemble's): split the same way, n rows in one block a thread, all waiting for
+    all after each step of every row; and in one process a core, each on its own. The
+    VM's second core is not always a whole one, and how much of one it is changes within
+    minutes.
     """
     cores = len(os.sched_getaffinity(0))
     env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
@@ -191,30 +227,35 @@ def every_core(n=4096):
           f'{cores} cores (the default: its loops split on {path}), {ROUNDS} rounds in '
           'turn:')
     print()
-    print('| round | one thread, env-steps/s | every core | speed-up | the C loop on every '
-          "core, same round | the env's speed-up / the C loop's |")
-    print('|---|---|---|---|---|---|')
-    ups, ceilings = [], []
+    print(f'| round | one thread, env-steps/s | every core | speed-up | the C loop split the '
+          f'same way over {n:,} rows, same round | the C loop in one process a core, same '
+          "round | the env's speed-up / the split C loop's |")
+    print('|---|---|---|---|---|---|---|')
+    ups, splits, ceilings = [], [], []
     for r in range(ROUNDS):
         os.environ[ensemble_numba.THREADS] = '1'
         one = vector(env, n)
         del os.environ[ensemble_numba.THREADS]
         every = vector(env, n)
+        split = bench_ensemble.c_split_speedup(lib, k, cores, n)
         ceiling = bench_ensemble.cores_ceiling(lib, k, every_cpu)
         ups.append(every / one)
+        splits.append(split)
         ceilings.append(ceiling)
-        print(f'| {r + 1} | {one:,.0f} | {every:,.0f} | {every / one:.2f}x | {ceiling:.2f}x | '
-              f'{every / one / ceiling:.0%} |')
+        print(f'| {r + 1} | {one:,.0f} | {every:,.0f} | {every / one:.2f}x | {split:.2f}x | '
+              f'{ceiling:.2f}x | {every / one / split:.0%} |')
     print()
-    up = np.median(ups)
-    ceiling = np.median(ceilings)
-    of_ceiling = np.median(np.array(ups) / np.array(ceilings))
-    print(f'Median speed-up on {cores} cores: {up:.2f}x, where the C loop got {ceiling:.2f}x '
-          f'(the medians of the rounds): {of_ceiling:.0%} of what the cores gave it, round by '
-          'round.')
+    up, split, ceiling = (float(np.median(v)) for v in (ups, splits, ceilings))
+    of_split = float(np.median(np.array(ups) / np.array(splits)))
+    print(f'Median speed-up on {cores} cores: {up:.2f}x (rounds {min(ups):.2f} to '
+          f'{max(ups):.2f}), where the C loop split the same way got {split:.2f}x and in a '
+          f'process a core {ceiling:.2f}x (the medians of the rounds): the env made '
+          f"{of_split:.0%} of the split C loop's, round by round.")
     benchlib.figure('vector_cores', f'{up:.2f}')
+    benchlib.figure('vector_cores_range', f'{min(ups):.2f} to {max(ups):.2f}')
+    benchlib.figure('vector_cores_split', f'{split:.2f}')
     benchlib.figure('vector_cores_ceiling', f'{ceiling:.2f}')
-    benchlib.figure('vector_cores_of_ceiling', f'{of_ceiling:.0%}')
+    benchlib.figure('vector_cores_of_split', f'{of_split:.0%}')
     env.close()
     directory.cleanup()
 
@@ -240,45 +281,53 @@ def main():
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     print('## Gymnasium environments')
     print()
-    print('One core; Acrobot-v1 and its SyncVectorEnv measured in the same run. Our envs '
-          "on their defaults: design C.1, the protocol's RK4 on the joint state "
+    print(f'One core; Acrobot-v1 and its SyncVectorEnv measured in the same run, each env '
+          f'in turn for {ROUND_SECONDS:.0f} s in each of {ROUNDS} rounds: the medians of '
+          "the rounds, and of each round's ratio to its anchor. Our envs on their defaults: "
+          "design C.1, the protocol's RK4 on the joint state "
           f'(`{PendulumVectorEnv(num_envs=1).options.integrator}`) at dt = 2 ms, one step '
           'per action.')
     print()
     print('| environment | steps/s | us per step | against the anchor |')
     print('|---|---|---|---|')
-    theirs = single(gymnasium.make('Acrobot-v1'))
-    theirs_raw = single(gymnasium.make('Acrobot-v1').unwrapped)
-    ours = single(gymnasium.make('dpend_ros/Pendubot-v0'))
-    ours_raw = single(gymnasium.make('dpend_ros/Pendubot-v0').unwrapped)
-    for name, value, anchor in (
-            ('Gymnasium Acrobot-v1, gymnasium.make (anchor)', theirs, theirs),
-            ('Gymnasium Acrobot-v1, unwrapped', theirs_raw, theirs_raw),
-            ('dpend_ros/Pendubot-v0, gymnasium.make', ours, theirs),
-            ('dpend_ros/Pendubot-v0, unwrapped', ours_raw, theirs_raw)):
-        print(f'| {name} | {value:,.0f} | {1e6 / value:.1f} | {value / anchor:.2f}x |')
-    benchlib.figure('single_us', f'{1e6 / ours:.1f}')
-    benchlib.figure('acrobot_us', f'{1e6 / theirs:.1f}')
+    t = ROUND_SECONDS
+    envs = {'Gymnasium Acrobot-v1, gymnasium.make (anchor)': gymnasium.make('Acrobot-v1'),
+            'Gymnasium Acrobot-v1, unwrapped': gymnasium.make('Acrobot-v1').unwrapped,
+            'dpend_ros/Pendubot-v0, gymnasium.make': gymnasium.make('dpend_ros/Pendubot-v0'),
+            'dpend_ros/Pendubot-v0, unwrapped':
+                gymnasium.make('dpend_ros/Pendubot-v0').unwrapped}
+    rates = in_rounds({name: functools.partial(single, env, t) for name, env in envs.items()})
+    theirs, theirs_raw, ours, ours_raw = envs
+    for name, anchor in ((theirs, theirs), (theirs_raw, theirs_raw), (ours, theirs),
+                         (ours_raw, theirs_raw)):
+        value = float(np.median(rates[name]))
+        print(f'| {name} | {value:,.0f} | {1e6 / value:.1f} | '
+              f'{ratio(rates, name, anchor):.2f}x |')
+    benchlib.figure('single_us', f'{1e6 / np.median(rates[ours]):.1f}')
+    benchlib.figure('acrobot_us', f'{1e6 / np.median(rates[theirs]):.1f}')
     print()
     print('| vector environment | env-steps/s | against SyncVectorEnv(Acrobot-v1) x 512 |')
     print('|---|---|---|')
-    sync = vector(gymnasium.make_vec('Acrobot-v1', num_envs=512, vectorization_mode='sync'),
-                  512)
-    print(f'| Gymnasium SyncVectorEnv, Acrobot-v1 x 512 (anchor) | {sync:,.0f} | 1x |')
     backend = 'numba' if ensemble_numba.available() else 'numpy'
+    sync = 'Gymnasium SyncVectorEnv, Acrobot-v1 x 512 (anchor)'
+    measures = {sync: functools.partial(vector, gymnasium.make_vec(
+        'Acrobot-v1', num_envs=512, vectorization_mode='sync'), 512, t)}
     for n in (512, 4096):
-        env = gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
-                                 vectorization_mode='vector_entry_point')
-        value = vector(env, n)
-        print(f'| PendulumVectorEnv x {n} ({backend}) | {value:,.0f} | {value / sync:.0f}x |')
-        if n == 4096:
-            benchlib.figure('vector_4096', f'{value / 1e6:.1f} M')
-            benchlib.figure('vector_ratio', f'{value / sync:.0f}')
+        measures[f'PendulumVectorEnv x {n} ({backend})'] = functools.partial(
+            vector, gymnasium.make_vec('dpend_ros/Pendubot-v0', num_envs=n,
+                                       vectorization_mode='vector_entry_point'), n, t)
     os.environ[ensemble_numba.SWITCH] = '0'
-    value = vector(PendulumVectorEnv(num_envs=4096), 4096)
+    numpy_env = PendulumVectorEnv(num_envs=4096)
     del os.environ[ensemble_numba.SWITCH]
-    print(f'| PendulumVectorEnv x 4096 (numpy, without numba) | {value:,.0f} | '
-          f'{value / sync:.0f}x |')
+    without = 'PendulumVectorEnv x 4096 (numpy, without numba)'
+    measures[without] = without_numba(functools.partial(vector, numpy_env, 4096, t))
+    rates = in_rounds(measures)
+    for name in measures:
+        value = float(np.median(rates[name]))
+        print(f'| {name} | {value:,.0f} | {ratio(rates, name, sync):.0f}x |')
+    ours = f'PendulumVectorEnv x 4096 ({backend})'
+    benchlib.figure('vector_4096', f'{np.median(rates[ours]) / 1e6:.1f} M')
+    benchlib.figure('vector_ratio', f'{ratio(rates, ours, sync):.0f}')
     print()
     against_the_stepper(backend)
     print()
