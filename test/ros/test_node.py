@@ -142,7 +142,8 @@ def test_a_seldom_reader_is_taken_only_while_a_publisher_is_matched(spun, monkey
     readers.check_publishers()
     readers.poll()
     assert taken == [0.0, 1.0, 2.0, 3.0, 4.0], 'what waited in its queue is all taken'
-    # Without the publisher, idle again at the next look; a reader not seldom is not.
+    # Without the publisher, idle again at the next look: a new one's messages wait for
+    # the look after.
     publisher = [p for p in node.publishers if p.topic_name.endswith('/seldom_probe')][0]
     node.destroy_publisher(publisher)
     wait_until(lambda: subscription.get_publisher_count() == 0, what='the publisher to go')
