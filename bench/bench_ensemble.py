@@ -57,6 +57,7 @@ void rk4(double *y, long n, long steps, double dt, const double *k) {
    OpenMP's do between loops, so that no call waits for a sleeping thread to wake. */
 #include <pthread.h>
 #include <stdatomic.h>
+#include <stdlib.h>
 typedef struct { double *y; long lo, hi, calls; double dt; const double *k;
                  atomic_long *arrived; long threads; } block;
 static void *run_block(void *arg) {
@@ -69,8 +70,8 @@ static void *run_block(void *arg) {
     return 0;
 }
 void rk4_split(double *y, long n, long calls, double dt, const double *k, long threads) {
-    pthread_t ids[64];
-    block blocks[64];
+    pthread_t *ids = malloc(threads * sizeof *ids);
+    block *blocks = malloc(threads * sizeof *blocks);
     atomic_long arrived = 0;
     for (long t = 0; t < threads; t++) {
         blocks[t] = (block){y, n * t / threads, n * (t + 1) / threads, calls, dt, k,
@@ -79,6 +80,8 @@ void rk4_split(double *y, long n, long calls, double dt, const double *k, long t
     }
     run_block(&blocks[0]);
     for (long t = 1; t < threads; t++) pthread_join(ids[t], 0);
+    free(ids);
+    free(blocks);
 }
 """
 #: A hand-over alone: one call of RowStepper.step over 4,096 rows that takes none of
