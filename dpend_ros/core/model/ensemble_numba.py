@@ -47,8 +47,8 @@ THREADS = 'DPEND_ROS_THREADS'
 #: costs tens of microseconds, a row-step about a tenth of one.
 PARALLEL_WORK = 2048
 _pool = (None, 0)  # the threads beside the caller's, and how many: made when needed
-#: Whether numba's threads may take the blocks (None: not looked at yet; False in a
-#: forked child).
+#: How many of numba's threads may take the blocks (None: not looked at yet; 0 where none
+#: may, as in a forked child).
 _team = None
 _team_lock = threading.Lock()
 #: numba.prange in the compiled split loops, once numba is imported; range before.
@@ -263,7 +263,7 @@ class RowLoop:
 
     def __init__(self, loop, split, options):
         """Compile ``loop`` (a module-level function) with numba ``options``."""
-        numba = import_numba()
+        numba = self._numba = import_numba()
         self.serial = numba.njit(nogil=True, **options)(loop)
         # The twin calls the loop by its name: the compiled one.
         loop.__globals__[loop.__name__] = self.serial
@@ -275,10 +275,12 @@ class RowLoop:
 
     def split(self, parts, n, *args):
         """Run the loop over rows 0 to n in ``parts`` blocks on as many of numba's threads."""
-        numba = import_numba()
-        with self._lock:
-            if self._split is None:
-                self._split = numba.njit(parallel=True, **self._options)(self._split_source)
+        numba = self._numba
+        if self._split is None:
+            with self._lock:
+                if self._split is None:
+                    self._split = numba.njit(parallel=True, **self._options)(
+                        self._split_source)
         before = numba.get_num_threads()  # this thread's, for its other parallel loops
         numba.set_num_threads(parts)
         try:
@@ -310,10 +312,11 @@ def _team_threads():
                 globals()['_prange'] = numba.prange
                 try:
                     numba.njit(parallel=True, cache=True)(_probe)(2)
-                    _team = numba.threading_layer() in ('omp', 'tbb')
+                    safe = numba.threading_layer() in ('omp', 'tbb')
                 except (ValueError, ImportError):  # no threading layer could be loaded
-                    _team = False
-    return import_numba().config.NUMBA_NUM_THREADS if _team else 0
+                    safe = False
+                _team = numba.config.NUMBA_NUM_THREADS if safe else 0
+    return _team
 
 
 def _parts(work, n):
@@ -333,7 +336,7 @@ def _forget_pool():
     # leaves numba's threads alone (GNU OpenMP hangs in a child of a process that used it).
     global _pool, _team
     _pool = (None, 0)
-    _team = False
+    _team = 0
 
 
 os.register_at_fork(after_in_child=_forget_pool)
